@@ -1,0 +1,97 @@
+cmake_minimum_required(VERSION 3.18)
+project(tripose VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(TRIPOSE_WITH_TORCH "Build the learning layer (LibTorch)" ON)
+option(TRIPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(TRIPOSE_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
+option(TRIPOSE_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+
+if(TRIPOSE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core calib3d imgproc imgcodecs videoio)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(toml11 REQUIRED)
+if(TRIPOSE_BUILD_BENCHMARKS)
+  find_package(benchmark QUIET)
+endif()
+if(TRIPOSE_WITH_TORCH)
+  find_package(Torch REQUIRED)
+endif()
+
+enable_testing()
+
+# Where the read-only shared data lives; tests skip when it is absent.
+set(TRIPOSE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "shared data directory")
+
+# tripose_add_test(<folder> <name> SOURCES ... LIBS ...): one gtest binary,
+# registered with ctest as "<folder>/<name>".
+function(tripose_add_test folder name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  set(target test_${folder}_${name})
+  add_executable(${target} ${T_SOURCES})
+  target_link_libraries(${target} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    TRIPOSE_SHARED_DIR="${TRIPOSE_SHARED_DIR}"
+    TRIPOSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    TRIPOSE_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  add_test(NAME ${folder}/${name} COMMAND ${target})
+  set_tests_properties(${folder}/${name} PROPERTIES TIMEOUT 600)
+endfunction()
+
+include_directories(${CMAKE_SOURCE_DIR}/src)
+
+# tripose_layer(<layer> DEPS ... [TEST_LIBS ...]): one library per folder from
+# its *.cc files (tests, benchmarks and fuzzers excluded); every *_test.cc is a
+# ctest "<layer>/<name>", every *_benchmark.cc a program bench_<layer>_<name>.
+function(tripose_layer layer)
+  cmake_parse_arguments(L "" "" "DEPS;TEST_LIBS" ${ARGN})
+  set(dir ${CMAKE_SOURCE_DIR}/src/tripose/${layer})
+  file(GLOB srcs CONFIGURE_DEPENDS ${dir}/*.cc)
+  list(FILTER srcs EXCLUDE REGEX "_test\\.cc$|_benchmark\\.cc$|_fuzz\\.cc$|/main\\.cc$")
+  if(srcs)
+    add_library(tripose_${layer} ${srcs})
+    target_link_libraries(tripose_${layer} PUBLIC ${L_DEPS})
+  else()
+    add_library(tripose_${layer} INTERFACE)
+    target_link_libraries(tripose_${layer} INTERFACE ${L_DEPS})
+  endif()
+  file(GLOB tests CONFIGURE_DEPENDS ${dir}/*_test.cc)
+  foreach(t ${tests})
+    get_filename_component(n ${t} NAME_WE)
+    string(REGEX REPLACE "_test$" "" n ${n})
+    tripose_add_test(${layer} ${n} SOURCES ${t} LIBS tripose_${layer} ${L_TEST_LIBS})
+  endforeach()
+  if(TRIPOSE_BUILD_BENCHMARKS AND TARGET benchmark::benchmark)
+    file(GLOB benches CONFIGURE_DEPENDS ${dir}/*_benchmark.cc)
+    foreach(b ${benches})
+      get_filename_component(n ${b} NAME_WE)
+      string(REGEX REPLACE "_benchmark$" "" n ${n})
+      add_executable(bench_${layer}_${n} ${b})
+      target_link_libraries(bench_${layer}_${n} PRIVATE tripose_${layer} ${L_TEST_LIBS} benchmark::benchmark)
+    endforeach()
+  endif()
+endfunction()
+
+foreach(layer core geometry calib io synth learn pipeline cli)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/src/tripose/${layer}/CMakeLists.txt)
+    if(layer STREQUAL "learn" AND NOT TRIPOSE_WITH_TORCH)
+      continue()
+    endif()
+    add_subdirectory(src/tripose/${layer})
+  endif()
+endforeach()

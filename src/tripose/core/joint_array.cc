@@ -1,0 +1,30 @@
+#include "tripose/core/joint_array.h"
+
+#include "tripose/core/error.h"
+#include "tripose/core/npy.h"
+
+namespace tripose {
+
+JointArray ReadJointArray(const std::string& path, int channels) {
+  NpyArray a = ReadNpy(path);
+  TRIPOSE_CHECK(a.shape.size() == 3 && a.shape[1] == kNumJoints && a.shape[2] == channels,
+                path << ": expected an array of shape (F," << kNumJoints << "," << channels << "), got rank "
+                     << a.shape.size() << (a.shape.size() == 3 ? " (" + std::to_string(a.shape[0]) + "," +
+                                                                      std::to_string(a.shape[1]) + "," +
+                                                                      std::to_string(a.shape[2]) + ")"
+                                                                : std::string()));
+  JointArray out;
+  out.frames = a.shape[0];
+  out.joints = kNumJoints;
+  out.channels = channels;
+  out.data = a.AsFloat32();
+  return out;
+}
+
+void WriteJointArray(const std::string& path, const JointArray& a) {
+  TRIPOSE_CHECK(static_cast<int64_t>(a.data.size()) == a.frames * a.joints * a.channels,
+                path << ": JointArray data size does not match its shape");
+  WriteNpyF32(path, a.shape(), a.data);
+}
+
+}  // namespace tripose

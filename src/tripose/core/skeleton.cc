@@ -1,0 +1,57 @@
+#include "tripose/core/skeleton.h"
+
+#include <algorithm>
+#include <cctype>
+
+namespace tripose {
+
+const std::array<const char*, kNumJoints>& H36mJointNames() {
+  static const std::array<const char*, kNumJoints> names = {
+      "Hip", "RHip", "RKnee", "RFoot", "LHip", "LKnee", "LFoot", "Spine", "Thorax",
+      "Neck", "Head", "LShoulder", "LElbow", "LWrist", "RShoulder", "RElbow", "RWrist"};
+  return names;
+}
+
+const std::array<int, kNumJoints>& H36mParents() {
+  static const std::array<int, kNumJoints> parents = {-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 9, 8, 11, 12, 8, 14, 15};
+  return parents;
+}
+
+const std::vector<std::pair<int, int>>& H36mBones() {
+  static const std::vector<std::pair<int, int>> bones = [] {
+    std::vector<std::pair<int, int>> b;
+    for (int j = 1; j < kNumJoints; ++j) b.emplace_back(H36mParents()[j], j);
+    return b;
+  }();
+  return bones;
+}
+
+const std::vector<std::pair<int, int>>& H36mLeftRightPairs() {
+  static const std::vector<std::pair<int, int>> pairs = {
+      {kLHip, kRHip}, {kLKnee, kRKnee}, {kLFoot, kRFoot},
+      {kLShoulder, kRShoulder}, {kLElbow, kRElbow}, {kLWrist, kRWrist}};
+  return pairs;
+}
+
+int H36mJointIndex(const std::string& name) {
+  auto lower = [](std::string s) {
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+    return s;
+  };
+  const std::string n = lower(name);
+  for (int j = 0; j < kNumJoints; ++j)
+    if (lower(H36mJointNames()[j]) == n) return j;
+  return -1;
+}
+
+const std::vector<double>& H36mMeanBoneLengths() {
+  // Hip-RHip, RHip-RKnee, RKnee-RFoot, Hip-LHip, LHip-LKnee, LKnee-LFoot,
+  // Hip-Spine, Spine-Thorax, Thorax-Neck, Neck-Head, Thorax-LShoulder,
+  // LShoulder-LElbow, LElbow-LWrist, Thorax-RShoulder, RShoulder-RElbow, RElbow-RWrist.
+  // Approximate means over the Human3.6M training subjects (metres).
+  static const std::vector<double> lengths = {0.133, 0.443, 0.446, 0.133, 0.443, 0.446, 0.233, 0.257,
+                                              0.116, 0.115, 0.150, 0.280, 0.250, 0.150, 0.280, 0.250};
+  return lengths;
+}
+
+}  // namespace tripose

@@ -1,0 +1,37 @@
+// The canonical skeleton: Human3.6M's 17 joints.
+//
+//  0 Hip (pelvis)  1 RHip  2 RKnee  3 RFoot (ankle)  4 LHip  5 LKnee  6 LFoot
+//  7 Spine  8 Thorax  9 Neck/Nose  10 Head  11 LShoulder  12 LElbow  13 LWrist
+//  14 RShoulder  15 RElbow  16 RWrist
+// Parents: [-1,0,1,2,0,4,5,0,7,8,9,8,11,12,8,14,15]. Joint 0 is the root.
+#pragma once
+
+#include <array>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace tripose {
+
+constexpr int kNumJoints = 17;
+
+enum H36mJoint : int {
+  kHip = 0, kRHip = 1, kRKnee = 2, kRFoot = 3, kLHip = 4, kLKnee = 5, kLFoot = 6,
+  kSpine = 7, kThorax = 8, kNeck = 9, kHead = 10, kLShoulder = 11, kLElbow = 12,
+  kLWrist = 13, kRShoulder = 14, kRElbow = 15, kRWrist = 16
+};
+
+const std::array<const char*, kNumJoints>& H36mJointNames();
+const std::array<int, kNumJoints>& H36mParents();
+// The 16 bones as (parent, child) pairs, in child order 1..16.
+const std::vector<std::pair<int, int>>& H36mBones();
+// Left/right joint pairs (left, right): hips, knees, feet, shoulders, elbows, wrists.
+const std::vector<std::pair<int, int>>& H36mLeftRightPairs();
+// Index of a joint by name (case-insensitive); -1 when unknown.
+int H36mJointIndex(const std::string& name);
+
+// Mean bone lengths in metres of the Human3.6M training subjects, one per
+// bone in H36mBones() order. Used as the default scale prior.
+const std::vector<double>& H36mMeanBoneLengths();
+
+}  // namespace tripose

@@ -1,0 +1,48 @@
+// Pinhole camera with OpenCV's Brown distortion (k1, k2, p1, p2, k3).
+//
+// [R|t] maps world to camera: point_in_cam = cam_from_world_R * point_in_world
+// + cam_from_world_t, with t in metres. Pixel projection:
+//   x = X/Z, y = Y/Z, r2 = x^2 + y^2
+//   xd = x (1 + k1 r2 + k2 r2^2 + k3 r2^3) + 2 p1 x y + p2 (r2 + 2 x^2)
+//   yd = y (1 + k1 r2 + k2 r2^2 + k3 r2^3) + p1 (r2 + 2 y^2) + 2 p2 x y
+//   u = fx xd + s yd + cx, v = fy yd + cy
+// (the same model as cv::projectPoints).
+#pragma once
+
+#include <array>
+#include <string>
+
+#include <Eigen/Core>
+
+namespace tripose {
+
+struct Camera {
+  std::string name;
+  int width = 0;   // pixels
+  int height = 0;  // pixels
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  std::array<double, 5> dist{{0, 0, 0, 0, 0}};  // k1 k2 p1 p2 k3 (OpenCV order)
+  Eigen::Matrix3d cam_from_world_R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d cam_from_world_t = Eigen::Vector3d::Zero();  // metres
+
+  bool HasDistortion() const;
+  double MeanFocal() const { return 0.5 * (K(0, 0) + K(1, 1)); }
+  Eigen::Vector3d CenterInWorld() const { return -cam_from_world_R.transpose() * cam_from_world_t; }
+
+  Eigen::Vector3d WorldToCam(const Eigen::Vector3d& point_in_world) const {
+    return cam_from_world_R * point_in_world + cam_from_world_t;
+  }
+  // Distorts an ideal normalised point (x/z, y/z).
+  Eigen::Vector2d Distort(const Eigen::Vector2d& normalized) const;
+  // Inverse of Distort by fixed-point iteration (as cv::undistortPoints).
+  Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted_normalized) const;
+  // Normalised (undistorted) coordinates of a pixel.
+  Eigen::Vector2d PixelToNormalized(const Eigen::Vector2d& kp2d_px) const;
+  // Pixel of an ideal normalised point (applies distortion then K).
+  Eigen::Vector2d NormalizedToPixel(const Eigen::Vector2d& normalized) const;
+  // Projects a world point to pixels (with distortion). Points behind the
+  // camera still get a pixel; check WorldToCam(p).z() > 0 when it matters.
+  Eigen::Vector2d Project(const Eigen::Vector3d& point_in_world) const;
+};
+
+}  // namespace tripose

@@ -1,0 +1,254 @@
+#include "tripose/io/capture.h"
+
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+
+namespace tripose {
+
+namespace {
+
+Eigen::Matrix3d Mat3FromJson(const Json& j, const std::string& where) {
+  TRIPOSE_CHECK(j.is_array() && j.size() == 3, where << ": expected a 3x3 matrix");
+  Eigen::Matrix3d m;
+  for (int r = 0; r < 3; ++r) {
+    TRIPOSE_CHECK(j[r].is_array() && j[r].size() == 3, where << ": expected a 3x3 matrix (row " << r << ")");
+    for (int c = 0; c < 3; ++c) {
+      TRIPOSE_CHECK(j[r][c].is_number(), where << ": matrix entries must be numbers");
+      m(r, c) = j[r][c].get<double>();
+      TRIPOSE_CHECK(std::isfinite(m(r, c)), where << ": matrix entries must be finite");
+    }
+  }
+  return m;
+}
+
+Json Mat3ToJson(const Eigen::Matrix3d& m) {
+  Json j = Json::array();
+  for (int r = 0; r < 3; ++r) j.push_back({m(r, 0), m(r, 1), m(r, 2)});
+  return j;
+}
+
+}  // namespace
+
+Json CameraIntrinsicsToJson(const Camera& c) {
+  Json j;
+  j["name"] = c.name;
+  j["image_size"] = {c.width, c.height};
+  j["K"] = Mat3ToJson(c.K);
+  j["dist"] = {c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]};
+  return j;
+}
+
+Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
+  Camera c;
+  c.name = RequireString(j, "name", where);
+  const std::string w = where + " camera '" + c.name + "'";
+  const Json& size = RequireField(j, "image_size", w);
+  TRIPOSE_CHECK(size.is_array() && size.size() == 2 && size[0].is_number() && size[1].is_number(),
+                w << ": image_size must be [width, height]");
+  c.width = size[0].get<int>();
+  c.height = size[1].get<int>();
+  TRIPOSE_CHECK(c.width > 0 && c.height > 0, w << ": image_size must be positive");
+  c.K = Mat3FromJson(RequireField(j, "K", w), w + " K");
+  TRIPOSE_CHECK(c.K(0, 0) > 0 && c.K(1, 1) > 0 && c.K(2, 2) == 1 && c.K(1, 0) == 0 && c.K(2, 0) == 0 && c.K(2, 1) == 0,
+                w << ": K must be [[fx,s,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0");
+  if (j.contains("dist") && !j["dist"].is_null()) {
+    const Json& d = j["dist"];
+    TRIPOSE_CHECK(d.is_array() && d.size() <= 5, w << ": dist must be a list of up to 5 numbers [k1,k2,p1,p2,k3]");
+    for (size_t i = 0; i < d.size(); ++i) {
+      TRIPOSE_CHECK(d[i].is_number(), w << ": dist entries must be numbers");
+      c.dist[i] = d[i].get<double>();
+    }
+  }
+  if (j.contains("R")) c.cam_from_world_R = Mat3FromJson(j["R"], w + " R");
+  if (j.contains("t")) {
+    const Json& t = j["t"];
+    TRIPOSE_CHECK(t.is_array() && t.size() == 3, w << ": t must be [x,y,z]");
+    for (int i = 0; i < 3; ++i) {
+      TRIPOSE_CHECK(t[i].is_number(), w << ": t entries must be numbers");
+      c.cam_from_world_t[i] = t[i].get<double>();
+    }
+  }
+  return c;
+}
+
+int Capture::CameraIndex(const std::string& name) const {
+  for (size_t i = 0; i < cameras.size(); ++i)
+    if (cameras[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+int Capture::SequenceIndex(const std::string& name) const {
+  for (size_t i = 0; i < sequences.size(); ++i)
+    if (sequences[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+JointArray Capture::LoadKeypoints(int s, int c) const {
+  TRIPOSE_CHECK(s >= 0 && s < static_cast<int>(sequences.size()), "capture " << dir << ": no sequence " << s);
+  TRIPOSE_CHECK(c >= 0 && c < static_cast<int>(cameras.size()), "capture " << dir << ": no camera " << c);
+  const CaptureSequence& seq = sequences[s];
+  auto it = seq.keypoint_files.find(cameras[c].name);
+  if (it == seq.keypoint_files.end()) {
+    JointArray a(seq.frames, kNumJoints, 3, std::numeric_limits<float>::quiet_NaN());
+    for (int64_t f = 0; f < a.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j) a(f, j, 2) = 0.f;
+    return a;
+  }
+  const std::string path = JoinPath(dir, it->second);
+  JointArray a = ReadJointArray(path, 3);
+  TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
+                                              << seq.name << "' has " << seq.frames);
+  // Normalise the missing-joint convention: a non-finite coordinate or
+  // confidence makes the joint missing (NaN, NaN, 0); confidences clamp to [0,1].
+  for (int64_t f = 0; f < a.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j) {
+      float* p = a.at(f, j);
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]) || p[2] <= 0.f) {
+        p[0] = p[1] = std::numeric_limits<float>::quiet_NaN();
+        p[2] = 0.f;
+      } else if (p[2] > 1.f) {
+        p[2] = 1.f;
+      }
+    }
+  return a;
+}
+
+Capture ReadCapture(const std::string& dir) {
+  const std::string path = JoinPath(dir, "capture.json");
+  const Json j = ReadJsonFile(path);
+  Capture cap;
+  cap.dir = dir;
+  TRIPOSE_CHECK(j.is_object(), path << ": expected a JSON object");
+  TRIPOSE_CHECK(RequireString(j, "format", path) == "tripose-capture",
+                path << ": field 'format' must be \"tripose-capture\"");
+  const double version = RequireNumber(j, "version", path);
+  TRIPOSE_CHECK(version == 1, path << ": unsupported capture version " << version << " (this build reads 1)");
+  cap.skeleton = j.value("skeleton", std::string("h36m17"));
+  TRIPOSE_CHECK(cap.skeleton == "h36m17", path << ": skeleton '" << cap.skeleton << "' is not supported (h36m17)");
+  cap.fps = RequireNumber(j, "fps", path);
+  TRIPOSE_CHECK(cap.fps > 0 && std::isfinite(cap.fps), path << ": fps must be positive");
+  const Json& cams = RequireField(j, "cameras", path);
+  TRIPOSE_CHECK(cams.is_array() && !cams.empty(), path << ": 'cameras' must be a non-empty list");
+  std::set<std::string> names;
+  for (size_t i = 0; i < cams.size(); ++i) {
+    Camera c = CameraIntrinsicsFromJson(cams[i], path + " cameras[" + std::to_string(i) + "]");
+    c.cam_from_world_R.setIdentity();
+    c.cam_from_world_t.setZero();
+    TRIPOSE_CHECK(names.insert(c.name).second, path << ": duplicated camera name '" << c.name << "'");
+    cap.cameras.push_back(c);
+  }
+  const Json& seqs = RequireField(j, "sequences", path);
+  TRIPOSE_CHECK(seqs.is_array(), path << ": 'sequences' must be a list");
+  std::set<std::string> seq_names;
+  for (size_t i = 0; i < seqs.size(); ++i) {
+    const std::string w = path + " sequences[" + std::to_string(i) + "]";
+    CaptureSequence s;
+    s.name = RequireString(seqs[i], "name", w);
+    TRIPOSE_CHECK(!s.name.empty() && s.name.find('/') == std::string::npos && s.name != "." && s.name != "..",
+                  w << ": sequence name must be a plain file name");
+    TRIPOSE_CHECK(seq_names.insert(s.name).second, path << ": duplicated sequence name '" << s.name << "'");
+    const double frames = RequireNumber(seqs[i], "frames", w);
+    TRIPOSE_CHECK(frames >= 1 && frames == std::floor(frames), w << ": 'frames' must be a positive integer");
+    s.frames = static_cast<int64_t>(frames);
+    const Json& kp = RequireField(seqs[i], "keypoints", w);
+    TRIPOSE_CHECK(kp.is_object(), w << ": 'keypoints' must map camera names to .npy paths");
+    for (auto it = kp.begin(); it != kp.end(); ++it) {
+      TRIPOSE_CHECK(names.count(it.key()), w << ": keypoints for unknown camera '" << it.key() << "'");
+      TRIPOSE_CHECK(it.value().is_string(), w << ": keypoints path for camera '" << it.key() << "' must be a string");
+      s.keypoint_files[it.key()] = it.value().get<std::string>();
+    }
+    cap.sequences.push_back(s);
+  }
+  cap.has_ground_truth = j.contains("ground_truth") && !j["ground_truth"].is_null();
+  return cap;
+}
+
+GroundTruth ReadGroundTruth(const Capture& cap) {
+  const std::string path = JoinPath(cap.dir, "capture.json");
+  const Json j = ReadJsonFile(path);
+  TRIPOSE_CHECK(j.contains("ground_truth") && j["ground_truth"].is_object(),
+                path << ": this capture has no ground_truth block");
+  const Json& g = j["ground_truth"];
+  GroundTruth gt;
+  if (g.contains("cameras")) {
+    TRIPOSE_CHECK(g["cameras"].is_object(), path << ": ground_truth.cameras must be an object");
+    for (auto it = g["cameras"].begin(); it != g["cameras"].end(); ++it) {
+      int ci = cap.CameraIndex(it.key());
+      TRIPOSE_CHECK(ci >= 0, path << ": ground_truth for unknown camera '" << it.key() << "'");
+      Json cj = CameraIntrinsicsToJson(cap.cameras[ci]);
+      const std::string w = path + " ground_truth.cameras." + it.key();
+      cj["R"] = RequireField(it.value(), "R", w);
+      cj["t"] = RequireField(it.value(), "t", w);
+      gt.cameras[it.key()] = CameraIntrinsicsFromJson(cj, w);
+    }
+  }
+  if (g.contains("poses3d_world")) {
+    TRIPOSE_CHECK(g["poses3d_world"].is_object(), path << ": ground_truth.poses3d_world must be an object");
+    for (auto it = g["poses3d_world"].begin(); it != g["poses3d_world"].end(); ++it) {
+      TRIPOSE_CHECK(it.value().is_string(), path << ": ground_truth.poses3d_world." << it.key() << " must be a path");
+      const std::string p = JoinPath(cap.dir, it.value().get<std::string>());
+      JointArray a = ReadJointArray(p, 3);
+      int si = cap.SequenceIndex(it.key());
+      TRIPOSE_CHECK(si < 0 || a.frames == cap.sequences[si].frames,
+                    p << ": has " << a.frames << " frames, sequence has " << cap.sequences[si].frames);
+      gt.poses3d_world[it.key()] = std::move(a);
+    }
+  }
+  return gt;
+}
+
+void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::vector<JointArray>>& keypoints,
+                  const GroundTruth* gt) {
+  TRIPOSE_CHECK(keypoints.size() == cap.sequences.size(), "WriteCapture: keypoints must have one entry per sequence");
+  Json j;
+  j["format"] = "tripose-capture";
+  j["version"] = 1;
+  j["skeleton"] = "h36m17";
+  j["fps"] = cap.fps;
+  j["cameras"] = Json::array();
+  for (const Camera& c : cap.cameras) j["cameras"].push_back(CameraIntrinsicsToJson(c));
+  j["sequences"] = Json::array();
+  for (size_t s = 0; s < cap.sequences.size(); ++s) {
+    CaptureSequence& seq = cap.sequences[s];
+    TRIPOSE_CHECK(keypoints[s].size() == cap.cameras.size(), "WriteCapture: sequence '" << seq.name
+                                                                << "' needs one keypoint array per camera");
+    Json sj;
+    sj["name"] = seq.name;
+    sj["frames"] = seq.frames;
+    sj["keypoints"] = Json::object();
+    for (size_t c = 0; c < cap.cameras.size(); ++c) {
+      const JointArray& a = keypoints[s][c];
+      TRIPOSE_CHECK(a.frames == seq.frames, "WriteCapture: sequence '" << seq.name << "' camera '"
+                                            << cap.cameras[c].name << "' has " << a.frames << " frames, expected "
+                                            << seq.frames);
+      const std::string rel = seq.name + "/" + cap.cameras[c].name + ".npy";
+      WriteJointArray(JoinPath(dir, rel), a);
+      sj["keypoints"][cap.cameras[c].name] = rel;
+    }
+    j["sequences"].push_back(sj);
+  }
+  if (gt) {
+    Json g;
+    g["cameras"] = Json::object();
+    for (const auto& [name, c] : gt->cameras) {
+      Json cj;
+      cj["R"] = Mat3ToJson(c.cam_from_world_R);
+      cj["t"] = {c.cam_from_world_t.x(), c.cam_from_world_t.y(), c.cam_from_world_t.z()};
+      g["cameras"][name] = cj;
+    }
+    g["poses3d_world"] = Json::object();
+    for (const auto& [name, a] : gt->poses3d_world) {
+      const std::string rel = name + "/gt_world.npy";
+      WriteJointArray(JoinPath(dir, rel), a);
+      g["poses3d_world"][name] = rel;
+    }
+    j["ground_truth"] = g;
+  }
+  WriteJsonFile(JoinPath(dir, "capture.json"), j);
+}
+
+}  // namespace tripose

@@ -1,0 +1,64 @@
+// The capture format (docs/capture_format.md): a directory with capture.json,
+// one float32 (F,17,3) keypoint .npy per sequence and camera, and an
+// optional ground_truth block. Commands that estimate cameras or poses use
+// ReadCapture() and the keypoints only; ReadGroundTruth() is for synth, eval
+// and supervised training.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "tripose/core/joint_array.h"
+#include "tripose/core/json.h"
+#include "tripose/geometry/camera.h"
+
+namespace tripose {
+
+struct CaptureSequence {
+  std::string name;
+  int64_t frames = 0;
+  // camera name -> keypoint file, relative to the capture directory.
+  std::map<std::string, std::string> keypoint_files;
+};
+
+struct Capture {
+  std::string dir;                  // where capture.json lives
+  std::string skeleton = "h36m17";
+  double fps = 50.0;
+  std::vector<Camera> cameras;      // intrinsics only; R, t are identity/zero
+  std::vector<CaptureSequence> sequences;
+  bool has_ground_truth = false;    // a ground_truth block is present (not parsed)
+
+  int CameraIndex(const std::string& name) const;      // -1 when absent
+  int SequenceIndex(const std::string& name) const;    // -1 when absent
+  // Loads the (F,17,3) keypoints of one sequence seen by one camera. A camera
+  // missing from the sequence gives all-NaN keypoints with confidence 0.
+  JointArray LoadKeypoints(int sequence, int camera) const;
+};
+
+struct GroundTruth {
+  // camera name -> camera with the true extrinsics (cam_from_world, metres).
+  std::map<std::string, Camera> cameras;
+  // sequence name -> (F,17,3) world poses in metres, world Z up.
+  std::map<std::string, JointArray> poses3d_world;
+};
+
+Capture ReadCapture(const std::string& dir);
+GroundTruth ReadGroundTruth(const Capture& capture);
+
+// Writes capture.json and every keypoint file, atomically. `keypoints` is
+// indexed [sequence][camera] in the order of capture.sequences / cameras.
+// Keypoint paths are "<seq>/<camera>.npy". When `gt` is given, its cameras'
+// extrinsics and poses are written as the ground_truth block
+// ("<seq>/gt_world.npy").
+void WriteCapture(const std::string& dir, Capture capture,
+                  const std::vector<std::vector<JointArray>>& keypoints,
+                  const GroundTruth* gt = nullptr);
+
+// Camera (de)serialisation shared by capture.json and cameras.json.
+Json CameraIntrinsicsToJson(const Camera& c);
+Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where);
+
+}  // namespace tripose

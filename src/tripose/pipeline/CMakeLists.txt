@@ -1,0 +1,8 @@
+set(TRIPOSE_PIPELINE_DEPS tripose_calib tripose_io tripose_synth tripose_geometry ${OpenCV_LIBS})
+if(TRIPOSE_WITH_TORCH)
+  list(APPEND TRIPOSE_PIPELINE_DEPS tripose_learn)
+endif()
+tripose_layer(pipeline DEPS ${TRIPOSE_PIPELINE_DEPS})
+if(TRIPOSE_WITH_TORCH)
+  target_compile_definitions(tripose_pipeline PUBLIC TRIPOSE_HAVE_TORCH=1)
+endif()

@@ -1,0 +1,1 @@
+tripose_layer(synth DEPS tripose_io tripose_geometry)
