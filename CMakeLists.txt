@@ -10,7 +10,7 @@ endif()
 
 option(TRIPOSE_WITH_TORCH "Build the learning layer (LibTorch)" ON)
 option(TRIPOSE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
-option(TRIPOSE_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
+option(TRIPOSE_BUILD_BENCHMARKS "Build Google Benchmark programs (the bench scripts turn it on)" OFF)
 option(TRIPOSE_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 
 if(TRIPOSE_SANITIZE)

@@ -11,6 +11,7 @@ PKGS=(
   libtorch-dev libopenblas0-pthread libgloo-dev
   python3 python3-numpy python3-torch python3-opencv
   clang libclang-rt-14-dev
+  chromium
 )
 missing=()
 for p in "${PKGS[@]}"; do

@@ -15,8 +15,12 @@ JOBS=${TRIPOSE_JOBS:-$(nproc)}
 t0=$(date +%s)
 bash scripts/install_deps.sh
 t1=$(date +%s)
-echo "[setup] configuring ($BUILD, Release)"
-cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release >"$BUILD.cmake.log" 2>&1 || { cat "$BUILD.cmake.log"; exit 1; }
+bash scripts/vendor_web.sh
+# The LibTorch learning layer (issue 4) is not yet verified end to end, so the
+# default build leaves it out; TRIPOSE_WITH_TORCH=ON builds it.
+TORCH=${TRIPOSE_WITH_TORCH:-OFF}
+echo "[setup] configuring ($BUILD, Release, TRIPOSE_WITH_TORCH=$TORCH)"
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTRIPOSE_WITH_TORCH="$TORCH" >"$BUILD.cmake.log" 2>&1 || { cat "$BUILD.cmake.log"; exit 1; }
 echo "[setup] building with $JOBS jobs"
 cmake --build "$BUILD" -j "$JOBS"
 t2=$(date +%s)

@@ -6,6 +6,11 @@
 //   P-MPJPE = MPJPE after the optimal similarity (rotation with reflection
 //             fix, scale, translation) of p onto g (per frame, Procrustes)
 // Frames where either pose has a non-finite joint are skipped and counted.
+// The three per-frame functions root-centre both poses themselves and return
+// the input unit (metres in, metres out); ScorePoses converts to mm.
+// P-MPJPE (loss.py p_mpjpe): H = sum_j g_j p_j^T = U S V^T (centred), R = U V^T;
+// if det(V U^T) < 0 the last column of V and the last singular value change
+// sign; scale = trace(S') / |p - mean p|^2; t = mean g - scale R mean p.
 #pragma once
 
 #include <Eigen/Core>
@@ -32,7 +37,9 @@ struct PoseErrorSummary {
   int64_t frames = 0;         // frames scored
   int64_t frames_skipped = 0; // frames with a non-finite joint in pred or gt
 };
-// Scores two (F,17,3) arrays in metres; root-relative inside.
+// Scores two (F,17,3) arrays in metres; root-relative inside. Means over
+// the frames scored; NaN (frames = 0) when no frame could be scored. Throws
+// when the shapes differ.
 PoseErrorSummary ScorePoses(const JointArray& pred, const JointArray& gt);
 
 }  // namespace tripose

@@ -2,6 +2,8 @@
 
 #include <set>
 
+#include <Eigen/LU>  // Matrix3d::determinant()
+
 #include "tripose/core/error.h"
 #include "tripose/io/capture.h"
 

@@ -6,3 +6,5 @@ tripose_layer(pipeline DEPS ${TRIPOSE_PIPELINE_DEPS})
 if(TRIPOSE_WITH_TORCH)
   target_compile_definitions(tripose_pipeline PUBLIC TRIPOSE_HAVE_TORCH=1)
 endif()
+# three.js for the HTML viewer of `tripose render --html`, embedded at build time.
+include(${CMAKE_SOURCE_DIR}/cmake/vendor_three.cmake)

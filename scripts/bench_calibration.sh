@@ -1,0 +1,131 @@
+#!/usr/bin/env bash
+# Acceptance benchmark of self-calibration and triangulation (issue 3).
+#
+#   scripts/bench_calibration.sh [BUILD_DIR]        (default: build)
+#
+# 1. Synthetic captures from the CMU takes in ../shared/data/cmu with
+#    `tripose synth --rig h36m:S1 --fps 50`, at noise 0 and at 5 px + 2%
+#    outliers. For each: calibrate + triangulate with --method default and
+#    --method paper, and the oracle (triangulate with the TRUE cameras, a
+#    cameras file built from the capture's ground truth; only this script and
+#    its table helper read the ground truth).
+# 2. Real data, when ../shared/data/pose2sim is there: the Pose2Sim balancing
+#    trial imported with its board calibration (CAPTURE/reference_cameras.json);
+#    our rig against the board's.
+# 3. Speed: calibrate + triangulate (one `triangulate` without --cameras) of
+#    a 10,000-frame x 4-view capture, with all threads and with one.
+# Prints a table (scripts/calibration_table.py); JSON in $OUT/table.json.
+# Environment: OUT (work folder, default /tmp/tripose_bench_calibration),
+#   THREADS (default: nproc), PYTHON (a python3 with numpy).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$(pwd)
+BUILD=${1:-build}
+TP="$ROOT/$BUILD/tripose"
+[ -x "$TP" ] || { echo "bench_calibration: $TP not found; build first" >&2; exit 1; }
+SHARED=${TRIPOSE_SHARED_DIR:-$ROOT/../shared}
+CMU="$SHARED/data/cmu"
+P2S="$SHARED/data/pose2sim/S00_Demo_Session"
+OUT=${OUT:-/tmp/tripose_bench_calibration}
+THREADS=${THREADS:-$(nproc)}
+PY=${PYTHON:-}
+if [ -z "$PY" ]; then
+  for cand in python3 /usr/bin/python3; do
+    if "$cand" -c "import numpy" 2>/dev/null; then PY=$cand; break; fi
+  done
+fi
+[ -n "$PY" ] || { echo "bench_calibration: needs a python3 with numpy (set PYTHON)" >&2; exit 1; }
+TABLE="$ROOT/scripts/calibration_table.py"
+[ -d "$CMU" ] || { echo "bench_calibration: $CMU not found (shared data absent)" >&2; exit 1; }
+mkdir -p "$OUT"
+ROWS="$OUT/rows.tsv"
+: >"$ROWS"
+
+now() { date +%s.%N; }
+elapsed() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.3f", b - a }'; }
+
+# The CMU takes, one sequence each.
+MOTIONS=(
+  --motion "$CMU/asf_amc/01_01.amc"
+  --motion "$CMU/asf_amc/09_12.amc"
+  --motion "$CMU/bvh/131_01.bvh"
+  --motion "$CMU/bvh/131_03.bvh"
+  --motion "$CMU/bvh_retargeted/002_01.bvh"
+  --motion "$CMU/bvh_retargeted/005_02.bvh"
+)
+
+run_methods() {  # CONDITION CAPTURE
+  local cond=$1 cap=$2 dir="$OUT/$1"
+  mkdir -p "$dir"
+  "$PY" "$TABLE" gt-cameras "$cap" "$dir/gt_cameras.json"
+  for method in default paper; do
+    echo "[bench] $cond: calibrate + triangulate, method $method" >&2
+    local t0 t1 tc tt
+    t0=$(now)
+    "$TP" calibrate "$cap" --out "$dir/cameras_$method.json" --method "$method" --threads "$THREADS" --quiet
+    tc=$(elapsed "$t0")
+    t1=$(now)
+    "$TP" triangulate "$cap" --cameras "$dir/cameras_$method.json" --out "$dir/tri_$method" --method "$method" \
+      --threads "$THREADS" --quiet
+    tt=$(elapsed "$t1")
+    printf 'synth\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$cond" "$method" "$cap" "$dir/cameras_$method.json" \
+      "$dir/tri_$method" "$tc" "$tt" >>"$ROWS"
+  done
+  echo "[bench] $cond: oracle (true cameras)" >&2
+  local t0 tt
+  t0=$(now)
+  "$TP" triangulate "$cap" --cameras "$dir/gt_cameras.json" --out "$dir/tri_oracle" --threads "$THREADS" --quiet
+  tt=$(elapsed "$t0")
+  printf 'synth\t%s\toracle\t%s\t%s\t%s\t0\t%s\n' "$cond" "$cap" "$dir/gt_cameras.json" "$dir/tri_oracle" "$tt" \
+    >>"$ROWS"
+}
+
+# 1. Synthetic.
+echo "[bench] synthesising captures" >&2
+"$TP" synth "${MOTIONS[@]}" --rig h36m:S1 --noise-px 0 --outliers 0 --fps 50 --seed 1 --out "$OUT/cap_exact" >/dev/null
+"$TP" synth "${MOTIONS[@]}" --rig h36m:S1 --noise-px 5 --outliers 0.02 --fps 50 --seed 1 --out "$OUT/cap_noisy" \
+  >/dev/null
+run_methods "exact" "$OUT/cap_exact"
+run_methods "5px+2%" "$OUT/cap_noisy"
+
+# 2. Real data.
+if [ -d "$P2S" ]; then
+  echo "[bench] real data: Pose2Sim balancing trial" >&2
+  TRIAL="$P2S/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial/pose-associated"
+  REAL="$OUT/cap_real"
+  rm -rf "$REAL"
+  "$TP" import openpose --calib "$P2S/S00_Calibration/Calib_qualisys.toml" --out "$REAL" \
+    "$TRIAL/cam01_json" "$TRIAL/cam02_json" "$TRIAL/cam03_json" "$TRIAL/cam04_json" >/dev/null
+  REF="$REAL/reference_cameras.json"
+  "$TP" triangulate "$REAL" --cameras "$REF" --out "$OUT/real/tri_board" --threads "$THREADS" --quiet
+  for method in default paper; do
+    t0=$(now)
+    if "$TP" calibrate "$REAL" --out "$OUT/real/cameras_$method.json" --method "$method" --threads "$THREADS" \
+      --quiet 2>"$OUT/real/calibrate_$method.err"; then
+      tc=$(elapsed "$t0")
+      "$TP" triangulate "$REAL" --cameras "$OUT/real/cameras_$method.json" --out "$OUT/real/tri_$method" \
+        --method "$method" --threads "$THREADS" --quiet
+      printf 'real\tpose2sim\t%s\t%s\t%s\t%s\t%s\t0\t%s\t%s\n' "$method" "$REAL" "$OUT/real/cameras_$method.json" \
+        "$OUT/real/tri_$method" "$tc" "$REF" "$OUT/real/tri_board" >>"$ROWS"
+    else
+      echo "[bench] real data, method $method: calibration failed: $(tail -1 "$OUT/real/calibrate_$method.err")" >&2
+    fi
+  done
+fi
+
+# 3. Speed: 10,000 frames x 4 views (200 s of the built-in mixed motion at 50 fps, 5 px + 2%).
+echo "[bench] speed: 10,000 frames x 4 views" >&2
+SPEED="$OUT/cap_speed"
+"$TP" synth --builtin mixed --builtin-seconds 200 --rig h36m:S1 --noise-px 5 --outliers 0.02 --fps 50 \
+  --seed 2 --out "$SPEED" >/dev/null
+FRAMES=$("$PY" -c "import json,sys; c=json.load(open(sys.argv[1]+'/capture.json')); print(sum(s['frames'] for s in c['sequences']))" "$SPEED")
+t0=$(now)
+"$TP" triangulate "$SPEED" --out "$OUT/speed_tri" --threads "$THREADS" --quiet
+ts=$(elapsed "$t0")
+t0=$(now)
+"$TP" triangulate "$SPEED" --out "$OUT/speed_tri1" --threads 1 --quiet
+ts1=$(elapsed "$t0")
+
+"$PY" "$TABLE" table "$ROWS" --json "$OUT/table.json"
+printf '\nSpeed: calibrate + triangulate (default method, one command) of %s frames x 4 views: %.2f s with %s threads, %.2f s with 1 thread\n' \
+  "$FRAMES" "$ts" "$THREADS" "$ts1"

@@ -1,0 +1,246 @@
+#!/usr/bin/env python3
+"""Helper of scripts/bench_calibration.sh: builds ground-truth camera files and
+prints the calibration acceptance table (issue 3).
+
+  calibration_table.py gt-cameras CAPTURE OUT.json
+      a tripose-cameras file with the capture's true extrinsics (the oracle's rig)
+  calibration_table.py table ROWS.tsv [--json OUT.json]
+      one row per line, tab-separated:
+        synth  CONDITION METHOD CAPTURE CAMERAS.json TRIANG_DIR CALIB_S TRI_S
+        real   CONDITION METHOD CAPTURE CAMERAS.json TRIANG_DIR CALIB_S TRI_S REF_CAMERAS.json REF_TRIANG_DIR
+      METHOD "oracle" is the reference of its CONDITION: P-MPJPE of the other
+      methods is compared with it on the frames both triangulated.
+
+Metrics: relative rotations R_b R_a^T against the truth (gauge-free), geodesic
+degrees, median and max over camera pairs; P-MPJPE (mm) as VideoPose3D: per
+frame, root-relative, similarity Procrustes with the reflection fix, mean over
+joints, then mean over frames; coverage = frames with all 17 joints.
+"""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+
+def load_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def cameras_of(path):
+    """name -> (R, t) of a tripose-cameras file."""
+    j = load_json(path)
+    return {c["name"]: (np.array(c["R"], float), np.array(c["t"], float)) for c in j["cameras"]}
+
+
+def gt_cameras(capture):
+    cap = load_json(os.path.join(capture, "capture.json"))
+    gt = cap["ground_truth"]["cameras"]
+    return {n: (np.array(v["R"], float), np.array(v["t"], float)) for n, v in gt.items()}
+
+
+def write_gt_cameras(capture, out):
+    cap = load_json(os.path.join(capture, "capture.json"))
+    gt = cap["ground_truth"]["cameras"]
+    cams = []
+    for c in cap["cameras"]:
+        d = dict(c)
+        d["R"] = gt[c["name"]]["R"]
+        d["t"] = gt[c["name"]]["t"]
+        cams.append(d)
+    j = {"format": "tripose-cameras", "version": 1, "world": "ground truth (capture's world)",
+         "cameras": cams, "scale_source": "ground truth", "summary": {}}
+    tmp = out + ".tmp.%d" % os.getpid()
+    with open(tmp, "w") as f:
+        json.dump(j, f, indent=1)
+    os.replace(tmp, out)
+
+
+def rotation_errors(est, truth, names):
+    errs = []
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            Ra, Rb = est[names[a]][0], est[names[b]][0]
+            Ta, Tb = truth[names[a]][0], truth[names[b]][0]
+            D = (Rb @ Ra.T).T @ (Tb @ Ta.T)
+            c = max(-1.0, min(1.0, 0.5 * (np.trace(D) - 1)))
+            s = 0.5 * np.linalg.norm([D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]])
+            errs.append(math.degrees(math.atan2(min(1.0, s), c)))
+    return errs
+
+
+def p_mpjpe_per_frame(pred, gt):
+    """(F,17,3) each, finite; returns (F,) mm. Root-relative, then the
+    similarity (rotation with the reflection fix, scale, translation) that
+    best maps pred onto gt, per frame."""
+    p = pred - pred[:, :1]
+    g = gt - gt[:, :1]
+    mu_g = g.mean(axis=1, keepdims=True)
+    mu_p = p.mean(axis=1, keepdims=True)
+    g0 = g - mu_g
+    p0 = p - mu_p
+    n_g = np.sqrt((g0 ** 2).sum(axis=(1, 2), keepdims=True))
+    n_p = np.sqrt((p0 ** 2).sum(axis=(1, 2), keepdims=True))
+    g0 = g0 / n_g
+    p0 = p0 / n_p
+    H = np.matmul(g0.transpose(0, 2, 1), p0)          # 3x3 per frame
+    U, s, Vt = np.linalg.svd(H)
+    V = Vt.transpose(0, 2, 1)
+    R = np.matmul(V, U.transpose(0, 2, 1))            # p0 @ R ~ g0
+    d = np.sign(np.linalg.det(R))
+    V[:, :, -1] *= d[:, None]
+    s[:, -1] *= d
+    R = np.matmul(V, U.transpose(0, 2, 1))
+    scale = (s.sum(axis=1)[:, None, None] * n_g / n_p)
+    t = mu_g - scale * np.matmul(mu_p, R)
+    aligned = scale * np.matmul(p, R) + t
+    return 1000.0 * np.linalg.norm(aligned - g, axis=2).mean(axis=1)
+
+
+def complete(a):
+    return np.isfinite(a).all(axis=(1, 2))
+
+
+def seq_names(capture):
+    cap = load_json(os.path.join(capture, "capture.json"))
+    return [s["name"] for s in cap["sequences"]], [c["name"] for c in cap["cameras"]], cap
+
+
+def load_pose(triang, seq):
+    return np.load(os.path.join(triang, seq, "pose3d_world.npy")).astype(np.float64)
+
+
+def reprojection_median(triang):
+    j = load_json(os.path.join(triang, "triangulation.json"))
+    q = []
+    for s in j["sequences"]:
+        a = np.load(os.path.join(triang, s["name"], "quality.npy"))
+        q.append(a[np.isfinite(a)])
+    q = np.concatenate(q) if q else np.zeros(0)
+    return float(np.median(q)) if q.size else float("nan"), float(np.percentile(q, 90)) if q.size else float("nan")
+
+
+def table(rows_path, json_out=None):
+    rows = []
+    with open(rows_path) as f:
+        for line in f:
+            line = line.rstrip("\n")
+            if line and not line.startswith("#"):
+                rows.append(line.split("\t"))
+    results = []
+    oracle = {}
+    for r in rows:
+        if r[0] == "synth" and r[2] == "oracle":
+            oracle[r[1]] = r
+    for r in rows:
+        kind, cond, method, capture, cams, triang, calib_s, tri_s = r[:8]
+        seqs, names, cap = seq_names(capture)
+        res = {"kind": kind, "condition": cond, "method": method, "calibrate_s": float(calib_s),
+               "triangulate_s": float(tri_s)}
+        if kind == "synth":
+            truth = gt_cameras(capture)
+            errs = rotation_errors(cameras_of(cams), truth, names)
+            res["rot_median_deg"] = float(np.median(errs))
+            res["rot_max_deg"] = float(np.max(errs))
+            gt_files = cap["ground_truth"]["poses3d_world"]
+            per_frame, per_frame_oracle = [], []
+            frames_total, frames_complete = 0, 0
+            orow = oracle.get(cond)
+            for s in seqs:
+                gt = np.load(os.path.join(capture, gt_files[s])).astype(np.float64)
+                pred = load_pose(triang, s)
+                ok = complete(pred) & complete(gt)
+                frames_total += pred.shape[0]
+                frames_complete += int(complete(pred).sum())
+                if orow is not None:
+                    opred = load_pose(orow[5], s)
+                    ok &= complete(opred)
+                    if ok.any():
+                        per_frame_oracle.append(p_mpjpe_per_frame(opred[ok], gt[ok]))
+                if ok.any():
+                    per_frame.append(p_mpjpe_per_frame(pred[ok], gt[ok]))
+            pm = np.concatenate(per_frame) if per_frame else np.zeros(0)
+            res["p_mpjpe_mm"] = float(pm.mean()) if pm.size else float("nan")
+            res["frames_scored"] = int(pm.size)
+            if per_frame_oracle:
+                po = np.concatenate(per_frame_oracle)
+                res["oracle_p_mpjpe_mm"] = float(po.mean())
+                res["ratio_to_oracle"] = res["p_mpjpe_mm"] / res["oracle_p_mpjpe_mm"]
+            res["coverage"] = frames_complete / max(1, frames_total)
+            res["frames"] = frames_total
+        else:
+            ref_cams, ref_tri = r[8], r[9]
+            ref = cameras_of(ref_cams)
+            errs = rotation_errors(cameras_of(cams), ref, names)
+            res["rot_median_deg"] = float(np.median(errs))
+            res["rot_max_deg"] = float(np.max(errs))
+            res["rot_per_pair_deg"] = errs
+            res["reproj_median_px"], res["reproj_p90_px"] = reprojection_median(triang)
+            res["ref_reproj_median_px"], res["ref_reproj_p90_px"] = reprojection_median(ref_tri)
+            per_frame = []
+            frames_total, frames_complete = 0, 0
+            for s in seqs:
+                pred = load_pose(triang, s)
+                refp = load_pose(ref_tri, s)
+                ok = complete(pred) & complete(refp)
+                frames_total += pred.shape[0]
+                frames_complete += int(complete(pred).sum())
+                if ok.any():
+                    per_frame.append(p_mpjpe_per_frame(pred[ok], refp[ok]))
+            pm = np.concatenate(per_frame) if per_frame else np.zeros(0)
+            res["p_mpjpe_vs_board_mm"] = float(pm.mean()) if pm.size else float("nan")
+            res["coverage"] = frames_complete / max(1, frames_total)
+            res["frames"] = frames_total
+        results.append(res)
+
+    def f(x, d=3):
+        return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else ("%.*f" % (d, x))
+
+    print("\nSynthetic captures (tripose synth, H36M S1 rig, 50 fps, CMU takes)")
+    print("| condition | method | rot median (deg) | rot max (deg) | P-MPJPE (mm) | vs oracle | coverage | frames | calibrate (s) | triangulate (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in results:
+        if r["kind"] != "synth":
+            continue
+        rot_med = None if r["method"] == "oracle" else r["rot_median_deg"]
+        rot_max = None if r["method"] == "oracle" else r["rot_max_deg"]
+        print("| %s | %s | %s | %s | %s | %s | %s | %d | %s | %s |" % (
+            r["condition"], r["method"], f(rot_med, 4), f(rot_max, 4), f(r["p_mpjpe_mm"], 2),
+            f(r.get("ratio_to_oracle"), 3) + "x" if "ratio_to_oracle" in r else "-",
+            f(100 * r["coverage"], 2) + "%", r["frames"], f(r["calibrate_s"], 2), f(r["triangulate_s"], 2)))
+    real = [r for r in results if r["kind"] == "real"]
+    if real:
+        print("\nReal data (Pose2Sim balancing trial, OpenPose BODY_25B, 4 cameras): ours vs the board calibration")
+        print("| method | rot median (deg) | rot max (deg) | per pair (deg) | reproj median ours / board (px) | reproj p90 ours / board (px) | P-MPJPE vs board triangulation (mm) | coverage | calibrate (s) |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in real:
+            print("| %s | %s | %s | %s | %s / %s | %s / %s | %s | %s | %s |" % (
+                r["method"], f(r["rot_median_deg"], 3), f(r["rot_max_deg"], 3),
+                " ".join(f(e, 2) for e in r["rot_per_pair_deg"]),
+                f(r["reproj_median_px"], 2), f(r["ref_reproj_median_px"], 2),
+                f(r["reproj_p90_px"], 2), f(r["ref_reproj_p90_px"], 2),
+                f(r["p_mpjpe_vs_board_mm"], 2), f(100 * r["coverage"], 1) + "%", f(r["calibrate_s"], 2)))
+    if json_out:
+        tmp = json_out + ".tmp.%d" % os.getpid()
+        with open(tmp, "w") as fo:
+            json.dump(results, fo, indent=1)
+        os.replace(tmp, json_out)
+    return results
+
+
+def main(argv):
+    if len(argv) >= 4 and argv[1] == "gt-cameras":
+        write_gt_cameras(argv[2], argv[3])
+        return 0
+    if len(argv) >= 3 and argv[1] == "table":
+        json_out = argv[argv.index("--json") + 1] if "--json" in argv else None
+        table(argv[2], json_out)
+        return 0
+    sys.stderr.write(__doc__)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

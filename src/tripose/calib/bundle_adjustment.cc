@@ -1,0 +1,231 @@
+#include "tripose/calib/bundle_adjustment.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <sstream>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include "tripose/core/error.h"
+#include "tripose/geometry/rotation.h"
+
+namespace tripose {
+
+void BundleAdjustmentOptions::Check() const {
+  TRIPOSE_CHECK(std::isfinite(loss_px) && loss_px >= 0,
+                "BundleAdjustmentOptions.loss_px: expected >= 0 (0: automatic), got " << loss_px);
+  TRIPOSE_CHECK(max_iterations >= 1, "BundleAdjustmentOptions.max_iterations: expected >= 1, got " << max_iterations);
+  TRIPOSE_CHECK(function_tolerance > 0 && function_tolerance < 1,
+                "BundleAdjustmentOptions.function_tolerance: expected a value in (0, 1), got " << function_tolerance);
+  TRIPOSE_CHECK(max_seconds > 0, "BundleAdjustmentOptions.max_seconds: expected > 0, got " << max_seconds);
+  TRIPOSE_CHECK(threads >= 1, "BundleAdjustmentOptions.threads: expected >= 1, got " << threads);
+}
+
+std::string BundleAdjustmentSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "bundle adjustment " << (success ? "converged" : "did not converge") << " (" << termination << "): "
+     << iterations << " iterations, cost " << initial_cost << " -> " << final_cost << ", " << num_residuals
+     << " observations, " << num_points << " points, Huber " << loss_px << " px, " << seconds << " s (Jacobians "
+     << jacobian_seconds << " s, linear solver " << linear_solver_seconds << " s)";
+  return os.str();
+}
+
+namespace {
+
+// Pixel projection with the camera's Brown distortion (camera.h), focal
+// scaled by `s`.
+struct ProjectionModel {
+  double fx, fy, skew, cx, cy;
+  double k1, k2, p1, p2, k3;
+  explicit ProjectionModel(const Camera& c)
+      : fx(c.K(0, 0)), fy(c.K(1, 1)), skew(c.K(0, 1)), cx(c.K(0, 2)), cy(c.K(1, 2)), k1(c.dist[0]), k2(c.dist[1]),
+        p1(c.dist[2]), p2(c.dist[3]), k3(c.dist[4]) {}
+
+  template <typename T>
+  void Project(const T* aa, const T* t, const T& s, const T* X, T* uv) const {
+    T p[3];
+    ceres::AngleAxisRotatePoint(aa, X, p);
+    p[0] += t[0];
+    p[1] += t[1];
+    p[2] += t[2];
+    // Behind or at the camera: keep the residual finite (it is large anyway).
+    const T z = p[2] > T(1e-6) ? p[2] : T(1e-6);
+    const T x = p[0] / z, y = p[1] / z;
+    const T r2 = x * x + y * y;
+    const T radial = T(1) + r2 * (T(k1) + r2 * (T(k2) + r2 * T(k3)));
+    const T xd = x * radial + T(2 * p1) * x * y + T(p2) * (r2 + T(2) * x * x);
+    const T yd = y * radial + T(p1) * (r2 + T(2) * y * y) + T(2 * p2) * x * y;
+    uv[0] = s * (T(fx) * xd + T(skew) * yd) + T(cx);
+    uv[1] = s * T(fy) * yd + T(cy);
+  }
+};
+
+struct ReprojectionCost {
+  ReprojectionCost(const ProjectionModel& model, const Eigen::Vector2d& obs, double sqrt_w)
+      : model_(model), u_(obs.x()), v_(obs.y()), sqrt_w_(sqrt_w) {}
+
+  template <typename T>
+  bool operator()(const T* aa, const T* t, const T* focal_scale, const T* X, T* r) const {
+    T uv[2];
+    model_.Project(aa, t, focal_scale[0], X, uv);
+    r[0] = T(sqrt_w_) * (uv[0] - T(u_));
+    r[1] = T(sqrt_w_) * (uv[1] - T(v_));
+    return true;
+  }
+
+  ProjectionModel model_;
+  double u_, v_, sqrt_w_;
+};
+
+double RobustSigma(std::vector<double>* components) {
+  if (components->empty()) return 0;
+  std::nth_element(components->begin(), components->begin() + components->size() / 2, components->end());
+  return 1.4826 * (*components)[components->size() / 2];
+}
+
+}  // namespace
+
+std::vector<double> ReprojectionErrorsPx(const BAProblem& problem) {
+  std::vector<double> out(problem.observations.size());
+  for (size_t i = 0; i < problem.observations.size(); ++i) {
+    const BAObservation& o = problem.observations[i];
+    const Camera& c = problem.cameras[o.camera];
+    const Eigen::Vector3d& X = problem.points[o.point];
+    if (!(c.WorldToCam(X).z() > 0)) {
+      out[i] = std::numeric_limits<double>::quiet_NaN();
+      continue;
+    }
+    out[i] = (c.Project(X) - o.kp2d_px).norm();
+  }
+  return out;
+}
+
+BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAProblem* problem) {
+  options.Check();
+  const auto t0 = std::chrono::steady_clock::now();
+  const int C = static_cast<int>(problem->cameras.size());
+  TRIPOSE_CHECK(C >= 2, "BundleAdjust: need at least 2 cameras, got " << C);
+  for (const BAObservation& o : problem->observations) {
+    TRIPOSE_CHECK(o.camera >= 0 && o.camera < C, "BundleAdjust: observation of camera " << o.camera);
+    TRIPOSE_CHECK(o.point >= 0 && o.point < static_cast<int64_t>(problem->points.size()),
+                  "BundleAdjust: observation of point " << o.point);
+  }
+  BundleAdjustmentSummary summary;
+  summary.num_residuals = static_cast<int64_t>(problem->observations.size());
+  summary.num_points = static_cast<int64_t>(problem->points.size());
+  if (problem->observations.empty()) {
+    summary.termination = "no observations";
+    return summary;
+  }
+
+  double loss_px = options.loss_px;
+  if (loss_px <= 0) {
+    std::vector<double> comps;
+    comps.reserve(2 * problem->observations.size());
+    for (const BAObservation& o : problem->observations) {
+      const Camera& c = problem->cameras[o.camera];
+      const Eigen::Vector3d& X = problem->points[o.point];
+      if (!(c.WorldToCam(X).z() > 0)) continue;
+      const Eigen::Vector2d d = c.Project(X) - o.kp2d_px;
+      comps.push_back(std::abs(d.x()));
+      comps.push_back(std::abs(d.y()));
+    }
+    loss_px = std::max(1.0, 2.5 * RobustSigma(&comps));
+  }
+  summary.loss_px = loss_px;
+
+  std::vector<std::array<double, 3>> rot(C), trans(C);
+  std::vector<double> focal(C, 1.0);
+  std::vector<ProjectionModel> models;
+  for (int c = 0; c < C; ++c) {
+    const Eigen::Vector3d aa = RotationToAngleAxis(problem->cameras[c].cam_from_world_R);
+    for (int i = 0; i < 3; ++i) {
+      rot[c][i] = aa[i];
+      trans[c][i] = problem->cameras[c].cam_from_world_t[i];
+    }
+    models.emplace_back(problem->cameras[c]);
+  }
+  std::vector<std::array<double, 3>> pts(problem->points.size());
+  for (size_t i = 0; i < pts.size(); ++i)
+    for (int k = 0; k < 3; ++k) pts[i][k] = problem->points[i][k];
+
+  ceres::HuberLoss loss(loss_px);
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.enable_fast_removal = false;
+  ceres::Problem pb(po);
+  std::vector<char> point_used(pts.size(), 0);
+  for (const BAObservation& o : problem->observations) {
+    if (!(o.weight > 0)) continue;
+    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 3, 1, 3>(
+        new ReprojectionCost(models[o.camera], o.kp2d_px, std::sqrt(o.weight)));
+    pb.AddResidualBlock(cost, &loss, rot[o.camera].data(), trans[o.camera].data(), &focal[o.camera],
+                        pts[o.point].data());
+    point_used[o.point] = 1;
+  }
+  for (int c = 0; c < C; ++c) {
+    if (!pb.HasParameterBlock(rot[c].data())) continue;
+    if (c == 0) {
+      pb.SetParameterBlockConstant(rot[c].data());
+      pb.SetParameterBlockConstant(trans[c].data());
+    } else if (c == problem->gauge_camera) {
+      pb.SetManifold(trans[c].data(), new ceres::SphereManifold<3>());
+    }
+    if (options.refine_focal) {
+      pb.SetParameterLowerBound(&focal[c], 0, 0.7);
+      pb.SetParameterUpperBound(&focal[c], 0, 1.3);
+    } else {
+      pb.SetParameterBlockConstant(&focal[c]);
+    }
+  }
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (size_t i = 0; i < pts.size(); ++i)
+    if (point_used[i]) ordering->AddElementToGroup(pts[i].data(), 0);
+  for (int c = 0; c < C; ++c) {
+    if (!pb.HasParameterBlock(rot[c].data())) continue;
+    ordering->AddElementToGroup(rot[c].data(), 1);
+    ordering->AddElementToGroup(trans[c].data(), 1);
+    ordering->AddElementToGroup(&focal[c], 1);
+  }
+  so.linear_solver_ordering = ordering;
+  so.max_num_iterations = options.max_iterations;
+  so.function_tolerance = options.function_tolerance;
+  so.max_solver_time_in_seconds = options.max_seconds;
+  so.num_threads = options.threads;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary cs;
+  ceres::Solve(so, &pb, &cs);
+
+  summary.success = cs.IsSolutionUsable();
+  summary.iterations = static_cast<int>(cs.iterations.size()) - 1;
+  summary.initial_cost = cs.initial_cost;
+  summary.final_cost = cs.final_cost;
+  summary.termination = ceres::TerminationTypeToString(cs.termination_type);
+  summary.jacobian_seconds = cs.jacobian_evaluation_time_in_seconds;
+  summary.linear_solver_seconds = cs.linear_solver_time_in_seconds;
+  if (summary.success) {
+    for (int c = 0; c < C; ++c) {
+      Camera& cam = problem->cameras[c];
+      cam.cam_from_world_R = AngleAxisToRotation(Eigen::Vector3d(rot[c][0], rot[c][1], rot[c][2]));
+      cam.cam_from_world_t = Eigen::Vector3d(trans[c][0], trans[c][1], trans[c][2]);
+      if (options.refine_focal) {
+        cam.K(0, 0) *= focal[c];
+        cam.K(1, 1) *= focal[c];
+        cam.K(0, 1) *= focal[c];
+      }
+    }
+    for (size_t i = 0; i < pts.size(); ++i) problem->points[i] = Eigen::Vector3d(pts[i][0], pts[i][1], pts[i][2]);
+  }
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
+
+}  // namespace tripose

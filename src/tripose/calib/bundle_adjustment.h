@@ -1,0 +1,66 @@
+// Bundle adjustment of a rig over many frames (Ceres).
+//
+// Unknowns: the pose of every camera but camera 0 (angle-axis + translation,
+// cam_from_world), one 3D point per (frame, joint) track and, with
+// refine_focal, one focal scale per camera (fx and fy scaled together,
+// bounded to [0.7, 1.3]). Residual per observation, in pixels, with the
+// camera's own distortion:
+//   r = sqrt(w) * (project(K * s, dist, R X + t) - kp2d_px)
+// where w is the detector confidence; the loss is Huber with scale loss_px.
+// Gauges: camera 0 is fixed (world = camera 0) and the translation of
+// `gauge_camera` stays on its sphere (|t| fixed), which removes the scale
+// freedom; scale.h sets the metric scale afterwards.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "tripose/geometry/camera.h"
+
+namespace tripose {
+
+struct BundleAdjustmentOptions {
+  double loss_px = 0.0;          // Huber scale, px; 0: 2.5 robust sigmas of the initial residuals (>= 1 px)
+  bool refine_focal = false;     // also refine one focal scale per camera
+  int max_iterations = 50;       // Levenberg-Marquardt iterations
+  double function_tolerance = 1e-7;  // relative cost change to stop
+  double max_seconds = 60.0;     // wall-clock cap of one solve
+  int threads = 1;               // Ceres threads
+  void Check() const;
+};
+
+struct BAObservation {
+  int camera = 0;
+  int64_t point = 0;             // index into BAProblem::points
+  Eigen::Vector2d kp2d_px;       // observed pixel (distorted, as detected)
+  double weight = 1.0;           // confidence
+};
+
+struct BAProblem {
+  std::vector<Camera> cameras;             // poses (and focals) in/out; camera 0 is held fixed
+  std::vector<Eigen::Vector3d> points;     // in/out, world frame
+  std::vector<BAObservation> observations;
+  int gauge_camera = -1;                   // |t| of this camera held fixed; -1: none
+};
+
+struct BundleAdjustmentSummary {
+  bool success = false;
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;  // Ceres cost (0.5 sum of robustified squares)
+  double loss_px = 0;                       // the Huber scale used
+  double seconds = 0;
+  double jacobian_seconds = 0, linear_solver_seconds = 0;  // Ceres' own split of the time
+  int64_t num_residuals = 0, num_points = 0;
+  std::string termination;
+  std::string BriefReport() const;
+};
+
+BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAProblem* problem);
+
+// Pixel reprojection error of each observation (NaN when behind the camera).
+std::vector<double> ReprojectionErrorsPx(const BAProblem& problem);
+
+}  // namespace tripose

@@ -1,0 +1,39 @@
+// Hartley-Sturm optimal two-view triangulation for the paper method's hot
+// loop (17 joints x 6 pairs per frame): the same polynomial method as
+// geometry/triangulation.h OptimalTriangulator (Hartley & Sturm 1997; H&Z
+// algorithm 12.1) with E = [t]x R known in closed form (epipoles e1 = R^T t,
+// e2 = t) and a faster real-root finder for the degree-6 polynomial g(t):
+// instead of the eigenvalues of its companion matrix, the real roots are
+// isolated between the real roots of g' (recursively down to a quadratic)
+// and polished by safeguarded Newton-bisection. The minimum of the cost s(t)
+// lies at a real root of g or at t = infinity, so only real roots are
+// candidates. Checked against OptimalTriangulator and cv::correctMatches in
+// fast_triangulation_test.cc.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace tripose {
+
+// Real roots of c[0] + c[1] x + ... + c[deg] x^deg (deg <= 6), ascending.
+// Returns their count (a root of multiplicity > 1 may be reported once).
+int PolynomialRealRoots(const double* c, int deg, double* roots);
+
+class FastOptimalTriangulator {
+ public:
+  // x_b = R x_a + t (camera b from camera a), normalised coordinates.
+  FastOptimalTriangulator(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+  // Moves (xa, xb) to the closest pair that satisfies the epipolar
+  // constraint; false (NaN) when degenerate (a point at an epipole).
+  bool Correct(const Eigen::Vector2d& xa, const Eigen::Vector2d& xb, Eigen::Vector2d* xa_c,
+               Eigen::Vector2d* xb_c) const;
+  // The corrected rays' intersection in camera a; false (NaN) when degenerate.
+  bool Triangulate(const Eigen::Vector2d& xa, const Eigen::Vector2d& xb, Eigen::Vector3d* point_in_a) const;
+
+ private:
+  Eigen::Matrix3d R_, E_;
+  Eigen::Vector3d t_, e1_, e2_;
+  bool ok_ = false;
+};
+
+}  // namespace tripose

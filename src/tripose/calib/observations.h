@@ -1,0 +1,62 @@
+// Input of the calibration layer, on plain arrays: the intrinsics of each
+// camera and, per sequence, each camera's (F,17,3) keypoints (x px, y px,
+// confidence; a missing joint is NaN, NaN, 0, see core/joint_array.h).
+// Everything downstream works on undistorted normalised coordinates
+// (Camera::PixelToNormalized) with the confidence as weight.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tripose/core/joint_array.h"
+#include "tripose/geometry/camera.h"
+
+namespace tripose {
+
+struct MultiViewSequence {
+  std::string name;
+  std::vector<JointArray> kp2d_px;  // one (F,17,3) per camera, all with the same F
+  int64_t frames() const { return kp2d_px.empty() ? 0 : kp2d_px[0].frames; }
+};
+
+// One observation of a joint in a camera: undistorted normalised
+// coordinates and the detector confidence (w = 0: missing).
+struct NormalizedObs {
+  double x = 0, y = 0;
+  double w = 0;
+};
+
+// A sequence in normalised coordinates, indexed (frame, joint, camera).
+struct NormalizedSequence {
+  std::string name;
+  int64_t frames = 0;
+  int num_cameras = 0;
+  std::vector<NormalizedObs> obs;   // frames * 17 * num_cameras
+  const NormalizedObs& at(int64_t f, int j, int c) const {
+    return obs[(static_cast<size_t>(f) * kNumJoints + j) * num_cameras + c];
+  }
+  NormalizedObs& at(int64_t f, int j, int c) {
+    return obs[(static_cast<size_t>(f) * kNumJoints + j) * num_cameras + c];
+  }
+  // The 17 x num_cameras block of one frame.
+  const NormalizedObs* frame(int64_t f) const { return obs.data() + static_cast<size_t>(f) * kNumJoints * num_cameras; }
+};
+
+// Counts of what the input held.
+struct InputStats {
+  int64_t observations = 0;        // frame x joint x camera slots
+  int64_t present = 0;             // with a finite position and confidence > 0
+  int64_t non_finite = 0;          // a NaN/inf coordinate or confidence (made missing)
+  int64_t clamped_confidence = 0;  // confidence outside [0, 1] (clamped)
+  std::vector<int64_t> present_per_camera;
+};
+
+// Checks the shapes against the cameras (a clear Error naming the sequence
+// and camera otherwise) and undistorts every present keypoint. Non-finite
+// values become missing; confidences are clamped to [0, 1].
+std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& cameras,
+                                                   const std::vector<MultiViewSequence>& sequences,
+                                                   InputStats* stats = nullptr);
+
+}  // namespace tripose

@@ -1,0 +1,149 @@
+#include "tripose/calib/paper_method.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+
+#include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/error.h"
+#include "tripose/geometry/rotation.h"
+
+namespace tripose {
+namespace {
+
+TEST(ViewFilter, MeanAndPerJointThresholds) {
+  std::vector<NormalizedObs> frame(kNumJoints * 2);
+  for (int j = 0; j < kNumJoints; ++j) {
+    frame[j * 2 + 0].w = 0.9;  // camera 0: passes
+    frame[j * 2 + 1].w = 0.9;
+  }
+  frame[5 * 2 + 1].w = 0.69;  // camera 1: one joint below 0.7
+  ViewFilterOptions o;
+  EXPECT_TRUE(PassesViewFilter(frame.data(), 0, 2, o));
+  EXPECT_FALSE(PassesViewFilter(frame.data(), 1, 2, o));
+  for (int j = 0; j < kNumJoints; ++j) frame[j * 2 + 0].w = 0.79;  // mean below 0.8, every joint >= 0.7
+  EXPECT_FALSE(PassesViewFilter(frame.data(), 0, 2, o));
+  o.min_mean_confidence = 0.75;
+  EXPECT_TRUE(PassesViewFilter(frame.data(), 0, 2, o));
+  o.min_joint_confidence = 1.5;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+struct PairData {
+  SyntheticScene scene;
+  std::vector<NormalizedSequence> seqs;
+};
+
+PairData MakePair(double noise_px, uint64_t seed) {
+  SyntheticSceneOptions so;
+  so.frames = 20;
+  so.noise_px = noise_px;
+  so.seed = seed;
+  PairData d;
+  d.scene = MakeSyntheticScene(so);
+  d.seqs = NormalizeSequences(d.scene.cameras, {d.scene.sequence});
+  return d;
+}
+
+TEST(PaperMethod, ExactPairRecoversPoseAndMetricSkeleton) {
+  const PairData d = MakePair(0.0, 3);
+  const Camera& ca = d.scene.cameras[0];
+  const Camera& cb = d.scene.cameras[2];
+  const Eigen::Matrix3d R_true = cb.cam_from_world_R * ca.cam_from_world_R.transpose();
+  const Eigen::Vector3d t_true = cb.cam_from_world_t - R_true * ca.cam_from_world_t;
+  PaperOptions o;
+  for (int64_t f = 0; f < 20; f += 5) {
+    Eigen::Vector2d xa[kNumJoints], xb[kNumJoints];
+    int ids[kNumJoints];
+    for (int j = 0; j < kNumJoints; ++j) {
+      xa[j] = Eigen::Vector2d(d.seqs[0].at(f, j, 0).x, d.seqs[0].at(f, j, 0).y);
+      xb[j] = Eigen::Vector2d(d.seqs[0].at(f, j, 2).x, d.seqs[0].at(f, j, 2).y);
+      ids[j] = j;
+    }
+    PaperPair p;
+    ASSERT_TRUE(SolvePaperPair(xa, xb, ids, kNumJoints, 3.0 / 2300, o, H36mMeanBoneLengths(), 1, &p));
+    EXPECT_EQ(p.num_inliers, kNumJoints);
+    EXPECT_LT(RotationErrorDeg(p.b_from_a_R, R_true), 1e-3);
+    // The skeleton has the prior's bone lengths, so the scale is exact.
+    EXPECT_NEAR((p.b_from_a_t - t_true).norm(), 0.0, 1e-3);
+    for (int j = 0; j < kNumJoints; ++j) {
+      const Eigen::Vector3d X(d.scene.pose3d_world(f, j, 0), d.scene.pose3d_world(f, j, 1),
+                              d.scene.pose3d_world(f, j, 2));
+      EXPECT_LT((p.pose3d_a.col(j) - ca.WorldToCam(X)).norm(), 1e-4) << "frame " << f << " joint " << j;
+    }
+  }
+}
+
+TEST(PaperMethod, AgreesWithOpenCvOnNoisyPairs) {
+  const PairData d = MakePair(1.0, 4);
+  const Camera& ca = d.scene.cameras[0];
+  const Camera& cb = d.scene.cameras[1];
+  const Eigen::Matrix3d R_true = cb.cam_from_world_R * ca.cam_from_world_R.transpose();
+  PaperOptions o;
+  double ours_sum = 0, cv_sum = 0;
+  int valid = 0;
+  for (int64_t f = 0; f < 20; ++f) {
+    Eigen::Vector2d xa[kNumJoints], xb[kNumJoints];
+    int ids[kNumJoints];
+    std::vector<cv::Point2d> pa, pb;
+    for (int j = 0; j < kNumJoints; ++j) {
+      xa[j] = Eigen::Vector2d(d.seqs[0].at(f, j, 0).x, d.seqs[0].at(f, j, 0).y);
+      xb[j] = Eigen::Vector2d(d.seqs[0].at(f, j, 1).x, d.seqs[0].at(f, j, 1).y);
+      ids[j] = j;
+      pa.emplace_back(xa[j].x(), xa[j].y());
+      pb.emplace_back(xb[j].x(), xb[j].y());
+    }
+    PaperPair p;
+    // At 1 px a frame can have fewer than min_inliers within the 1.5 px
+    // threshold: such a pair is not valid, which is a normal outcome.
+    if (!SolvePaperPair(xa, xb, ids, kNumJoints, 3.0 / 2300, o, H36mMeanBoneLengths(), f, &p)) continue;
+    ++valid;
+    cv::Mat mask;
+    cv::Mat F = cv::findFundamentalMat(pa, pb, cv::FM_RANSAC, 3.0 / 2300, 0.999, mask);
+    ASSERT_FALSE(F.empty());
+    cv::Mat R, t;
+    cv::recoverPose(F, pa, pb, cv::Mat::eye(3, 3, CV_64F), R, t, mask);
+    Eigen::Matrix3d Rcv;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Rcv(r, c) = R.at<double>(r, c);
+    ours_sum += RotationErrorDeg(p.b_from_a_R, R_true);
+    cv_sum += RotationErrorDeg(Rcv, R_true);
+  }
+  // Per-frame F from 17 points of one person at 5 m is poorly conditioned
+  // (the weak point the pooled method fixes): at 1 px both are degrees off.
+  // Ours is not worse than OpenCV's by more than a third.
+  ASSERT_GE(valid, 10);
+  EXPECT_LT(ours_sum, 1.35 * cv_sum + 0.2) << "ours " << ours_sum / valid << " deg, OpenCV " << cv_sum / valid
+                                           << " deg over " << valid << " frames";
+}
+
+TEST(PaperMethod, FrameSolverAndAggregation) {
+  const PairData d = MakePair(0.0, 6);
+  PaperOptions o;
+  const auto frames = SolvePaperFrames(d.scene.cameras, d.seqs, o, 2);
+  ASSERT_EQ(frames.size(), 1u);
+  ASSERT_EQ(frames[0].size(), 20u);
+  for (const PaperFrame& fr : frames[0]) {
+    EXPECT_EQ(fr.pairs.size(), 6u);
+    EXPECT_EQ(fr.reference_camera, 0);
+    EXPECT_EQ(fr.pairs_used, 3);
+  }
+  const auto agg = AggregatePaperPairs(4, frames);
+  ASSERT_EQ(agg.size(), 6u);
+  for (const PaperPairAggregate& a : agg) {
+    EXPECT_EQ(a.frames_valid, 20);
+    const Camera& ca = d.scene.cameras[a.cam_a];
+    const Camera& cb = d.scene.cameras[a.cam_b];
+    EXPECT_LT(RotationErrorDeg(a.b_from_a_R, cb.cam_from_world_R * ca.cam_from_world_R.transpose()), 1e-3);
+  }
+  // A view that fails the filter removes its pairs.
+  std::vector<NormalizedSequence> seqs = d.seqs;
+  for (int j = 0; j < kNumJoints; ++j) seqs[0].at(0, j, 0).w = 0.5;
+  const auto frames2 = SolvePaperFrames(d.scene.cameras, seqs, o, 1);
+  EXPECT_EQ(frames2[0][0].pairs.size(), 3u);
+  EXPECT_EQ(frames2[0][0].reference_camera, 1);
+}
+
+}  // namespace
+}  // namespace tripose

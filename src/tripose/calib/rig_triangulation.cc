@@ -1,0 +1,156 @@
+#include "tripose/calib/rig_triangulation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <thread>
+
+#include "tripose/core/error.h"
+
+namespace tripose {
+
+void RigTriangulationOptions::Check() const {
+  triangulation.Check();
+  TRIPOSE_CHECK(min_confidence >= 0 && min_confidence <= 1,
+                "RigTriangulationOptions.min_confidence: expected a value in [0, 1], got " << min_confidence);
+  TRIPOSE_CHECK(threads >= 1, "RigTriangulationOptions.threads: expected >= 1, got " << threads);
+}
+
+Json RigTriangulationStats::ToJson() const {
+  Json j;
+  j["method"] = method;
+  j["frames"] = frames;
+  j["frames_complete"] = frames_complete;
+  j["coverage"] = coverage;
+  j["joints"] = joints;
+  j["joints_triangulated"] = joints_triangulated;
+  j["joint_coverage"] = joint_coverage;
+  j["views_used_histogram"] = views_used_histogram;
+  j["views_rejected"] = views_rejected;
+  j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}, {"mean", reproj_mean_px}};
+  return j;
+}
+
+std::string RigTriangulationStats::BriefReport() const {
+  std::ostringstream os;
+  os << frames << " frames, coverage " << 100.0 * coverage << "% complete poses (" << 100.0 * joint_coverage
+     << "% joints), reprojection median " << reproj_median_px << " px, p90 " << reproj_p90_px << " px; views used:";
+  for (size_t k = 0; k < views_used_histogram.size(); ++k)
+    if (views_used_histogram[k] > 0) os << " " << k << ":" << views_used_histogram[k];
+  return os.str();
+}
+
+RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const std::vector<float>& quality_px,
+                                                const std::vector<uint8_t>& views_used, int num_cameras,
+                                                int64_t views_offered) {
+  RigTriangulationStats st;
+  st.frames = pose3d.frames;
+  st.joints = pose3d.frames * kNumJoints;
+  st.views_used_histogram.assign(static_cast<size_t>(num_cameras) + 1, 0);
+  std::vector<float> q;
+  q.reserve(quality_px.size());
+  double sum = 0;
+  int64_t used_views = 0;
+  for (int64_t f = 0; f < pose3d.frames; ++f) {
+    bool complete = true;
+    for (int j = 0; j < kNumJoints; ++j) {
+      const size_t idx = static_cast<size_t>(f) * kNumJoints + j;
+      const bool ok = std::isfinite(pose3d(f, j, 0)) && std::isfinite(pose3d(f, j, 1)) && std::isfinite(pose3d(f, j, 2));
+      if (!ok) {
+        complete = false;
+        continue;
+      }
+      ++st.joints_triangulated;
+      const int v = std::min<int>(views_used[idx], num_cameras);
+      ++st.views_used_histogram[v];
+      used_views += views_used[idx];
+      if (std::isfinite(quality_px[idx])) {
+        q.push_back(quality_px[idx]);
+        sum += quality_px[idx];
+      }
+    }
+    st.frames_complete += complete;
+  }
+  st.views_rejected = std::max<int64_t>(0, views_offered - used_views);
+  st.coverage = st.frames ? static_cast<double>(st.frames_complete) / st.frames : 0.0;
+  st.joint_coverage = st.joints ? static_cast<double>(st.joints_triangulated) / st.joints : 0.0;
+  if (!q.empty()) {
+    st.reproj_mean_px = sum / q.size();
+    auto nth = [&](double frac) {
+      const size_t k = std::min(q.size() - 1, static_cast<size_t>(frac * (q.size() - 1) + 0.5));
+      std::nth_element(q.begin(), q.begin() + k, q.end());
+      return static_cast<double>(q[k]);
+    };
+    st.reproj_median_px = nth(0.5);
+    st.reproj_p90_px = nth(0.9);
+  }
+  return st;
+}
+
+RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const NormalizedSequence& seq,
+                                    const RigTriangulationOptions& options) {
+  options.Check();
+  const int C = seq.num_cameras;
+  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C, "triangulation: the rig has " << rig.size()
+                                                                               << " cameras, sequence '" << seq.name
+                                                                               << "' has " << C);
+  TRIPOSE_CHECK(C <= 32, "triangulation: at most 32 cameras are supported, got " << C);
+  const int64_t F = seq.frames;
+  const float nanf = std::numeric_limits<float>::quiet_NaN();
+  RigTriangulation out;
+  out.pose3d_world = JointArray(F, kNumJoints, 3, nanf);
+  out.quality_px.assign(static_cast<size_t>(F) * kNumJoints, nanf);
+  out.views_used.assign(static_cast<size_t>(F) * kNumJoints, 0);
+  std::vector<Eigen::Matrix<double, 3, 4>> P(C);
+  std::vector<double> focal(C);
+  for (int c = 0; c < C; ++c) {
+    P[c].leftCols<3>() = rig[c].cam_from_world_R;
+    P[c].col(3) = rig[c].cam_from_world_t;
+    focal[c] = rig[c].MeanFocal();
+  }
+  const int nt = std::max(1, std::min<int>(options.threads, static_cast<int>(std::max<int64_t>(1, F / 32))));
+  std::vector<int64_t> offered(nt, 0);
+  auto worker = [&](int tid) {
+    std::vector<ViewObservation> views;
+    views.reserve(C);
+    const int64_t begin = F * tid / nt, end = F * (tid + 1) / nt;
+    for (int64_t f = begin; f < end; ++f)
+      for (int j = 0; j < kNumJoints; ++j) {
+        views.clear();
+        for (int c = 0; c < C; ++c) {
+          const NormalizedObs& o = seq.at(f, j, c);
+          if (o.w <= 0 || o.w < options.min_confidence) continue;
+          ViewObservation v;
+          v.P = P[c];
+          v.x = Eigen::Vector2d(o.x, o.y);
+          v.weight = o.w;
+          v.focal_px = focal[c];
+          views.push_back(v);
+        }
+        offered[tid] += static_cast<int64_t>(views.size());
+        if (static_cast<int>(views.size()) < options.triangulation.min_views) continue;
+        const TriangulatedPoint tp = TriangulateMultiView(views, options.triangulation);
+        if (!tp.valid) continue;
+        float* p = out.pose3d_world.at(f, j);
+        for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(tp.point_in_world[k]);
+        const size_t idx = static_cast<size_t>(f) * kNumJoints + j;
+        out.quality_px[idx] = static_cast<float>(tp.mean_reproj_px);
+        out.views_used[idx] = static_cast<uint8_t>(__builtin_popcount(tp.views_used_mask));
+      }
+  };
+  if (nt == 1) {
+    worker(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < nt; ++t) pool.emplace_back(worker, t);
+    for (auto& th : pool) th.join();
+  }
+  int64_t total_offered = 0;
+  for (int64_t o : offered) total_offered += o;
+  out.stats = ComputeTriangulationStats(out.pose3d_world, out.quality_px, out.views_used, C, total_offered);
+  out.stats.method = "default";
+  return out;
+}
+
+}  // namespace tripose

@@ -1,0 +1,621 @@
+#include "tripose/calib/self_calibration.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <sstream>
+
+#include "tripose/calib/parallel.h"
+#include "tripose/calib/rig_triangulation.h"
+#include "tripose/core/error.h"
+#include "tripose/geometry/rotation.h"
+#include "tripose/geometry/triangulation.h"
+
+namespace tripose {
+
+const char* CalibrationMethodName(CalibrationMethod m) { return m == CalibrationMethod::kPaper ? "paper" : "default"; }
+
+CalibrationMethod ParseCalibrationMethod(const std::string& name, const std::string& where) {
+  if (name == "default") return CalibrationMethod::kDefault;
+  if (name == "paper") return CalibrationMethod::kPaper;
+  TRIPOSE_FAIL(where << ": method must be 'default' or 'paper', got '" << name << "'");
+}
+
+void SelfCalibrationOptions::Check() const {
+  pooling.Check();
+  pair.Check();
+  rig_init.Check();
+  ba.Check();
+  scale.Check();
+  paper.Check();
+  TRIPOSE_CHECK(ba_max_frames >= 0, "SelfCalibrationOptions.ba_max_frames: expected >= 0, got " << ba_max_frames);
+  TRIPOSE_CHECK(ba_rounds >= 1 && ba_rounds <= 10,
+                "SelfCalibrationOptions.ba_rounds: expected 1..10, got " << ba_rounds);
+  TRIPOSE_CHECK(std::isfinite(outlier_px) && outlier_px >= 0,
+                "SelfCalibrationOptions.outlier_px: expected >= 0 (0: automatic), got " << outlier_px);
+  TRIPOSE_CHECK(min_observations_per_camera >= 1,
+                "SelfCalibrationOptions.min_observations_per_camera: expected >= 1, got "
+                    << min_observations_per_camera);
+  TRIPOSE_CHECK(threads >= 1, "SelfCalibrationOptions.threads: expected >= 1, got " << threads);
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+void Log(const SelfCalibrationOptions& o, const std::string& line) {
+  if (o.log) o.log(line);
+}
+
+double Quantile(std::vector<double> v, double q) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  if (v.empty()) return 0;
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
+}
+
+Json Mat3Json(const Eigen::Matrix3d& m) {
+  Json j = Json::array();
+  for (int r = 0; r < 3; ++r) j.push_back({m(r, 0), m(r, 1), m(r, 2)});
+  return j;
+}
+
+// Input sanity: enough cameras, every camera sees the person, frames with two views.
+void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSequence>& seqs,
+                 const SelfCalibrationOptions& o) {
+  const int C = static_cast<int>(cams.size());
+  TRIPOSE_CHECK(C >= 2, "calibration: needs at least 2 cameras, the capture has " << C);
+  TRIPOSE_CHECK(!seqs.empty(), "calibration: the capture has no sequences");
+  std::vector<int64_t> usable(C, 0);
+  int64_t frames_two_views = 0, frames = 0;
+  const double min_conf = std::max(o.pooling.min_confidence, 1e-9);
+  for (const NormalizedSequence& s : seqs) {
+    TRIPOSE_CHECK(s.num_cameras == C, "calibration: sequence '" << s.name << "' has " << s.num_cameras
+                                                                << " cameras, expected " << C);
+    frames += s.frames;
+    for (int64_t f = 0; f < s.frames; ++f) {
+      int views = 0;
+      for (int c = 0; c < C; ++c) {
+        int n = 0;
+        for (int j = 0; j < kNumJoints; ++j) n += s.at(f, j, c).w >= min_conf;
+        usable[c] += n;
+        views += n >= 8;
+      }
+      frames_two_views += views >= 2;
+    }
+  }
+  TRIPOSE_CHECK(frames > 0, "calibration: the capture's sequences have no frames");
+  for (int c = 0; c < C; ++c)
+    TRIPOSE_CHECK(usable[c] >= o.min_observations_per_camera,
+                  "calibration: camera '" << cams[c].name << "' never sees the person: " << usable[c]
+                                          << " keypoints with confidence >= " << min_conf << " in " << frames
+                                          << " frames (need " << o.min_observations_per_camera << ")");
+  TRIPOSE_CHECK(frames_two_views > 0, "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
+                                      "keypoints with confidence >= "
+                                          << min_conf << ")");
+}
+
+// Frames for BA and the rig initialisation: frames with >= 2 usable views,
+// evenly spread over the capture, at most max_frames in all.
+std::vector<std::vector<int64_t>> SelectFrames(const std::vector<NormalizedSequence>& seqs, double min_conf,
+                                               int max_frames) {
+  std::vector<std::pair<int, int64_t>> eligible;
+  for (size_t s = 0; s < seqs.size(); ++s) {
+    const int C = seqs[s].num_cameras;
+    for (int64_t f = 0; f < seqs[s].frames; ++f) {
+      int views = 0;
+      for (int c = 0; c < C; ++c) {
+        int n = 0;
+        for (int j = 0; j < kNumJoints; ++j) n += seqs[s].at(f, j, c).w >= min_conf;
+        views += n >= 8;
+      }
+      if (views >= 2) eligible.emplace_back(static_cast<int>(s), f);
+    }
+  }
+  std::vector<std::vector<int64_t>> out(seqs.size());
+  const int64_t n = static_cast<int64_t>(eligible.size());
+  const int64_t take = max_frames > 0 ? std::min<int64_t>(n, max_frames) : n;
+  for (int64_t i = 0; i < take; ++i) {
+    const auto& e = eligible[static_cast<size_t>(take == n ? i : (i * n) / take)];
+    out[e.first].push_back(e.second);
+  }
+  return out;
+}
+
+struct Track {
+  int seq;
+  int64_t frame;
+  int joint;
+};
+
+// Builds the BA problem for the selected frames with the current rig: each
+// track is triangulated (view RANSAC at `outlier_px`), only the views used
+// become observations.
+void BuildProblem(const std::vector<Camera>& rig, const std::vector<Camera>& intrinsics,
+                  const std::vector<NormalizedSequence>& seqs, const std::vector<std::vector<int64_t>>& frames,
+                  double min_conf, double outlier_px, int threads, BAProblem* problem, std::vector<Track>* tracks,
+                  int64_t* dropped) {
+  const int C = static_cast<int>(rig.size());
+  std::vector<Track> all;
+  for (size_t s = 0; s < seqs.size(); ++s)
+    for (int64_t f : frames[s])
+      for (int j = 0; j < kNumJoints; ++j) all.push_back({static_cast<int>(s), f, j});
+  std::vector<Eigen::Matrix<double, 3, 4>> P(C);
+  for (int c = 0; c < C; ++c) {
+    P[c].leftCols<3>() = rig[c].cam_from_world_R;
+    P[c].col(3) = rig[c].cam_from_world_t;
+  }
+  TriangulationOptions to;
+  to.view_outlier_px = outlier_px;
+  std::vector<TriangulatedPoint> tp(all.size());
+  std::vector<unsigned> offered(all.size(), 0);
+  const int64_t chunk = 256;
+  const int64_t chunks = (static_cast<int64_t>(all.size()) + chunk - 1) / chunk;
+  ParallelFor(chunks, threads, [&](int64_t ci) {
+    std::vector<ViewObservation> views;
+    std::vector<int> cams;
+    for (int64_t i = ci * chunk; i < std::min<int64_t>((ci + 1) * chunk, all.size()); ++i) {
+      const Track& t = all[i];
+      views.clear();
+      cams.clear();
+      for (int c = 0; c < C; ++c) {
+        const NormalizedObs& o = seqs[t.seq].at(t.frame, t.joint, c);
+        if (o.w <= 0 || o.w < min_conf) continue;
+        ViewObservation v;
+        v.P = P[c];
+        v.x = Eigen::Vector2d(o.x, o.y);
+        v.weight = o.w;
+        v.focal_px = rig[c].MeanFocal();
+        views.push_back(v);
+        cams.push_back(c);
+      }
+      if (views.size() < 2) continue;
+      TriangulatedPoint p = TriangulateMultiView(views, to);
+      if (!p.valid) continue;
+      unsigned cam_mask = 0, off = 0;
+      for (size_t k = 0; k < cams.size(); ++k) {
+        off |= 1u << cams[k];
+        if (p.views_used_mask >> k & 1u) cam_mask |= 1u << cams[k];
+      }
+      p.views_used_mask = cam_mask;
+      tp[i] = p;
+      offered[i] = off;
+    }
+  });
+  problem->cameras = rig;
+  problem->points.clear();
+  problem->observations.clear();
+  tracks->clear();
+  *dropped = 0;
+  for (size_t i = 0; i < all.size(); ++i) {
+    if (!tp[i].valid) {
+      *dropped += __builtin_popcount(offered[i]);
+      continue;
+    }
+    const int64_t pid = static_cast<int64_t>(problem->points.size());
+    problem->points.push_back(tp[i].point_in_world);
+    tracks->push_back(all[i]);
+    for (int c = 0; c < C; ++c) {
+      if (!(offered[i] >> c & 1u)) continue;
+      if (!(tp[i].views_used_mask >> c & 1u)) {
+        ++*dropped;
+        continue;
+      }
+      const NormalizedObs& o = seqs[all[i].seq].at(all[i].frame, all[i].joint, c);
+      BAObservation ob;
+      ob.camera = c;
+      ob.point = pid;
+      ob.kp2d_px = intrinsics[c].NormalizedToPixel(Eigen::Vector2d(o.x, o.y));
+      ob.weight = o.w;
+      problem->observations.push_back(ob);
+    }
+  }
+}
+
+void ApplyScale(double s, std::vector<Camera>* cams) {
+  for (Camera& c : *cams) c.cam_from_world_t *= s;
+}
+
+SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
+                                       const std::vector<NormalizedSequence>& seqs, const SelfCalibrationOptions& o) {
+  SelfCalibrationResult r;
+  r.method = CalibrationMethod::kDefault;
+  const int C = static_cast<int>(intrinsics.size());
+  auto t0 = Clock::now();
+
+  // 1. Pooled pairs.
+  std::vector<PairCorrespondences> corr = PoolCorrespondences(seqs, o.pooling);
+  r.timing.emplace_back("pool", Since(t0));
+  t0 = Clock::now();
+  r.pairs.resize(corr.size());
+  PairPoseOptions po = o.pair;
+  po.threads = 1;
+  ParallelFor(static_cast<int64_t>(corr.size()), o.threads, [&](int64_t k) {
+    const PairCorrespondences& pc = corr[k];
+    const double focal = 0.5 * (intrinsics[pc.cam_a].MeanFocal() + intrinsics[pc.cam_b].MeanFocal());
+    r.pairs[k] = EstimatePairPose(pc, focal, po);
+    r.pairs[k].inlier_mask.clear();
+    r.pairs[k].inlier_mask.shrink_to_fit();
+  });
+  corr.clear();
+  corr.shrink_to_fit();
+  for (const PairPoseResult& p : r.pairs) {
+    std::ostringstream os;
+    os << "  " << intrinsics[p.cam_a].name << " - " << intrinsics[p.cam_b].name << ": " << p.BriefReport();
+    Log(o, os.str());
+  }
+  r.timing.emplace_back("pairs", Since(t0));
+  t0 = Clock::now();
+
+  // 2. One rig.
+  const std::vector<std::vector<int64_t>> frames = SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence),
+                                                                o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
+  for (const auto& f : frames) r.ba_frames += static_cast<int64_t>(f.size());
+  RigInitResult init;
+  try {
+    init = InitializeRig(intrinsics, r.pairs, seqs, frames, o.rig_init);
+  } catch (const Error& e) {
+    // Say why the pairs were rejected, so the message explains itself.
+    std::ostringstream os;
+    os << e.what();
+    std::string sep = "; rejected pairs: ";
+    for (const PairPoseResult& p : r.pairs)
+      if (!p.valid) {
+        os << sep << intrinsics[p.cam_a].name << "-" << intrinsics[p.cam_b].name << ": " << p.failure;
+        sep = "; ";
+      }
+    throw Error(os.str());
+  }
+  r.tree_parent = init.tree_parent;
+  std::vector<Camera> rig = init.cameras;
+  r.timing.emplace_back("rig_init", Since(t0));
+  t0 = Clock::now();
+
+  // 3. Bundle adjustment rounds.
+  BAProblem problem;
+  std::vector<Track> tracks;
+  double outlier_px = 30.0;
+  if (o.ba_max_frames > 0) {
+    for (int round = 0; round < o.ba_rounds; ++round) {
+      int64_t dropped = 0;
+      BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
+                   &problem, &tracks, &dropped);
+      problem.gauge_camera = init.gauge_camera;
+      TRIPOSE_CHECK(!problem.observations.empty(), "calibration: no keypoint could be triangulated with the initial rig");
+      BundleAdjustmentOptions bo = o.ba;
+      bo.threads = o.threads;
+      r.ba = BundleAdjust(bo, &problem);
+      r.ba_observations_dropped = dropped;
+      {
+        std::ostringstream os;
+        os << "  BA round " << round + 1 << " (view outlier threshold " << outlier_px << " px, " << dropped
+           << " observations left out): " << r.ba.BriefReport();
+        Log(o, os.str());
+      }
+      if (!r.ba.success) break;
+      rig = problem.cameras;
+      // Next round's threshold from this round's residuals.
+      std::vector<double> comps;
+      for (size_t i = 0; i < problem.observations.size(); ++i) {
+        const BAObservation& ob = problem.observations[i];
+        const Eigen::Vector2d d = rig[ob.camera].Project(problem.points[ob.point]) - ob.kp2d_px;
+        comps.push_back(std::abs(d.x()));
+        comps.push_back(std::abs(d.y()));
+      }
+      const double sigma = 1.4826 * Quantile(comps, 0.5);
+      outlier_px = o.outlier_px > 0 ? o.outlier_px : std::max(12.0, 6.0 * sigma);
+    }
+  } else {
+    int64_t dropped = 0;
+    BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
+                 &problem, &tracks, &dropped);
+    r.ba_observations_dropped = dropped;
+  }
+  r.timing.emplace_back("bundle_adjustment", Since(t0));
+  t0 = Clock::now();
+
+  // 4. Metric scale from the bones of the BA points.
+  {
+    std::map<std::pair<int, int64_t>, int64_t> row;
+    for (const Track& t : tracks) row.emplace(std::make_pair(t.seq, t.frame), static_cast<int64_t>(row.size()));
+    JointArray poses(static_cast<int64_t>(row.size()), kNumJoints, 3, std::numeric_limits<float>::quiet_NaN());
+    for (size_t i = 0; i < tracks.size(); ++i) {
+      const int64_t f = row[std::make_pair(tracks[i].seq, tracks[i].frame)];
+      float* p = poses.at(f, tracks[i].joint);
+      for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(problem.points[i][k]);
+    }
+    r.scale = EstimateScaleFromBones({&poses}, o.scale);
+    TRIPOSE_CHECK(r.scale.ok, "calibration: no frame has enough triangulated bones to fix the scale (need "
+                                  << o.scale.min_bones_per_frame << " per frame)");
+    ApplyScale(r.scale.scale, &rig);
+    for (Eigen::Vector3d& p : problem.points) p *= r.scale.scale;
+    problem.cameras = rig;
+    std::ostringstream os;
+    os << (o.scale.bone_lengths_m.empty() ? "bone-length prior (H36M mean bone lengths)" : "bone-length prior (user)")
+       << ": median of " << r.scale.bones_used << " bone ratios over " << r.scale.frames_used << " frames";
+    r.scale_source = os.str();
+  }
+  r.timing.emplace_back("scale", Since(t0));
+
+  // Reprojection statistics of the final rig over the observations used.
+  const std::vector<double> err = ReprojectionErrorsPx(problem);
+  r.reproj_median_px = Quantile(err, 0.5);
+  r.reproj_p90_px = Quantile(err, 0.9);
+  r.camera_reproj_median_px.assign(C, 0.0);
+  for (int c = 0; c < C; ++c) {
+    std::vector<double> e;
+    for (size_t i = 0; i < err.size(); ++i)
+      if (problem.observations[i].camera == c) e.push_back(err[i]);
+    r.camera_reproj_median_px[c] = Quantile(e, 0.5);
+  }
+  r.cameras = rig;
+  return r;
+}
+
+SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                                     const SelfCalibrationOptions& o) {
+  SelfCalibrationResult r;
+  r.method = CalibrationMethod::kPaper;
+  const int C = static_cast<int>(intrinsics.size());
+  auto t0 = Clock::now();
+  const auto frames = SolvePaperFrames(intrinsics, seqs, o.paper, o.threads);
+  r.timing.emplace_back("per_frame", Since(t0));
+  t0 = Clock::now();
+  r.paper_pairs = AggregatePaperPairs(C, frames);
+  std::vector<PairPoseResult> as_pairs;
+  std::vector<int> pa, pb;
+  std::vector<Eigen::Vector3d> tab;
+  std::vector<double> w;
+  int64_t total_valid = 0;
+  for (const PaperPairAggregate& a : r.paper_pairs) {
+    PairPoseResult p;
+    p.cam_a = a.cam_a;
+    p.cam_b = a.cam_b;
+    p.valid = a.frames_valid > 0;
+    p.pose.R = a.b_from_a_R;
+    p.pose.t = a.b_from_a_t.normalized();
+    p.num_inliers = a.frames_valid;
+    p.num_correspondences = a.frames_valid;
+    if (!p.valid) p.failure = "no frame where both views pass the view filter and give a relative pose";
+    as_pairs.push_back(p);
+    total_valid += a.frames_valid;
+    if (p.valid) {
+      pa.push_back(a.cam_a);
+      pb.push_back(a.cam_b);
+      tab.push_back(a.b_from_a_t);
+      w.push_back(static_cast<double>(a.frames_valid));
+    }
+    std::ostringstream os;
+    os << "  " << intrinsics[a.cam_a].name << " - " << intrinsics[a.cam_b].name << ": " << a.frames_valid
+       << " frames, rotation spread " << a.rotation_spread_deg << " deg";
+    Log(o, os.str());
+  }
+  TRIPOSE_CHECK(total_valid > 0, "calibration (paper method): no frame has two views that pass the view filter (mean "
+                                 "confidence >= "
+                                     << o.paper.view_filter.min_mean_confidence << ", every joint >= "
+                                     << o.paper.view_filter.min_joint_confidence
+                                     << ") and give a relative pose; try --method default or --no-view-filter");
+  std::vector<Eigen::Matrix3d> R;
+  std::string error;
+  TRIPOSE_CHECK(AverageRotations(C, as_pairs, o.rig_init.rotation_averaging_iterations, &R, &r.tree_parent, &error),
+                "calibration (paper method): " << error);
+  const std::vector<Eigen::Vector3d> t = PositionsFromRelativeTranslations(R, pa, pb, tab, w);
+  r.cameras = intrinsics;
+  for (int c = 0; c < C; ++c) {
+    r.cameras[c].cam_from_world_R = R[c];
+    r.cameras[c].cam_from_world_t = t[c];
+  }
+  r.pairs = as_pairs;
+  r.scale.ok = true;
+  r.scale.scale = 1.0;
+  r.scale.frames_used = total_valid;
+  r.scale_source = "bone-length prior per frame and pair (paper method), median translation over frames";
+  // Reprojection of the multi-view triangulation with the averaged rig, on the frames the method used.
+  std::vector<double> q;
+  RigTriangulationOptions to;
+  to.threads = o.threads;
+  r.camera_reproj_median_px.assign(C, 0.0);
+  for (size_t s = 0; s < seqs.size(); ++s) {
+    const RigTriangulation tri = TriangulateWithRig(r.cameras, seqs[s], to);
+    for (int64_t f = 0; f < seqs[s].frames; ++f) {
+      if (frames[s][f].reference_camera < 0) continue;
+      for (int j = 0; j < kNumJoints; ++j) q.push_back(tri.quality_px[static_cast<size_t>(f) * kNumJoints + j]);
+    }
+  }
+  r.reproj_median_px = Quantile(q, 0.5);
+  r.reproj_p90_px = Quantile(q, 0.9);
+  r.timing.emplace_back("aggregate", Since(t0));
+  return r;
+}
+
+}  // namespace
+
+SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,
+                                              const std::vector<NormalizedSequence>& seqs,
+                                              const SelfCalibrationOptions& options, const InputStats* input) {
+  options.Check();
+  const auto t0 = Clock::now();
+  CheckUsable(intrinsics, seqs, options);
+  SelfCalibrationResult r = options.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, options)
+                                                                         : CalibrateDefault(intrinsics, seqs, options);
+  if (input) r.input = *input;
+  for (const Camera& c : r.cameras)
+    TRIPOSE_CHECK(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(),
+                  "calibration: camera '" << c.name << "' got a non-finite pose");
+  r.seconds = Since(t0);
+  return r;
+}
+
+SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics, const std::vector<MultiViewSequence>& sequences,
+                                    const SelfCalibrationOptions& options) {
+  options.Check();
+  const auto t0 = Clock::now();
+  InputStats input;
+  const std::vector<NormalizedSequence> seqs = NormalizeSequences(intrinsics, sequences, &input);
+  const double t_norm = Since(t0);
+  SelfCalibrationResult r = SelfCalibrateNormalized(intrinsics, seqs, options, &input);
+  r.timing.insert(r.timing.begin(), {"normalize", t_norm});
+  r.seconds = Since(t0);
+  return r;
+}
+
+Json SelfCalibrationResult::Summary() const {
+  Json j;
+  j["method"] = CalibrationMethodName(method);
+  j["seconds"] = seconds;
+  Json timing_j = Json::object();
+  for (const auto& [k, v] : timing) timing_j[k] = v;
+  j["timing_s"] = timing_j;
+  j["input"] = {{"observations", input.observations},
+                {"present", input.present},
+                {"non_finite", input.non_finite},
+                {"clamped_confidence", input.clamped_confidence},
+                {"present_per_camera", input.present_per_camera}};
+  j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}};
+  Json per_cam = Json::object();
+  for (size_t c = 0; c < cameras.size() && c < camera_reproj_median_px.size(); ++c)
+    per_cam[cameras[c].name] = camera_reproj_median_px[c];
+  j["reprojection_median_px_per_camera"] = per_cam;
+  Json pj = Json::array();
+  for (const PairPoseResult& p : pairs) {
+    Json q;
+    q["cameras"] = {cameras[p.cam_a].name, cameras[p.cam_b].name};
+    q["valid"] = p.valid;
+    if (!p.valid) q["failure"] = p.failure;
+    if (method == CalibrationMethod::kDefault) {
+      q["correspondences"] = p.num_correspondences;
+      q["inliers"] = p.num_inliers;
+      q["inlier_ratio"] = p.num_correspondences ? static_cast<double>(p.num_inliers) / p.num_correspondences : 0.0;
+      q["ransac_iterations"] = p.ransac_iterations;
+      q["median_sampson_px"] = p.median_sampson_px;
+      q["median_parallax_deg"] = p.median_parallax_deg;
+      q["spread_ratio"] = p.spread_ratio;
+    } else {
+      q["frames_valid"] = p.num_inliers;
+    }
+    // The final rig's relative rotation and how far the pairwise estimate is from it.
+    const Eigen::Matrix3d rel = cameras[p.cam_b].cam_from_world_R * cameras[p.cam_a].cam_from_world_R.transpose();
+    q["rig_rotation_deg"] = RotationErrorDeg(Eigen::Matrix3d::Identity(), rel);
+    q["R_b_from_a"] = Mat3Json(rel);
+    if (p.valid) q["pair_vs_rig_deg"] = RotationErrorDeg(p.pose.R, rel);
+    pj.push_back(q);
+  }
+  j["pairs"] = pj;
+  if (method == CalibrationMethod::kPaper) {
+    Json ap = Json::array();
+    for (const PaperPairAggregate& a : paper_pairs)
+      ap.push_back({{"cameras", {cameras[a.cam_a].name, cameras[a.cam_b].name}},
+                    {"frames_valid", a.frames_valid},
+                    {"rotation_spread_deg", a.rotation_spread_deg}});
+    j["paper_pairs"] = ap;
+  }
+  j["spanning_tree_parent"] = tree_parent;
+  if (method == CalibrationMethod::kDefault) {
+    j["bundle_adjustment"] = {{"success", ba.success},
+                              {"iterations", ba.iterations},
+                              {"initial_cost", ba.initial_cost},
+                              {"final_cost", ba.final_cost},
+                              {"huber_px", ba.loss_px},
+                              {"observations", ba.num_residuals},
+                              {"points", ba.num_points},
+                              {"frames", ba_frames},
+                              {"observations_left_out", ba_observations_dropped},
+                              {"termination", ba.termination},
+                              {"seconds", ba.seconds}};
+    j["scale"] = {{"factor", scale.scale},
+                  {"bones_used", scale.bones_used},
+                  {"frames_used", scale.frames_used},
+                  {"relative_mad", scale.ratio_mad}};
+  }
+  Json focal = Json::object();
+  for (const Camera& c : cameras) focal[c.name] = c.MeanFocal();
+  j["focal_px"] = focal;
+  return j;
+}
+
+std::string SelfCalibrationResult::BriefReport() const {
+  std::ostringstream os;
+  os << "calibration (" << CalibrationMethodName(method) << "): " << cameras.size() << " cameras, reprojection median "
+     << reproj_median_px << " px, p90 " << reproj_p90_px << " px";
+  if (method == CalibrationMethod::kDefault) os << ", " << ba.BriefReport() << ", " << scale.BriefReport();
+  os << ", " << seconds << " s";
+  return os.str();
+}
+
+// ---------------------------------------------------------------- per frame
+
+RigTriangulation PerFrameTriangulation(const std::vector<Camera>& intrinsics, const NormalizedSequence& seq,
+                                       const SelfCalibrationOptions& options, const RigTriangulationOptions& tri) {
+  options.Check();
+  tri.Check();
+  const int C = seq.num_cameras;
+  TRIPOSE_CHECK(static_cast<int>(intrinsics.size()) == C,
+                "per-frame calibration: " << intrinsics.size() << " cameras for a sequence with " << C);
+  const int64_t F = seq.frames;
+  const float nanf = std::numeric_limits<float>::quiet_NaN();
+  RigTriangulation out;
+  out.pose3d_world = JointArray(F, kNumJoints, 3, nanf);
+  out.quality_px.assign(static_cast<size_t>(F) * kNumJoints, nanf);
+  out.views_used.assign(static_cast<size_t>(F) * kNumJoints, 0);
+  SelfCalibrationOptions o = options;
+  o.method = CalibrationMethod::kDefault;
+  o.threads = 1;
+  o.log = nullptr;
+  o.pair.min_inliers = 10;
+  o.pair.min_parallax_deg = std::min(o.pair.min_parallax_deg, 0.5);
+  o.min_observations_per_camera = 1;
+  o.ba_rounds = 1;
+  o.scale.min_bones_per_frame = std::min(o.scale.min_bones_per_frame, 8);
+  RigTriangulationOptions t1 = tri;
+  t1.threads = 1;
+  std::vector<int64_t> offered(static_cast<size_t>(F), 0);
+  ParallelFor(F, std::max(1, options.threads), [&](int64_t f) {
+    NormalizedSequence one;
+    one.name = seq.name;
+    one.frames = 1;
+    one.num_cameras = C;
+    one.obs.assign(seq.frame(f), seq.frame(f) + kNumJoints * C);
+    for (const NormalizedObs& ob : one.obs) offered[f] += ob.w > 0 && ob.w >= tri.min_confidence;
+    // Only cameras with >= 8 keypoints take part in this frame.
+    std::vector<int> cams;
+    for (int c = 0; c < C; ++c) {
+      int n = 0;
+      for (int j = 0; j < kNumJoints; ++j) n += one.at(0, j, c).w >= std::max(1e-9, o.pooling.min_confidence);
+      if (n >= 8) cams.push_back(c);
+    }
+    // World = camera 0 of the frame: frames without camera 0 stay NaN.
+    if (cams.size() < 2 || cams[0] != 0) return;
+    NormalizedSequence sub;
+    sub.name = seq.name;
+    sub.frames = 1;
+    sub.num_cameras = static_cast<int>(cams.size());
+    sub.obs.resize(static_cast<size_t>(kNumJoints) * cams.size());
+    std::vector<Camera> sub_cams;
+    for (size_t k = 0; k < cams.size(); ++k) sub_cams.push_back(intrinsics[cams[k]]);
+    for (int j = 0; j < kNumJoints; ++j)
+      for (size_t k = 0; k < cams.size(); ++k) sub.at(0, j, static_cast<int>(k)) = one.at(0, j, cams[k]);
+    try {
+      const SelfCalibrationResult r = SelfCalibrateNormalized(sub_cams, {sub}, o);
+      const RigTriangulation t = TriangulateWithRig(r.cameras, sub, t1);
+      for (int j = 0; j < kNumJoints; ++j) {
+        for (int k = 0; k < 3; ++k) out.pose3d_world(f, j, k) = t.pose3d_world(0, j, k);
+        out.quality_px[static_cast<size_t>(f) * kNumJoints + j] = t.quality_px[j];
+        out.views_used[static_cast<size_t>(f) * kNumJoints + j] = t.views_used[j];
+      }
+    } catch (const Error&) {
+      // This frame cannot be solved on its own: it stays NaN.
+    }
+  });
+  int64_t total = 0;
+  for (int64_t v : offered) total += v;
+  out.stats = ComputeTriangulationStats(out.pose3d_world, out.quality_px, out.views_used, C, total);
+  out.stats.method = "default (per frame)";
+  return out;
+}
+
+}  // namespace tripose

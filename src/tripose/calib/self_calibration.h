@@ -1,0 +1,97 @@
+// Self-calibration of a static rig from 2D keypoints alone (issue 3).
+//
+// Default method (`--method default`):
+//   1. pool every frame's and joint's correspondences per camera pair
+//      (pair_pose.h PoolCorrespondences; confidence-weighted, view filter
+//      optional) and estimate one relative pose per pair (EstimatePairPose:
+//      RANSAC 8-point on normalised coordinates + Sampson refinement);
+//   2. one rig, world = camera 0 (rig_init.h: spanning tree + chordal
+//      rotation averaging, positions by triangulation and resection);
+//   3. bundle adjustment (bundle_adjustment.h) over at most ba_max_frames
+//      frames (frames with >= 2 usable views, evenly spread), Huber loss,
+//      confidence weights; round 2 drops observations above outlier_px and
+//      re-solves;
+//   4. metric scale from the bone-length prior (scale.h) on a triangulation
+//      of the BA frames; the rig's translations are multiplied by it.
+// Paper method (`--method paper`): paper_method.h per frame, aggregated per
+//   pair (AggregatePaperPairs), made consistent with AverageRotations and
+//   PositionsFromRelativeTranslations.
+// Unrecoverable input (fewer than 2 cameras, a camera that never sees the
+// person, a pair graph that does not connect, degenerate geometry) throws
+// Error with a message that says which camera or pair and why.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tripose/calib/bundle_adjustment.h"
+#include "tripose/calib/observations.h"
+#include "tripose/calib/pair_pose.h"
+#include "tripose/calib/paper_method.h"
+#include "tripose/calib/rig_init.h"
+#include "tripose/calib/scale.h"
+#include "tripose/core/json.h"
+#include "tripose/geometry/camera.h"
+
+namespace tripose {
+
+enum class CalibrationMethod { kDefault, kPaper };
+const char* CalibrationMethodName(CalibrationMethod m);
+// "default" | "paper"; throws Error naming `where` otherwise.
+CalibrationMethod ParseCalibrationMethod(const std::string& name, const std::string& where);
+
+struct SelfCalibrationOptions {
+  CalibrationMethod method = CalibrationMethod::kDefault;
+  PoolingOptions pooling;            // default method: which observations are pooled
+  PairPoseOptions pair;              // default method: pooled pair RANSAC + refinement
+  RigInitOptions rig_init;
+  BundleAdjustmentOptions ba;
+  int ba_max_frames = 600;           // BA frames (evenly spread over the capture); 0: no BA
+  int ba_rounds = 3;                 // solves; each after the first drops outliers first
+  double outlier_px = 0.0;           // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
+  ScaleOptions scale;                // bone-length prior
+  PaperOptions paper;                // paper method
+  int min_observations_per_camera = 50;  // fewer usable keypoints: "camera never sees the person"
+  int threads = 1;                   // worker threads (Ceres, pair estimation, triangulation)
+  std::function<void(const std::string&)> log;  // progress lines; null: silent
+  void Check() const;
+};
+
+struct SelfCalibrationResult {
+  CalibrationMethod method = CalibrationMethod::kDefault;
+  std::vector<Camera> cameras;       // intrinsics (focal refined with refine_focal) + cam_from_world, metres
+  std::string scale_source;          // e.g. "bone-length prior (H36M mean), 12345 bones"
+  InputStats input;
+  std::vector<PairPoseResult> pairs; // default method (inlier masks dropped)
+  std::vector<PaperPairAggregate> paper_pairs;  // paper method
+  std::vector<int> tree_parent;
+  BundleAdjustmentSummary ba;
+  int64_t ba_frames = 0;
+  int64_t ba_observations_dropped = 0;
+  ScaleEstimate scale;
+  double reproj_median_px = 0, reproj_p90_px = 0;  // over the BA (or paper) observations, final rig
+  std::vector<double> camera_reproj_median_px;      // per camera
+  double seconds = 0;
+  std::vector<std::pair<std::string, double>> timing;  // stage -> seconds
+  Json Summary() const;              // the cameras file's "summary" block
+  std::string BriefReport() const;
+};
+
+SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics, const std::vector<MultiViewSequence>& sequences,
+                                    const SelfCalibrationOptions& options);
+// Same on already normalised sequences.
+SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,
+                                              const std::vector<NormalizedSequence>& sequences,
+                                              const SelfCalibrationOptions& options, const InputStats* input = nullptr);
+
+// Moving cameras (`--per-frame`): the default method on every frame on its
+// own (17 correspondences per pair, a small BA, its own bone scale), then
+// the frame's triangulation with the cameras that have >= 8 keypoints.
+// pose3d_world of frame f is in frame f's camera 0. Frames that cannot be
+// solved, or where camera 0 does not take part, are NaN.
+RigTriangulation PerFrameTriangulation(const std::vector<Camera>& intrinsics, const NormalizedSequence& sequence,
+                                       const SelfCalibrationOptions& options, const RigTriangulationOptions& tri);
+
+}  // namespace tripose

@@ -1,0 +1,265 @@
+#include "tripose/calib/self_calibration.h"
+
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "tripose/calib/rig_triangulation.h"
+#include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/error.h"
+#include "tripose/geometry/metrics.h"
+#include "tripose/geometry/rotation.h"
+
+namespace tripose {
+namespace {
+
+// Relative rotations R_b R_a^T against the truth (gauge-free), degrees.
+std::vector<double> PairRotationErrors(const std::vector<Camera>& est, const std::vector<Camera>& truth) {
+  std::vector<double> out;
+  for (size_t a = 0; a < est.size(); ++a)
+    for (size_t b = a + 1; b < est.size(); ++b)
+      out.push_back(RotationErrorDeg(est[b].cam_from_world_R * est[a].cam_from_world_R.transpose(),
+                                     truth[b].cam_from_world_R * truth[a].cam_from_world_R.transpose()));
+  return out;
+}
+
+double Max(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, x);
+  return m;
+}
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Mean P-MPJPE (mm) over frames where the prediction is complete.
+double MeanPMpjpeMm(const JointArray& pred, const JointArray& gt, int64_t* scored) {
+  double sum = 0;
+  *scored = 0;
+  for (int64_t f = 0; f < pred.frames; ++f) {
+    Pose17 p, g;
+    bool ok = true;
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int k = 0; k < 3; ++k) {
+        p(k, j) = pred(f, j, k);
+        g(k, j) = gt(f, j, k);
+        ok = ok && std::isfinite(p(k, j));
+      }
+    if (!ok) continue;
+    sum += PMpjpe(p, g);
+    ++*scored;
+  }
+  return *scored ? 1000.0 * sum / *scored : std::numeric_limits<double>::infinity();
+}
+
+// Baseline length between cameras 0 and 1, estimated / true.
+double BaselineRatio(const std::vector<Camera>& est, const std::vector<Camera>& truth) {
+  return (est[1].CenterInWorld() - est[0].CenterInWorld()).norm() /
+         (truth[1].CenterInWorld() - truth[0].CenterInWorld()).norm();
+}
+
+TEST(SelfCalibration, ExactKeypointsRecoverTheRigAndThePoses) {
+  SyntheticSceneOptions so;
+  so.frames = 200;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  SelfCalibrationOptions o;
+  const SelfCalibrationResult r = SelfCalibrate(scene.cameras, {scene.sequence}, o);
+  ASSERT_EQ(r.cameras.size(), 4u);
+  const std::vector<double> err = PairRotationErrors(r.cameras, scene.cameras);
+  EXPECT_LT(Max(err), 0.05) << r.BriefReport();
+  EXPECT_LT(r.reproj_median_px, 0.05);
+  // The synthetic skeleton has the prior's bone lengths: the scale is exact.
+  EXPECT_NEAR(BaselineRatio(r.cameras, scene.cameras), 1.0, 0.01);
+  for (const PairPoseResult& p : r.pairs) EXPECT_TRUE(p.valid) << p.BriefReport();
+
+  const auto seqs = NormalizeSequences(r.cameras, {scene.sequence});
+  const RigTriangulation tri = TriangulateWithRig(r.cameras, seqs[0], RigTriangulationOptions());
+  EXPECT_EQ(tri.stats.coverage, 1.0);
+  int64_t scored = 0;
+  EXPECT_LT(MeanPMpjpeMm(tri.pose3d_world, scene.pose3d_world, &scored), 1.0);
+  EXPECT_EQ(scored, 200);
+  EXPECT_LT(tri.stats.reproj_p90_px, 0.05);
+}
+
+TEST(SelfCalibration, NoisyKeypointsWithOutliers) {
+  SyntheticSceneOptions so;
+  so.frames = 200;
+  so.noise_px = 3.0;
+  so.outlier_fraction = 0.02;
+  so.seed = 5;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  SelfCalibrationOptions o;
+  const SelfCalibrationResult r = SelfCalibrate(scene.cameras, {scene.sequence}, o);
+  const std::vector<double> err = PairRotationErrors(r.cameras, scene.cameras);
+  EXPECT_LT(Median(err), 0.3) << r.BriefReport();
+  EXPECT_LT(Max(err), 0.6);
+  EXPECT_NEAR(BaselineRatio(r.cameras, scene.cameras), 1.0, 0.05);
+
+  const auto seqs = NormalizeSequences(r.cameras, {scene.sequence});
+  const RigTriangulation tri = TriangulateWithRig(r.cameras, seqs[0], RigTriangulationOptions());
+  EXPECT_GE(tri.stats.coverage, 0.99);
+  // With the true rig as the reference ("oracle"), the self-calibrated rig
+  // costs little accuracy.
+  const RigTriangulation oracle = TriangulateWithRig(scene.cameras, seqs[0], RigTriangulationOptions());
+  int64_t n1 = 0, n2 = 0;
+  const double ours = MeanPMpjpeMm(tri.pose3d_world, scene.pose3d_world, &n1);
+  const double ref = MeanPMpjpeMm(oracle.pose3d_world, scene.pose3d_world, &n2);
+  EXPECT_LT(ours, 1.1 * ref) << "ours " << ours << " mm, oracle " << ref << " mm";
+  // The view RANSAC rejects most of the 2% outliers.
+  EXPECT_GT(tri.stats.views_rejected, 0);
+}
+
+TEST(SelfCalibration, PaperMethodOnExactKeypoints) {
+  SyntheticSceneOptions so;
+  so.frames = 60;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  SelfCalibrationOptions o;
+  o.method = CalibrationMethod::kPaper;
+  const SelfCalibrationResult r = SelfCalibrate(scene.cameras, {scene.sequence}, o);
+  EXPECT_LT(Max(PairRotationErrors(r.cameras, scene.cameras)), 0.05) << r.BriefReport();
+  EXPECT_NEAR(BaselineRatio(r.cameras, scene.cameras), 1.0, 0.01);
+  const auto seqs = NormalizeSequences(r.cameras, {scene.sequence});
+  const auto frames = SolvePaperFrames(r.cameras, seqs, o.paper, 1);
+  const RigTriangulation tri = PaperTriangulation(r.cameras, frames[0], seqs[0]);
+  EXPECT_EQ(tri.stats.coverage, 1.0);
+  int64_t scored = 0;
+  EXPECT_LT(MeanPMpjpeMm(tri.pose3d_world, scene.pose3d_world, &scored), 1.0);
+}
+
+TEST(SelfCalibration, PerFrameTriangulationOnExactKeypoints) {
+  SyntheticSceneOptions so;
+  so.frames = 10;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  const auto seqs = NormalizeSequences(scene.cameras, {scene.sequence});
+  const RigTriangulation tri =
+      PerFrameTriangulation(scene.cameras, seqs[0], SelfCalibrationOptions(), RigTriangulationOptions());
+  EXPECT_GE(tri.stats.coverage, 0.9);
+  int64_t scored = 0;
+  EXPECT_LT(MeanPMpjpeMm(tri.pose3d_world, scene.pose3d_world, &scored), 1.0);
+}
+
+// ---------------------------------------------------------------- degenerate input
+
+std::string CalibrationError(const std::vector<Camera>& cams, const MultiViewSequence& seq,
+                             CalibrationMethod method = CalibrationMethod::kDefault) {
+  SelfCalibrationOptions o;
+  o.method = method;
+  try {
+    SelfCalibrate(cams, {seq}, o);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SelfCalibrationDegenerate, OneCamera) {
+  SyntheticSceneOptions so;
+  so.frames = 20;
+  so.num_cameras = 1;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  EXPECT_NE(CalibrationError(scene.cameras, scene.sequence).find("at least 2 cameras"), std::string::npos);
+}
+
+TEST(SelfCalibrationDegenerate, CameraThatNeverSeesThePerson) {
+  SyntheticSceneOptions so;
+  so.frames = 50;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  // Camera 2 sees nothing: all NaN with confidence 0.
+  for (float& v : scene.sequence.kp2d_px[2].data) v = std::numeric_limits<float>::quiet_NaN();
+  const std::string msg = CalibrationError(scene.cameras, scene.sequence);
+  EXPECT_NE(msg.find("'cam2' never sees the person"), std::string::npos) << msg;
+}
+
+TEST(SelfCalibrationDegenerate, NoFrameWithTwoViews) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  so.num_cameras = 2;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  // Each camera sees only the frames the other does not.
+  for (int64_t f = 0; f < so.frames; ++f) {
+    JointArray& a = scene.sequence.kp2d_px[f % 2];
+    for (int j = 0; j < kNumJoints; ++j) a(f, j, 2) = 0.f;
+  }
+  const std::string msg = CalibrationError(scene.cameras, scene.sequence);
+  EXPECT_NE(msg.find("fewer than 2 usable views"), std::string::npos) << msg;
+}
+
+// Replaces the 2D with projections of points on a plane (or a line).
+void FlattenScene(SyntheticScene* scene, bool line) {
+  for (int64_t f = 0; f < scene->pose3d_world.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double u = 0.1 * j - 0.8 + 0.01 * (f % 7), v = 0.05 * ((j * 7 + f) % 11);
+      const Eigen::Vector3d X = line ? Eigen::Vector3d(u, 0.5 * u, 1.0 + 0.3 * u) : Eigen::Vector3d(u, v, 1.0 + 0.5 * u);
+      for (size_t c = 0; c < scene->cameras.size(); ++c) {
+        const Eigen::Vector2d px = scene->cameras[c].Project(X);
+        scene->sequence.kp2d_px[c](f, j, 0) = static_cast<float>(px.x());
+        scene->sequence.kp2d_px[c](f, j, 1) = static_cast<float>(px.y());
+      }
+    }
+}
+
+TEST(SelfCalibrationDegenerate, PlanarPoints) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  so.noise_px = 0.5;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  FlattenScene(&scene, false);
+  const std::string msg = CalibrationError(scene.cameras, scene.sequence);
+  EXPECT_NE(msg.find("planar"), std::string::npos) << msg;
+}
+
+TEST(SelfCalibrationDegenerate, CollinearPoints) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  so.noise_px = 0.5;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  FlattenScene(&scene, true);
+  const std::string msg = CalibrationError(scene.cameras, scene.sequence);
+  EXPECT_TRUE(msg.find("collinear") != std::string::npos || msg.find("no epipolar geometry") != std::string::npos)
+      << msg;
+  EXPECT_FALSE(msg.empty());
+}
+
+TEST(SelfCalibrationDegenerate, NanKeypointsAreMissingNotGarbage) {
+  SyntheticSceneOptions so;
+  so.frames = 120;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  // A third of camera 1's keypoints are NaN with a positive confidence,
+  // some have an infinite coordinate.
+  int64_t k = 0;
+  for (int64_t f = 0; f < so.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j, ++k) {
+      if (k % 3 == 0) scene.sequence.kp2d_px[1](f, j, 0) = std::numeric_limits<float>::quiet_NaN();
+      if (k % 7 == 0) scene.sequence.kp2d_px[1](f, j, 1) = std::numeric_limits<float>::infinity();
+    }
+  SelfCalibrationOptions o;
+  const SelfCalibrationResult r = SelfCalibrate(scene.cameras, {scene.sequence}, o);
+  EXPECT_GT(r.input.non_finite, 0);
+  EXPECT_LT(Max(PairRotationErrors(r.cameras, scene.cameras)), 0.05);
+}
+
+TEST(SelfCalibrationDegenerate, PaperMethodWithNoViewPassingTheFilter) {
+  SyntheticSceneOptions so;
+  so.frames = 30;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  for (auto& a : scene.sequence.kp2d_px)
+    for (int64_t f = 0; f < a.frames; ++f) a(f, 3, 2) = 0.5f;  // one weak joint per view
+  const std::string msg = CalibrationError(scene.cameras, scene.sequence, CalibrationMethod::kPaper);
+  EXPECT_NE(msg.find("view filter"), std::string::npos) << msg;
+}
+
+TEST(SelfCalibrationOptionsTest, BadValuesThrow) {
+  SelfCalibrationOptions o;
+  o.ba_rounds = 0;
+  EXPECT_THROW(o.Check(), Error);
+  o = SelfCalibrationOptions();
+  o.pair.sampson_threshold_px = -1;
+  EXPECT_THROW(o.Check(), Error);
+  EXPECT_THROW(ParseCalibrationMethod("magic", "--method"), Error);
+  EXPECT_EQ(ParseCalibrationMethod("paper", "--method"), CalibrationMethod::kPaper);
+}
+
+}  // namespace
+}  // namespace tripose

@@ -1,0 +1,572 @@
+#include "tripose/geometry/epipolar.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/QR>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+#include "tripose/core/error.h"
+
+namespace tripose {
+
+namespace {
+
+constexpr double kSqrt2 = 1.4142135623730951;
+
+inline bool Finite2(const Eigen::Vector2d& p) { return std::isfinite(p.x()) && std::isfinite(p.y()); }
+
+// The 9-vector of one correspondence: x2^T F x1 = a . vec_rowmajor(F).
+inline Eigen::Matrix<double, 9, 1> EpipolarRow(double u1, double v1, double u2, double v2) {
+  Eigen::Matrix<double, 9, 1> a;
+  a << u2 * u1, u2 * v1, u2, v2 * u1, v2 * v1, v2, u1, v1, 1.0;
+  return a;
+}
+
+inline Eigen::Matrix3d Denormalize(const Eigen::Matrix<double, 9, 1>& f, double s1, const Eigen::Vector2d& c1, double s2,
+                                   const Eigen::Vector2d& c2) {
+  Eigen::Matrix3d Fn;
+  Fn << f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8);
+  Eigen::Matrix3d T1, T2;
+  T1 << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
+  T2 << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
+  return T2.transpose() * Fn * T1;
+}
+
+}  // namespace
+
+Eigen::Matrix3d EssentialFromPose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Eigen::Matrix3d tx;
+  tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  return tx * R;
+}
+
+bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, const int* idx, int n,
+                     bool essential, Eigen::Matrix3d* F) {
+  if (n < 8) return false;
+  // Pass 1: (weighted) centroids, the effective count, and input validity.
+  double sw = 0.0;
+  int count = 0;
+  Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
+  for (int k = 0; k < n; ++k) {
+    const int i = idx ? idx[k] : k;
+    const double wi = w ? w[i] : 1.0;
+    if (!std::isfinite(wi) || wi < 0) return false;
+    if (wi == 0) continue;
+    if (!Finite2(x1[i]) || !Finite2(x2[i])) return false;
+    sw += wi;
+    ++count;
+    c1 += wi * x1[i];
+    c2 += wi * x2[i];
+  }
+  if (count < 8 || !(sw > 0)) return false;
+  c1 /= sw;
+  c2 /= sw;
+  double d1 = 0.0, d2 = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const int i = idx ? idx[k] : k;
+    const double wi = w ? w[i] : 1.0;
+    if (wi == 0) continue;
+    d1 += wi * (x1[i] - c1).norm();
+    d2 += wi * (x2[i] - c2).norm();
+  }
+  d1 /= sw;
+  d2 /= sw;
+  const double scale_ref = 1e-12 * (1.0 + c1.norm() + c2.norm());
+  if (!(d1 > scale_ref) || !(d2 > scale_ref)) return false;  // coincident points
+  const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
+
+  Eigen::Matrix<double, 9, 1> f;
+  if (count == 8) {
+    // Minimal case: null vector of the 8x9 system by pivoted QR of A^T
+    // (its last Q column is orthogonal to every row), no squaring of A.
+    Eigen::Matrix<double, 9, 8> At;
+    int col = 0;
+    for (int k = 0; k < n; ++k) {
+      const int i = idx ? idx[k] : k;
+      const double wi = w ? w[i] : 1.0;
+      if (wi == 0) continue;
+      At.col(col++) = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
+                                       s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
+    }
+    Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 9, 8>> qr(At);
+    const auto& R = qr.matrixQR();
+    if (!(std::abs(R(7, 7)) > 1e-10 * std::abs(R(0, 0)))) return false;  // rank < 8
+    f = qr.householderQ() * Eigen::Matrix<double, 9, 1>::Unit(8);
+  } else {
+    Eigen::Matrix<double, 9, 9> M = Eigen::Matrix<double, 9, 9>::Zero();
+    for (int k = 0; k < n; ++k) {
+      const int i = idx ? idx[k] : k;
+      const double wi = w ? w[i] : 1.0;
+      if (wi == 0) continue;
+      const Eigen::Matrix<double, 9, 1> a =
+          wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()), s2 * (x2[i].x() - c2.x()),
+                           s2 * (x2[i].y() - c2.y()));
+      M.selfadjointView<Eigen::Lower>().rankUpdate(a);
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig;
+    eig.compute(M.selfadjointView<Eigen::Lower>());
+    if (eig.info() != Eigen::Success) return false;
+    const auto& ev = eig.eigenvalues();
+    // A second (near) null direction: the solution is not unique.
+    if (!(ev(1) > 1e-12 * ev(8))) return false;
+    f = eig.eigenvectors().col(0);
+  }
+
+  Eigen::Matrix3d out;
+  if (essential) {
+    const Eigen::Matrix3d E = Denormalize(f, s1, c1, s2, c2);
+    out = ProjectToEssential(E);
+    const double sv = out.norm() / kSqrt2;
+    if (!(sv > 0) || !std::isfinite(sv)) return false;
+    out /= sv;  // singular values (1, 1, 0)
+  } else {
+    Eigen::Matrix3d Fn;
+    Fn << f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8);
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(Fn, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Vector3d sv = svd.singularValues();
+    sv(2) = 0.0;
+    Fn = svd.matrixU() * sv.asDiagonal() * svd.matrixV().transpose();
+    Eigen::Matrix<double, 9, 1> fr;
+    fr << Fn(0, 0), Fn(0, 1), Fn(0, 2), Fn(1, 0), Fn(1, 1), Fn(1, 2), Fn(2, 0), Fn(2, 1), Fn(2, 2);
+    out = Denormalize(fr, s1, c1, s2, c2);
+    const double norm = out.norm();
+    if (!(norm > 0) || !std::isfinite(norm)) return false;
+    out /= norm;
+  }
+  if (!out.allFinite()) return false;
+  *F = out;
+  return true;
+}
+
+namespace {
+
+void CheckSizes(const std::vector<Eigen::Vector2d>& x1, const std::vector<Eigen::Vector2d>& x2,
+                const std::vector<double>* weights, const char* who) {
+  TRIPOSE_CHECK(x1.size() == x2.size(),
+                who << ": x1 and x2 must have the same size, got " << x1.size() << " and " << x2.size());
+  TRIPOSE_CHECK(weights == nullptr || weights->size() == x1.size(),
+                who << ": weights must have one entry per correspondence (" << x1.size() << "), got "
+                    << weights->size());
+  TRIPOSE_CHECK(x1.size() < static_cast<size_t>(std::numeric_limits<int>::max()),
+                who << ": too many correspondences (" << x1.size() << ")");
+}
+
+}  // namespace
+
+bool EightPointFundamental(const std::vector<Eigen::Vector2d>& x1, const std::vector<Eigen::Vector2d>& x2,
+                           Eigen::Matrix3d* F, const std::vector<double>* weights) {
+  CheckSizes(x1, x2, weights, "EightPointFundamental");
+  return EightPointSolve(x1.data(), x2.data(), weights ? weights->data() : nullptr, nullptr,
+                         static_cast<int>(x1.size()), false, F);
+}
+
+bool EightPointEssential(const std::vector<Eigen::Vector2d>& x1, const std::vector<Eigen::Vector2d>& x2,
+                         Eigen::Matrix3d* E, const std::vector<double>* weights) {
+  CheckSizes(x1, x2, weights, "EightPointEssential");
+  return EightPointSolve(x1.data(), x2.data(), weights ? weights->data() : nullptr, nullptr,
+                         static_cast<int>(x1.size()), true, E);
+}
+
+namespace {
+
+// Sampson terms shared by the error and the reweighting.
+inline void SampsonParts(const Eigen::Matrix3d& F, const Eigen::Vector2d& x1, const Eigen::Vector2d& x2, double* num,
+                         double* den) {
+  const double u1 = x1.x(), v1 = x1.y(), u2 = x2.x(), v2 = x2.y();
+  const double l0 = F(0, 0) * u1 + F(0, 1) * v1 + F(0, 2);  // F x1
+  const double l1 = F(1, 0) * u1 + F(1, 1) * v1 + F(1, 2);
+  const double l2 = F(2, 0) * u1 + F(2, 1) * v1 + F(2, 2);
+  const double m0 = F(0, 0) * u2 + F(1, 0) * v2 + F(2, 0);  // F^T x2
+  const double m1 = F(0, 1) * u2 + F(1, 1) * v2 + F(2, 1);
+  const double e = u2 * l0 + v2 * l1 + l2;
+  *num = e * e;
+  *den = l0 * l0 + l1 * l1 + m0 * m0 + m1 * m1;
+}
+
+}  // namespace
+
+double SampsonErrorSq(const Eigen::Matrix3d& F, const Eigen::Vector2d& x1, const Eigen::Vector2d& x2) {
+  double num, den;
+  SampsonParts(F, x1, x2, &num, &den);
+  if (std::isnan(num) || std::isnan(den)) return std::numeric_limits<double>::quiet_NaN();
+  if (den > 0) return num / den;
+  return num == 0 ? 0.0 : std::numeric_limits<double>::infinity();
+}
+
+namespace {
+
+// Points of (x1, x2) (masked) in front of both cameras for x2 = R x1 + t.
+int CountInFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<Eigen::Vector2d>& x1,
+                 const std::vector<Eigen::Vector2d>& x2, const std::vector<char>* mask, int* count_negated_t) {
+  constexpr double kMinSin2 = 1e-12;  // squared sine of the minimal ray angle
+  int count = 0, count_neg = 0;
+  for (size_t i = 0; i < x1.size(); ++i) {
+    if (mask && !(*mask)[i]) continue;
+    if (!Finite2(x1[i]) || !Finite2(x2[i])) continue;
+    const Eigen::Vector3d b(x2[i].x(), x2[i].y(), 1.0);
+    const Eigen::Vector3d a = R * Eigen::Vector3d(x1[i].x(), x1[i].y(), 1.0);
+    const double aa = a.squaredNorm(), bb = b.squaredNorm(), ab = a.dot(b);
+    const double det = aa * bb - ab * ab;  // |a x b|^2
+    if (!(det > kMinSin2 * aa * bb)) continue;
+    // min |d1 a - d2 b + t|^2 over (d1, d2); for -t both depths change sign.
+    const double at = a.dot(t), bt = b.dot(t);
+    const double d1 = (-at * bb + ab * bt) / det;
+    const double d2 = (aa * bt - ab * at) / det;
+    if (d1 > 0 && d2 > 0) ++count;
+    if (d1 < 0 && d2 < 0) ++count_neg;
+  }
+  if (count_negated_t) *count_negated_t = count_neg;
+  return count;
+}
+
+}  // namespace
+
+namespace {
+
+// RANSAC estimator for F (or E) from 8 correspondences (ransac.h interface).
+class EpipolarEstimator {
+ public:
+  static constexpr int kSampleSize = 8;
+  static constexpr int kSampsonPasses = 2;
+
+  EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, int n, bool essential)
+      : x1_(x1), x2_(x2), w_(w), n_(n), essential_(essential) {
+    // Squared coordinate scale (for "exact to rounding" tests).
+    double s = 0.0;
+    int m = 0;
+    for (int i = 0; i < n; ++i)
+      if (Finite2(x1[i]) && Finite2(x2[i])) s += x1[i].squaredNorm() + x2[i].squaredNorm(), ++m;
+    scale2_ = 1.0 + (m > 0 ? s / m : 0.0);
+  }
+
+  int num_data() const { return n_; }
+
+  int GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
+    Eigen::Matrix3d F;
+    if (!EightPointSolve(x1_, x2_, w_, sample.data(), kSampleSize, essential_, &F)) return 0;
+    models->push_back(F);
+    return 1;
+  }
+
+  int Score(const Eigen::Matrix3d& F, double th2, double* score) const {
+    double total = 0.0;
+    int inliers = 0;
+    for (int i = 0; i < n_; ++i) {
+      const double r2 = SampsonErrorSq(F, x1_[i], x2_[i]);
+      const double wi = w_ ? w_[i] : 1.0;
+      if (r2 <= th2) {
+        ++inliers;
+        total += wi * r2;
+      } else {
+        total += wi * th2;
+      }
+    }
+    *score = total;
+    return inliers;
+  }
+
+  bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
+    Eigen::Matrix3d cur;
+    if (!EightPointSolve(x1_, x2_, w_, inliers.data(), static_cast<int>(inliers.size()), essential_, &cur))
+      return false;
+    // Sampson reweighting: dividing each row by sqrt(den) turns the algebraic
+    // residual into the first-order geometric one. Skipped when the linear
+    // fit is already exact to rounding (nothing to reweight).
+    scratch_.resize(static_cast<size_t>(n_));
+    for (int pass = 0; pass < kSampsonPasses; ++pass) {
+      bool ok = true;
+      double max_r2 = 0.0;
+      for (int i : inliers) {
+        double num, den;
+        SampsonParts(cur, x1_[i], x2_[i], &num, &den);
+        const double wi = w_ ? w_[i] : 1.0;
+        if (!(den > 0) || !std::isfinite(den)) {
+          ok = false;
+          break;
+        }
+        max_r2 = std::max(max_r2, num / den);
+        scratch_[static_cast<size_t>(i)] = wi / std::sqrt(den);
+      }
+      if (!ok || max_r2 <= 1e-24 * scale2_) break;
+      Eigen::Matrix3d next;
+      if (!EightPointSolve(x1_, x2_, scratch_.data(), inliers.data(), static_cast<int>(inliers.size()), essential_,
+                           &next))
+        break;
+      cur = next;
+    }
+    *F = cur;
+    return true;
+  }
+
+  bool IsInlier(const Eigen::Matrix3d& F, int i, double th2) const { return SampsonErrorSq(F, x1_[i], x2_[i]) <= th2; }
+
+ private:
+  const Eigen::Vector2d* x1_;
+  const Eigen::Vector2d* x2_;
+  const double* w_;
+  int n_;
+  bool essential_;
+  double scale2_ = 1.0;
+  mutable std::vector<double> scratch_;
+};
+
+}  // namespace
+
+FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1,
+                                          const std::vector<Eigen::Vector2d>& x2, const RansacOptions& options,
+                                          const std::vector<double>* weights) {
+  CheckSizes(x1, x2, weights, "FundamentalRansac");
+  FundamentalRansacResult result;
+  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()),
+                        false);
+  Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
+  result.stats = Ransac(est, options, &F);
+  if (result.stats.success) result.F = F;
+  return result;
+}
+
+EssentialRansacResult EssentialRansac(const std::vector<Eigen::Vector2d>& x1, const std::vector<Eigen::Vector2d>& x2,
+                                      const RansacOptions& options, const std::vector<double>* weights,
+                                      bool refine_pose) {
+  CheckSizes(x1, x2, weights, "EssentialRansac");
+  EssentialRansacResult result;
+  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), true);
+  Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
+  result.stats = Ransac(est, options, &E);
+  if (!result.stats.success) return result;
+  result.E = E;
+  result.pose_valid = RecoverPoseFromEssential(E, x1, x2, &result.pose, &result.stats.inlier_mask);
+  if (!result.pose_valid || !refine_pose) return result;
+  RelativePoseRefineOptions ropt;
+  ropt.huber_threshold = options.threshold;
+  RelativePose refined = result.pose;
+  const RelativePoseRefineSummary rs = RefineRelativePose(x1, x2, &refined, ropt, &result.stats.inlier_mask, weights);
+  if (!rs.success) return result;
+  const Eigen::Matrix3d Er = EssentialFromPose(refined.R, refined.t);
+  const double th2 = options.threshold * options.threshold;
+  double score = 0.0;
+  const int num_inliers = est.Score(Er, th2, &score);
+  if (num_inliers < EpipolarEstimator::kSampleSize) return result;
+  result.E = Er;
+  for (size_t i = 0; i < x1.size(); ++i) result.stats.inlier_mask[i] = est.IsInlier(Er, static_cast<int>(i), th2);
+  result.stats.num_inliers = num_inliers;
+  result.stats.inlier_ratio = static_cast<double>(num_inliers) / x1.size();
+  result.stats.score = score;
+  refined.num_in_front = CountInFront(refined.R, refined.t, x1, x2, &result.stats.inlier_mask, nullptr);
+  result.pose = refined;
+  return result;
+}
+
+Eigen::Matrix3d ProjectToEssential(const Eigen::Matrix3d& E) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(E, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sv = svd.singularValues();
+  const double s = 0.5 * (sv(0) + sv(1));
+  return svd.matrixU() * Eigen::Vector3d(s, s, 0).asDiagonal() * svd.matrixV().transpose();
+}
+
+void DecomposeEssential(const Eigen::Matrix3d& E, Eigen::Matrix3d R[4], Eigen::Vector3d t[4]) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(E, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d U = svd.matrixU(), V = svd.matrixV();
+  // E = U diag(s, s, 0) V^T; the sign of the third singular vector is free,
+  // so make both proper rotations.
+  if (U.determinant() < 0) U.col(2) = -U.col(2);
+  if (V.determinant() < 0) V.col(2) = -V.col(2);
+  Eigen::Matrix3d W;
+  W << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  const Eigen::Matrix3d Ra = U * W * V.transpose();
+  const Eigen::Matrix3d Rb = U * W.transpose() * V.transpose();
+  const Eigen::Vector3d u3 = U.col(2);
+  R[0] = Ra, t[0] = u3;
+  R[1] = Ra, t[1] = -u3;
+  R[2] = Rb, t[2] = u3;
+  R[3] = Rb, t[3] = -u3;
+}
+
+
+bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen::Vector2d>& x1,
+                              const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
+                              const std::vector<char>* mask) {
+  TRIPOSE_CHECK(x1.size() == x2.size(), "RecoverPoseFromEssential: x1 and x2 must have the same size, got "
+                                            << x1.size() << " and " << x2.size());
+  TRIPOSE_CHECK(mask == nullptr || mask->size() == x1.size(),
+                "RecoverPoseFromEssential: mask must have one entry per correspondence (" << x1.size() << "), got "
+                                                                                          << mask->size());
+  if (!E.allFinite() || !(E.norm() > 0)) return false;
+  Eigen::Matrix3d R[4];
+  Eigen::Vector3d t[4];
+  DecomposeEssential(E, R, t);
+  int count[4];
+  count[0] = CountInFront(R[0], t[0], x1, x2, mask, &count[1]);  // t[1] = -t[0]
+  count[2] = CountInFront(R[2], t[2], x1, x2, mask, &count[3]);
+  int best = 0;
+  for (int s = 1; s < 4; ++s)
+    if (count[s] > count[best]) best = s;
+  if (count[best] == 0) return false;
+  pose->R = R[best];
+  pose->t = t[best];
+  pose->num_in_front = count[best];
+  return true;
+}
+
+// ---------------------------------------------------------------- refinement
+
+void RelativePoseRefineOptions::Check() const {
+  TRIPOSE_CHECK(max_iterations >= 0, "RelativePoseRefineOptions.max_iterations: expected >= 0, got " << max_iterations);
+  TRIPOSE_CHECK(std::isfinite(huber_threshold) && huber_threshold >= 0,
+                "RelativePoseRefineOptions.huber_threshold: expected >= 0, got " << huber_threshold);
+}
+
+std::string RelativePoseRefineSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "relative pose refinement " << (success ? "success" : "FAILED") << ": " << num_residuals << " residuals, "
+     << iterations << " iterations, cost " << initial_cost << " -> " << final_cost;
+  return os.str();
+}
+
+namespace {
+
+Eigen::Matrix3d SkewOf(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d S;
+  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return S;
+}
+
+struct PoseProblem {
+  const std::vector<Eigen::Vector2d>& x1;
+  const std::vector<Eigen::Vector2d>& x2;
+  const std::vector<int>& idx;
+  const std::vector<double>* weights;
+  double huber;
+
+  double Rho(double r2) const {  // 0.5 rho(r^2); Huber: linear beyond the threshold
+    if (huber <= 0 || r2 <= huber * huber) return 0.5 * r2;
+    return huber * std::sqrt(r2) - 0.5 * huber * huber;
+  }
+  double RhoWeight(double r2) const {  // IRLS weight rho'(r^2)
+    if (huber <= 0 || r2 <= huber * huber) return 1.0;
+    return huber / std::sqrt(r2);
+  }
+  double Cost(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) const {
+    const Eigen::Matrix3d E = EssentialFromPose(R, t);
+    double c = 0.0;
+    for (int i : idx) {
+      double num, den;
+      SampsonParts(E, x1[i], x2[i], &num, &den);
+      if (!(den > 0)) continue;
+      c += (weights ? (*weights)[i] : 1.0) * Rho(num / den);
+    }
+    return c;
+  }
+};
+
+}  // namespace
+
+RelativePoseRefineSummary RefineRelativePose(const std::vector<Eigen::Vector2d>& x1,
+                                             const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
+                                             const RelativePoseRefineOptions& options, const std::vector<char>* mask,
+                                             const std::vector<double>* weights) {
+  options.Check();
+  CheckSizes(x1, x2, weights, "RefineRelativePose");
+  TRIPOSE_CHECK(mask == nullptr || mask->size() == x1.size(),
+                "RefineRelativePose: mask must have one entry per correspondence (" << x1.size() << "), got "
+                                                                                    << mask->size());
+  RelativePoseRefineSummary summary;
+  std::vector<int> idx;
+  idx.reserve(x1.size());
+  for (size_t i = 0; i < x1.size(); ++i) {
+    if (mask && !(*mask)[i]) continue;
+    if (!Finite2(x1[i]) || !Finite2(x2[i])) continue;
+    const double w = weights ? (*weights)[i] : 1.0;
+    if (!(w > 0) || !std::isfinite(w)) continue;
+    idx.push_back(static_cast<int>(i));
+  }
+  summary.num_residuals = static_cast<int>(idx.size());
+  if (summary.num_residuals < 5 || !pose->R.allFinite() || !pose->t.allFinite() || !(pose->t.norm() > 0))
+    return summary;
+  Eigen::Matrix3d R = pose->R;
+  Eigen::Vector3d t = pose->t.normalized();
+  const PoseProblem problem{x1, x2, idx, weights, options.huber_threshold};
+  double cost = problem.Cost(R, t);
+  summary.initial_cost = summary.final_cost = cost;
+  if (!std::isfinite(cost)) return summary;
+
+  double lambda = 1e-4;
+  const Eigen::Matrix3d P = Eigen::Vector3d(1, 1, 0).asDiagonal();
+  for (int it = 0; it < options.max_iterations; ++it) {
+    summary.iterations = it + 1;
+    // dE/dp for p = (w (right rotation increment), beta (tangent of t)).
+    const Eigen::Vector3d b1 = t.unitOrthogonal(), b2 = t.cross(b1);
+    const Eigen::Matrix3d E = EssentialFromPose(R, t);
+    Eigen::Matrix3d dE[5];
+    const Eigen::Matrix3d tx = SkewOf(t);
+    for (int k = 0; k < 3; ++k) dE[k] = tx * R * SkewOf(Eigen::Vector3d::Unit(k));
+    dE[3] = SkewOf(b1) * R;
+    dE[4] = SkewOf(b2) * R;
+    Eigen::Matrix<double, 5, 5> H = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
+    for (int i : idx) {
+      const Eigen::Vector3d h1(x1[i].x(), x1[i].y(), 1.0), h2(x2[i].x(), x2[i].y(), 1.0);
+      const Eigen::Vector3d a = E * h1, b = E.transpose() * h2;
+      const double e = h2.dot(a);
+      const double D = a.x() * a.x() + a.y() * a.y() + b.x() * b.x() + b.y() * b.y();
+      if (!(D > 0)) continue;
+      const double sD = std::sqrt(D);
+      const double r = e / sD;
+      const Eigen::Vector3d Pa = P * a, Pb = P * b;
+      Eigen::Matrix<double, 5, 1> J;
+      for (int k = 0; k < 5; ++k) {
+        // d r = (h2^T dE h1) / sqrt(D) - e / (2 D^1.5) (2 Pa^T dE h1 + 2 h2^T dE Pb)
+        const Eigen::Vector3d m1 = dE[k] * h1;
+        const double de = h2.dot(m1);
+        const double dD = 2.0 * (Pa.dot(m1) + h2.dot(dE[k] * Pb));
+        J(k) = de / sD - 0.5 * e * dD / (D * sD);
+      }
+      const double w = (weights ? (*weights)[i] : 1.0) * problem.RhoWeight(r * r);
+      H.noalias() += w * J * J.transpose();
+      g.noalias() += w * r * J;
+    }
+    bool accepted = false;
+    while (lambda < 1e12) {
+      Eigen::Matrix<double, 5, 5> A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12 * H.diagonal().maxCoeff());
+      const Eigen::Matrix<double, 5, 1> delta = -A.ldlt().solve(g);
+      if (!delta.allFinite()) {
+        lambda *= 10;
+        continue;
+      }
+      const Eigen::Vector3d w(delta(0), delta(1), delta(2));
+      const double angle = w.norm();
+      Eigen::Matrix3d dR = Eigen::Matrix3d::Identity();
+      if (angle > 0) dR = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+      const Eigen::Matrix3d Rn = R * dR;
+      const Eigen::Vector3d tn = (t + delta(3) * b1 + delta(4) * b2).normalized();
+      const double cn = problem.Cost(Rn, tn);
+      if (cn <= cost) {
+        const bool converged = cost - cn <= 1e-14 * cost || delta.norm() < 1e-14;
+        R = Rn;
+        t = tn;
+        cost = cn;
+        lambda = std::max(1e-10, lambda * 0.3);
+        accepted = !converged;
+        break;
+      }
+      lambda *= 10;
+    }
+    if (!accepted) break;
+  }
+  summary.final_cost = cost;
+  if (!R.allFinite() || !t.allFinite()) return summary;
+  pose->R = R;
+  pose->t = t;
+  pose->num_in_front = CountInFront(R, t, x1, x2, mask, nullptr);
+  summary.success = true;
+  return summary;
+}
+
+}  // namespace tripose

@@ -1,0 +1,285 @@
+#include "tripose/geometry/epipolar.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "tripose/core/error.h"
+#include "tripose/geometry/rotation.h"
+#include "tripose/geometry/test_scene.h"
+
+namespace tripose {
+namespace {
+
+using testing_scene::RandomPoints;
+using testing_scene::RingRig;
+
+struct TwoViews {
+  Camera c1, c2;
+  Eigen::Matrix3d R;  // cam2_from_cam1
+  Eigen::Vector3d t;
+  std::vector<Eigen::Vector3d> X;
+  std::vector<Eigen::Vector2d> px1, px2, n1, n2;
+};
+
+// Two cameras of a 4-camera ring (adjacent: ~90 degrees apart), n points.
+TwoViews MakeTwoViews(int n, double noise_px, uint64_t seed, int second = 1) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  const auto rig = RingRig(4);
+  TwoViews v;
+  v.c1 = rig[0];
+  v.c2 = rig[second];
+  v.R = v.c2.cam_from_world_R * v.c1.cam_from_world_R.transpose();
+  v.t = v.c2.cam_from_world_t - v.R * v.c1.cam_from_world_t;
+  v.X = RandomPoints(n, &rng);
+  for (const auto& X : v.X) {
+    Eigen::Vector2d p1 = v.c1.Project(X), p2 = v.c2.Project(X);
+    if (noise_px > 0) {
+      p1 += Eigen::Vector2d(noise(rng), noise(rng));
+      p2 += Eigen::Vector2d(noise(rng), noise(rng));
+    }
+    v.px1.push_back(p1);
+    v.px2.push_back(p2);
+    v.n1.push_back(v.c1.PixelToNormalized(p1));
+    v.n2.push_back(v.c2.PixelToNormalized(p2));
+  }
+  return v;
+}
+
+Eigen::Matrix3d TrueF(const TwoViews& v) {
+  const Eigen::Matrix3d E = EssentialFromPose(v.R, v.t);
+  Eigen::Matrix3d F = v.c2.K.inverse().transpose() * E * v.c1.K.inverse();
+  return F / F.norm();
+}
+
+double SignedDistanceUpToScale(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
+  const Eigen::Matrix3d a = A / A.norm(), b = B / B.norm();
+  return std::min((a - b).norm(), (a + b).norm());
+}
+
+TEST(Epipolar, EightPointRecoversFOnExactData) {
+  const TwoViews v = MakeTwoViews(40, 0.0, 1);
+  Eigen::Matrix3d F;
+  ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &F));
+  for (size_t i = 0; i < v.px1.size(); ++i) {
+    const double algebraic = v.px2[i].homogeneous().dot(F * v.px1[i].homogeneous());
+    EXPECT_LT(std::abs(algebraic), 1e-10);
+    EXPECT_LT(std::sqrt(SampsonErrorSq(F, v.px1[i], v.px2[i])), 1e-8);  // pixels
+  }
+  EXPECT_LT(SignedDistanceUpToScale(F, TrueF(v)), 1e-9);
+  EXPECT_NEAR(F.norm(), 1.0, 1e-12);
+  EXPECT_LT(std::abs(F.determinant()), 1e-14);  // rank 2
+}
+
+TEST(Epipolar, EightPointMinimalSampleIsExact) {
+  const TwoViews v = MakeTwoViews(8, 0.0, 2);
+  Eigen::Matrix3d F;
+  ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &F));
+  EXPECT_LT(SignedDistanceUpToScale(F, TrueF(v)), 1e-8);
+}
+
+TEST(Epipolar, PoseFromEssentialThroughDecompositionAndCheirality) {
+  for (int pair : {1, 2, 3}) {
+    const TwoViews v = MakeTwoViews(50, 0.0, 10 + pair, pair);
+    // Through F in pixels: E = K2^T F K1.
+    Eigen::Matrix3d F;
+    ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &F));
+    const Eigen::Matrix3d E = ProjectToEssential(v.c2.K.transpose() * F * v.c1.K);
+    RelativePose pose;
+    ASSERT_TRUE(RecoverPoseFromEssential(E, v.n1, v.n2, &pose));
+    EXPECT_LT(RotationErrorDeg(pose.R, v.R), 1e-6) << "pair 0-" << pair;
+    EXPECT_LT(AngleBetweenDeg(pose.t, v.t), 1e-6);
+    EXPECT_NEAR(pose.t.norm(), 1.0, 1e-12);
+    EXPECT_EQ(pose.num_in_front, 50);
+    // Directly on normalised coordinates.
+    Eigen::Matrix3d E2;
+    ASSERT_TRUE(EightPointEssential(v.n1, v.n2, &E2));
+    RelativePose pose2;
+    ASSERT_TRUE(RecoverPoseFromEssential(E2, v.n1, v.n2, &pose2));
+    EXPECT_LT(RotationErrorDeg(pose2.R, v.R), 1e-6);
+    EXPECT_LT(AngleBetweenDeg(pose2.t, v.t), 1e-6);
+  }
+}
+
+TEST(Epipolar, DecomposeEssentialGivesFourSolutionsOneTrue) {
+  const TwoViews v = MakeTwoViews(10, 0.0, 3);
+  Eigen::Matrix3d R[4];
+  Eigen::Vector3d t[4];
+  DecomposeEssential(EssentialFromPose(v.R, v.t.normalized()), R, t);
+  int matches = 0;
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(R[i].determinant(), 1.0, 1e-12);
+    EXPECT_LT((R[i].transpose() * R[i] - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+    EXPECT_NEAR(t[i].norm(), 1.0, 1e-12);
+    // Every solution reproduces E up to scale.
+    EXPECT_LT(SignedDistanceUpToScale(EssentialFromPose(R[i], t[i]), EssentialFromPose(v.R, v.t)), 1e-12);
+    if (RotationErrorDeg(R[i], v.R) < 1e-8 && AngleBetweenDeg(t[i], v.t) < 1e-8) ++matches;
+  }
+  EXPECT_EQ(matches, 1);
+  // The two rotations differ by 180 degrees about the baseline.
+  EXPECT_NEAR(RotationErrorDeg(R[0], R[2]), 180.0, 1e-6);
+}
+
+TEST(Epipolar, ProjectToEssentialHasEqualSingularValues) {
+  std::mt19937_64 rng(4);
+  Eigen::Matrix3d M = testing_scene::RandomRotation(&rng);
+  M(0, 1) += 0.3;
+  const Eigen::Matrix3d E = ProjectToEssential(M);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(E);
+  EXPECT_NEAR(svd.singularValues()(0), svd.singularValues()(1), 1e-12);
+  EXPECT_LT(svd.singularValues()(2), 1e-12);
+}
+
+TEST(Epipolar, SampsonOfRectifiedPairIsHalfTheSquaredRowOffset) {
+  // F of a pure x translation: x2^T F x1 = v1 - v2; the optimal correction
+  // moves each point by d/2, so the squared geometric error is d^2 / 2.
+  Eigen::Matrix3d F;
+  F << 0, 0, 0, 0, 0, -1, 0, 1, 0;
+  EXPECT_NEAR(SampsonErrorSq(F, {3.0, 2.0}, {-7.0, 5.0}), 9.0 / 2.0, 1e-15);
+  EXPECT_EQ(SampsonErrorSq(F, {3.0, 2.0}, {1.0, 2.0}), 0.0);
+  EXPECT_TRUE(std::isnan(SampsonErrorSq(F, {std::nan(""), 2.0}, {1.0, 2.0})));
+}
+
+TEST(Epipolar, FundamentalRansacWithOutliers) {
+  TwoViews v = MakeTwoViews(300, 0.5, 5);
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> u(0, 1000);
+  std::vector<char> truth(v.px1.size(), 1);
+  for (size_t i = 0; i < v.px1.size(); i += 3) {  // a third are outliers
+    v.px2[i] = Eigen::Vector2d(u(rng), u(rng));
+    truth[i] = 0;
+  }
+  RansacOptions opt;
+  opt.threshold = 2.0;  // pixels
+  opt.seed = 1;
+  const FundamentalRansacResult r = FundamentalRansac(v.px1, v.px2, opt);
+  ASSERT_TRUE(r.stats.success) << r.stats.BriefReport();
+  int true_inliers_found = 0, outliers_accepted = 0;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    if (truth[i] && r.stats.inlier_mask[i]) ++true_inliers_found;
+    if (!truth[i] && r.stats.inlier_mask[i]) ++outliers_accepted;
+  }
+  EXPECT_GE(true_inliers_found, 195);  // of 200
+  EXPECT_LE(outliers_accepted, 3);     // random pairs may fall near their epipolar line
+  const Eigen::Matrix3d E = ProjectToEssential(v.c2.K.transpose() * r.F * v.c1.K);
+  RelativePose pose;
+  ASSERT_TRUE(RecoverPoseFromEssential(E, v.n1, v.n2, &pose, &r.stats.inlier_mask));
+  EXPECT_LT(RotationErrorDeg(pose.R, v.R), 0.3);
+  EXPECT_LT(AngleBetweenDeg(pose.t, v.t), 1.0);
+}
+
+TEST(Epipolar, EssentialRansacPooledAndWeighted) {
+  // Pooled: 3000 correspondences of two facing cameras, 1 px noise, 10%
+  // gross outliers given a low confidence.
+  TwoViews v = MakeTwoViews(3000, 1.0, 6, 2);
+  std::mt19937_64 rng(98);
+  std::uniform_real_distribution<double> u(-0.15, 0.15);
+  std::vector<double> w(v.n1.size(), 0.9);
+  std::vector<char> truth(v.n1.size(), 1);
+  for (size_t i = 0; i < v.n1.size(); i += 10) {
+    v.n2[i] = Eigen::Vector2d(u(rng), u(rng));
+    w[i] = 0.3;
+    truth[i] = 0;
+  }
+  RansacOptions opt;
+  opt.threshold = 3.0 / (v.c1.MeanFocal() + v.c2.MeanFocal());  // the paper's threshold, normalised
+  opt.seed = 3;
+  const EssentialRansacResult plain = EssentialRansac(v.n1, v.n2, opt, &w, /*refine_pose=*/false);
+  const EssentialRansacResult r = EssentialRansac(v.n1, v.n2, opt, &w);
+  ASSERT_TRUE(r.stats.success && r.pose_valid) << r.stats.BriefReport();
+  ASSERT_TRUE(plain.stats.success && plain.pose_valid) << plain.stats.BriefReport();
+  int outliers_in = 0;
+  for (size_t i = 0; i < truth.size(); ++i) outliers_in += !truth[i] && r.stats.inlier_mask[i];
+  EXPECT_LT(outliers_in, 10);  // of 300
+  EXPECT_GT(r.stats.inlier_ratio, 0.7);
+  const double rot = RotationErrorDeg(r.pose.R, v.R), rot_plain = RotationErrorDeg(plain.pose.R, v.R);
+  EXPECT_LT(rot, 0.05);
+  EXPECT_LT(AngleBetweenDeg(r.pose.t, v.t), 0.05);
+  EXPECT_LT(rot, rot_plain);  // the 5-dof refinement helps
+  EXPECT_GT(r.pose.num_in_front, 2000);
+}
+
+TEST(Epipolar, RefineRelativePose) {
+  const TwoViews v = MakeTwoViews(500, 0.0, 12, 1);
+  // Exact data from a perturbed start converges to the truth.
+  RelativePose pose;
+  pose.R = v.R * AngleAxisToRotation({0.01, -0.02, 0.015});
+  pose.t = (v.t.normalized() + Eigen::Vector3d(0.02, 0.01, -0.03)).normalized();
+  const RelativePoseRefineSummary s = RefineRelativePose(v.n1, v.n2, &pose);
+  ASSERT_TRUE(s.success) << s.BriefReport();
+  EXPECT_LT(RotationErrorDeg(pose.R, v.R), 1e-6) << s.BriefReport();
+  EXPECT_LT(AngleBetweenDeg(pose.t, v.t), 1e-6);
+  EXPECT_LT(s.final_cost, 1e-20);
+  EXPECT_GT(s.initial_cost, 1e-8);
+  EXPECT_EQ(pose.num_in_front, 500);
+  // Too few residuals: no change, no success.
+  RelativePose p2 = pose;
+  std::vector<char> mask(v.n1.size(), 0);
+  mask[0] = mask[1] = mask[2] = 1;
+  EXPECT_FALSE(RefineRelativePose(v.n1, v.n2, &p2, {}, &mask).success);
+  EXPECT_EQ(p2.R, pose.R);
+}
+
+TEST(Epipolar, DegenerateInputIsRejected) {
+  const TwoViews v = MakeTwoViews(20, 0.0, 7);
+  Eigen::Matrix3d F = Eigen::Matrix3d::Constant(42.0);
+  const Eigen::Matrix3d untouched = F;
+  // Fewer than 8 points.
+  std::vector<Eigen::Vector2d> a(v.px1.begin(), v.px1.begin() + 7), b(v.px2.begin(), v.px2.begin() + 7);
+  EXPECT_FALSE(EightPointFundamental(a, b, &F));
+  // NaN.
+  std::vector<Eigen::Vector2d> nan1 = v.px1;
+  nan1[3].x() = std::nan("");
+  EXPECT_FALSE(EightPointFundamental(nan1, v.px2, &F));
+  // All points of image 1 collinear (a 3-dimensional family of F).
+  std::vector<Eigen::Vector2d> line1;
+  for (size_t i = 0; i < v.px1.size(); ++i) line1.emplace_back(10.0 + 17.0 * i, 5.0 + 3.0 * i);
+  EXPECT_FALSE(EightPointFundamental(line1, v.px2, &F));
+  // Coincident points.
+  std::vector<Eigen::Vector2d> same(20, Eigen::Vector2d(500, 500));
+  EXPECT_FALSE(EightPointFundamental(same, v.px2, &F));
+  // Planar scene: points on the plane z = 1 (any [e']x H fits).
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-0.8, 0.8);
+  std::vector<Eigen::Vector2d> p1, p2;
+  for (int i = 0; i < 30; ++i) {
+    const Eigen::Vector3d X(u(rng), u(rng), 1.0);
+    p1.push_back(v.c1.Project(X));
+    p2.push_back(v.c2.Project(X));
+  }
+  EXPECT_FALSE(EightPointFundamental(p1, p2, &F));
+  // Only 7 points with a positive weight.
+  std::vector<double> w(v.px1.size(), 0.0);
+  for (int i = 0; i < 7; ++i) w[i] = 1.0;
+  EXPECT_FALSE(EightPointFundamental(v.px1, v.px2, &F, &w));
+  EXPECT_EQ(F, untouched);
+  // RANSAC on too few points: a normal "no solution", not an exception.
+  const FundamentalRansacResult r = FundamentalRansac(a, b, RansacOptions());
+  EXPECT_FALSE(r.stats.success);
+  const EssentialRansacResult re = EssentialRansac(line1, v.px2, RansacOptions());
+  EXPECT_FALSE(re.stats.success);
+  // Size mismatch is a precondition error with a message.
+  EXPECT_THROW(EightPointFundamental(a, v.px2, &F), Error);
+  RelativePose pose;
+  EXPECT_FALSE(RecoverPoseFromEssential(Eigen::Matrix3d::Constant(std::nan("")), v.n1, v.n2, &pose));
+}
+
+TEST(Epipolar, WeightsDownweightCorruptedPoints) {
+  TwoViews v = MakeTwoViews(60, 0.0, 9);
+  std::vector<double> w(v.px1.size(), 1.0);
+  for (int i = 0; i < 5; ++i) {
+    v.px2[i] += Eigen::Vector2d(40, -30);
+    w[i] = 0.0;  // zero weight: ignored completely
+  }
+  Eigen::Matrix3d F;
+  ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &F, &w));
+  EXPECT_LT(SignedDistanceUpToScale(F, TrueF(v)), 1e-9);
+  Eigen::Matrix3d Fu;
+  ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &Fu));
+  EXPECT_GT(SignedDistanceUpToScale(Fu, TrueF(v)), 1e-4);
+}
+
+}  // namespace
+}  // namespace tripose

@@ -1,0 +1,14 @@
+#include "tripose/io/alphapose.h"
+
+#include "tripose/core/error.h"
+
+namespace tripose {
+
+KeypointTrack ReadAlphaPose(const std::string& path, const KeypointResultsOptions& options) {
+  options.Check();
+  ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path,
+                                         {KeypointFormat::kCoco17, KeypointFormat::kHalpe26}, options.format);
+  return SelectMainPerson(r.frames, r.format, options.select, path);
+}
+
+}  // namespace tripose

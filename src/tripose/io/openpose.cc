@@ -1,0 +1,157 @@
+#include "tripose/io/openpose.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <initializer_list>
+#include <numeric>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/json.h"
+
+namespace tripose {
+
+namespace {
+
+constexpr int kOpenPoseKeypoints = 25;
+constexpr double kBody25ResidualThreshold = 0.1;
+
+std::string LowerExtension(const std::filesystem::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e;
+}
+
+}  // namespace
+
+void OpenPoseOptions::Check() const {
+  TRIPOSE_CHECK(format == "auto" || format == "body25" || format == "body25b",
+                "openpose: --format must be auto, body25 or body25b, got '" << format << "'");
+  select.Check();
+}
+
+std::vector<PersonDetection> ParseOpenPoseJson(const std::string& text, const std::string& name) {
+  const Json j = ParseJson(text, name);
+  TRIPOSE_CHECK(j.is_object(), name << ": expected an OpenPose JSON object with a 'people' list");
+  const Json& people = RequireField(j, "people", name);
+  TRIPOSE_CHECK(people.is_array(), name << ": field 'people' must be a list");
+  std::vector<PersonDetection> out;
+  for (size_t p = 0; p < people.size(); ++p) {
+    const Json& person = people[p];
+    TRIPOSE_CHECK(person.is_object(), name << ": people[" << p << "] must be an object");
+    auto it = person.find("pose_keypoints_2d");
+    if (it == person.end() || it->is_null()) continue;
+    TRIPOSE_CHECK(it->is_array(), name << ": people[" << p << "].pose_keypoints_2d must be a list of numbers");
+    if (it->empty()) continue;
+    TRIPOSE_CHECK(it->size() == 3 * kOpenPoseKeypoints,
+                  name << ": people[" << p << "].pose_keypoints_2d has " << it->size()
+                       << " numbers, expected 75 (25 keypoints x (x, y, confidence): BODY_25 or BODY_25B)");
+    PersonDetection d;
+    d.kp.resize(it->size());
+    for (size_t i = 0; i < it->size(); ++i) {
+      const Json& v = (*it)[i];
+      TRIPOSE_CHECK(v.is_number(), name << ": people[" << p << "].pose_keypoints_2d[" << i << "] is not a number");
+      const double x = v.get<double>();
+      TRIPOSE_CHECK(std::isfinite(x) && std::abs(x) < 1e9,
+                    name << ": people[" << p << "].pose_keypoints_2d[" << i << "] is not a finite number below 1e9");
+      d.kp[i] = static_cast<float>(x);
+    }
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, int64_t>> ListOpenPoseFiles(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  TRIPOSE_CHECK(fs::is_directory(dir, ec), dir << ": not a folder of OpenPose JSON files");
+  std::vector<std::string> names;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    if (LowerExtension(it->path()) != ".json") continue;
+    names.push_back(it->path().filename().string());
+  }
+  TRIPOSE_CHECK(!ec, dir << ": cannot list the folder (" << ec.message() << ")");
+  TRIPOSE_CHECK(!names.empty(), dir << ": no .json files in the folder");
+  std::sort(names.begin(), names.end());
+  std::vector<std::string> stems;
+  for (const std::string& n : names) stems.push_back(n.substr(0, n.size() - 5));
+  const std::vector<int64_t> numbers = FrameNumbersFromNames(stems, dir);
+  std::vector<size_t> order(names.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return numbers[a] < numbers[b]; });
+  std::vector<std::pair<std::string, int64_t>> out;
+  for (size_t i : order) out.emplace_back(JoinPath(dir, names[i]), numbers[i]);
+  return out;
+}
+
+OpenPoseFormatGuess DetectOpenPoseFormat(const std::vector<DetectionFrame>& frames, const std::string& where) {
+  // Test 1 (feet): log of (|k11-k24| + |k14-k21|) / (|k16-k24| + |k15-k21|):
+  // BODY_25's ankles (11, 14) or BODY_25B's ankles (16, 15) next to the heels.
+  // Test 2 (midpoints), when no person has those six keypoints: each of
+  // |k1 - mid(k2,k5)| and |k8 - mid(k9,k12)| over the box diagonal.
+  std::vector<double> feet, midpoints;
+  for (const DetectionFrame& f : frames)
+    for (const PersonDetection& p : f.people) {
+      if (static_cast<int>(p.kp.size()) != 3 * kOpenPoseKeypoints) continue;
+      const float* k = p.kp.data();
+      auto present = [k](std::initializer_list<int> ids) {
+        for (int i : ids)
+          if (!KeypointPresent(k, i)) return false;
+        return true;
+      };
+      auto dist = [k](int a, int b) { return std::hypot(k[3 * a] - k[3 * b], k[3 * a + 1] - k[3 * b + 1]); };
+      if (present({11, 14, 15, 16, 21, 24})) {
+        const double num = dist(11, 24) + dist(14, 21), den = dist(16, 24) + dist(15, 21);
+        if (num > 0 && den > 0) feet.push_back(std::log(num / den));
+      }
+      const Box box = PersonBox(p.kp);
+      const double diag = std::hypot(box.x1 - box.x0, box.y1 - box.y0);
+      if (diag <= 0) continue;
+      auto off_mid = [k](int m, int a, int b) {
+        return std::hypot(k[3 * m] - 0.5 * (k[3 * a] + k[3 * b]), k[3 * m + 1] - 0.5 * (k[3 * a + 1] + k[3 * b + 1]));
+      };
+      if (present({1, 2, 5})) midpoints.push_back(off_mid(1, 2, 5) / diag);
+      if (present({8, 9, 12})) midpoints.push_back(off_mid(8, 9, 12) / diag);
+    }
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  OpenPoseFormatGuess g;
+  if (!feet.empty()) {
+    g.test = "feet";
+    g.people_tested = static_cast<int>(feet.size());
+    g.statistic = median(feet);
+    g.format = g.statistic < 0 ? KeypointFormat::kBody25 : KeypointFormat::kBody25B;
+    return g;
+  }
+  TRIPOSE_CHECK(!midpoints.empty(), where << ": cannot tell BODY_25 from BODY_25B (no person has the keypoints "
+                                             "either test needs); pass the format (--format body25|body25b)");
+  g.test = "midpoints";
+  g.people_tested = static_cast<int>(midpoints.size());
+  g.statistic = median(midpoints);
+  g.format = g.statistic < kBody25ResidualThreshold ? KeypointFormat::kBody25 : KeypointFormat::kBody25B;
+  return g;
+}
+
+KeypointTrack ReadOpenPose(const std::string& dir, const OpenPoseOptions& options) {
+  options.Check();
+  std::vector<DetectionFrame> frames;
+  for (const auto& [path, number] : ListOpenPoseFiles(dir)) {
+    DetectionFrame f;
+    f.frame_number = number;
+    f.people = ParseOpenPoseJson(ReadFile(path), path);
+    frames.push_back(std::move(f));
+  }
+  KeypointFormat format = KeypointFormat::kBody25B;
+  if (options.format == "auto") {
+    format = DetectOpenPoseFormat(frames, dir).format;
+  } else {
+    format = KeypointFormatFromName(options.format, dir);
+  }
+  return SelectMainPerson(frames, format, options.select, dir);
+}
+
+}  // namespace tripose

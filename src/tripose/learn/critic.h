@@ -1,0 +1,37 @@
+// The GRU motion critic for the up3d mode (WGAN with weight clipping):
+// scores a window of root-relative 3D poses, higher = more like real motion.
+//   h_1..h_T = GRU(pose_1..pose_T)  (gru_layers layers, batch_first)
+//   score    = W h_T + b            (the last hidden state of the top layer)
+// Losses in learn/losses.h (WganCriticLoss, WganGeneratorLoss).
+#pragma once
+
+#include <torch/torch.h>
+
+namespace tripose {
+
+struct CriticOptions {
+  TORCH_ARG(int64_t, hidden) = 256;      // GRU hidden size
+  TORCH_ARG(int64_t, gru_layers) = 2;    // stacked GRU layers
+  TORCH_ARG(int64_t, num_joints) = 17;   // joints per pose (3 coordinates each)
+ public:
+  void Check() const;  // throws Error on a value out of range
+};
+
+class CriticImpl : public torch::nn::Module {
+ public:
+  explicit CriticImpl(const CriticOptions& options = {});
+  // poses: (B, T, 17, 3) or (B, T, 51) -> (B) scores.
+  torch::Tensor forward(torch::Tensor poses);
+  // Clamps every parameter to [-c, c] in place (WGAN weight clipping, c > 0).
+  void ClipWeights(double c);
+  const CriticOptions& options() const { return options_; }
+
+  torch::nn::GRU gru{nullptr};
+  torch::nn::Linear out{nullptr};
+
+ private:
+  CriticOptions options_;
+};
+TORCH_MODULE(Critic);
+
+}  // namespace tripose

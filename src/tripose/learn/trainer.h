@@ -1,0 +1,187 @@
+// The trainer of the lifters: every training mode of `tripose train`, the
+// validation metrics, the metrics log and checkpoints that resume exactly.
+//
+// Modes (the loss each step minimises; pred = lifter(window of camera i)):
+//   supervised  w_T * MPJPE(pred, ground truth)                    (baseline)
+//   mv-triang   w_T * L_T(pred, triangulation)
+//   mv-reproj   w_R * L_R(pred, 2D of every view, R_{i->v})
+//   mv          w_T * L_T + w_R * L_R                               (the paper's default)
+//   mv+camnet   mv, with R_{i->v} replaced by dR_{iv} R_{i->v}, dR from the
+//               camera-correction net (learn/camnet.h) on the windows of i and v
+//   up3d        w_R * L_R(pred, camera i's own 2D only) + w_adv * WGAN generator
+//               loss of a GRU motion critic (learn/critic.h) trained against
+//               unpaired 3D motion (UnpairedPoses): n_critic SGD critic steps
+//               per lifter step, critic weights clipped to [-clip, clip].
+// Losses are learn/losses.h's. Optimiser: Adam (lr, betas 0.9/0.999) for the
+// lifter (and the camera net), the lr multiplied by lr_decay after each epoch.
+//
+// Determinism (CPU): the initial weights come from torch::manual_seed(seed);
+// the data order of epoch e depends only on (seed, e) (learn/dataset.h
+// DataOrder); the unpaired poses of step s only on (seed, s); dropout uses
+// the torch CPU generator, whose state is saved in every checkpoint. With
+// the same thread count two runs give identical losses and weights, and a
+// resumed run continues with exactly the losses of a run never interrupted.
+//
+// Output directory (options.out_dir):
+//   options.json   the resolved options ({"train": ..., "data": ...}), written first
+//   last.pt        the latest checkpoint (every epoch end, every checkpoint_every
+//                  steps, and on a stop request); the previous one is kept as
+//                  last.prev.pt
+//   best.pt        the checkpoint with the lowest validation MPJPE so far
+//   metrics.jsonl  one JSON object per line: {"kind":"step",...} every log_every
+//                  steps and {"kind":"epoch",...} with the validation metrics
+// A checkpoint is a LibTorch archive (torch::save format) holding the model,
+// optimiser state(s), critic / camera net when used, the position (epoch, step
+// in epoch, global step), the best validation score and the torch generator
+// state. It is written to memory, then with WriteFileAtomic (temp + rename).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tripose/core/json.h"
+#include "tripose/core/progress.h"
+#include "tripose/geometry/metrics.h"
+#include "tripose/learn/dataset.h"
+#include "tripose/learn/models.h"
+
+namespace tripose {
+
+enum class TrainMode { kSupervised, kMvTriang, kMvReproj, kMv, kMvCamnet, kUp3d };
+// "supervised", "mv-triang", "mv-reproj", "mv", "mv+camnet", "up3d".
+std::string TrainModeName(TrainMode mode);
+// Throws Error listing the valid names.
+TrainMode ParseTrainMode(const std::string& name);
+bool ModeUsesTriangulation(TrainMode mode);  // L_T: mv-triang, mv, mv+camnet
+bool ModeUsesRotations(TrainMode mode);      // multi-view L_R: mv-reproj, mv, mv+camnet
+bool ModeUsesGroundTruth(TrainMode mode);    // supervised only
+
+struct LossWeights {
+  double triang = 1.0;       // w_T, on L_T (metres) / supervised MPJPE
+  double reproj = 1.0;       // w_R, on L_R (unitless: poses normalised to unit norm)
+  double adversarial = 0.1;  // w_adv, on the WGAN generator loss (up3d)
+};
+
+struct TrainOptions {
+  std::string mode = "mv";         // see TrainMode names
+  LifterSpec model;                // kind gru|tcn|single, window (frames), hidden width
+  int64_t epochs = 10;             // epochs to reach (a resumed run continues up to this)
+  int64_t batch = 256;             // samples per step
+  double lr = 1e-3;                // Adam learning rate
+  double lr_decay = 1.0;           // lr multiplier applied after each epoch, (0, 1]
+  uint64_t seed = 1;               // weights, data order, unpaired sampling
+  int threads = 0;                 // CPU threads (SetComputeThreads); 0: leave LibTorch's default
+  std::string device = "cpu";      // cpu | cuda
+  LossWeights weights;
+  // up3d
+  int64_t n_critic = 5;            // critic steps per lifter step
+  double critic_lr = 1e-3;         // SGD learning rate of the critic
+  double critic_clip = 0.01;       // critic weights clipped to [-clip, clip]
+  int64_t critic_hidden = 128;     // GRU width of the critic
+  int64_t critic_window = 9;       // frames of motion the critic scores (odd)
+  UnpairedPoseOptions unpaired;    // virtual-camera pitch range of the unpaired poses
+  // mv+camnet
+  int64_t camnet_hidden = 0;       // GRU/FC width of the camera net; 0: the lifter's hidden
+  // Loop control
+  int64_t max_steps_per_epoch = 0; // 0: a full pass over the training samples
+  int64_t checkpoint_every = 0;    // steps between mid-epoch checkpoints; 0: epoch ends only
+  int64_t log_every = 50;          // steps between "step" lines in metrics.jsonl
+  int64_t val_batch = 1024;        // samples per validation forward pass
+  std::string out_dir;             // MODEL_DIR (required)
+  bool resume = false;             // continue from the last complete checkpoint in out_dir
+  ProgressOptions progress;        // progress bar on stderr (auto: redraw on a TTY, else every 10%)
+  void Check() const;
+
+  Json ToJson() const;
+  static TrainOptions FromJson(const Json& j, const std::string& where);
+};
+
+struct EpochRecord {
+  int64_t epoch = 0;           // 1-based number of the epoch completed
+  int64_t global_step = 0;     // steps done when it ended
+  double train_loss = 0;       // mean loss over its steps (a resumed epoch counts its earlier steps too)
+  double lr = 0;
+  PoseErrorSummary val;        // NaN / frames 0 without validation data
+  bool best = false;           // the best validation MPJPE so far
+  double seconds = 0;
+};
+
+struct TrainResult {
+  int64_t epochs_completed = 0;
+  int64_t global_step = 0;
+  bool interrupted = false;              // stopped by RequestTrainingStop()
+  bool resumed = false;
+  std::string resumed_from;              // checkpoint path
+  std::vector<double> step_losses;       // the loss of every step run by this call, in order
+  std::vector<EpochRecord> epochs;       // epochs completed by this call
+  double best_val_mpjpe_mm = 0;          // NaN when never validated
+  int64_t best_epoch = 0;
+  std::string val_reference;             // "ground_truth", "triangulation" or "" (no validation)
+  std::string last_checkpoint;           // path of the checkpoint written last
+  std::string BriefReport() const;
+};
+
+struct TrainInputs {
+  const WindowDataset* train = nullptr;     // required
+  const WindowDataset* val = nullptr;       // optional: validation every epoch
+  const UnpairedPoses* unpaired = nullptr;  // up3d: the unpaired motion
+  Json data;                                // data description written to options.json ("data")
+};
+
+struct TrainHooks {
+  // After every optimiser step: the global step (1-based) and its loss.
+  std::function<void(int64_t global_step, double loss)> on_step;
+};
+
+TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const TrainHooks& hooks = {});
+
+// Asynchronous stop request (safe from a signal handler): the trainer checks
+// it between steps, writes a checkpoint and returns with interrupted = true,
+// clearing the request (it is consumed).
+void RequestTrainingStop();
+bool TrainingStopRequested();
+void ClearTrainingStop();
+// Installs SIGINT/SIGTERM handlers that call RequestTrainingStop(); a second
+// signal restores the default action (so a third Ctrl-C kills at once).
+void InstallTrainingStopSignalHandlers();
+
+// Checkpoints -----------------------------------------------------------------
+
+struct CheckpointInfo {
+  std::string path;
+  int64_t epoch = 0;           // epochs completed (the next one to run is epoch+1)
+  int64_t step_in_epoch = 0;   // steps of the next epoch already done
+  int64_t global_step = 0;
+  double best_val_mpjpe_mm = 0;
+  int64_t best_epoch = 0;
+  double epoch_loss_sum = 0;   // loss sum and count of the steps of the epoch in progress
+  int64_t epoch_loss_n = 0;
+  Json options;                // the TrainOptions JSON stored inside
+};
+
+// Reads and validates a whole checkpoint (every tensor), without building a
+// model. Throws Error("<path>: not a complete tripose checkpoint ...") on a
+// truncated or corrupt file.
+CheckpointInfo ReadCheckpointInfo(const std::string& path);
+
+// The last complete checkpoint in a model directory: of last.pt,
+// last.prev.pt and best.pt, the loadable one with the highest global step.
+// Unloadable candidates are reported in `skipped` (path: reason). Throws
+// Error when none loads.
+CheckpointInfo FindResumeCheckpoint(const std::string& model_dir, std::vector<std::string>* skipped = nullptr);
+
+// A trained lifter for inference: reads MODEL_DIR/options.json and the
+// checkpoint (`which`: "best" -> best.pt, falling back to last.pt; "last";
+// or a path), puts the model in eval mode.
+struct LoadedLifter {
+  std::shared_ptr<LifterImpl> model;
+  TrainOptions options;
+  CheckpointInfo checkpoint;
+};
+LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which = "best");
+
+}  // namespace tripose

@@ -1,0 +1,463 @@
+#include "tripose/learn/trainer.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <torch/torch.h>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/learn/losses.h"
+#include "tripose/learn/tiny_capture_testing.h"
+
+namespace tripose {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TrainerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = "/tmp/tripose_trainer_test_" + std::to_string(::getpid());
+    fs::remove_all(root_);
+    paths_ = testing::WriteTinyCapture(root_);
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+
+  static WindowDatasetOptions DataOptions(std::vector<std::string> seqs, int64_t window = 9) {
+    WindowDatasetOptions d;
+    d.capture_dir = paths_.capture;
+    d.sequences = std::move(seqs);
+    d.window = window;
+    d.triangulation_dir = paths_.triangulation;
+    d.cameras_file = paths_.cameras;
+    return d;
+  }
+
+  static TrainOptions TinyOptions(const std::string& out, const std::string& mode = "mv") {
+    TrainOptions o;
+    o.mode = mode;
+    o.model.kind = "gru";
+    o.model.window = 9;
+    o.model.hidden = 32;
+    o.model.num_blocks = 1;
+    o.epochs = 2;
+    o.batch = 32;
+    o.seed = 5;
+    o.threads = 1;
+    o.out_dir = JoinPath(root_, out);
+    o.progress.style = ProgressOptions::Style::kSilent;
+    o.log_every = 2;
+    return o;
+  }
+
+  static std::vector<torch::Tensor> Params(const std::string& model_dir, const std::string& which = "last") {
+    LoadedLifter l = LoadLifter(model_dir, which);
+    std::vector<torch::Tensor> p;
+    for (const auto& t : l.model->parameters()) p.push_back(t.detach().clone());
+    for (const auto& t : l.model->buffers()) p.push_back(t.detach().clone());
+    return p;
+  }
+
+  static void ExpectSameParams(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i << " differs";
+  }
+
+  static std::string root_;
+  static testing::TinyCapturePaths paths_;
+};
+
+std::string TrainerTest::root_;
+testing::TinyCapturePaths TrainerTest::paths_;
+
+// ---------------------------------------------------------------------------
+// Dataset
+
+TEST_F(TrainerTest, NormalisationByImageWidthKeepsAspect) {
+  JointArray kp(1);
+  for (int j = 0; j < kNumJoints; ++j) {
+    kp(0, j, 0) = 320;
+    kp(0, j, 1) = 240;
+    kp(0, j, 2) = 1;
+  }
+  kp(0, 1, 0) = 640;
+  kp(0, 1, 1) = 480;
+  kp(0, 2, 0) = 0;
+  kp(0, 2, 1) = 0;
+  kp(0, 3, 2) = 0;  // missing
+  std::vector<float> xy, mask;
+  NormalizeKeypoints(kp, 640, 480, &xy, &mask);
+  EXPECT_FLOAT_EQ(xy[0], 0.f);
+  EXPECT_FLOAT_EQ(xy[1], 0.f);
+  EXPECT_FLOAT_EQ(xy[2], 1.f);
+  EXPECT_FLOAT_EQ(xy[3], 0.75f);  // y scaled by the same 2/w: aspect kept
+  EXPECT_FLOAT_EQ(xy[4], -1.f);
+  EXPECT_FLOAT_EQ(xy[5], -0.75f);
+  EXPECT_FLOAT_EQ(xy[6], 0.f);
+  EXPECT_FLOAT_EQ(mask[3], 0.f);
+  EXPECT_FLOAT_EQ(mask[0], 1.f);
+}
+
+TEST_F(TrainerTest, DatasetBatchShapesPaddingTargetsAndRotations) {
+  WindowDatasetOptions dopt = DataOptions({"s0", "s1"});
+  WindowDataset d(dopt);
+  EXPECT_FALSE(d.has_ground_truth());
+  EXPECT_TRUE(d.has_rotations());
+  EXPECT_EQ(d.num_views(), 3);
+  EXPECT_GT(d.size(), 200);
+  EXPECT_LE(d.size(), 240);
+  // Sample 0 is (s0, cam0, frame 0): the window is edge padded.
+  ASSERT_EQ(d.sample(0).frame, 0);
+  WindowBatch b = d.Batch({0, 5});
+  EXPECT_EQ(b.kp2d.sizes(), (std::vector<int64_t>{2, 9, 17, 2}));
+  EXPECT_EQ(b.views2d.sizes(), (std::vector<int64_t>{2, 3, 17, 2}));
+  EXPECT_EQ(b.rot_i_to_v.sizes(), (std::vector<int64_t>{2, 3, 3, 3}));
+  EXPECT_EQ(b.target3d.sizes(), (std::vector<int64_t>{2, 17, 3}));
+  EXPECT_FALSE(b.gt3d.defined());
+  for (int t = 0; t < 4; ++t) EXPECT_TRUE(torch::equal(b.kp2d[0][t], b.kp2d[0][4])) << "frame " << t;
+  EXPECT_FALSE(torch::equal(b.kp2d[0][5], b.kp2d[0][4]));
+  // The centre frame of the window equals the view's centre-frame 2D.
+  EXPECT_TRUE(torch::equal(b.kp2d[0][4], b.views2d[0][0]));
+  // Root-relative target.
+  EXPECT_NEAR(b.target3d[1][0].abs().sum().item<double>(), 0.0, 1e-9);
+  // Rotations: R_v R_i^T from the rig, identity for v == i.
+  const RigFile rig = ReadCamerasFile(paths_.cameras);
+  const Eigen::Matrix3d R01 = rig.cameras[1].cam_from_world_R * rig.cameras[0].cam_from_world_R.transpose();
+  for (int a = 0; a < 3; ++a)
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(b.rot_i_to_v[0][1][a][c].item<double>(), R01(a, c), 1e-6);
+      EXPECT_NEAR(b.rot_i_to_v[0][0][a][c].item<double>(), a == c ? 1.0 : 0.0, 1e-7);
+    }
+}
+
+TEST_F(TrainerTest, ReprojectionOfTheTrueposeIsSmallWithTheRigRotations) {
+  // Checks the rotation convention end to end: the triangulated pose of
+  // camera i, rotated with R_{i->v}, matches view v's 2D far better than
+  // the same pose with a wrong (transposed) rotation.
+  WindowDatasetOptions dopt = DataOptions({"s0"});
+  dopt.filter = SampleFilter::kValidTarget;
+  dopt.min_valid_joints = 17;
+  WindowDataset d(dopt);
+  std::vector<int64_t> idx;
+  for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
+  WindowBatch b = d.Batch(idx);
+  const double good = ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v, b.view_present, b.views_mask).item<double>();
+  const double wrong =
+      ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v.transpose(2, 3), b.view_present, b.views_mask).item<double>();
+  EXPECT_LT(good, 0.25 * wrong) << "good " << good << " wrong " << wrong;
+  EXPECT_LT(good / 3.0, 0.05);  // per view, unit-normalised poses
+}
+
+TEST_F(TrainerTest, FiltersAndGroundTruthOnlyWhenAsked) {
+  WindowDatasetOptions dopt = DataOptions({"s2"});
+  dopt.load_ground_truth = true;
+  dopt.filter = SampleFilter::kValidGroundTruth;
+  WindowDataset d(dopt);
+  EXPECT_TRUE(d.has_ground_truth());
+  WindowBatch b = d.Batch({0});
+  ASSERT_TRUE(b.gt3d.defined());
+  EXPECT_EQ(b.gt_mask.sum().item<double>(), 17.0);
+  // The triangulation is the truth plus ~5 mm noise per coordinate.
+  const double err = ((b.gt3d - b.target3d) * b.target_mask.unsqueeze(-1)).norm(2, -1).sum().item<double>() /
+                     b.target_mask.sum().item<double>();
+  EXPECT_LT(err, 0.03);
+  float ref[kNumJoints * 3];
+  d.ReferencePose(0, ref);
+  EXPECT_FLOAT_EQ(ref[3], b.gt3d[0][1][0].item<float>());
+
+  WindowDatasetOptions bad = DataOptions({"nope"});
+  try {
+    WindowDataset x(bad);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no sequence 'nope'"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DataOrder, DeterministicPermutationsPerEpoch) {
+  DataOrder a(3, 100), b(3, 100), c(4, 100);
+  const auto e0 = a.Epoch(0);
+  EXPECT_EQ(e0, b.Epoch(0));
+  EXPECT_NE(e0, a.Epoch(1));
+  EXPECT_NE(e0, c.Epoch(0));
+  std::vector<int64_t> sorted = e0;
+  std::sort(sorted.begin(), sorted.end());
+  for (int64_t i = 0; i < 100; ++i) EXPECT_EQ(sorted[i], i);
+}
+
+// ---------------------------------------------------------------------------
+// Training
+
+TEST_F(TrainerTest, TwoRunsAreIdentical) {
+  WindowDataset train(DataOptions({"s0", "s1"}));
+  WindowDatasetOptions vopt = DataOptions({"s2"});
+  vopt.load_ground_truth = true;
+  vopt.filter = SampleFilter::kValidGroundTruth;
+  WindowDataset val(vopt);
+  TrainInputs in{&train, &val, nullptr, Json::object()};
+  TrainResult a = Train(TinyOptions("det_a"), in);
+  TrainResult b = Train(TinyOptions("det_b"), in);
+  ASSERT_EQ(a.step_losses.size(), b.step_losses.size());
+  ASSERT_GT(a.step_losses.size(), 10u);
+  for (size_t i = 0; i < a.step_losses.size(); ++i) EXPECT_EQ(a.step_losses[i], b.step_losses[i]) << "step " << i;
+  ExpectSameParams(Params(JoinPath(root_, "det_a")), Params(JoinPath(root_, "det_b")));
+  EXPECT_EQ(a.val_reference, "ground_truth");
+  EXPECT_TRUE(std::isfinite(a.best_val_mpjpe_mm));
+  EXPECT_GT(a.best_val_mpjpe_mm, 0);
+  // A different seed gives a different run.
+  TrainOptions o = TinyOptions("det_c");
+  o.seed = 6;
+  TrainResult c = Train(o, in);
+  EXPECT_NE(a.step_losses[0], c.step_losses[0]);
+  // The model directory holds what it should.
+  for (const char* f : {"options.json", "last.pt", "best.pt", "metrics.jsonl", "last.prev.pt"})
+    EXPECT_TRUE(PathExists(JoinPath(JoinPath(root_, "det_a"), f))) << f;
+  const Json opts = ReadJsonFile(JoinPath(JoinPath(root_, "det_a"), "options.json"));
+  EXPECT_EQ(opts["train"]["model"]["hidden"], 32);
+  EXPECT_EQ(opts["val_reference"], "ground_truth");
+  std::ifstream metrics(JoinPath(JoinPath(root_, "det_a"), "metrics.jsonl"));
+  int epochs = 0, steps = 0;
+  std::string line;
+  while (std::getline(metrics, line)) {
+    const Json j = Json::parse(line);
+    if (j["kind"] == "epoch") {
+      ++epochs;
+      EXPECT_EQ(j["val"]["reference"], "ground_truth");
+      EXPECT_GT(j["val"]["p_mpjpe_mm"].get<double>(), 0);
+    } else {
+      ++steps;
+    }
+  }
+  EXPECT_EQ(epochs, 2);
+  EXPECT_EQ(steps, static_cast<int>(a.global_step / 2));
+}
+
+TEST_F(TrainerTest, ResumeAtAnEpochBoundaryContinuesExactly) {
+  WindowDataset train(DataOptions({"s0", "s1"}));
+  WindowDataset val(DataOptions({"s2"}));  // validation against the triangulation
+  TrainInputs in{&train, &val, nullptr, Json::object()};
+  TrainResult full = Train(TinyOptions("full"), in);
+  EXPECT_EQ(full.val_reference, "triangulation");
+
+  TrainOptions first = TinyOptions("split");
+  first.epochs = 1;
+  TrainResult one = Train(first, in);
+  EXPECT_EQ(one.epochs_completed, 1);
+  TrainOptions second = TinyOptions("split");
+  second.resume = true;
+  TrainResult two = Train(second, in);
+  EXPECT_TRUE(two.resumed);
+  EXPECT_EQ(two.epochs_completed, 2);
+
+  std::vector<double> joined = one.step_losses;
+  joined.insert(joined.end(), two.step_losses.begin(), two.step_losses.end());
+  ASSERT_EQ(joined.size(), full.step_losses.size());
+  for (size_t i = 0; i < joined.size(); ++i) EXPECT_EQ(joined[i], full.step_losses[i]) << "step " << i;
+  ExpectSameParams(Params(JoinPath(root_, "full")), Params(JoinPath(root_, "split")));
+  EXPECT_EQ(full.best_val_mpjpe_mm, two.best_val_mpjpe_mm);
+  EXPECT_EQ(full.best_epoch, two.best_epoch);
+}
+
+TEST_F(TrainerTest, StopFlagMidEpochWritesALoadableCheckpointAndResumesExactly) {
+  // TCN (dropout draws from the torch generator) and a mid-epoch stop: the
+  // resumed run must continue with the same data order and random state.
+  WindowDataset train(DataOptions({"s0", "s1"}));
+  TrainInputs in{&train, nullptr, nullptr, Json::object()};
+  TrainOptions base = TinyOptions("tcn_full", "mv-triang");
+  base.model.kind = "tcn";
+  base.batch = 24;
+  TrainResult full = Train(base, in);
+
+  TrainOptions a = base;
+  a.out_dir = JoinPath(root_, "tcn_split");
+  TrainHooks hooks;
+  hooks.on_step = [](int64_t step, double) {
+    if (step == 4) RequestTrainingStop();
+  };
+  TrainResult stopped = Train(a, in, hooks);
+  EXPECT_TRUE(stopped.interrupted);
+  EXPECT_EQ(stopped.global_step, 4);
+  EXPECT_FALSE(TrainingStopRequested());  // consumed
+  const CheckpointInfo info = ReadCheckpointInfo(JoinPath(a.out_dir, "last.pt"));
+  EXPECT_EQ(info.global_step, 4);
+  EXPECT_EQ(info.epoch, 0);
+  EXPECT_EQ(info.step_in_epoch, 4);
+  LoadedLifter loaded = LoadLifter(a.out_dir);  // no best.pt: falls back to last.pt
+  EXPECT_EQ(loaded.options.model.kind, "tcn");
+
+  TrainOptions b = a;
+  b.resume = true;
+  TrainResult rest = Train(b, in);
+  std::vector<double> joined = stopped.step_losses;
+  joined.insert(joined.end(), rest.step_losses.begin(), rest.step_losses.end());
+  ASSERT_EQ(joined.size(), full.step_losses.size());
+  for (size_t i = 0; i < joined.size(); ++i) EXPECT_EQ(joined[i], full.step_losses[i]) << "step " << i;
+  ExpectSameParams(Params(base.out_dir), Params(a.out_dir));
+  // The metrics logs match line by line (wall times aside), epoch means included.
+  auto lines = [](const std::string& dir) {
+    std::vector<Json> out;
+    std::ifstream in(JoinPath(dir, "metrics.jsonl"));
+    std::string line;
+    while (std::getline(in, line)) {
+      Json j = Json::parse(line);
+      j.erase("seconds");
+      out.push_back(j);
+    }
+    return out;
+  };
+  const auto la = lines(base.out_dir), lb = lines(a.out_dir);
+  ASSERT_EQ(la.size(), lb.size());
+  ASSERT_GT(la.size(), 2u);
+  for (size_t i = 0; i < la.size(); ++i) EXPECT_EQ(la[i], lb[i]) << "line " << i;
+}
+
+TEST_F(TrainerTest, TruncatedCheckpointIsRejectedAndResumeUsesThePreviousOne) {
+  WindowDataset train(DataOptions({"s0"}));
+  TrainInputs in{&train, nullptr, nullptr, Json::object()};
+  TrainOptions o = TinyOptions("trunc", "mv-triang");
+  o.epochs = 2;
+  Train(o, in);
+  const std::string last = JoinPath(o.out_dir, "last.pt");
+  const std::string bytes = ReadFile(last);
+  ASSERT_GT(bytes.size(), 1000u);
+  for (size_t keep : {bytes.size() / 2, bytes.size() - 10, size_t{0}}) {
+    WriteFileAtomic(last, bytes.substr(0, keep));
+    try {
+      ReadCheckpointInfo(last);
+      FAIL() << "a checkpoint truncated to " << keep << " bytes was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("not a complete tripose checkpoint"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(last), std::string::npos) << e.what();
+    }
+  }
+  WriteFileAtomic(last, bytes.substr(0, bytes.size() / 3));
+  std::vector<std::string> skipped;
+  const CheckpointInfo pick = FindResumeCheckpoint(o.out_dir, &skipped);
+  EXPECT_EQ(pick.path, JoinPath(o.out_dir, "last.prev.pt"));
+  EXPECT_EQ(pick.epoch, 1);
+  EXPECT_EQ(skipped.size(), 1u);
+  // Resuming from it redoes the second epoch.
+  o.resume = true;
+  TrainResult r = Train(o, in);
+  EXPECT_TRUE(r.resumed);
+  EXPECT_EQ(r.resumed_from, pick.path);
+  EXPECT_EQ(r.epochs_completed, 2);
+  EXPECT_EQ(r.epochs.size(), 1u);
+}
+
+TEST_F(TrainerTest, RefusesToOverwriteOrToResumeWithOtherSettings) {
+  WindowDataset train(DataOptions({"s0"}));
+  TrainInputs in{&train, nullptr, nullptr, Json::object()};
+  TrainOptions o = TinyOptions("guard", "mv-triang");
+  o.epochs = 1;
+  Train(o, in);
+  EXPECT_THROW(Train(o, in), Error);  // no --resume
+  TrainOptions other = o;
+  other.resume = true;
+  other.lr = 5e-4;
+  try {
+    Train(other, in);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("lr"), std::string::npos) << e.what();
+  }
+  TrainOptions empty = TinyOptions("guard_empty", "mv-triang");
+  empty.resume = true;
+  EXPECT_THROW(Train(empty, in), Error);  // nothing to resume
+}
+
+TEST_F(TrainerTest, EveryModeTrainsAndMvLearns) {
+  WindowDatasetOptions base = DataOptions({"s0", "s1"});
+  WindowDatasetOptions vopt = DataOptions({"s2"});
+  vopt.load_ground_truth = true;
+  vopt.filter = SampleFilter::kValidGroundTruth;
+  WindowDataset val(vopt);
+  for (const std::string mode : {"supervised", "mv-triang", "mv-reproj", "mv", "mv+camnet", "up3d"}) {
+    SCOPED_TRACE(mode);
+    WindowDatasetOptions dopt = base;
+    if (mode == "supervised") {
+      dopt.load_ground_truth = true;
+      dopt.filter = SampleFilter::kValidGroundTruth;
+    }
+    if (mode == "mv+camnet") dopt.load_view_windows = true;
+    WindowDataset train(dopt);
+    UnpairedPoses unpaired;
+    if (mode == "up3d") unpaired.AddCaptureSequences(train.capture(), {"s2"});
+    TrainInputs in{&train, &val, mode == "up3d" ? &unpaired : nullptr, Json::object()};
+    std::string dir = "mode_" + mode;
+    std::replace(dir.begin(), dir.end(), '+', '_');
+    TrainOptions o = TinyOptions(dir, mode);
+    o.epochs = mode == "mv" ? 6 : 1;
+    o.max_steps_per_epoch = mode == "mv" ? 0 : 3;
+    o.n_critic = 2;
+    o.critic_window = 3;
+    o.critic_hidden = 16;
+    TrainResult r = Train(o, in);
+    ASSERT_FALSE(r.step_losses.empty());
+    for (double l : r.step_losses) EXPECT_TRUE(std::isfinite(l));
+    EXPECT_TRUE(std::isfinite(r.epochs.back().val.mpjpe_mm));
+    if (mode == "mv") {
+      EXPECT_LT(r.epochs.back().train_loss, 0.7 * r.epochs.front().train_loss);
+      EXPECT_LT(r.epochs.back().val.mpjpe_mm, r.epochs.front().val.mpjpe_mm);
+    }
+  }
+}
+
+TEST_F(TrainerTest, ModeRequirementsAreChecked) {
+  WindowDatasetOptions dopt = DataOptions({"s0"});
+  dopt.cameras_file.clear();
+  WindowDataset no_rig(dopt);
+  TrainInputs in{&no_rig, nullptr, nullptr, Json::object()};
+  try {
+    Train(TinyOptions("req_a", "mv"), in);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--cameras"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(Train(TinyOptions("req_b", "supervised"), in), Error);  // no ground truth
+  EXPECT_THROW(Train(TinyOptions("req_c", "up3d"), in), Error);        // no unpaired poses
+  TrainOptions o = TinyOptions("req_d", "mv-triang");
+  o.model.window = 27;  // windows have 9 frames
+  EXPECT_THROW(Train(o, in), Error);
+  o = TinyOptions("req_e", "nonsense");
+  EXPECT_THROW(Train(o, in), Error);
+}
+
+TEST_F(TrainerTest, OptionsRoundTripThroughJson) {
+  TrainOptions o = TinyOptions("rt", "up3d");
+  o.weights.adversarial = 0.25;
+  o.unpaired.pitch_max_deg = 12;
+  o.critic_window = 5;
+  const TrainOptions back = TrainOptions::FromJson(o.ToJson(), "test");
+  EXPECT_EQ(back.ToJson(), o.ToJson());
+  EXPECT_EQ(back.weights.adversarial, 0.25);
+  EXPECT_EQ(back.critic_window, 5);
+}
+
+TEST(UnpairedPoses, SamplesRootRelativeRunsInAVirtualCamera) {
+  UnpairedPoses u;
+  JointArray m = testing::TinyMotion(20, 3);
+  for (int k = 0; k < 3; ++k) m(10, 5, k) = NAN;  // splits the motion into runs of 10 and 9
+  u.AddWorldMotion(m);
+  EXPECT_EQ(u.frames(), 19);
+  SplitMix64 rng(1);
+  torch::Tensor s = u.Sample(8, 5, &rng, {});
+  EXPECT_EQ(s.sizes(), (std::vector<int64_t>{8, 5, 17, 3}));
+  EXPECT_NEAR(s.select(2, 0).abs().max().item<double>(), 0.0, 1e-7);
+  // Rotations keep bone lengths; the head is above the hip (-y in the camera).
+  const double thigh = (s.select(2, kRKnee) - s.select(2, kRHip)).norm(2, -1).mean().item<double>();
+  EXPECT_NEAR(thigh, 0.44, 0.08);
+  EXPECT_LT(s.select(2, kHead).select(-1, 1).max().item<double>(), 0.0);
+  EXPECT_THROW(u.Sample(1, 11, &rng, {}), Error);  // no run of 11 complete frames
+  SplitMix64 r1(9), r2(9);
+  EXPECT_TRUE(torch::equal(u.Sample(4, 3, &r1, {}), u.Sample(4, 3, &r2, {})));
+}
+
+}  // namespace
+}  // namespace tripose

@@ -1,0 +1,132 @@
+#include "tripose/pipeline/bench.h"
+
+#include <chrono>
+
+#include <nlohmann/json.hpp>
+
+#include "tripose/core/error.h"
+
+#ifdef TRIPOSE_HAVE_TORCH
+#include <c10/core/InferenceMode.h>
+#include <torch/torch.h>
+#include <torch/version.h>
+
+#include "tripose/learn/losses.h"
+#include "tripose/learn/models.h"
+#include "tripose/learn/threading.h"
+#endif
+
+namespace tripose {
+
+void BenchLifterOptions::Check() const {
+  TRIPOSE_CHECK(model == "gru" || model == "tcn" || model == "single",
+                "bench lifter --model: expected gru, tcn or single, got '" << model << "'");
+  TRIPOSE_CHECK(hidden >= 1, "bench lifter --hidden: expected >= 1, got " << hidden);
+  TRIPOSE_CHECK(window >= 1, "bench lifter --window: expected >= 1, got " << window);
+  TRIPOSE_CHECK(batch >= 1, "bench lifter --batch: expected >= 1, got " << batch);
+  TRIPOSE_CHECK(threads >= 1, "bench lifter --threads: expected >= 1, got " << threads);
+  TRIPOSE_CHECK(warmup >= 0, "bench lifter --warmup: expected >= 0, got " << warmup);
+  TRIPOSE_CHECK(iters >= 1, "bench lifter --iters: expected >= 1, got " << iters);
+  TRIPOSE_CHECK(infer_iters >= 1, "bench lifter --infer-iters: expected >= 1, got " << infer_iters);
+}
+
+std::string BenchLifterResult::ToJson() const {
+  nlohmann::ordered_json j;
+  j["train_samples_per_s"] = train_samples_per_s;
+  j["infer_samples_per_s"] = infer_samples_per_s;
+  j["model"] = options.model;
+  j["hidden"] = options.hidden;
+  j["fc_width"] = fc_width;
+  j["window"] = options.window;
+  j["batch"] = options.batch;
+  j["threads"] = options.threads;
+  j["parameters"] = parameters;
+  j["train_steps"] = options.iters;
+  j["infer_batches"] = options.infer_iters;
+  j["warmup"] = options.warmup;
+  j["train_seconds"] = train_seconds;
+  j["infer_seconds"] = infer_seconds;
+  j["first_loss"] = first_loss;
+  j["last_loss"] = last_loss;
+  j["blas"] = blas;
+  j["path"] = options.reference ? "reference" : "fused";
+  j["torch"] = torch_version;
+  return j.dump();
+}
+
+#ifdef TRIPOSE_HAVE_TORCH
+
+BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
+  options.Check();
+  using Clock = std::chrono::steady_clock;
+  SetComputeThreads(options.threads);
+  torch::manual_seed(options.seed);
+  LifterSpec spec;
+  spec.kind = options.model;
+  spec.window = options.window;
+  spec.hidden = options.hidden;
+  std::shared_ptr<LifterImpl> net = MakeLifter(spec);
+  const int64_t T = net->window();  // 1 for "single"
+  BenchLifterResult r;
+  r.options = options;
+  r.options.window = T;
+  r.fc_width = options.model == "tcn" ? 0 : ResolveGruOptions(spec).fc_width();
+  r.parameters = CountParameters(*net);
+  r.blas = BlasDescription();
+  r.torch_version = TORCH_VERSION;
+
+  auto* gru = dynamic_cast<GruLifterImpl*>(net.get());
+  auto forward = [&](const torch::Tensor& in) {
+    return options.reference && gru ? gru->ForwardReference(in) : net->forward(in);
+  };
+  const torch::Tensor x = torch::randn({options.batch, T, 17, 2});
+  const torch::Tensor target = 0.3 * torch::randn({options.batch, 17, 3});
+
+  // Training.
+  net->train();
+  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(1e-3));
+  auto step = [&]() {
+    opt.zero_grad();
+    torch::Tensor loss = TriangulationLoss(forward(x), target);
+    loss.backward();
+    opt.step();
+    return loss.item<double>();
+  };
+  bool first = true;
+  for (int i = 0; i < options.warmup; ++i) {
+    const double l = step();
+    if (first) r.first_loss = l, first = false;
+  }
+  auto t0 = Clock::now();
+  for (int i = 0; i < options.iters; ++i) {
+    r.last_loss = step();
+    if (first) r.first_loss = r.last_loss, first = false;
+  }
+  r.train_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+
+  // Inference.
+  net->eval();
+  {
+    c10::InferenceMode guard;
+    torch::Tensor y;
+    for (int i = 0; i < options.warmup; ++i) y = forward(x);
+    t0 = Clock::now();
+    for (int i = 0; i < options.infer_iters; ++i) y = forward(x);
+    r.infer_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    TRIPOSE_CHECK(y.size(0) == options.batch, "bench lifter: unexpected output " << y.sizes());
+  }
+  r.train_samples_per_s = static_cast<double>(options.batch) * options.iters / r.train_seconds;
+  r.infer_samples_per_s = static_cast<double>(options.batch) * options.infer_iters / r.infer_seconds;
+  return r;
+}
+
+#else
+
+BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
+  options.Check();
+  TRIPOSE_FAIL("bench lifter: this tripose was built without LibTorch (TRIPOSE_WITH_TORCH=OFF)");
+}
+
+#endif
+
+}  // namespace tripose

@@ -1,0 +1,41 @@
+// `tripose calibrate CAPTURE --out CAMERAS.json [--method paper|default]`:
+// self-calibrates a rig from the capture's 2D keypoints, confidences and
+// intrinsics (never its ground truth) and writes a tripose-cameras file
+// (io/cameras_file.h) whose world is camera 0 and whose translations are in
+// metres (scale from the bone-length prior). The method itself lives in
+// calib/self_calibration.h; this is the file-level job around it.
+#pragma once
+
+#include <string>
+
+#include "tripose/calib/self_calibration.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/io/capture.h"
+
+namespace tripose {
+
+struct CalibrateOptions {
+  std::string capture_dir;        // capture directory (capture.json)
+  std::string out_path;           // CAMERAS.json to write; empty: do not write
+  SelfCalibrationOptions calib;   // method, pooling, RANSAC, BA, scale, threads
+  bool progress = true;           // progress lines on stderr for long jobs
+  void Check() const;             // throws Error on a bad value
+};
+
+struct CalibrateResult {
+  RigFile rig;                    // cameras with extrinsics, scale source and summary
+  SelfCalibrationResult calib;    // the full numerical outcome
+};
+
+// Loads every sequence's keypoints of `capture` into the calibration layer's
+// input (one JointArray per camera and sequence, in capture order).
+std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture);
+
+// The rig file for a calibration result (summary included).
+RigFile RigFileFromCalibration(const SelfCalibrationResult& result);
+
+// Reads the capture, calibrates, writes out_path (atomically) when set, and
+// prints a one-paragraph report to stderr when options.progress.
+CalibrateResult RunCalibrateImpl(const CalibrateOptions& options);
+
+}  // namespace tripose

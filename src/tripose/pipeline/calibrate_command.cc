@@ -1,0 +1,32 @@
+#include "tripose/pipeline/calibrate.h"
+#include "tripose/pipeline/calibration_flags.h"
+#include "tripose/pipeline/command.h"
+
+namespace tripose {
+namespace {
+
+int RunCalibrate(int argc, char** argv) {
+  CLI::App app{"Self-calibrate a static camera rig from the capture's 2D keypoints, confidences and intrinsics "
+               "(never its ground truth). Writes a tripose-cameras file: world = camera 0, R cam_from_world, t in "
+               "metres (scale from a bone-length prior), and a summary (reprojection px median/p90, inliers and "
+               "rotation per pair, bundle adjustment, timing).",
+               "calibrate"};
+  CalibrateOptions o;
+  CalibrationFlags f;
+  bool quiet = false;
+  app.add_option("CAPTURE", o.capture_dir, "capture directory (capture.json)")->required();
+  app.add_option("--out", o.out_path, "CAMERAS.json to write")->required();
+  AddCalibrationFlags(app, &f, &o.calib);
+  app.add_flag("--quiet", quiet, "no progress lines on stderr");
+  return RunCommand(app, argc, argv, [&] {
+    ResolveCalibrationFlags(f, &o.calib);
+    o.progress = !quiet;
+    RunCalibrateImpl(o);
+  });
+}
+
+}  // namespace
+
+TRIPOSE_REGISTER_COMMAND(calibrate, "self-calibrate a rig from 2D keypoints", RunCalibrate);
+
+}  // namespace tripose

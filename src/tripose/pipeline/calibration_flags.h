@@ -1,0 +1,91 @@
+// Command-line flags shared by `tripose calibrate` and `tripose triangulate`
+// (the calibration settings). Internal to the pipeline layer.
+#pragma once
+
+#include <string>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+
+#include "tripose/calib/self_calibration.h"
+#include "tripose/core/error.h"
+#include "tripose/core/split.h"
+
+namespace tripose {
+
+struct CalibrationFlags {
+  std::string method = "default";
+  bool no_view_filter = false;
+  std::string bone_lengths;
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+};
+
+inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrationOptions* o) {
+  app.add_option("--method", f->method,
+                 "default: pool every frame's correspondences per camera pair, one rig, bundle adjustment; "
+                 "paper: the paper's per-frame estimate (view filter, 8-point RANSAC, Hartley-Sturm, bone scale)")
+      ->check(CLI::IsMember({"default", "paper"}))
+      ->capture_default_str();
+  app.add_option("--threads", f->threads, "worker threads")->check(CLI::Range(1, 256))->capture_default_str();
+  app.add_option("--min-confidence", o->pooling.min_confidence,
+                 "keypoints below this confidence are not used for calibration")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_flag("--view-filter", o->pooling.use_view_filter,
+               "default method: pool only views passing the paper's filter (mean confidence >= 0.8, every joint "
+               ">= 0.7)");
+  app.add_flag("--no-view-filter", f->no_view_filter, "paper method: do not apply the 0.8/0.7 view filter");
+  app.add_option("--sampson-threshold-px", o->pair.sampson_threshold_px,
+                 "default method: RANSAC Sampson threshold of the pooled pairs, px")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--paper-threshold-px", o->paper.ransac_threshold_px,
+                 "paper method: RANSAC threshold, px (divided by f_a + f_b in normalised coordinates)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--ba-max-frames", o->ba_max_frames,
+                 "bundle adjustment over at most this many frames, evenly spread (0: no bundle adjustment)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--ba-rounds", o->ba_rounds, "bundle adjustment solves (each after the first drops outliers)")
+      ->check(CLI::Range(1, 10))
+      ->capture_default_str();
+  app.add_option("--ba-loss-px", o->ba.loss_px, "Huber scale of the bundle adjustment, px (0: 2.5 robust sigmas)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--ba-outlier-px", o->outlier_px,
+                 "observations above this reprojection error are left out of later rounds, px (0: max(12, 6 "
+                 "robust sigmas))")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--ba-max-iterations", o->ba.max_iterations, "Levenberg-Marquardt iterations per solve")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--refine-focal", o->ba.refine_focal,
+               "also refine one focal-length scale per camera in the bundle adjustment (weakly observable: it trades "
+               "against depth)");
+  app.add_option("--bone-lengths", f->bone_lengths,
+                 "scale prior: 16 comma-separated bone lengths in metres in H36M bone order (default: H36M means)");
+}
+
+// Applies the flags that need post-processing; call after parsing.
+inline void ResolveCalibrationFlags(const CalibrationFlags& f, SelfCalibrationOptions* o) {
+  o->method = ParseCalibrationMethod(f.method, "--method");
+  o->threads = f.threads;
+  o->paper.use_view_filter = !f.no_view_filter;
+  if (!f.bone_lengths.empty()) {
+    std::vector<double> b;
+    for (const std::string& s : SplitComma(f.bone_lengths)) {
+      try {
+        b.push_back(std::stod(s));
+      } catch (const std::exception&) {
+        TRIPOSE_FAIL("--bone-lengths: '" << s << "' is not a number");
+      }
+    }
+    TRIPOSE_CHECK(b.size() == 16, "--bone-lengths: expected 16 lengths, got " << b.size());
+    o->scale.bone_lengths_m = b;
+    o->paper.bone_lengths_m = b;
+  }
+}
+
+}  // namespace tripose

@@ -1,0 +1,133 @@
+#include "tripose/pipeline/export.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <sstream>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/joint_array.h"
+#include "tripose/core/json.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/io/calibration_toml.h"
+#include "tripose/io/capture.h"
+
+namespace tripose {
+
+namespace {
+
+std::string Lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+std::string BaseName(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+}  // namespace
+
+std::string ExportFormatOf(const std::string& path, const std::string& forced) {
+  static const std::vector<std::string> kFormats = {"csv", "json", "trc", "bvh", "toml"};
+  std::string f = Lower(forced);
+  if (f.empty()) {
+    const std::string base = BaseName(path);
+    const size_t dot = base.find_last_of('.');
+    TRIPOSE_CHECK(dot != std::string::npos && dot + 1 < base.size(),
+                  path << ": output has no extension; use .csv, .json, .trc, .bvh or .toml (or --format)");
+    f = Lower(base.substr(dot + 1));
+  }
+  TRIPOSE_CHECK(std::find(kFormats.begin(), kFormats.end(), f) != kFormats.end(),
+                path << ": unknown export format '" << f << "'; expected csv, json, trc, bvh or toml");
+  return f;
+}
+
+void ExportOptions::Check() const {
+  TRIPOSE_CHECK(!outs.empty(), "export: give at least one --out file");
+  bool need_poses = false, need_cameras = false;
+  for (const std::string& o : outs) {
+    const std::string f = ExportFormatOf(o, format);
+    (f == "toml" ? need_cameras : need_poses) = true;
+  }
+  TRIPOSE_CHECK(!need_poses || !poses.empty(), "export: a .csv/.json/.trc/.bvh output needs the poses (.npy) argument");
+  TRIPOSE_CHECK(!need_cameras || !cameras.empty(), "export: a .toml output needs --cameras CAMERAS.json");
+  TRIPOSE_CHECK(csv_layout == "long" || csv_layout == "wide",
+                "export: --csv-layout must be long or wide, got '" << csv_layout << "'");
+  TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "export: --fps must be >= 0, got " << fps);
+  TRIPOSE_CHECK(bvh_units_per_metre > 0, "export: --bvh-units-per-metre must be > 0");
+  ParseUpAxis(up, "export: --up");
+}
+
+std::string ExportResult::BriefReport() const {
+  std::ostringstream os;
+  if (frames > 0) os << frames << " frames at " << fps << " fps, " << frames_with_missing << " with missing joints\n";
+  for (const auto& [path, format] : written) os << "  " << format << ": " << path << '\n';
+  if (has_bvh) os << "  " << bvh.BriefReport() << '\n';
+  for (const std::string& n : notes) os << "  note: " << n << '\n';
+  return os.str();
+}
+
+ExportResult RunExportImpl(const ExportOptions& o) {
+  o.Check();
+  ExportResult r;
+  const UpAxis up = ParseUpAxis(o.up, "export: --up");
+  r.fps = o.fps;
+  if (r.fps == 0) r.fps = o.capture.empty() ? 50.0 : ReadCapture(o.capture).fps;
+
+  JointArray poses;
+  bool loaded = false;
+  auto load = [&] {
+    if (loaded) return;
+    poses = ReadJointArray(o.poses, 3);
+    TRIPOSE_CHECK(poses.frames > 0, o.poses << ": no frames");
+    r.frames = poses.frames;
+    for (int64_t f = 0; f < poses.frames; ++f) {
+      bool missing = false;
+      for (int j = 0; j < kNumJoints && !missing; ++j)
+        for (int c = 0; c < 3; ++c) missing = missing || !std::isfinite(poses(f, j, c));
+      r.frames_with_missing += missing;
+    }
+    loaded = true;
+  };
+
+  for (const std::string& out : o.outs) {
+    const std::string f = ExportFormatOf(out, o.format);
+    if (f == "toml") {
+      const RigFile rig = ReadCamerasFile(o.cameras);
+      TomlCalibration calib;
+      calib.cameras = rig.cameras;
+      calib.has_metadata = true;
+      WriteCalibrationToml(out, calib);
+      if (!rig.world.empty()) r.notes.push_back("the TOML's world frame is the rig's: " + rig.world);
+    } else {
+      load();
+      if (f == "csv") {
+        WriteFileAtomic(out, PosesToCsv(poses, r.fps, o.csv_layout == "wide" ? CsvLayout::kWide : CsvLayout::kLong));
+      } else if (f == "json") {
+        const std::string frame = o.frame_label.empty() ? "input, " + UpAxisName(up) + " up" : o.frame_label;
+        WriteFileAtomic(out, PosesToJson(poses, r.fps, frame).dump() + "\n");
+      } else if (f == "trc") {
+        TrcOptions t;
+        t.fps = r.fps;
+        t.input_up = up;
+        t.file_name = BaseName(out);
+        WriteFileAtomic(out, PosesToTrc(poses, t));
+      } else if (f == "bvh") {
+        BvhExportOptions b;
+        b.fps = r.fps;
+        b.input_up = up;
+        b.units_per_metre = o.bvh_units_per_metre;
+        BvhExport e = PosesToBvh(poses, b);
+        WriteFileAtomic(out, e.text);
+        r.has_bvh = true;
+        r.bvh = e.summary;
+      }
+    }
+    r.written.emplace_back(out, f);
+  }
+  return r;
+}
+
+}  // namespace tripose

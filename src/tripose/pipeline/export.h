@@ -1,0 +1,48 @@
+// `tripose export`: a 3D pose sequence (an (F,17,3) .npy in metres) to CSV,
+// JSON, TRC (OpenSim, Pose2Sim) and BVH, and a CAMERAS.json to a
+// Pose2Sim-compatible calibration TOML. The pose formats, their axis
+// conventions and how each writes a missing joint are in io/export.h; the
+// TOML writer is io/calibration_toml.h (same world frame as the rig: camera 0
+// for `tripose calibrate`; [metadata] error = 0.0).
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "tripose/io/export.h"
+
+namespace tripose {
+
+struct ExportOptions {
+  std::string poses;               // (F,17,3) .npy in metres: TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy, gt_world.npy
+  std::vector<std::string> outs;   // output files; format from the extension: .csv .json .trc .bvh .toml
+  std::string format;              // force one format for every output: csv | json | trc | bvh | toml ("": from the extension)
+  std::string cameras;             // CAMERAS.json, for the .toml output
+  std::string csv_layout = "long"; // long (one row per frame and joint) | wide (one row per frame)
+  double fps = 0;                  // frames/s; 0: the fps of --capture, else 50
+  std::string capture;             // optional capture directory whose fps is used
+  std::string up = "z";            // up axis of the poses (and of nothing else): z | y | -y | auto
+  std::string frame_label;         // JSON "frame" field (default: "input, <up> up")
+  double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
+  void Check() const;
+};
+
+struct ExportResult {
+  std::vector<std::pair<std::string, std::string>> written;  // (path, format)
+  int64_t frames = 0;
+  int64_t frames_with_missing = 0;  // frames where at least one joint is NaN
+  double fps = 0;
+  bool has_bvh = false;
+  BvhExportSummary bvh;
+  std::vector<std::string> notes;   // e.g. the world frame of a TOML
+  std::string BriefReport() const;
+};
+
+// The format of one output path: `forced` when non-empty, else from the
+// extension. Throws for an unknown one.
+std::string ExportFormatOf(const std::string& path, const std::string& forced);
+
+ExportResult RunExportImpl(const ExportOptions& options);
+
+}  // namespace tripose

@@ -1,0 +1,43 @@
+#include <iostream>
+
+#include "tripose/core/fs.h"
+#include "tripose/pipeline/command.h"
+#include "tripose/pipeline/export.h"
+
+namespace tripose {
+namespace {
+
+int RunExport(int argc, char** argv) {
+  CLI::App app{"Export a 3D pose sequence ((F,17,3) .npy, metres) to CSV, JSON, TRC (OpenSim/Pose2Sim, Y up) or BVH, "
+               "and a CAMERAS.json to a Pose2Sim calibration TOML. The format follows each --out extension. "
+               "Examples: tripose export TRIANG/walk/pose3d_world.npy --up -y --fps 50 --out walk.trc --out walk.bvh; "
+               "tripose export --cameras CAMERAS.json --out Calib.toml",
+               "export"};
+  ExportOptions o;
+  app.add_option("poses", o.poses, "(F,17,3) .npy of 3D poses in metres (NaN = missing)");
+  app.add_option("--out,-o", o.outs, "output file, repeatable: .csv .json .trc .bvh .toml")->required();
+  app.add_option("--format", o.format, "force one format for every output (csv|json|trc|bvh|toml)");
+  app.add_option("--cameras", o.cameras, "CAMERAS.json for a .toml output");
+  app.add_option("--csv-layout", o.csv_layout, "CSV layout: long (frame,joint rows) or wide (one row per frame)")
+      ->capture_default_str();
+  app.add_option("--fps", o.fps, "frames per second (0: the fps of --capture, else 50)")->capture_default_str();
+  app.add_option("--capture", o.capture, "capture directory to take the fps from");
+  app.add_option("--up", o.up,
+                 "up axis of the poses: z (world, synth, ground truth), -y (camera frame: a calibrated rig's "
+                 "world = camera 0, lifter predictions), y, or auto (level from the person's mean Hip->Neck direction)")
+      ->capture_default_str();
+  app.add_option("--frame-label", o.frame_label, "the JSON 'frame' field (default: 'input, <up> up')");
+  app.add_option("--bvh-units-per-metre", o.bvh_units_per_metre, "BVH length unit per metre (100: centimetres)")
+      ->capture_default_str();
+  return RunCommand(app, argc, argv, [&] {
+    ExportResult r = RunExportImpl(o);
+    WriteFileAtomic(o.outs.front() + ".config.toml", ResolvedConfig(app));
+    std::cout << r.BriefReport();
+  });
+}
+
+}  // namespace
+
+TRIPOSE_REGISTER_COMMAND(export, "export 3D poses (CSV, JSON, TRC, BVH) and cameras (Pose2Sim TOML)", RunExport);
+
+}  // namespace tripose

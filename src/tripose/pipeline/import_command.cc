@@ -1,0 +1,82 @@
+#include <cstdio>
+#include <iostream>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/split.h"
+#include "tripose/pipeline/command.h"
+#include "tripose/pipeline/import.h"
+
+namespace tripose {
+
+namespace {
+
+void ParseImageSize(const std::string& s, int* w, int* h) {
+  if (s.empty()) return;
+  int a = 0, b = 0;
+  char x = 0, extra = 0;
+  const int got = std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &extra);
+  TRIPOSE_CHECK(got == 3 && (x == 'x' || x == 'X') && a > 0 && b > 0,
+                "import: --image-size must be WxH in pixels (e.g. 1920x1080), got '" << s << "'");
+  *w = a;
+  *h = b;
+}
+
+}  // namespace
+
+int RunImport(int argc, char** argv) {
+  CLI::App app{"Import 2D detector output into a capture: OpenPose JSON folders (BODY_25 / BODY_25B), AlphaPose "
+               "results (COCO-17 / HALPE-26) or COCO-style keypoint results, one input per camera, mapped to the "
+               "H36M-17 skeleton (docs/skeletons.md). Intrinsics come from a Pose2Sim/anipose TOML (--calib), or "
+               "from --image-size with --focal or --fov. See docs/import.md.",
+               "import"};
+  ImportOptions o;
+  std::string image_size, camera_names;
+  app.add_option("detector", o.detector, "openpose | alphapose | coco")
+      ->required()
+      ->check(CLI::IsMember({"openpose", "alphapose", "coco"}));
+  app.add_option("inputs", o.inputs,
+                 "one input per camera: a folder of per-frame JSON (openpose) or a results JSON (alphapose, coco), "
+                 "in the order of the calibration's cameras")
+      ->required();
+  app.add_option("--out", o.out, "capture directory to write")->required();
+  app.add_option("--calib", o.calib, "Pose2Sim/anipose calibration TOML (intrinsics; extrinsics go to "
+                                     "reference_cameras.json)");
+  app.add_option("--calib-metres-per-unit", o.calib_metres_per_unit,
+                 "metres per translation unit of the TOML (Pose2Sim: 1; anipose in mm: 0.001)")
+      ->capture_default_str();
+  app.add_option("--format", o.format,
+                 "detector skeleton: auto, body25, body25b (openpose); auto, coco17, halpe26 (alphapose); auto, "
+                 "coco17 (coco)")
+      ->capture_default_str();
+  app.add_option("--fps", o.fps,
+                 "frame rate; 0: [project] frame_rate of a Pose2Sim Config.toml at or above the inputs, else 30")
+      ->capture_default_str();
+  app.add_option("--sequence", o.sequence, "sequence name (default: the folder holding the inputs, skipping pose*)");
+  app.add_option("--camera-names", camera_names,
+                 "comma-separated camera names (default: the calibration's names, else the input names)");
+  app.add_option("--image-size", image_size, "WxH in pixels, required without --calib");
+  app.add_option("--focal", o.focal_px, "focal length in pixels without --calib (0: from --fov)")->capture_default_str();
+  app.add_option("--fov", o.fov_deg,
+                 "horizontal field of view in degrees without --calib (0: 60 unless --focal is given)")
+      ->capture_default_str();
+  app.add_option("--min-confidence", o.select.min_confidence,
+                 "keypoints with a confidence at or below this are missing")
+      ->capture_default_str();
+  app.add_option("--continuity", o.select.continuity,
+                 "main person: weight of the overlap with the previous pick (0: largest box x confidence only)")
+      ->capture_default_str();
+  app.add_option("--max-gap", o.select.max_gap, "main person: frames after which the previous pick is forgotten")
+      ->capture_default_str();
+  return RunCommand(app, argc, argv, [&] {
+    ParseImageSize(image_size, &o.image_width, &o.image_height);
+    o.camera_names = SplitComma(camera_names);
+    const ImportSummary s = RunImportImpl(o);
+    WriteFileAtomic(JoinPath(o.out, "import_config.toml"), ResolvedConfig(app));
+    std::cout << s.BriefReport();
+  });
+}
+
+TRIPOSE_REGISTER_COMMAND(import, "import OpenPose / AlphaPose / COCO keypoints into a capture", RunImport);
+
+}  // namespace tripose

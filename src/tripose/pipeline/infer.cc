@@ -1,0 +1,152 @@
+#include "tripose/pipeline/infer.h"
+
+#ifdef TRIPOSE_HAVE_TORCH
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <sstream>
+
+#include <torch/torch.h>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/progress.h"
+#include "tripose/io/capture.h"
+#include "tripose/learn/dataset.h"
+#include "tripose/learn/threading.h"
+#include "tripose/learn/trainer.h"
+
+namespace tripose {
+
+void InferOptions::Check() const {
+  TRIPOSE_CHECK(!model_dir.empty(), "infer: --model MODEL_DIR is required");
+  TRIPOSE_CHECK(!capture.empty(), "infer: --capture is required");
+  TRIPOSE_CHECK(!camera.empty(), "infer: --camera is required");
+  TRIPOSE_CHECK(!out_dir.empty(), "infer: --out PRED_DIR is required");
+  TRIPOSE_CHECK(batch >= 1, "infer: --batch must be >= 1, got " << batch);
+  TRIPOSE_CHECK(threads >= 0, "infer: --threads must be >= 0, got " << threads);
+  TRIPOSE_CHECK(device == "cpu" || device == "cuda" || device.rfind("cuda:", 0) == 0,
+                "infer: --device must be cpu or cuda[:N], got '" << device << "'");
+}
+
+Json InferResult::ToJson() const {
+  Json j;
+  j["frames"] = frames;
+  j["seconds"] = seconds;
+  j["frames_per_s"] = frames_per_s;
+  j["sequences"] = Json::array();
+  for (const auto& s : sequences)
+    j["sequences"].push_back({{"name", s.name}, {"frames", s.frames}, {"frames_without_2d", s.frames_without_2d},
+                              {"path", s.path}});
+  return j;
+}
+
+std::string InferResult::BriefReport() const {
+  std::ostringstream ss;
+  ss << sequences.size() << " sequence(s), " << frames << " frames in " << seconds << " s (" << frames_per_s
+     << " frames/s)";
+  return ss.str();
+}
+
+InferResult RunInferImpl(const InferOptions& o) {
+  o.Check();
+  torch::Device device(torch::kCPU);
+  if (o.device != "cpu") {
+    TRIPOSE_CHECK(torch::cuda::is_available(), "infer --device " << o.device
+                                                                 << ": no CUDA device (this LibTorch build has no "
+                                                                    "CUDA or no GPU is visible)");
+    device = torch::Device(o.device);
+  }
+  if (o.threads > 0) SetComputeThreads(o.threads);
+  LoadedLifter lifter = LoadLifter(o.model_dir, o.checkpoint);
+  lifter.model->to(device);
+  lifter.model->eval();
+  const int64_t T = lifter.model->window();
+
+  const Capture cap = ReadCapture(o.capture);
+  const int ci = cap.CameraIndex(o.camera);
+  TRIPOSE_CHECK(ci >= 0, JoinPath(o.capture, "capture.json") << ": no camera '" << o.camera << "'");
+  const Camera& cam = cap.cameras[ci];
+  std::vector<int> seqs;
+  if (o.seqs.empty()) {
+    for (size_t s = 0; s < cap.sequences.size(); ++s)
+      if (cap.sequences[s].keypoint_files.count(o.camera)) seqs.push_back(static_cast<int>(s));
+    TRIPOSE_CHECK(!seqs.empty(), JoinPath(o.capture, "capture.json") << ": no sequence has keypoints of camera '"
+                                                                     << o.camera << "'");
+  } else {
+    for (const auto& name : o.seqs) {
+      const int s = cap.SequenceIndex(name);
+      TRIPOSE_CHECK(s >= 0, JoinPath(o.capture, "capture.json") << ": no sequence '" << name << "'");
+      TRIPOSE_CHECK(cap.sequences[s].keypoint_files.count(o.camera),
+                    JoinPath(o.capture, "capture.json") << ": sequence '" << name << "' has no keypoints of camera '"
+                                                        << o.camera << "'");
+      seqs.push_back(s);
+    }
+  }
+  int64_t total = 0;
+  for (int s : seqs) total += cap.sequences[s].frames;
+
+  MakeDirs(o.out_dir);
+  InferResult r;
+  ProgressOptions po;
+  po.style = o.progress ? ProgressOptions::Style::kAuto : ProgressOptions::Style::kSilent;
+  ProgressBar bar("infer " + o.camera, std::max<int64_t>(total, 1), po);
+  torch::NoGradGuard no_grad;
+  constexpr int J = kNumJoints;
+  for (int s : seqs) {
+    const CaptureSequence& seq = cap.sequences[s];
+    const JointArray kp = cap.LoadKeypoints(s, ci);
+    std::vector<float> xy, mask;
+    NormalizeKeypoints(kp, cam.width, cam.height, &xy, &mask);
+    const int64_t F = seq.frames;
+    JointArray out(F, J, 3, std::numeric_limits<float>::quiet_NaN());
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int64_t b = 0; b < F; b += o.batch) {
+      const int64_t e = std::min(F, b + o.batch);
+      torch::Tensor x = MakeWindows(xy, F, b, e, T).to(device);
+      torch::Tensor p = lifter.model->forward(x);
+      p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative
+      std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - b) * J * 3, out.data.begin() + b * J * 3);
+      bar.Update(r.frames + e);
+    }
+    r.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    InferSequenceResult sr;
+    sr.name = seq.name;
+    sr.frames = F;
+    for (int64_t f = 0; f < F; ++f) {
+      bool any = false;
+      for (int j = 0; j < J; ++j) any = any || mask[f * J + j] > 0;
+      if (!any) {
+        ++sr.frames_without_2d;
+        std::fill(out.data.begin() + f * J * 3, out.data.begin() + (f + 1) * J * 3,
+                  std::numeric_limits<float>::quiet_NaN());
+      }
+    }
+    sr.path = JoinPath(o.out_dir, seq.name + ".npy");
+    WriteJointArray(sr.path, out);
+    r.frames += F;
+    r.sequences.push_back(sr);
+  }
+  bar.Finish();
+  r.frames_per_s = r.seconds > 0 ? r.frames / r.seconds : 0;
+  Json meta = r.ToJson();
+  meta["format"] = "tripose-prediction";
+  meta["version"] = 1;
+  meta["camera"] = o.camera;
+  meta["frame"] = "camera '" + o.camera + "', root-relative (joint 0 at the origin), metres";
+  meta["model"] = o.model_dir;
+  meta["checkpoint"] = lifter.checkpoint.path;
+  meta["checkpoint_epoch"] = lifter.checkpoint.epoch;
+  meta["lifter"] = lifter.options.ToJson()["model"];
+  meta["train_mode"] = lifter.options.mode;
+  meta["capture"] = o.capture;
+  WriteJsonFile(JoinPath(o.out_dir, "prediction.json"), meta);
+  return r;
+}
+
+}  // namespace tripose
+
+#endif  // TRIPOSE_HAVE_TORCH

@@ -1,0 +1,60 @@
+#include <iostream>
+
+#include "tripose/core/fs.h"
+#include "tripose/pipeline/command.h"
+#include "tripose/pipeline/render.h"
+
+namespace tripose {
+namespace {
+
+int RunRender(int argc, char** argv) {
+  CLI::App app{"Render 2D keypoints (over a video when given) and 3D skeletons side by side (a triangulation or "
+               "prediction, its ground truth, the camera rig) to an MP4/AVI video and PNG stills, and/or write a "
+               "self-contained HTML viewer (three.js inlined). Examples: "
+               "tripose render --pose3d TRIANG/walk/pose3d_world.npy --up -y --cameras CAMERAS.json "
+               "--gt3d CAPTURE/walk/gt_world.npy --gt-up z --out walk.mp4 --stills stills --html walk.html; "
+               "tripose render --capture CAPTURE --seq trial --camera cam01 --video cam01.mp4 --out cam01.mp4",
+               "render"};
+  RenderOptions o;
+  app.add_option("--pose3d", o.pose3d, "(F,17,3) .npy of 3D poses in metres (a triangulation or prediction)");
+  app.add_option("--pose3d-label", o.pose3d_label, "title of its panel")->capture_default_str();
+  app.add_option("--up", o.up,
+                 "up axis of --pose3d and --cameras: z (world), -y (a calibrated rig's world = camera 0, lifter "
+                 "predictions), y, or auto (level from the person's mean Hip->Neck direction)")
+      ->capture_default_str();
+  app.add_option("--gt3d", o.gt3d, "(F,17,3) .npy ground truth drawn beside (e.g. CAPTURE/<seq>/gt_world.npy)");
+  app.add_option("--gt3d-label", o.gt3d_label, "title of its panel")->capture_default_str();
+  app.add_option("--gt-up", o.gt_up, "up axis of --gt3d (default: --up)");
+  app.add_option("--cameras", o.cameras, "CAMERAS.json: draw the rig's frustums with --pose3d");
+  app.add_option("--capture", o.capture, "capture directory: draw the 2D keypoints of one camera");
+  app.add_option("--seq", o.seq, "sequence of --capture (default: the first)");
+  app.add_option("--camera", o.camera, "camera of --capture (default: the first)");
+  app.add_option("--kp2d", o.kp2d, "or an (F,17,3) 2D keypoint .npy (x px, y px, confidence)");
+  app.add_option("--video", o.video, "video whose frames go under the 2D keypoints (frame i = keypoint frame i)");
+  app.add_option("--min-confidence", o.min_confidence, "2D joints below this confidence are not drawn")
+      ->capture_default_str();
+  app.add_option("--out,-o", o.out, "video file: .mp4 (mp4v; falls back to MJPG .avi) or .avi (MJPG)");
+  app.add_option("--stills", o.stills_dir, "write PNG stills (frame_<n>.png) into this directory");
+  app.add_option("--still-frames", o.still_frames, "frames for the stills (default: first, middle, last)")
+      ->delimiter(',');
+  app.add_option("--html", o.html, "write a self-contained HTML viewer of the 3D sequences here");
+  app.add_option("--title", o.html_title, "title of the HTML viewer")->capture_default_str();
+  app.add_option("--fps", o.fps, "frames per second (0: the capture's fps, else 50)")->capture_default_str();
+  app.add_option("--height", o.panel_height, "panel height in pixels")->capture_default_str();
+  app.add_option("--max-frames", o.max_frames, "render at most this many frames (0: all)")->capture_default_str();
+  app.add_option("--stride", o.stride, "render every n-th frame")->capture_default_str();
+  app.add_option("--azimuth", o.azimuth_deg, "view azimuth about the up axis, degrees")->capture_default_str();
+  app.add_option("--elevation", o.elevation_deg, "view elevation, degrees")->capture_default_str();
+  return RunCommand(app, argc, argv, [&] {
+    RenderResult r = RunRenderImpl(o);
+    const std::string first = !o.out.empty() ? r.video_path : (!o.html.empty() ? o.html : JoinPath(o.stills_dir, "render"));
+    WriteFileAtomic(first + ".config.toml", ResolvedConfig(app));
+    std::cout << r.BriefReport();
+  });
+}
+
+}  // namespace
+
+TRIPOSE_REGISTER_COMMAND(render, "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", RunRender);
+
+}  // namespace tripose

@@ -1,0 +1,100 @@
+#include "tripose/pipeline/synth.h"
+
+#include <algorithm>
+#include <cctype>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#include "tripose/core/error.h"
+#include "tripose/synth/procedural_motion.h"
+
+namespace tripose {
+
+namespace {
+
+const std::string kBuiltinPrefix = "builtin:";
+
+bool IsBuiltin(const std::string& m) { return m.compare(0, kBuiltinPrefix.size(), kBuiltinPrefix) == 0; }
+
+}  // namespace
+
+void SynthOptions::Check() const {
+  TRIPOSE_CHECK(!motions.empty() || !builtin.empty(),
+                "synth: nothing to synthesize: give --motion FILE (repeatable) or --builtin walk,jog,...");
+  TRIPOSE_CHECK(!out.empty(), "synth: --out CAPTURE is required");
+  TRIPOSE_CHECK(builtin_seconds > 0 && builtin_seconds <= 3600,
+                "synth: --builtin-seconds must be in (0, 3600], got " << builtin_seconds);
+  TRIPOSE_CHECK(builtin_fps > 0 && builtin_fps <= 1000, "synth: --builtin-fps must be in (0, 1000], got " << builtin_fps);
+  const auto& actions = ProceduralActions();
+  auto check_action = [&](const std::string& a) {
+    std::string known;
+    for (const auto& s : actions) known += (known.empty() ? "" : ", ") + s;
+    TRIPOSE_CHECK(std::find(actions.begin(), actions.end(), a) != actions.end(),
+                  "synth: unknown built-in motion '" << a << "' (known: " << known << ")");
+  };
+  for (const std::string& a : builtin) check_action(a);
+  for (const std::string& m : motions) {
+    TRIPOSE_CHECK(!m.empty(), "synth: empty --motion");
+    if (IsBuiltin(m)) check_action(m.substr(kBuiltinPrefix.size()));
+  }
+  load.Check();
+  synth.Check();
+  ring.Check();
+}
+
+std::string SynthSummary::BriefReport() const {
+  std::ostringstream os;
+  int64_t frames = 0;
+  for (const SynthSequence& s : sequences) frames += s.poses3d_world.frames;
+  os << "synth: " << sequences.size() << " sequence" << (sequences.size() == 1 ? "" : "s") << ", " << frames
+     << " frames at " << (sequences.empty() ? 0.0 : sequences.front().fps) << " fps, " << rig.size()
+     << " cameras -> " << out << "\n";
+  for (const SynthSequence& s : sequences)
+    os << "  " << std::left << std::setw(20) << s.name << std::right << " " << std::setw(6) << s.poses3d_world.frames
+       << " frames  " << s.source << "\n";
+  os << "  " << stats.BriefReport() << "\n";
+  return os.str();
+}
+
+SynthSummary RunSynthImpl(const SynthOptions& o) {
+  o.Check();
+  SynthSummary summary;
+  summary.out = o.out;
+  summary.rig = MakeRig(o.rig, o.ring);
+  // Motions in command-line order: files (and builtin:<action>), then --builtin.
+  std::vector<MotionClip> clips;
+  int builtin_index = 0;
+  auto add_builtin = [&](const std::string& action) {
+    ProceduralMotionOptions p;
+    p.action = action;
+    p.duration_s = o.builtin_seconds;
+    p.fps = o.builtin_fps;
+    // One subject per sequence, all derived from --seed.
+    p.seed = o.synth.seed * 1000003ull + static_cast<uint64_t>(builtin_index++);
+    clips.push_back(MakeProceduralMotion(p));
+  };
+  for (const std::string& m : o.motions) {
+    if (IsBuiltin(m)) add_builtin(m.substr(kBuiltinPrefix.size()));
+    else clips.push_back(LoadMotion(m, o.load));
+  }
+  for (const std::string& a : o.builtin) add_builtin(a);
+  // Unique, file-name-safe sequence names: a repeated stem gets "_2", "_3".
+  std::map<std::string, int> seen;
+  for (MotionClip& c : clips) {
+    std::string name;
+    for (char ch : c.name) name += (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-') ? ch : '_';
+    if (name.empty() || name == "." || name == "..") name = "motion";
+    const int k = ++seen[name];
+    c.name = k == 1 ? name : name + "_" + std::to_string(k);
+  }
+  for (size_t i = 0; i < clips.size(); ++i) {
+    // Without --fps, sequences keep their own rate, which must then agree.
+    summary.sequences.push_back(SynthesizeSequence(clips[i], summary.rig, o.synth, static_cast<int>(i)));
+    summary.stats.Add(summary.sequences.back().stats);
+  }
+  WriteSyntheticCapture(o.out, summary.rig, summary.sequences);
+  return summary;
+}
+
+}  // namespace tripose

@@ -1,0 +1,42 @@
+// `tripose synth`: a synthetic capture (io/capture.h) with ground truth from
+// mocap files (BVH, ASF/AMC, (F,17,3) .npy) or the built-in procedural
+// motion, seen by the Human3.6M rig of a subject or a ring of cameras.
+//   tripose synth --motion FILE --rig h36m:S1 --noise-px 5 --outliers 0.02 --fps 50 --seed 1 --out CAPTURE
+// One sequence per --motion (named from the file stem) and per --builtin
+// action ("builtin_<action>"); --motion builtin:walk is the same as
+// --builtin walk.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "tripose/io/motion.h"
+#include "tripose/synth/rig.h"
+#include "tripose/synth/synthesize.h"
+
+namespace tripose {
+
+struct SynthOptions {
+  std::vector<std::string> motions;  // mocap files, or builtin:<action>
+  std::vector<std::string> builtin;  // procedural actions (synth/procedural_motion.h)
+  double builtin_seconds = 10.0;     // length of each built-in sequence (s)
+  double builtin_fps = 50.0;         // rate the built-in motion is generated at before resampling (Hz)
+  MotionLoadOptions load;            // --asf, --joint-map, --skip-frames, --npy-fps
+  std::string rig = "h36m:S1";       // h36m:<subject> or ring:<cameras>
+  RingRigOptions ring;               // --ring-radius, --ring-height, --focal, --image-size for ring:N
+  SynthesizeOptions synth;           // --fps, --noise-px, --outliers, --dropouts, --max-frames, --seed
+  std::string out;                   // capture directory to write
+  void Check() const;
+};
+
+struct SynthSummary {
+  std::string out;
+  std::vector<Camera> rig;
+  std::vector<SynthSequence> sequences;  // keypoints and poses as written
+  SynthStats stats;                      // over all sequences
+  std::string BriefReport() const;       // a few lines for the terminal
+};
+
+SynthSummary RunSynthImpl(const SynthOptions& options);
+
+}  // namespace tripose

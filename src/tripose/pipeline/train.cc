@@ -1,0 +1,164 @@
+#include "tripose/pipeline/train.h"
+
+#ifdef TRIPOSE_HAVE_TORCH
+
+#include <algorithm>
+#include <iostream>
+#include <set>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/io/motion.h"
+#include "tripose/pipeline/triangulate.h"
+
+namespace tripose {
+
+void TrainCommandOptions::Check() const {
+  TRIPOSE_CHECK(!capture.empty(), "train: --capture is required");
+  TRIPOSE_CHECK(!train_seqs.empty(), "train: --train-seqs is required (a comma-separated list)");
+  std::set<std::string> tr(train_seqs.begin(), train_seqs.end());
+  TRIPOSE_CHECK(tr.size() == train_seqs.size(), "train: --train-seqs lists a sequence twice");
+  for (const auto& v : val_seqs)
+    TRIPOSE_CHECK(!tr.count(v), "train: sequence '" << v << "' is in both --train-seqs and --val-seqs");
+  for (const auto& u : unpaired_seqs) {
+    TRIPOSE_CHECK(!tr.count(u), "train: --unpaired-seqs must not contain a training sequence ('" << u << "')");
+    TRIPOSE_CHECK(std::find(val_seqs.begin(), val_seqs.end(), u) == val_seqs.end(),
+                  "train: --unpaired-seqs must not contain a validation sequence ('" << u << "')");
+  }
+  TRIPOSE_CHECK(triangulation_method == "default" || triangulation_method == "paper",
+                "train: --triangulation-method must be default or paper, got '" << triangulation_method << "'");
+  TRIPOSE_CHECK(min_view_joints >= 1 && min_view_joints <= kNumJoints,
+                "train: --min-view-joints must be in [1, 17], got " << min_view_joints);
+  train.Check();
+  const TrainMode mode = ParseTrainMode(train.mode);
+  if (mode == TrainMode::kUp3d)
+    TRIPOSE_CHECK(!unpaired_seqs.empty() || !unpaired_motion.empty(),
+                  "train --mode up3d: needs unpaired 3D motion: --unpaired-seqs (sequences with ground truth, not "
+                  "trained or validated on) or --unpaired-motion FILES");
+}
+
+namespace {
+
+Json ListJson(const std::vector<std::string>& v) { return Json(v); }
+
+}  // namespace
+
+TrainResult RunTrainImpl(const TrainCommandOptions& o) {
+  o.Check();
+  if (o.handle_signals) {
+    ClearTrainingStop();
+    InstallTrainingStopSignalHandlers();
+  }
+  const TrainMode mode = ParseTrainMode(o.train.mode);
+  const bool needs_triang = ModeUsesTriangulation(mode);
+  const bool needs_rig = ModeUsesRotations(mode);
+
+  // Triangulation and rig.
+  std::string triang = o.triangulation, cameras = o.cameras;
+  if (triang.empty() && (needs_triang || (needs_rig && cameras.empty()))) {
+    triang = JoinPath(o.train.out_dir, "triangulation");
+    if (o.train.resume && PathExists(JoinPath(triang, "triangulation.json"))) {
+      std::cerr << "train: reusing the triangulation in " << triang << "\n";
+    } else {
+      TriangulateOptions t;
+      t.capture_dir = o.capture;
+      t.cameras_path = o.cameras;
+      t.out_dir = triang;
+      t.calib.method = ParseCalibrationMethod(o.triangulation_method, "train --triangulation-method");
+      if (o.train.threads > 0) t.calib.threads = o.train.threads;
+      std::cerr << "train: no --triangulation given: triangulating " << o.capture << " into " << triang
+                << (o.cameras.empty() ? " (self-calibrating first)" : "") << "\n";
+      RunTriangulateImpl(t);
+    }
+  }
+  if (cameras.empty() && !triang.empty() && PathExists(JoinPath(triang, "cameras.json")))
+    cameras = JoinPath(triang, "cameras.json");
+  if (needs_rig)
+    TRIPOSE_CHECK(!cameras.empty(), "train --mode " << o.train.mode
+                                                    << ": needs the calibrated rig: --cameras CAMERAS.json (or a "
+                                                       "TRIANG_DIR holding cameras.json)");
+
+  const int64_t window = o.train.model.kind == "single" ? 1 : o.train.model.window;
+  WindowDatasetOptions d;
+  d.capture_dir = o.capture;
+  d.sequences = o.train_seqs;
+  d.cameras = o.train_cameras;
+  d.window = window;
+  d.min_view_joints = o.min_view_joints;
+  if (needs_triang) d.triangulation_dir = triang;
+  if (needs_rig) d.cameras_file = cameras;
+  switch (mode) {
+    case TrainMode::kSupervised:
+      d.load_ground_truth = true;
+      d.filter = SampleFilter::kValidGroundTruth;
+      break;
+    case TrainMode::kMvTriang:
+    case TrainMode::kMv:
+    case TrainMode::kMvCamnet:
+      d.filter = SampleFilter::kValidTarget;
+      break;
+    case TrainMode::kMvReproj:
+    case TrainMode::kUp3d:
+      d.filter = SampleFilter::kVisible2d;
+      break;
+  }
+  d.load_view_windows = mode == TrainMode::kMvCamnet;
+  const WindowDataset train(d);
+  std::cerr << "train: " << train.BriefReport() << "\n";
+
+  std::unique_ptr<WindowDataset> val;
+  std::string val_reference;
+  if (!o.val_seqs.empty()) {
+    WindowDatasetOptions v;
+    v.capture_dir = o.capture;
+    v.sequences = o.val_seqs;
+    v.window = window;
+    v.min_view_joints = o.min_view_joints;
+    if (train.capture().has_ground_truth) {
+      v.load_ground_truth = true;  // evaluation only
+      v.filter = SampleFilter::kValidGroundTruth;
+      val_reference = "ground_truth";
+    } else {
+      TRIPOSE_CHECK(!triang.empty(), "train: the capture has no ground truth, so validation scores against a "
+                                     "triangulation: give --triangulation TRIANG_DIR");
+      v.triangulation_dir = triang;
+      v.filter = SampleFilter::kValidTarget;
+      v.min_valid_joints = kNumJoints;
+      val_reference = "triangulation";
+    }
+    val = std::make_unique<WindowDataset>(v);
+    std::cerr << "train: validation " << val->BriefReport() << " (scored against " << val_reference << ")\n";
+  }
+
+  UnpairedPoses unpaired;
+  if (mode == TrainMode::kUp3d) {
+    if (!o.unpaired_seqs.empty()) unpaired.AddCaptureSequences(train.capture(), o.unpaired_seqs);
+    for (const auto& f : o.unpaired_motion) unpaired.AddWorldMotion(LoadMotion(f).poses3d_world);
+    TRIPOSE_CHECK(unpaired.frames() > 0, "train --mode up3d: the unpaired motion has no complete pose");
+    std::cerr << "train: " << unpaired.frames() << " unpaired 3D poses\n";
+  }
+
+  TrainInputs in;
+  in.train = &train;
+  in.val = val.get();
+  in.unpaired = mode == TrainMode::kUp3d ? &unpaired : nullptr;
+  in.data = {{"capture", o.capture},
+             {"triangulation", triang},
+             {"cameras", cameras},
+             {"train_seqs", ListJson(o.train_seqs)},
+             {"val_seqs", ListJson(o.val_seqs)},
+             {"train_cameras", ListJson(o.train_cameras)},
+             {"unpaired_seqs", ListJson(o.unpaired_seqs)},
+             {"unpaired_motion", ListJson(o.unpaired_motion)},
+             {"window", window},
+             {"min_view_joints", o.min_view_joints},
+             {"normalisation", "u' = 2u/w - 1, v' = 2v/w - h/w (image width w, height h)"},
+             {"output", "root-relative metres in the camera frame, (17,3) per centre frame"}};
+  TrainResult r = Train(o.train, in);
+  std::cerr << "train: " << r.BriefReport() << "\n";
+  return r;
+}
+
+}  // namespace tripose
+
+#endif  // TRIPOSE_HAVE_TORCH

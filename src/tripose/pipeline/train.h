@@ -1,0 +1,59 @@
+// `tripose train`: trains a lifter on a capture (learn/trainer.h).
+//
+//   tripose train --capture CAPTURE [--triangulation TRIANG_DIR] [--cameras CAMERAS.json]
+//                 --train-seqs a,b,c --val-seqs d --mode MODE --model gru|tcn|single
+//                 --window 27 --hidden H --epochs E --seed S --threads T --out MODEL_DIR
+//                 [--resume] [--batch B] [--lr LR] [--device cpu|cuda]
+//
+// Data:
+//   - the training windows come from the train sequences, every camera (or
+//     --train-cameras); only supervised mode reads the ground truth for them;
+//   - the mv modes need a triangulation and the rig: --triangulation
+//     TRIANG_DIR (from `tripose triangulate`) and --cameras CAMERAS.json
+//     (default TRIANG_DIR/cameras.json). Without --triangulation they
+//     triangulate first (RunTriangulateImpl, self-calibrating when no
+//     --cameras is given) into MODEL_DIR/triangulation, reused by --resume;
+//   - validation (every epoch) runs on the val sequences against the ground
+//     truth when the capture has it (evaluation only), else against the
+//     triangulation; options.json and metrics.jsonl say which;
+//   - up3d takes its unpaired 3D motion from the ground truth of
+//     --unpaired-seqs (checked disjoint from the train and val sequences)
+//     and/or mocap files (--unpaired-motion, io/motion.h).
+// SIGINT/SIGTERM: the trainer writes a checkpoint and returns (interrupted).
+#pragma once
+
+#ifdef TRIPOSE_HAVE_TORCH
+
+#include <string>
+#include <vector>
+
+#include "tripose/learn/trainer.h"
+
+namespace tripose {
+
+struct TrainCommandOptions {
+  std::string capture;                      // CAPTURE directory (capture.json)
+  std::string triangulation;                // TRIANG_DIR; empty: triangulate first (modes that need it)
+  std::string cameras;                      // CAMERAS.json; empty: TRIANG_DIR/cameras.json
+  std::vector<std::string> train_seqs;      // training sequences (non-empty)
+  std::vector<std::string> val_seqs;        // validation sequences (may be empty)
+  std::vector<std::string> train_cameras;   // cameras giving training samples; empty: every camera
+  std::vector<std::string> unpaired_seqs;   // up3d: sequences whose ground truth is the unpaired motion
+  std::vector<std::string> unpaired_motion; // up3d: mocap files (BVH, ASF/AMC, .npy) of unpaired motion
+  std::string triangulation_method = "default";  // when triangulating first: default | paper
+  int min_view_joints = 8;                  // 2D joints for a view to enter L_R
+  TrainOptions train;                       // mode, model, epochs, batch, lr, seed, threads, out_dir, ...
+  bool handle_signals = true;               // install SIGINT/SIGTERM -> checkpoint and stop
+  void Check() const;
+};
+
+TrainResult RunTrainImpl(const TrainCommandOptions& options);
+
+// The command itself (argv[0] = "train"): parses the flags and runs
+// RunTrainImpl. Returns 0, 1 on an error, 2 on a command-line error, 130
+// when stopped by SIGINT/SIGTERM (after writing a checkpoint).
+int RunTrainCommand(int argc, char** argv);
+
+}  // namespace tripose
+
+#endif  // TRIPOSE_HAVE_TORCH

@@ -1,0 +1,296 @@
+// Tests of `tripose train` and `tripose infer` (RunTrainImpl, RunInferImpl,
+// the command-line contract, and a real SIGINT to a training process).
+#ifdef TRIPOSE_HAVE_TORCH
+
+#include "tripose/pipeline/train.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <thread>
+
+#include <torch/torch.h>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/npy.h"
+#include "tripose/learn/tiny_capture_testing.h"
+#include "tripose/pipeline/infer.h"
+
+namespace tripose {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TrainCommandTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = "/tmp/tripose_train_cmd_test_" + std::to_string(::getpid());
+    fs::remove_all(root_);
+    paths_ = testing::WriteTinyCapture(JoinPath(root_, "data"));
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+
+  static TrainCommandOptions Tiny(const std::string& out, const std::string& mode = "mv") {
+    TrainCommandOptions o;
+    o.capture = paths_.capture;
+    o.triangulation = paths_.triangulation;
+    o.train_seqs = {"s0", "s1"};
+    o.val_seqs = {"s2"};
+    o.handle_signals = false;
+    TrainOptions& t = o.train;
+    t.mode = mode;
+    t.model.window = 9;
+    t.model.hidden = 32;
+    t.model.num_blocks = 1;
+    t.epochs = 2;
+    t.batch = 32;
+    t.seed = 3;
+    t.threads = 1;
+    t.out_dir = JoinPath(root_, out);
+    t.progress.style = ProgressOptions::Style::kSilent;
+    return o;
+  }
+
+  static int RunRegistered(const std::string& name, std::vector<std::string> args) {
+    args.insert(args.begin(), name);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    const int argc = static_cast<int>(argv.size());
+    return name == "train" ? RunTrainCommand(argc, argv.data()) : RunInferCommand(argc, argv.data());
+  }
+
+  static std::string root_;
+  static testing::TinyCapturePaths paths_;
+};
+
+std::string TrainCommandTest::root_;
+testing::TinyCapturePaths TrainCommandTest::paths_;
+
+TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFrame) {
+  const TrainCommandOptions o = Tiny("model_mv");
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_EQ(r.epochs_completed, 2);
+  EXPECT_EQ(r.val_reference, "ground_truth");
+  const Json opts = ReadJsonFile(JoinPath(o.train.out_dir, "options.json"));
+  EXPECT_EQ(opts["data"]["cameras"], JoinPath(paths_.triangulation, "cameras.json"));
+  EXPECT_EQ(opts["val_reference"], "ground_truth");
+
+  InferOptions io;
+  io.model_dir = o.train.out_dir;
+  io.capture = paths_.capture;
+  io.camera = "cam1";
+  io.seqs = {"s2"};
+  io.out_dir = JoinPath(root_, "pred_mv");
+  io.batch = 7;  // several batches, the last one partial
+  io.progress = false;
+  const InferResult ir = RunInferImpl(io);
+  ASSERT_EQ(ir.sequences.size(), 1u);
+  EXPECT_EQ(ir.frames, 30);
+  const NpyArray a = ReadNpy(JoinPath(io.out_dir, "s2.npy"));
+  EXPECT_EQ(a.dtype, DType::kFloat32);
+  EXPECT_EQ(a.shape, (std::vector<int64_t>{30, 17, 3}));
+  for (int64_t f = 0; f < 30; ++f)
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(a.f32[f * 51 + c], 0.f) << "root of frame " << f;
+  double extent = 0;
+  for (float v : a.f32) {
+    ASSERT_TRUE(std::isfinite(v));
+    extent = std::max(extent, std::abs(static_cast<double>(v)));
+  }
+  EXPECT_GT(extent, 0.05);  // a pose, not zeros
+  EXPECT_LT(extent, 3.0);   // metres
+  const Json meta = ReadJsonFile(JoinPath(io.out_dir, "prediction.json"));
+  EXPECT_EQ(meta["camera"], "cam1");
+  EXPECT_EQ(meta["format"], "tripose-prediction");
+
+  // Inference windows are the training windows: the prediction of frame 0
+  // (edge padded) and of an inner frame equal the model on dataset windows.
+  LoadedLifter l = LoadLifter(o.train.out_dir);
+  WindowDatasetOptions d;
+  d.capture_dir = paths_.capture;
+  d.sequences = {"s2"};
+  d.cameras = {"cam1"};
+  d.window = 9;
+  WindowDataset ds(d);
+  ASSERT_EQ(ds.sample(0).frame, 0);
+  torch::NoGradGuard ng;
+  for (int64_t k : {int64_t{0}, int64_t{12}}) {
+    const int64_t f = ds.sample(k).frame;
+    torch::Tensor p = l.model->forward(ds.Windows({k}))[0];
+    p = p - p[0];
+    for (int j = 0; j < 17; ++j)
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(a.f32[(f * 17 + j) * 3 + c], p[j][c].item<float>(), 1e-5);
+  }
+
+  // Every sequence seen by the camera when --seqs is not given.
+  io.seqs.clear();
+  io.out_dir = JoinPath(root_, "pred_all");
+  EXPECT_EQ(RunInferImpl(io).sequences.size(), 3u);
+  for (const char* s : {"s0.npy", "s1.npy", "s2.npy"}) EXPECT_TRUE(PathExists(JoinPath(io.out_dir, s))) << s;
+}
+
+TEST_F(TrainCommandTest, InferRejectsATruncatedCheckpointClearly) {
+  TrainCommandOptions o = Tiny("model_trunc", "mv-triang");
+  o.train.epochs = 1;
+  RunTrainImpl(o);
+  const std::string best = JoinPath(o.train.out_dir, "best.pt");
+  const std::string bytes = ReadFile(best);
+  WriteFileAtomic(best, bytes.substr(0, bytes.size() / 2));
+  InferOptions io;
+  io.model_dir = o.train.out_dir;
+  io.capture = paths_.capture;
+  io.camera = "cam0";
+  io.out_dir = JoinPath(root_, "pred_trunc");
+  io.progress = false;
+  try {
+    RunInferImpl(io);
+    FAIL() << "a truncated best.pt was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(best + ": not a complete tripose checkpoint"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(PathExists(JoinPath(io.out_dir, "s0.npy")));
+  io.checkpoint = "last";
+  EXPECT_EQ(RunInferImpl(io).sequences.size(), 3u);
+}
+
+TEST_F(TrainCommandTest, ValidationFallsBackToTheTriangulationWithoutGroundTruth) {
+  testing::TinyCaptureSpec spec;
+  spec.with_ground_truth = false;
+  const auto p = testing::WriteTinyCapture(JoinPath(root_, "nogt"), spec);
+  TrainCommandOptions o = Tiny("model_nogt", "mv");
+  o.capture = p.capture;
+  o.triangulation = p.triangulation;
+  o.train.epochs = 1;
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_EQ(r.val_reference, "triangulation");
+  EXPECT_TRUE(std::isfinite(r.best_val_mpjpe_mm));
+  o.train.mode = "supervised";
+  o.train.out_dir = JoinPath(root_, "model_nogt_sup");
+  EXPECT_THROW(RunTrainImpl(o), Error);  // supervised needs ground truth
+}
+
+TEST_F(TrainCommandTest, OptionChecks) {
+  TrainCommandOptions o = Tiny("model_checks", "up3d");
+  EXPECT_THROW(o.Check(), Error);  // up3d without unpaired motion
+  o.unpaired_seqs = {"s0"};
+  EXPECT_THROW(o.Check(), Error);  // a training sequence
+  o.unpaired_seqs = {"s2"};
+  EXPECT_THROW(o.Check(), Error);  // the validation sequence
+  o.val_seqs = {"s1"};
+  o.train_seqs = {"s0"};
+  EXPECT_NO_THROW(o.Check());
+  o.train.max_steps_per_epoch = 2;
+  o.train.epochs = 1;
+  o.train.critic_window = 3;
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_EQ(r.global_step, 2);
+  TrainCommandOptions both = Tiny("model_checks2");
+  both.val_seqs = {"s1"};
+  EXPECT_THROW(both.Check(), Error);  // s1 in train and val
+}
+
+TEST_F(TrainCommandTest, CommandLineContract) {
+  const std::string out = JoinPath(root_, "model_cli");
+  const int rc = RunRegistered(
+      "train", {"--capture", paths_.capture, "--triangulation", paths_.triangulation, "--train-seqs", "s0,s1",
+                "--val-seqs", "s2", "--mode", "mv", "--model", "gru", "--window", "9", "--hidden", "32", "--epochs",
+                "1", "--seed", "1", "--threads", "1", "--out", out, "--batch", "64", "--lr", "1e-3", "--device", "cpu",
+                "--progress", "lines"});
+  ASSERT_EQ(rc, 0);
+  const Json opts = ReadJsonFile(JoinPath(out, "options.json"));
+  EXPECT_EQ(opts["train"]["model"]["hidden"], 32);
+  EXPECT_EQ(opts["train"]["batch"], 64);
+  // --resume with more epochs continues the run.
+  EXPECT_EQ(RunRegistered("train", {"--capture", paths_.capture, "--triangulation", paths_.triangulation,
+                                    "--train-seqs", "s0,s1", "--val-seqs", "s2", "--mode", "mv", "--model", "gru",
+                                    "--window", "9", "--hidden", "32", "--epochs", "2", "--seed", "1", "--threads",
+                                    "1", "--out", out, "--batch", "64", "--resume", "--progress", "silent"}),
+            0);
+  EXPECT_EQ(ReadCheckpointInfo(JoinPath(out, "last.pt")).epoch, 2);
+  // Bad input is an error exit, not a crash.
+  EXPECT_EQ(RunRegistered("train", {"--capture", paths_.capture, "--train-seqs", "s0", "--mode", "bogus", "--out",
+                                    JoinPath(root_, "model_bad")}),
+            1);
+  const std::string pred = JoinPath(root_, "pred_cli");
+  ASSERT_EQ(RunRegistered("infer", {"--model", out, "--capture", paths_.capture, "--camera", "cam2", "--seqs", "s2",
+                                    "--out", pred, "--threads", "1", "--quiet"}),
+            0);
+  EXPECT_EQ(ReadNpy(JoinPath(pred, "s2.npy")).shape, (std::vector<int64_t>{30, 17, 3}));
+}
+
+TEST_F(TrainCommandTest, TriangulatesFirstWithoutATriangulationDir) {
+  TrainCommandOptions o = Tiny("model_tri_first", "mv-triang");
+  o.triangulation.clear();
+  o.cameras = paths_.cameras;
+  o.train.epochs = 1;
+  o.train.max_steps_per_epoch = 2;
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_EQ(r.global_step, 2);
+  const std::string tri = JoinPath(o.train.out_dir, "triangulation");
+  EXPECT_TRUE(PathExists(JoinPath(tri, "triangulation.json")));
+  EXPECT_TRUE(PathExists(JoinPath(tri, "s0/cam0.pose3d_cam.npy")));
+  EXPECT_EQ(ReadJsonFile(JoinPath(o.train.out_dir, "options.json"))["data"]["triangulation"], tri);
+}
+
+// A real training process, stopped with SIGINT: it writes a checkpoint,
+// exits with 130, and --resume continues from it.
+TEST_F(TrainCommandTest, SigintSavesACheckpointAndExitsCleanly) {
+  const std::string exe = JoinPath(TRIPOSE_BINARY_DIR, "tripose");
+  if (!PathExists(exe)) GTEST_SKIP() << "the tripose binary is not built: " << exe;
+  const std::string out = JoinPath(root_, "model_sigint");
+  std::vector<std::string> args = {exe, "train", "--capture", paths_.capture, "--triangulation", paths_.triangulation,
+                                   "--train-seqs", "s0,s1", "--mode", "mv", "--window", "9", "--hidden", "32", "--blocks", "1",
+                                   "--epochs", "100000", "--batch", "16", "--threads", "1", "--seed", "2",
+                                   "--progress", "silent", "--out", out};
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(exe.c_str(), argv.data());
+    ::_exit(127);
+  }
+  // Wait for the first epoch's checkpoint, then interrupt mid-run.
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!PathExists(JoinPath(out, "last.pt")) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(PathExists(JoinPath(out, "last.pt"))) << "no checkpoint after 60 s";
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by a signal instead of exiting";
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const CheckpointInfo info = ReadCheckpointInfo(JoinPath(out, "last.pt"));
+  EXPECT_GE(info.epoch, 1);
+  EXPECT_GT(info.global_step, 0);
+  // No temp files left behind.
+  for (const auto& e : fs::directory_iterator(out))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+  // Resume for one more epoch from exactly there.
+  TrainCommandOptions o = Tiny("model_sigint", "mv");
+  o.val_seqs.clear();
+  o.train.seed = 2;
+  o.train.batch = 16;
+  o.train.epochs = info.epoch + 1;
+  o.train.resume = true;
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_TRUE(r.resumed);
+  EXPECT_EQ(r.epochs_completed, info.epoch + 1);
+  // It ends exactly at the epoch boundary: (epoch + 1) full passes of batch 16.
+  const int64_t n = ReadJsonFile(JoinPath(out, "options.json"))["train_samples"].get<int64_t>();
+  const int64_t steps_per_epoch = (n + 15) / 16 - (n % 16 == 1 ? 1 : 0);
+  EXPECT_EQ(r.global_step, (info.epoch + 1) * steps_per_epoch);
+  EXPECT_EQ(static_cast<int64_t>(r.step_losses.size()), r.global_step - info.global_step);
+}
+
+}  // namespace
+}  // namespace tripose
+
+#endif  // TRIPOSE_HAVE_TORCH

@@ -1,0 +1,208 @@
+#include "tripose/pipeline/triangulate.h"
+
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <limits>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/npy.h"
+#include "tripose/core/progress.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/io/capture.h"
+#include "tripose/pipeline/calibrate.h"
+
+namespace tripose {
+
+void TriangulateOptions::Check() const {
+  TRIPOSE_CHECK(!capture_dir.empty(), "triangulate: the CAPTURE directory is required");
+  TRIPOSE_CHECK(PathExists(JoinPath(capture_dir, "capture.json")),
+                JoinPath(capture_dir, "capture.json") << ": not found (CAPTURE must be a capture directory)");
+  TRIPOSE_CHECK(cameras_path.empty() || PathExists(cameras_path), cameras_path << ": cameras file not found");
+  TRIPOSE_CHECK(!(per_frame && calib.method == CalibrationMethod::kPaper),
+                "triangulate: --per-frame applies to the default method (the paper method is per frame already)");
+  TRIPOSE_CHECK(!(per_frame && !cameras_path.empty()),
+                "triangulate: --per-frame estimates the cameras of every frame; do not give --cameras with it");
+  calib.Check();
+  triangulation.Check();
+}
+
+namespace {
+
+// The rig of a cameras file in the capture's camera order.
+std::vector<Camera> MatchRig(const RigFile& rig, const Capture& capture, const std::string& path) {
+  std::vector<Camera> out;
+  for (const Camera& c : capture.cameras) {
+    const Camera* found = nullptr;
+    for (const Camera& r : rig.cameras)
+      if (r.name == c.name) found = &r;
+    TRIPOSE_CHECK(found, path << ": has no camera '" << c.name << "' of capture " << capture.dir);
+    out.push_back(*found);
+  }
+  return out;
+}
+
+JointArray ToCamera(const JointArray& world, const Camera& cam) {
+  JointArray out = world;
+  for (int64_t f = 0; f < world.frames; ++f)
+    for (int j = 0; j < world.joints; ++j) {
+      const float* p = world.at(f, j);
+      if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) continue;
+      const Eigen::Vector3d q = cam.WorldToCam(Eigen::Vector3d(p[0], p[1], p[2]));
+      float* o = out.at(f, j);
+      for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(q[k]);
+    }
+  return out;
+}
+
+JointArray PerJoint(const std::vector<float>& v, int64_t frames) {
+  JointArray a(frames, kNumJoints, 1);
+  a.data = v;
+  return a;
+}
+
+}  // namespace
+
+TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
+  options.Check();
+  const auto t0 = std::chrono::steady_clock::now();
+  const Capture capture = ReadCapture(options.capture_dir);
+  const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
+  TriangulateResult result;
+  SelfCalibrationOptions co = options.calib;
+  if (options.progress && !co.log) co.log = [](const std::string& line) { std::cerr << "[triangulate] " << line << "\n"; };
+  RigTriangulationOptions to = options.triangulation;
+  to.threads = std::max(to.threads, co.threads);
+  Json calibration_summary;
+  std::string cameras_source;
+  std::string world = "camera 0";
+
+  if (options.per_frame) {
+    result.cameras = capture.cameras;  // intrinsics; extrinsics change per frame
+    cameras_source = "per frame (moving cameras)";
+  } else if (!options.cameras_path.empty()) {
+    const RigFile rig = ReadCamerasFile(options.cameras_path);
+    result.cameras = MatchRig(rig, capture, options.cameras_path);
+    cameras_source = options.cameras_path;
+    world = rig.world;
+  } else {
+    if (options.progress)
+      std::cerr << "[triangulate] no --cameras: self-calibrating (method " << CalibrationMethodName(co.method)
+                << ")\n";
+    const SelfCalibrationResult cal = SelfCalibrate(capture.cameras, seqs, co);
+    result.cameras = cal.cameras;
+    result.calibrated = true;
+    calibration_summary = cal.Summary();
+    cameras_source = "self-calibrated (" + std::string(CalibrationMethodName(co.method)) + ")";
+    if (options.progress) std::cerr << "[triangulate] " << cal.BriefReport() << "\n";
+    if (!options.out_dir.empty()) {
+      RigFile rig = RigFileFromCalibration(cal);
+      rig.summary["capture"] = options.capture_dir;
+      WriteCamerasFile(JoinPath(options.out_dir, "cameras.json"), rig);
+    }
+  }
+
+  InputStats input;
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(result.cameras, seqs, &input);
+  int64_t total_frames = 0;
+  for (const auto& s : norm) total_frames += s.frames;
+  ProgressOptions po;
+  if (!options.progress) po.style = ProgressOptions::Style::kSilent;
+  ProgressBar bar("triangulate", std::max<int64_t>(1, total_frames), po);
+  int64_t done = 0;
+  Json seq_reports = Json::array();
+  int64_t frames_complete = 0, frames_all = 0;
+  for (size_t s = 0; s < norm.size(); ++s) {
+    RigTriangulation tri;
+    if (options.per_frame) {
+      tri = PerFrameTriangulation(result.cameras, norm[s], co, to);
+    } else if (co.method == CalibrationMethod::kPaper) {
+      const auto frames = SolvePaperFrames(result.cameras, {norm[s]}, co.paper, co.threads);
+      tri = PaperTriangulation(result.cameras, frames[0], norm[s]);
+    } else {
+      tri = TriangulateWithRig(result.cameras, norm[s], to);
+    }
+    TriangulatedSequence ts;
+    ts.name = norm[s].name;
+    ts.pose3d_world = std::move(tri.pose3d_world);
+    ts.quality_px = PerJoint(tri.quality_px, norm[s].frames);
+    std::vector<float> views(tri.views_used.begin(), tri.views_used.end());
+    ts.views_used = PerJoint(views, norm[s].frames);
+    ts.stats = tri.stats;
+    frames_complete += ts.stats.frames_complete;
+    frames_all += ts.stats.frames;
+
+    Json sj = ts.stats.ToJson();
+    sj["name"] = ts.name;
+    if (!options.out_dir.empty()) {
+      const std::string dir = JoinPath(options.out_dir, ts.name);
+      MakeDirs(dir);
+      WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world);
+      WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
+      WriteNpyF32(JoinPath(dir, "views_used.npy"), {ts.views_used.frames, kNumJoints}, ts.views_used.data);
+      Json files = {{"pose3d_world", ts.name + "/pose3d_world.npy"},
+                    {"quality", ts.name + "/quality.npy"},
+                    {"views_used", ts.name + "/views_used.npy"}};
+      if (options.write_camera_frames) {
+        Json cams = Json::object();
+        for (size_t c = 0; c < result.cameras.size(); ++c) {
+          // Per frame, only camera 0's frame (the world of each frame) is known.
+          if (options.per_frame && c > 0) break;
+          const Camera& cam = result.cameras[c];
+          const std::string name = cam.name + ".pose3d_cam.npy";
+          WriteJointArray(JoinPath(dir, name),
+                          options.per_frame ? ts.pose3d_world : ToCamera(ts.pose3d_world, cam));
+          cams[cam.name] = ts.name + "/" + name;
+        }
+        files["pose3d_cam"] = cams;
+      }
+      sj["files"] = files;
+    }
+    seq_reports.push_back(sj);
+    done += norm[s].frames;
+    bar.Update(done, ts.name);
+    result.sequences.push_back(std::move(ts));
+  }
+  bar.Finish();
+
+  Json& rep = result.report;
+  rep["format"] = "tripose-triangulation";
+  rep["version"] = 1;
+  rep["method"] = options.per_frame ? "default (per frame)" : CalibrationMethodName(co.method);
+  rep["world"] = options.per_frame ? "camera 0 of each frame" : world;
+  rep["cameras_source"] = cameras_source;
+  Json names = Json::array();
+  for (const Camera& c : result.cameras) names.push_back(c.name);
+  rep["cameras"] = names;
+  rep["capture"] = options.capture_dir;
+  rep["triangulation"] = {{"min_confidence", to.min_confidence},
+                          {"min_views", to.triangulation.min_views},
+                          {"refine", to.triangulation.refine},
+                          {"ransac_over_views", to.triangulation.ransac_over_views},
+                          {"view_outlier_px", to.triangulation.view_outlier_px}};
+  rep["input"] = {{"observations", input.observations},
+                  {"present", input.present},
+                  {"non_finite", input.non_finite},
+                  {"clamped_confidence", input.clamped_confidence}};
+  rep["sequences"] = seq_reports;
+  rep["overall"] = {{"frames", frames_all},
+                    {"frames_complete", frames_complete},
+                    {"coverage", frames_all ? static_cast<double>(frames_complete) / frames_all : 0.0}};
+  if (result.calibrated) rep["calibration"] = calibration_summary;
+  rep["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!options.out_dir.empty()) {
+    MakeDirs(options.out_dir);
+    WriteJsonFile(JoinPath(options.out_dir, "triangulation.json"), rep);
+  }
+  if (options.progress) {
+    for (const TriangulatedSequence& ts : result.sequences)
+      std::cerr << "[triangulate] " << ts.name << ": " << ts.stats.BriefReport() << "\n";
+    std::cerr << "[triangulate] done in " << rep["seconds"].get<double>() << " s";
+    if (!options.out_dir.empty()) std::cerr << ", wrote " << options.out_dir;
+    std::cerr << "\n";
+  }
+  return result;
+}
+
+}  // namespace tripose

@@ -1,0 +1,71 @@
+// `tripose triangulate CAPTURE [--cameras CAMERAS.json] --out TRIANG_DIR
+//  [--method paper|default]`: 3D poses of every frame from the 2D keypoints.
+// Without --cameras it calibrates first (RunCalibrateImpl, same method) and
+// also writes TRIANG_DIR/cameras.json.
+//
+// Outputs (all atomic):
+//   TRIANG_DIR/triangulation.json           per sequence: coverage, views-used
+//                                           histogram, reprojection stats, method
+//   TRIANG_DIR/<seq>/pose3d_world.npy       float32 (F,17,3) metres, world = the rig's
+//                                           world (camera 0), NaN where missing
+//   TRIANG_DIR/<seq>/<camera>.pose3d_cam.npy float32 (F,17,3) metres in that camera
+//   TRIANG_DIR/<seq>/quality.npy            float32 (F,17) mean reprojection error of
+//                                           the views used, px, NaN where missing
+//   TRIANG_DIR/<seq>/views_used.npy         float32 (F,17) number of views used (0: missing)
+//
+// Methods (calib/rig_triangulation.h, calib/paper_method.h):
+//   default: per frame and joint, confidence-weighted DLT over every usable
+//            view, Gauss-Newton refinement, RANSAC over views (>= 3 views).
+//   paper:   per frame, per pair of views passing the 0.8/0.7 view filter, the
+//            frame's own relative pose (8-point RANSAC, E, cheirality),
+//            Hartley-Sturm triangulation, scaled to the bone-length prior;
+//            the frame's pose is the mean of the pairs with the reference
+//            camera (the lowest-index camera in a valid pair), mapped to the
+//            world with the rig.
+//   --per-frame (default method only): the rig is re-estimated for every
+//            frame (moving cameras), see calib/self_calibration.h.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "tripose/calib/rig_triangulation.h"
+#include "tripose/calib/self_calibration.h"
+#include "tripose/core/joint_array.h"
+#include "tripose/core/json.h"
+#include "tripose/geometry/camera.h"
+
+namespace tripose {
+
+struct TriangulateOptions {
+  std::string capture_dir;        // capture directory (capture.json)
+  std::string cameras_path;       // CAMERAS.json; empty: self-calibrate first
+  std::string out_dir;            // TRIANG_DIR; empty: do not write files (results in memory only)
+  SelfCalibrationOptions calib;   // method, calibration settings and threads (calib.method also picks
+                                  // the per-frame triangulation)
+  RigTriangulationOptions triangulation;  // DLT / refinement / view RANSAC settings
+  bool per_frame = false;         // moving cameras: estimate the rig in every frame (default method;
+                                  // no --cameras; only camera 0's pose3d_cam is written)
+  bool write_camera_frames = true;        // also write <camera>.pose3d_cam.npy
+  bool progress = true;           // progress lines on stderr
+  void Check() const;             // throws Error on a bad value
+};
+
+struct TriangulatedSequence {
+  std::string name;
+  JointArray pose3d_world;                 // (F,17,3) metres, NaN where missing
+  JointArray quality_px;                   // (F,17,1) reprojection px, NaN where missing
+  JointArray views_used;                   // (F,17,1) number of views used, 0 where missing
+  RigTriangulationStats stats;             // coverage, histogram, reprojection stats
+};
+
+struct TriangulateResult {
+  std::vector<Camera> cameras;             // the rig used (calibrated or read), world = camera 0
+  std::vector<TriangulatedSequence> sequences;  // in capture order
+  Json report;                             // the content of triangulation.json
+  bool calibrated = false;                 // true when the rig was self-calibrated here
+};
+
+TriangulateResult RunTriangulateImpl(const TriangulateOptions& options);
+
+}  // namespace tripose

@@ -1,0 +1,55 @@
+#include "tripose/pipeline/calibration_flags.h"
+#include "tripose/pipeline/command.h"
+#include "tripose/pipeline/triangulate.h"
+
+namespace tripose {
+namespace {
+
+int RunTriangulate(int argc, char** argv) {
+  CLI::App app{"Triangulate every frame's 3D pose from the capture's 2D keypoints. With --cameras the rig is read; "
+               "without, it is self-calibrated first (same flags as `tripose calibrate`, written to "
+               "TRIANG_DIR/cameras.json). Writes TRIANG_DIR/triangulation.json and per sequence pose3d_world.npy "
+               "(F,17,3 metres, NaN where missing), <camera>.pose3d_cam.npy, quality.npy (F,17 reprojection px) and "
+               "views_used.npy (F,17).",
+               "triangulate"};
+  TriangulateOptions o;
+  CalibrationFlags f;
+  bool quiet = false, no_refine = false, no_view_ransac = false, no_camera_frames = false;
+  app.add_option("CAPTURE", o.capture_dir, "capture directory (capture.json)")->required();
+  app.add_option("--cameras", o.cameras_path, "CAMERAS.json (tripose-cameras); default: self-calibrate first");
+  app.add_option("--out", o.out_dir, "TRIANG_DIR to write")->required();
+  AddCalibrationFlags(app, &f, &o.calib);
+  app.add_flag("--per-frame", o.per_frame,
+               "moving cameras: estimate the cameras in every frame on its own (default method; each frame's world "
+               "is its camera 0)");
+  app.add_option("--tri-min-confidence", o.triangulation.min_confidence,
+                 "keypoints below this confidence are not triangulated")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--min-views", o.triangulation.triangulation.min_views, "views a joint needs to be triangulated")
+      ->check(CLI::Range(2, 32))
+      ->capture_default_str();
+  app.add_option("--view-outlier-px", o.triangulation.triangulation.view_outlier_px,
+                 "RANSAC over views: a view further than this from the consensus point is rejected, px")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--no-refine", no_refine, "weighted DLT only, no Gauss-Newton refinement");
+  app.add_flag("--no-view-ransac", no_view_ransac, "use every view, no RANSAC over views");
+  app.add_flag("--no-camera-frames", no_camera_frames, "do not write <camera>.pose3d_cam.npy");
+  app.add_flag("--quiet", quiet, "no progress on stderr");
+  return RunCommand(app, argc, argv, [&] {
+    ResolveCalibrationFlags(f, &o.calib);
+    o.triangulation.threads = o.calib.threads;
+    o.triangulation.triangulation.refine = !no_refine;
+    o.triangulation.triangulation.ransac_over_views = !no_view_ransac;
+    o.write_camera_frames = !no_camera_frames;
+    o.progress = !quiet;
+    RunTriangulateImpl(o);
+  });
+}
+
+}  // namespace
+
+TRIPOSE_REGISTER_COMMAND(triangulate, "3D poses of every frame (self-calibrates without --cameras)", RunTriangulate);
+
+}  // namespace tripose
