@@ -14,12 +14,13 @@
 // Loop (Torr & Zisserman 2000, MSAC; Chum et al. 2003, LO-RANSAC):
 //   repeat: draw a minimal sample (seeded, deterministic), generate models,
 //   keep the one with the lowest MSAC score. When a new best model also has
-//   more inliers than at the last local optimisation, LO' (Lebeda, Matas and
-//   Chum 2012): refit it on its inliers at a threshold shrinking from
+//   more inliers than at the last local optimisation, or a score lower by
+//   more than 1e-3 threshold^2, LO' (Lebeda, Matas and Chum 2012): refit it on its inliers at a threshold shrinking from
 //   lo_threshold_multiplier * threshold to threshold in lo_iterations steps;
 //   every refit is scored at the threshold and competes for the best model.
-// Adaptive stopping: N = log(1-confidence) / log(1 - w^s), w the inlier
-// ratio of the best model so far, clamped to [min_iterations, max_iterations].
+// Adaptive stopping: N = log(1-confidence) / log(1 - w^s), w the largest
+// inlier ratio of any model scored so far, clamped to [min_iterations,
+// max_iterations].
 // Finally (refine) the best model is refit on its inliers while that clearly
 // lowers the score (at most 3 rounds). The same seed and data give the same
 // result.

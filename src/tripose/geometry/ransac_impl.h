@@ -92,10 +92,13 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
   bool have_best = false;
   double best_score = std::numeric_limits<double>::infinity();
   int best_inliers = 0;
-  int lo_inliers = -1;  // inlier count of the best model when LO last ran
+  int max_inliers = 0;  // most inliers of any model scored (the inlier-ratio estimate for stopping)
+  int lo_inliers = -1;  // inlier count and score of the best model when LO last ran
+  double lo_score = std::numeric_limits<double>::infinity();
   int64_t needed = options.max_iterations;
 
   auto consider = [&](const Model& m, double score, int num_inl) {
+    max_inliers = std::max(max_inliers, num_inl);
     if (!(score < best_score)) return false;
     *best_model = m;
     best_score = score;
@@ -110,7 +113,7 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
   };
   auto update_needed = [&]() {
     needed = std::min<int64_t>(options.max_iterations,
-                               RansacRequiredIterations(static_cast<double>(best_inliers) / n, kS, options.confidence));
+                               RansacRequiredIterations(static_cast<double>(max_inliers) / n, kS, options.confidence));
   };
   // LO' (Lebeda et al. 2012): refit on the inliers at a threshold shrinking
   // from lo_threshold_multiplier * threshold to threshold; every refit is
@@ -146,11 +149,19 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
       ++stats.num_models;
       double score = 0.0;
       const int num_inl = estimator.Score(m, th2, &score);
-      if (!consider(m, score, num_inl)) continue;
-      if (options.local_optimization && num_inl > kS && num_inl > lo_inliers) {
-        lo_inliers = num_inl;
+      const int max_before = max_inliers;
+      const bool better = consider(m, score, num_inl);
+      if (!better) {
+        if (max_inliers > max_before) update_needed();
+        continue;
+      }
+      // LO for a new best with more inliers or a score lower by more than
+      // 1e-3 of one outlier's cost (not for rounding-level gains).
+      if (options.local_optimization && num_inl > kS &&
+          (num_inl > lo_inliers || score < lo_score - 1e-3 * th2)) {
         local_optimize(m);
-        lo_inliers = std::max(lo_inliers, best_inliers);
+        lo_inliers = std::max(num_inl, best_inliers);
+        lo_score = best_score;
       }
       update_needed();
     }
