@@ -1,6 +1,9 @@
 #include "tripose/calib/paper_method.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
@@ -35,9 +38,9 @@ struct PairData {
   std::vector<NormalizedSequence> seqs;
 };
 
-PairData MakePair(double noise_px, uint64_t seed) {
+PairData MakePair(double noise_px, uint64_t seed, int64_t frames = 20) {
   SyntheticSceneOptions so;
-  so.frames = 20;
+  so.frames = frames;
   so.noise_px = noise_px;
   so.seed = seed;
   PairData d;
@@ -76,14 +79,15 @@ TEST(PaperMethod, ExactPairRecoversPoseAndMetricSkeleton) {
 }
 
 TEST(PaperMethod, AgreesWithOpenCvOnNoisyPairs) {
-  const PairData d = MakePair(1.0, 4);
+  constexpr int64_t kFrames = 80;
+  const PairData d = MakePair(1.0, 4, kFrames);
   const Camera& ca = d.scene.cameras[0];
   const Camera& cb = d.scene.cameras[1];
   const Eigen::Matrix3d R_true = cb.cam_from_world_R * ca.cam_from_world_R.transpose();
   PaperOptions o;
-  double ours_sum = 0, cv_sum = 0;
+  std::vector<double> ours, cv;
   int valid = 0;
-  for (int64_t f = 0; f < 20; ++f) {
+  for (int64_t f = 0; f < kFrames; ++f) {
     Eigen::Vector2d xa[kNumJoints], xb[kNumJoints];
     int ids[kNumJoints];
     std::vector<cv::Point2d> pa, pb;
@@ -107,15 +111,24 @@ TEST(PaperMethod, AgreesWithOpenCvOnNoisyPairs) {
     Eigen::Matrix3d Rcv;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Rcv(r, c) = R.at<double>(r, c);
-    ours_sum += RotationErrorDeg(p.b_from_a_R, R_true);
-    cv_sum += RotationErrorDeg(Rcv, R_true);
+    ours.push_back(RotationErrorDeg(p.b_from_a_R, R_true));
+    cv.push_back(RotationErrorDeg(Rcv, R_true));
   }
   // Per-frame F from 17 points of one person at 5 m is poorly conditioned
-  // (the weak point the pooled method fixes): at 1 px both are degrees off.
-  // Ours is not worse than OpenCV's by more than a third.
-  ASSERT_GE(valid, 10);
-  EXPECT_LT(ours_sum, 1.35 * cv_sum + 0.2) << "ours " << ours_sum / valid << " deg, OpenCV " << cv_sum / valid
-                                           << " deg over " << valid << " frames";
+  // (the weak point the pooled method fixes): at 1 px both are degrees off,
+  // and a few frames are tens of degrees off for either solver, so sums are
+  // dominated by those. Compare medians over 80 frames: ours is not worse
+  // than OpenCV's by more than a third.
+  ASSERT_GE(valid, 40);
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const double ours_med = median(ours), cv_med = median(cv);
+  EXPECT_LT(ours_med, 1.35 * cv_med + 0.2) << "ours " << ours_med << " deg, OpenCV " << cv_med
+                                           << " deg (medians) over " << valid << " frames";
+  EXPECT_LT(ours_med, 15.0);  // a wrong (R, t) choice is tens of degrees off
+  std::printf("[ median rotation error over %d frames: ours %.3f deg, OpenCV %.3f deg ]\n", valid, ours_med, cv_med);
 }
 
 TEST(PaperMethod, FrameSolverAndAggregation) {

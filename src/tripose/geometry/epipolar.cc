@@ -233,10 +233,11 @@ namespace {
 class EpipolarEstimator {
  public:
   static constexpr int kSampleSize = 8;
-  static constexpr int kSampsonPasses = 2;
+  static constexpr int kRefinePasses = 3;
 
-  EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, int n, bool essential)
-      : x1_(x1), x2_(x2), w_(w), n_(n), essential_(essential) {
+  EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, int n, bool essential,
+                    double threshold)
+      : x1_(x1), x2_(x2), w_(w), n_(n), essential_(essential), th2_(threshold * threshold) {
     // Squared coordinate scale (for "exact to rounding" tests).
     double s = 0.0;
     int m = 0;
@@ -271,35 +272,55 @@ class EpipolarEstimator {
     return inliers;
   }
 
+  // Iteratively reweighted 8-point started from the given model: each pass
+  // divides the rows by the Sampson denominator (algebraic -> first-order
+  // geometric error) and applies the Cauchy weight 1 / (1 + r^2 / th^2) of
+  // the current Sampson residual, so that outliers inside a loose LO set do
+  // not drag the linear fit (the 8-point is very sensitive to them).
   bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
-    Eigen::Matrix3d cur;
-    if (!EightPointSolve(x1_, x2_, w_, inliers.data(), static_cast<int>(inliers.size()), essential_, &cur))
-      return false;
-    // Sampson reweighting: dividing each row by sqrt(den) turns the algebraic
-    // residual into the first-order geometric one. Skipped when the linear
-    // fit is already exact to rounding (nothing to reweight).
+    if (static_cast<int>(inliers.size()) < kSampleSize) return false;
+    Eigen::Matrix3d cur = *F;
     scratch_.resize(static_cast<size_t>(n_));
-    for (int pass = 0; pass < kSampsonPasses; ++pass) {
-      bool ok = true;
+    residuals_.resize(inliers.size());
+    bool changed = false;
+    for (int pass = 0; pass < kRefinePasses; ++pass) {
       double max_r2 = 0.0;
-      for (int i : inliers) {
+      for (size_t k = 0; k < inliers.size(); ++k) {
+        const int i = inliers[k];
         double num, den;
         SampsonParts(cur, x1_[i], x2_[i], &num, &den);
-        const double wi = w_ ? w_[i] : 1.0;
-        if (!(den > 0) || !std::isfinite(den)) {
-          ok = false;
-          break;
-        }
-        max_r2 = std::max(max_r2, num / den);
-        scratch_[static_cast<size_t>(i)] = wi / std::sqrt(den);
+        const double r2 = (den > 0 && std::isfinite(den) && std::isfinite(num)) ? num / den : -1.0;
+        residuals_[k] = r2;
+        max_r2 = std::max(max_r2, r2);
       }
-      if (!ok || max_r2 <= 1e-24 * scale2_) break;
+      if (max_r2 <= 1e-24 * scale2_) break;  // exact to rounding: nothing to gain
+      // Cauchy scale: the threshold, or 2.5 robust sigmas (1.4826 MAD) of the
+      // set when that is larger (a loose LO set, a tight threshold).
+      sorted_ = residuals_;
+      const size_t mid = sorted_.size() / 2;
+      std::nth_element(sorted_.begin(), sorted_.begin() + mid, sorted_.end());
+      const double sigma2 = 1.4826 * 1.4826 * std::max(0.0, sorted_[mid]);
+      const double c2 = std::max(th2_, 6.25 * sigma2);
+      for (size_t k = 0; k < inliers.size(); ++k) {
+        const int i = inliers[k];
+        const double wi = w_ ? w_[i] : 1.0;
+        const double r2 = residuals_[k];
+        double row = 0.0;
+        if (r2 >= 0) {
+          double num, den;
+          SampsonParts(cur, x1_[i], x2_[i], &num, &den);
+          row = wi / std::sqrt((1.0 + r2 / c2) * den);
+        }
+        scratch_[static_cast<size_t>(i)] = row;
+      }
       Eigen::Matrix3d next;
       if (!EightPointSolve(x1_, x2_, scratch_.data(), inliers.data(), static_cast<int>(inliers.size()), essential_,
                            &next))
         break;
       cur = next;
+      changed = true;
     }
+    if (!changed) return false;
     *F = cur;
     return true;
   }
@@ -312,8 +333,9 @@ class EpipolarEstimator {
   const double* w_;
   int n_;
   bool essential_;
+  double th2_;
   double scale2_ = 1.0;
-  mutable std::vector<double> scratch_;
+  mutable std::vector<double> scratch_, residuals_, sorted_;
 };
 
 }  // namespace
@@ -323,8 +345,9 @@ FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1
                                           const std::vector<double>* weights) {
   CheckSizes(x1, x2, weights, "FundamentalRansac");
   FundamentalRansacResult result;
+  options.Check();
   EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()),
-                        false);
+                        false, options.threshold);
   Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
   result.stats = Ransac(est, options, &F);
   if (result.stats.success) result.F = F;
@@ -336,7 +359,9 @@ EssentialRansacResult EssentialRansac(const std::vector<Eigen::Vector2d>& x1, co
                                       bool refine_pose) {
   CheckSizes(x1, x2, weights, "EssentialRansac");
   EssentialRansacResult result;
-  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), true);
+  options.Check();
+  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), true,
+                        options.threshold);
   Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
   result.stats = Ransac(est, options, &E);
   if (!result.stats.success) return result;

@@ -66,9 +66,11 @@ struct FundamentalRansacResult {
 // 8-point in RANSAC with the Sampson distance as residual. Thresholds are in
 // the coordinates of x1/x2 (normalised: the paper uses 3/(f1+f2)).
 // Weights (optional, >= 0) scale each datum's MSAC cost and its least-squares
-// row; the refit is the weighted 8-point followed by two Sampson reweighting
-// passes (rows divided by the Sampson denominator, i.e. iteratively
-// reweighted towards the geometric error). Non-finite points are never inliers.
+// row. The refit (LO and final) is an iteratively reweighted 8-point started
+// from the current model: three passes with rows divided by the Sampson
+// denominator (towards the geometric error) and weighted by the Cauchy
+// factor 1 / (1 + r^2 / threshold^2) of the Sampson residual r (robust to
+// outliers inside a loose LO set). Non-finite points are never inliers.
 // stats.success is false with fewer than 8 points or no non-degenerate sample.
 FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1,
                                           const std::vector<Eigen::Vector2d>& x2, const RansacOptions& options,

@@ -24,13 +24,16 @@ double NMpjpe(const Pose17& pred, const Pose17& gt) {
   return (scale * p - g).colwise().norm().mean();
 }
 
-void SimilarityProcrustes(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b, double* s, Eigen::Matrix3d* R,
-                          Eigen::Vector3d* t) {
-  TRIPOSE_CHECK(a.cols() == b.cols() && a.cols() > 0,
-                "SimilarityProcrustes: expected two non-empty 3xN sets of the same size, got "
-                    << a.cols() << " and " << b.cols() << " points");
+namespace {
+
+// loss.py p_mpjpe, in column form: H = sum_j b_j a_j^T = U S V^T (centred),
+// R = U V^T; when det(V U^T) < 0 flip the last column of V and the sign of
+// the last singular value. scale = trace(S') / |A0|^2. Fixed-size for Pose17
+// (no allocation), dynamic for the public 3xN form.
+template <typename M>
+void SimilarityImpl(const M& a, const M& b, double* s, Eigen::Matrix3d* R, Eigen::Vector3d* t) {
   const Eigen::Vector3d mu_a = a.rowwise().mean(), mu_b = b.rowwise().mean();
-  const Eigen::Matrix3Xd A0 = a.colwise() - mu_a, B0 = b.colwise() - mu_b;
+  const M A0 = a.colwise() - mu_a, B0 = b.colwise() - mu_b;
   const double norm_a2 = A0.squaredNorm();
   if (!(norm_a2 > 0)) {  // all of a in one point: no rotation or scale to fit
     *s = 0.0;
@@ -38,9 +41,6 @@ void SimilarityProcrustes(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b, 
     *t = mu_b;
     return;
   }
-  // loss.py p_mpjpe, in column form: H = sum_j b_j a_j^T = U S V^T,
-  // R = U V^T; when det(V U^T) < 0 flip the last column of V and the sign of
-  // the last singular value. scale = trace(S') / |A0|^2.
   const Eigen::Matrix3d H = B0 * A0.transpose();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d V = svd.matrixV();
@@ -54,12 +54,22 @@ void SimilarityProcrustes(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b, 
   *t = mu_b - *s * (*R) * mu_a;
 }
 
+}  // namespace
+
+void SimilarityProcrustes(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b, double* s, Eigen::Matrix3d* R,
+                          Eigen::Vector3d* t) {
+  TRIPOSE_CHECK(a.cols() == b.cols() && a.cols() > 0,
+                "SimilarityProcrustes: expected two non-empty 3xN sets of the same size, got "
+                    << a.cols() << " and " << b.cols() << " points");
+  SimilarityImpl(a, b, s, R, t);
+}
+
 double PMpjpe(const Pose17& pred, const Pose17& gt) {
   const Pose17 p = RootRelative(pred), g = RootRelative(gt);
   double s;
   Eigen::Matrix3d R;
   Eigen::Vector3d t;
-  SimilarityProcrustes(p, g, &s, &R, &t);
+  SimilarityImpl(p, g, &s, &R, &t);
   const Pose17 aligned = ((s * R) * p).colwise() + t;
   return (aligned - g).colwise().norm().mean();
 }

@@ -7,7 +7,8 @@
 //   // MSAC: *score = sum_i min(r_i^2, threshold^2) (optionally weighted per
 //   // datum) over all data; returns the number of inliers (r_i^2 <= threshold^2).
 //   int Score(const Model& m, double threshold_sq, double* score) const;   // lower score is better (MSAC)
-//   // least-squares refit on inliers (may return false)
+//   // least-squares refit on inliers (may return false); *m holds the
+//   // current model on entry (a starting point for iterative refits)
 //   bool Refine(const std::vector<int>& inliers, Model* m) const;
 //   bool IsInlier(const Model& m, int i, double threshold_sq) const;
 //

@@ -191,6 +191,12 @@ TEST(Ransac, OptionsCheck) {
   opt.threshold = -1;
   EXPECT_THROW(opt.Check(), Error);
   opt = RansacOptions();
+  opt.lo_threshold_multiplier = 0.5;
+  EXPECT_THROW(opt.Check(), Error);
+  opt = RansacOptions();
+  opt.lo_iterations = 0;
+  EXPECT_THROW(opt.Check(), Error);
+  opt = RansacOptions();
   opt.max_iterations = 5;
   opt.min_iterations = 6;
   EXPECT_THROW(opt.Check(), Error);

@@ -75,10 +75,13 @@ class GruLifterImpl : public LifterImpl {
  public:
   explicit GruLifterImpl(const GruLifterOptions& options = {});
   // x: (B, T, J, C) or (B, T, J*C) with any T >= 1 -> (B, J, 3).
-  // When autograd is off (NoGradGuard or InferenceMode) this runs a fused
-  // inference path (same arithmetic as torch::nn::GRU, float32 or float64,
-  // checked against it in models_test); with autograd on it uses
-  // torch::nn::GRU so gradients flow.
+  // On the CPU (float32/float64) the GRU runs fused paths (models.cc) that
+  // keep both cores on one thread pool: under NoGradGuard/InferenceMode a
+  // gate-fused inference loop with running max/mean pooling, with autograd
+  // on a custom autograd GRU layer (forward + backpropagation through time).
+  // Same parameters (gru's weight_ih_l0, ...) and the same arithmetic as
+  // torch::nn::GRU, checked against it in models_test (outputs and every
+  // gradient). Other devices and dtypes use ForwardReference.
   torch::Tensor forward(torch::Tensor x) override;
   int64_t window() const override { return options_.window(); }
   const GruLifterOptions& options() const { return options_; }
