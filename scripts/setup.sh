@@ -6,6 +6,7 @@
 #   TRIPOSE_JOBS       parallel build jobs (default: number of cores)
 #   TRIPOSE_DEMO_ARGS  extra flags for `tripose demo` (e.g. --quick)
 #   TRIPOSE_SKIP_DEMO  set to 1 to only install and build
+#   TRIPOSE_WITH_TORCH ON (default) or OFF: build the LibTorch learning layer
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -16,9 +17,9 @@ t0=$(date +%s)
 bash scripts/install_deps.sh
 t1=$(date +%s)
 bash scripts/vendor_web.sh
-# The LibTorch learning layer (issue 4) is not yet verified end to end, so the
-# default build leaves it out; TRIPOSE_WITH_TORCH=ON builds it.
-TORCH=${TRIPOSE_WITH_TORCH:-OFF}
+# The learning layer needs LibTorch (Debian's libtorch-dev, CPU);
+# TRIPOSE_WITH_TORCH=OFF builds everything else only (no train/infer/bench).
+TORCH=${TRIPOSE_WITH_TORCH:-ON}
 echo "[setup] configuring ($BUILD, Release, TRIPOSE_WITH_TORCH=$TORCH)"
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTRIPOSE_WITH_TORCH="$TORCH" >"$BUILD.cmake.log" 2>&1 || { cat "$BUILD.cmake.log"; exit 1; }
 echo "[setup] building with $JOBS jobs"
