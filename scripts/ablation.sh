@@ -24,12 +24,13 @@
 #   OUT [/tmp/tripose_ablation]  work folder; table in $OUT/table.txt, JSON in $OUT/table.json
 #   HIDDEN [128]  GRU/FC width (1024 is the paper's size; 128 fits this CPU)
 #   EPOCHS [4]  STEPS [150] (steps per epoch)  BATCH [128]  THREADS [nproc]  SEED [1]
+#   TRIPOSE_BIN [BUILD_DIR/tripose]  the binary to run
 #   ROWS [all]  space-separated row names to run (see ROW_NAMES below)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
 BUILD=${1:-build}
-TP="$ROOT/$BUILD/tripose"
+TP=${TRIPOSE_BIN:-$ROOT/$BUILD/tripose}
 [ -x "$TP" ] || { echo "ablation: $TP not found; build first (bash scripts/setup.sh)" >&2; exit 1; }
 "$TP" train --help >/dev/null 2>&1 || { echo "ablation: $TP has no train command (build with TRIPOSE_WITH_TORCH=ON)" >&2; exit 1; }
 SHARED=${TRIPOSE_SHARED_DIR:-$ROOT/../shared}

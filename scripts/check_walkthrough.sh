@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Runs every ```bash block of docs/walkthrough.md, in order, in one shell from
+# the project's root, and checks that the files the page promises exist.
+#   scripts/check_walkthrough.sh [BUILD_DIR]   (default: build)
+# Skips (exit 0 with a message) when ../shared/data/pose2sim is absent.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${1:-build}
+if [ ! -d ../shared/data/pose2sim/S00_Demo_Session ]; then
+  echo "check_walkthrough: ../shared/data/pose2sim absent; skipped"; exit 0
+fi
+script=$(mktemp /tmp/walkthrough.XXXXXX.sh)
+awk '/^```bash$/{on=1; next} /^```$/{on=0} on' docs/walkthrough.md >"$script"
+# The page uses build/; point it at BUILD_DIR.
+sed -i "s|\$PWD/build:|\$PWD/$BUILD:|" "$script"
+rm -rf walkthrough_out
+start=$(date +%s)
+bash -euo pipefail -x "$script"
+W=walkthrough_out
+for f in balancing/capture.json cameras.json triangulation/triangulation.json \
+    triangulation/S00_P00_T01_BalancingTrial/pose3d_world.npy balancing.trc balancing.bvh balancing.csv \
+    Calib_tripose.toml model/options.json model/last.pt pred/S00_P00_T01_BalancingTrial.npy \
+    cam01_2d.mp4 balancing_3d.mp4 balancing.html triangulation_from_config/triangulation.json; do
+  [ -s "$W/$f" ] || { echo "check_walkthrough: $W/$f missing or empty" >&2; exit 1; }
+done
+echo "check_walkthrough: every block ran and every promised file exists ($(( $(date +%s) - start )) s)"
