@@ -98,6 +98,10 @@ if [ -d "$P2S" ]; then
     "$TRIAL/cam01_json" "$TRIAL/cam02_json" "$TRIAL/cam03_json" "$TRIAL/cam04_json" >/dev/null
   REF="$REAL/reference_cameras.json"
   "$TP" triangulate "$REAL" --cameras "$REF" --out "$OUT/real/tri_board" --threads "$THREADS" --quiet
+  # The same detections for both rigs: no view is rejected (the default
+  # rejection depends on the rig, so its medians are over different sets).
+  "$TP" triangulate "$REAL" --cameras "$REF" --out "$OUT/real/tri_board_all" --view-outlier-px 100000 \
+    --threads "$THREADS" --quiet
   for method in default paper; do
     t0=$(now)
     if "$TP" calibrate "$REAL" --out "$OUT/real/cameras_$method.json" --method "$method" --threads "$THREADS" \
@@ -105,8 +109,11 @@ if [ -d "$P2S" ]; then
       tc=$(elapsed "$t0")
       "$TP" triangulate "$REAL" --cameras "$OUT/real/cameras_$method.json" --out "$OUT/real/tri_$method" \
         --method "$method" --threads "$THREADS" --quiet
-      printf 'real\tpose2sim\t%s\t%s\t%s\t%s\t%s\t0\t%s\t%s\n' "$method" "$REAL" "$OUT/real/cameras_$method.json" \
-        "$OUT/real/tri_$method" "$tc" "$REF" "$OUT/real/tri_board" >>"$ROWS"
+      "$TP" triangulate "$REAL" --cameras "$OUT/real/cameras_$method.json" --out "$OUT/real/tri_${method}_all" \
+        --view-outlier-px 100000 --threads "$THREADS" --quiet
+      printf 'real\tpose2sim\t%s\t%s\t%s\t%s\t%s\t0\t%s\t%s\t%s\t%s\n' "$method" "$REAL" \
+        "$OUT/real/cameras_$method.json" "$OUT/real/tri_$method" "$tc" "$REF" "$OUT/real/tri_board" \
+        "$OUT/real/tri_${method}_all" "$OUT/real/tri_board_all" >>"$ROWS"
     else
       echo "[bench] real data, method $method: calibration failed: $(tail -1 "$OUT/real/calibrate_$method.err")" >&2
     fi

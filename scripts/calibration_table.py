@@ -8,6 +8,7 @@ prints the calibration acceptance table (issue 3).
       one row per line, tab-separated:
         synth  CONDITION METHOD CAPTURE CAMERAS.json TRIANG_DIR CALIB_S TRI_S
         real   CONDITION METHOD CAPTURE CAMERAS.json TRIANG_DIR CALIB_S TRI_S REF_CAMERAS.json REF_TRIANG_DIR
+               [TRIANG_DIR_ALL_VIEWS REF_TRIANG_DIR_ALL_VIEWS]
       METHOD "oracle" is the reference of its CONDITION: P-MPJPE of the other
       methods is compared with it on the frames both triangulated.
 
@@ -179,6 +180,9 @@ def table(rows_path, json_out=None):
             res["rot_per_pair_deg"] = errs
             res["reproj_median_px"], res["reproj_p90_px"] = reprojection_median(triang)
             res["ref_reproj_median_px"], res["ref_reproj_p90_px"] = reprojection_median(ref_tri)
+            if len(r) > 11:  # every detection, no view rejected, for both rigs
+                res["all_reproj_median_px"], res["all_reproj_p90_px"] = reprojection_median(r[10])
+                res["ref_all_reproj_median_px"], res["ref_all_reproj_p90_px"] = reprojection_median(r[11])
             per_frame = []
             frames_total, frames_complete = 0, 0
             for s in seqs:
@@ -222,6 +226,13 @@ def table(rows_path, json_out=None):
                 f(r["reproj_median_px"], 2), f(r["ref_reproj_median_px"], 2),
                 f(r["reproj_p90_px"], 2), f(r["ref_reproj_p90_px"], 2),
                 f(r["p_mpjpe_vs_board_mm"], 2), f(100 * r["coverage"], 1) + "%", f(r["calibrate_s"], 2)))
+        print("\nReprojection of the same detections (every view of every joint, none rejected), ours / board:")
+        for r in real:
+            if "all_reproj_median_px" in r:
+                print("  %s: median %s / %s px, p90 %s / %s px" % (
+                    r["method"], f(r["all_reproj_median_px"], 2), f(r["ref_all_reproj_median_px"], 2),
+                    f(r["all_reproj_p90_px"], 2), f(r["ref_all_reproj_p90_px"], 2)))
+        print("  (the table's columns use the default view rejection, which rejects a different set for each rig)")
     if json_out:
         tmp = json_out + ".tmp.%d" % os.getpid()
         with open(tmp, "w") as fo:

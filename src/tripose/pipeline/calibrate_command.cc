@@ -1,3 +1,4 @@
+#include "tripose/core/fs.h"
 #include "tripose/pipeline/calibrate.h"
 #include "tripose/pipeline/calibration_flags.h"
 #include "tripose/pipeline/command.h"
@@ -22,6 +23,7 @@ int RunCalibrate(int argc, char** argv) {
     ResolveCalibrationFlags(f, &o.calib);
     o.progress = !quiet;
     RunCalibrateImpl(o);
+    if (!o.out_path.empty()) WriteFileAtomic(o.out_path + ".config.toml", ResolvedConfig(app));
   });
 }
 

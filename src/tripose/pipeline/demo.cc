@@ -1,10 +1,13 @@
 #include "tripose/pipeline/demo.h"
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <iomanip>
 #include <iostream>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
@@ -31,6 +34,7 @@ void DemoOptions::Check() const {
   TRIPOSE_CHECK(hidden >= 8, "demo: --hidden must be >= 8");
   TRIPOSE_CHECK(epochs >= 1 && steps_per_epoch >= 1, "demo: --epochs and --steps must be >= 1");
   TRIPOSE_CHECK(take_seconds >= 1, "demo: --take-seconds must be >= 1");
+  TRIPOSE_CHECK(train_minutes > 0 && train_minutes <= 24 * 60, "demo: --train-minutes must be in (0, 1440], got " << train_minutes);
 }
 
 namespace {
@@ -50,6 +54,7 @@ Json RunDemoImpl(const DemoOptions& in) {
     o.epochs = 1;
     o.steps_per_epoch = std::min<int64_t>(o.steps_per_epoch, 30);
     o.take_seconds = std::min(o.take_seconds, 4.0);
+    o.train_minutes = std::min(o.train_minutes, 1.0);
   }
   o.Check();
   const auto t_all = Clock::now();
@@ -57,7 +62,8 @@ Json RunDemoImpl(const DemoOptions& in) {
   Json summary;
   summary["options"] = {{"quick", o.quick},       {"threads", o.threads}, {"seed", o.seed},
                         {"noise_px", o.noise_px}, {"outliers", o.outliers}, {"hidden", o.hidden},
-                        {"epochs", o.epochs},     {"steps_per_epoch", o.steps_per_epoch}};
+                        {"epochs", o.epochs},     {"steps_per_epoch", o.steps_per_epoch},
+                        {"train_minutes", o.train_minutes}};
 
   // 1. synth ------------------------------------------------------------------
   Step(1, "synth: built-in procedural motion on a virtual 4-camera ring");
@@ -185,12 +191,50 @@ Json RunDemoImpl(const DemoOptions& in) {
     tr.train.seed = o.seed;
     tr.train.threads = o.threads;
     tr.train.out_dir = JoinPath(o.out_dir, "model");
-    TrainResult res = RunTrainImpl(tr);
+    // The time budget: a watchdog asks the trainer to stop (it finishes the
+    // step, writes a checkpoint and returns with interrupted = true).
+    TrainResult res;
+    {
+      std::mutex mu;
+      std::condition_variable cv;
+      bool finished = false;
+      bool fired = false;
+      std::thread watchdog([&] {
+        std::unique_lock<std::mutex> lock(mu);
+        const auto budget = std::chrono::duration<double>(o.train_minutes * 60.0);
+        if (!cv.wait_for(lock, budget, [&] { return finished; })) {
+          fired = true;
+          RequestTrainingStop();
+        }
+      });
+      auto stop_watchdog = [&] {
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          finished = true;
+        }
+        cv.notify_all();
+        watchdog.join();
+      };
+      try {
+        res = RunTrainImpl(tr);
+      } catch (...) {
+        stop_watchdog();
+        ClearTrainingStop();
+        throw;
+      }
+      stop_watchdog();
+      ClearTrainingStop();  // a request that came after the last step
+      if (fired && res.interrupted)
+        std::cout << "  the training budget (" << std::defaultfloat << std::setprecision(3) << o.train_minutes
+                  << " min) was spent: stopped after " << res.global_step << " step(s) (--train-minutes sets it)"
+                  << std::endl;
+    }
     std::cout << "  " << res.BriefReport() << "\n  -> " << tr.train.out_dir << " (" << Since(t) << " s)"
               << std::endl;
     summary["train"] = {{"model_dir", tr.train.out_dir},   {"mode", "mv"},
                         {"hidden", o.hidden},              {"epochs", res.epochs_completed},
                         {"steps", res.global_step},        {"best_val_mpjpe_mm", res.best_val_mpjpe_mm},
+                        {"stopped_by_time_budget", res.interrupted}, {"train_minutes", o.train_minutes},
                         {"seconds", Since(t)}};
 
     // 5. infer ----------------------------------------------------------------
@@ -198,6 +242,7 @@ Json RunDemoImpl(const DemoOptions& in) {
     t = Clock::now();
     InferOptions io;
     io.model_dir = tr.train.out_dir;
+    io.checkpoint = "last";  // never a checkpoint picked on the held-out take
     io.capture = capture_dir;
     io.camera = rig[0].name;
     io.seqs = {heldout};

@@ -1,3 +1,4 @@
+#include "tripose/core/fs.h"
 #include "tripose/pipeline/command.h"
 #include "tripose/pipeline/demo.h"
 
@@ -17,13 +18,19 @@ int RunDemo(int argc, char** argv) {
   app.add_option("--noise-px", o.noise_px, "Gaussian 2D noise sigma, pixels")->capture_default_str();
   app.add_option("--outliers", o.outliers, "share of outlier 2D detections")->capture_default_str();
   app.add_option("--hidden", o.hidden, "lifter width (GRU hidden size and FC width)")->capture_default_str();
-  app.add_option("--epochs", o.epochs, "training epochs")->capture_default_str();
+  app.add_option("--epochs", o.epochs, "training epochs at most")->capture_default_str();
   app.add_option("--steps", o.steps_per_epoch, "optimiser steps per epoch (batch 128)")->capture_default_str();
+  app.add_option("--train-minutes", o.train_minutes,
+                 "wall-clock budget of the training step, minutes: training stops with a checkpoint when it is "
+                 "spent (--quick: at most 1)")
+      ->capture_default_str();
   app.add_option("--take-seconds", o.take_seconds, "length of each training take, seconds")->capture_default_str();
   bool no_train = false;
   app.add_flag("--no-train", no_train, "stop after triangulation (steps 1-3)");
   return RunCommand(app, argc, argv, [&] {
     o.train = !no_train;
+    MakeDirs(o.out_dir);
+    WriteFileAtomic(JoinPath(o.out_dir, "demo_config.toml"), ResolvedConfig(app));
     RunDemoImpl(o);
   });
 }

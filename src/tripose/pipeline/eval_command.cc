@@ -1,5 +1,6 @@
 #include <iostream>
 
+#include "tripose/core/fs.h"
 #include "tripose/core/split.h"
 #include "tripose/pipeline/command.h"
 #include "tripose/pipeline/eval.h"
@@ -26,6 +27,7 @@ int RunEval(int argc, char** argv) {
   return RunCommand(app, argc, argv, [&] {
     o.seqs = SplitComma(seqs);
     EvalResult r = RunEvalImpl(o);
+    if (!o.json_out.empty()) WriteFileAtomic(o.json_out + ".config.toml", ResolvedConfig(app));
     if (!o.quiet) std::cout << r.Table();
   });
 }

@@ -3,6 +3,7 @@
 
 #include <iostream>
 
+#include "tripose/core/fs.h"
 #include "tripose/core/split.h"
 #include "tripose/pipeline/command.h"
 #include "tripose/pipeline/infer.h"
@@ -31,6 +32,7 @@ int RunInferCommand(int argc, char** argv) {
     o.seqs = SplitComma(seqs);
     o.progress = !quiet;
     const InferResult r = RunInferImpl(o);
+    WriteFileAtomic(JoinPath(o.out_dir, "infer_config.toml"), ResolvedConfig(app));
     if (!quiet) std::cerr << "infer: " << r.BriefReport() << "\n";
   });
 }

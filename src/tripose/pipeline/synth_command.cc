@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "tripose/core/fs.h"
 #include "tripose/core/error.h"
 #include "tripose/core/split.h"
 #include "tripose/pipeline/command.h"
@@ -81,6 +82,7 @@ int RunSynth(int argc, char** argv) {
     o.synth.center_in_rig = !no_center;
     ParseSize(image_size, &o.ring.width, &o.ring.height);
     const SynthSummary s = RunSynthImpl(o);
+    WriteFileAtomic(JoinPath(o.out, "synth_config.toml"), ResolvedConfig(app));
     std::cout << s.BriefReport();
   });
 }

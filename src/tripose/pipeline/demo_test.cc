@@ -1,0 +1,53 @@
+// `tripose demo --quick` end to end (RunDemoImpl), with a training budget of
+// a second so that the time-budget stop is exercised too.
+#include "tripose/pipeline/demo.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+
+namespace tripose {
+namespace {
+
+TEST(Demo, QuickRunPrintsAndWritesEveryStep) {
+  DemoOptions o;
+  o.quick = true;
+  o.threads = 2;
+  o.train_minutes = 1.0 / 60.0;  // one second: the watchdog stops training
+  o.out_dir = "/tmp/tripose_demo_test_" + std::to_string(::getpid());
+  std::filesystem::remove_all(o.out_dir);
+  const Json s = RunDemoImpl(o);
+  EXPECT_TRUE(PathExists(JoinPath(o.out_dir, "demo_summary.json")));
+  EXPECT_TRUE(PathExists(JoinPath(o.out_dir, "cameras.json")));
+  EXPECT_LT(s["calibrate"]["rotation_error_median_deg"].get<double>(), 0.5);
+  EXPECT_LT(s["triangulate"]["p_mpjpe_mm"].get<double>(), 30.0);
+  EXPECT_GT(s["triangulate"]["coverage"].get<double>(), 0.9);
+#ifdef TRIPOSE_HAVE_TORCH
+  ASSERT_TRUE(s.contains("lifter"));
+  EXPECT_TRUE(s["train"]["stopped_by_time_budget"].get<bool>());
+  EXPECT_GE(s["train"]["steps"].get<int64_t>(), 1);
+  EXPECT_TRUE(PathExists(JoinPath(o.out_dir, "model/last.pt")));
+  const double mpjpe = s["lifter"]["mpjpe_mm"].get<double>();
+  EXPECT_TRUE(std::isfinite(mpjpe) && mpjpe > 0) << mpjpe;
+#else
+  EXPECT_FALSE(s.contains("lifter"));
+#endif
+  std::filesystem::remove_all(o.out_dir);
+}
+
+TEST(Demo, RejectsBadOptions) {
+  DemoOptions o;
+  o.train_minutes = 0;
+  EXPECT_THROW(o.Check(), Error);
+  o = DemoOptions();
+  o.threads = 0;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+}  // namespace
+}  // namespace tripose
