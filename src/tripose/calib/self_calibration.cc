@@ -92,9 +92,30 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
   TRIPOSE_CHECK(frames > 0, "calibration: the capture's sequences have no frames");
   for (int c = 0; c < C; ++c)
     TRIPOSE_CHECK(usable[c] >= o.min_observations_per_camera,
-                  "calibration: camera '" << cams[c].name << "' never sees the person: " << usable[c]
-                                          << " keypoints with confidence >= " << min_conf << " in " << frames
-                                          << " frames (need " << o.min_observations_per_camera << ")");
+                  "calibration: camera '" << cams[c].name << "' "
+                                          << (usable[c] == 0 ? "never sees the person: " : "has too few keypoints to calibrate: ")
+                                          << usable[c] << " keypoints with confidence >= " << min_conf << " in "
+                                          << frames << " frames (need " << o.min_observations_per_camera << ")");
+  // The same camera listed twice (or one camera's keypoints copied under
+  // another name): every shared observation has the same normalised
+  // coordinates, the pair has no baseline and any E fits it.
+  for (int a = 0; a < C; ++a)
+    for (int b = a + 1; b < C; ++b) {
+      int64_t shared = 0, same = 0;
+      for (const NormalizedSequence& s : seqs)
+        for (int64_t f = 0; f < s.frames; ++f)
+          for (int j = 0; j < kNumJoints; ++j) {
+            const NormalizedObs& oa = s.at(f, j, a);
+            const NormalizedObs& ob = s.at(f, j, b);
+            if (oa.w < min_conf || ob.w < min_conf) continue;
+            ++shared;
+            same += std::abs(oa.x - ob.x) < 1e-9 && std::abs(oa.y - ob.y) < 1e-9;
+          }
+      TRIPOSE_CHECK(shared < 8 || same < 0.9 * shared,
+                    "calibration: cameras '" << cams[a].name << "' and '" << cams[b].name
+                                             << "' have the same keypoints in " << same << " of " << shared
+                                             << " shared observations (the same camera listed twice?): remove one");
+    }
   TRIPOSE_CHECK(frames_two_views > 0, "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
                                       "keypoints with confidence >= "
                                           << min_conf << ")");

@@ -235,5 +235,24 @@ TEST(CalibrationToml, MalformedFilesGiveOneLineErrorsNamingTheFile) {
   EXPECT_THROW(ParseCalibrationToml(cam, "x.toml", 0.0), Error);
 }
 
+// Regression (fuzz_io_calibration_toml, docs/robustness.md): invalid UTF-8
+// inside a literal-string key made toml11 read past its buffer
+// (AddressSanitizer heap-buffer-overflow in toml::detail::location::reset).
+TEST(CalibrationToml, InvalidUtf8IsAnErrorNotAnOverread) {
+  const std::string crash("\x20\x27\xff\xff\xfb\xff\xff\xff\xff\xff\x09\x23\x4f\x20\x20\x09\x54\x27", 18);
+  try {
+    ParseCalibrationToml(crash, "crash.toml");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "crash.toml: invalid TOML (line 1: byte 2 is not valid UTF-8)");
+  }
+  // Valid UTF-8 in a name still reads.
+  const std::string ok = "[cam_01]\nname = \"cam\xc3\xa9\"\nsize = [ 640.0, 480.0]\n"
+                         "matrix = [ [ 500.0, 0.0, 320.0], [ 0.0, 500.0, 240.0], [ 0.0, 0.0, 1.0]]\n"
+                         "distortions = [ 0.0, 0.0, 0.0, 0.0]\nrotation = [ 0.0, 0.0, 0.0]\n"
+                         "translation = [ 0.0, 0.0, 0.0]\n";
+  EXPECT_EQ(ParseCalibrationToml(ok, "ok.toml").cameras.at(0).name, "cam\xc3\xa9");
+}
+
 }  // namespace
 }  // namespace tripose

@@ -15,8 +15,9 @@ RigFile ReadCamerasFile(const std::string& path) {
                 path << ": field 'format' must be \"tripose-cameras\"");
   TRIPOSE_CHECK(RequireNumber(j, "version", path) == 1, path << ": unsupported cameras version");
   RigFile rig;
-  rig.world = j.value("world", std::string("camera 0"));
-  rig.scale_source = j.value("scale_source", std::string());
+  // Optional strings; a wrong type is an Error, not nlohmann's type_error.
+  if (j.contains("world")) rig.world = RequireString(j, "world", path);
+  if (j.contains("scale_source")) rig.scale_source = RequireString(j, "scale_source", path);
   if (j.contains("summary")) rig.summary = j["summary"];
   const Json& cams = RequireField(j, "cameras", path);
   TRIPOSE_CHECK(cams.is_array() && !cams.empty(), path << ": 'cameras' must be a non-empty list");

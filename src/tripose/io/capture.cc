@@ -49,9 +49,13 @@ Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
   const Json& size = RequireField(j, "image_size", w);
   TRIPOSE_CHECK(size.is_array() && size.size() == 2 && size[0].is_number() && size[1].is_number(),
                 w << ": image_size must be [width, height]");
-  c.width = size[0].get<int>();
-  c.height = size[1].get<int>();
-  TRIPOSE_CHECK(c.width > 0 && c.height > 0, w << ": image_size must be positive");
+  // Range-checked as doubles first: converting 1e20 to int is undefined.
+  const double width = size[0].get<double>(), height = size[1].get<double>();
+  TRIPOSE_CHECK(width >= 1 && height >= 1 && width < 1e6 && height < 1e6 && width == std::floor(width) &&
+                    height == std::floor(height),
+                w << ": image_size must be two positive whole numbers of pixels below 1e6, got " << size.dump());
+  c.width = static_cast<int>(width);
+  c.height = static_cast<int>(height);
   c.K = Mat3FromJson(RequireField(j, "K", w), w + " K");
   TRIPOSE_CHECK(c.K(0, 0) > 0 && c.K(1, 1) > 0 && c.K(2, 2) == 1 && c.K(1, 0) == 0 && c.K(2, 0) == 0 && c.K(2, 1) == 0,
                 w << ": K must be [[fx,s,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0");
@@ -127,7 +131,7 @@ Capture ReadCapture(const std::string& dir) {
                 path << ": field 'format' must be \"tripose-capture\"");
   const double version = RequireNumber(j, "version", path);
   TRIPOSE_CHECK(version == 1, path << ": unsupported capture version " << version << " (this build reads 1)");
-  cap.skeleton = j.value("skeleton", std::string("h36m17"));
+  if (j.contains("skeleton")) cap.skeleton = RequireString(j, "skeleton", path);
   TRIPOSE_CHECK(cap.skeleton == "h36m17", path << ": skeleton '" << cap.skeleton << "' is not supported (h36m17)");
   cap.fps = RequireNumber(j, "fps", path);
   TRIPOSE_CHECK(cap.fps > 0 && std::isfinite(cap.fps), path << ": fps must be positive");
@@ -153,6 +157,8 @@ Capture ReadCapture(const std::string& dir) {
     TRIPOSE_CHECK(seq_names.insert(s.name).second, path << ": duplicated sequence name '" << s.name << "'");
     const double frames = RequireNumber(seqs[i], "frames", w);
     TRIPOSE_CHECK(frames >= 1 && frames == std::floor(frames), w << ": 'frames' must be a positive integer");
+    TRIPOSE_CHECK(frames <= kMaxCaptureFrames, w << ": 'frames' is " << frames << ", more than the "
+                                                 << kMaxCaptureFrames << " frames a sequence may have");
     s.frames = static_cast<int64_t>(frames);
     const Json& kp = RequireField(seqs[i], "keypoints", w);
     TRIPOSE_CHECK(kp.is_object(), w << ": 'keypoints' must map camera names to .npy paths");

@@ -16,6 +16,10 @@
 
 namespace tripose {
 
+// The most frames a sequence may have (2 GB of float32 keypoints per camera;
+// 55 hours at 50 fps): a larger count in capture.json is an error.
+constexpr int64_t kMaxCaptureFrames = 10000000;
+
 struct CaptureSequence {
   std::string name;
   int64_t frames = 0;

@@ -25,6 +25,10 @@ torch::Tensor Norm(const torch::Tensor& x) { return at::linalg_vector_norm(x, 2,
 }  // namespace
 
 torch::Tensor TriangulationLoss(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& valid) {
+  return TriangulationLossParts(pred, target, valid).Value();
+}
+
+LossParts TriangulationLossParts(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& valid) {
   CheckPoses(pred, target, "TriangulationLoss");
   const int64_t B = pred.size(0), J = pred.size(1);
   torch::Tensor m;
@@ -44,12 +48,18 @@ torch::Tensor TriangulationLoss(const torch::Tensor& pred, const torch::Tensor& 
   m = m * m.narrow(1, 0, 1);  // the root must be valid to root-centre
   torch::Tensor t = RootRelative(torch::nan_to_num(target, 0.0, 0.0, 0.0));
   torch::Tensor d = Norm(RootRelative(pred) - t);  // (B, J)
-  return (m * d).sum() / m.sum().clamp_min(1e-12);
+  return {(m * d).sum(), m.sum(), 1e-12};
 }
 
 torch::Tensor ReprojectionLoss(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
                                const torch::Tensor& joint_conf) {
+  return ReprojectionLossParts(pred_cam_i, kp2d, R_i_to_v, view_mask, joint_conf).Value();
+}
+
+LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
+                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
+                                const torch::Tensor& joint_conf) {
   const auto& p = pred_cam_i;
   TRIPOSE_CHECK(p.defined() && p.dim() == 3 && p.size(2) == 3 && p.is_floating_point(),
                 "ReprojectionLoss: expected pred_cam_i (B, J, 3) floating, got "
@@ -92,7 +102,7 @@ torch::Tensor ReprojectionLoss(const torch::Tensor& pred_cam_i, const torch::Ten
   torch::Tensor e_bv = (c * e).sum(2) / csum.clamp_min(1e-12);       // (B, V)
   torch::Tensor w = ((view_mask.to(opts) > 0) & (csum > 0) & (c.select(2, 0) > 0)).to(opts);
   torch::Tensor samples = (w.sum(1) > 0).to(opts).sum();
-  return (w * e_bv).sum() / samples.clamp_min(1.0);
+  return {(w * e_bv).sum(), samples, 1.0};
 }
 
 torch::Tensor WganCriticLoss(const torch::Tensor& d_real, const torch::Tensor& d_fake) {

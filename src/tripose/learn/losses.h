@@ -9,6 +9,18 @@
 
 namespace tripose {
 
+// A loss as a ratio: a sum over the batch over a count (valid joints,
+// counted samples), value = sum / max(count, min_count). Data-parallel
+// training reduces the counts over the ranks before dividing, which keeps
+// the gradient exactly that of one process on the whole batch
+// (learn/distributed.h).
+struct LossParts {
+  torch::Tensor sum;      // 0-dim, differentiable
+  torch::Tensor count;    // 0-dim, no gradient
+  double min_count = 1;   // lower clamp of the count
+  torch::Tensor Value() const { return sum / count.clamp_min(min_count); }
+};
+
 // L_T: MPJPE of the prediction to the triangulated pose, both made
 // root-relative here (joint 0 subtracted), averaged over the valid joints:
 //   L_T = sum_{b,k} m_bk ||(p_bk - p_b0) - (t_bk - t_b0)|| / sum_{b,k} m_bk.
@@ -18,6 +30,9 @@ namespace tripose {
 // joint at all gives 0 (still attached to pred's graph).
 torch::Tensor TriangulationLoss(const torch::Tensor& pred, const torch::Tensor& target,
                                 const torch::Tensor& valid = {});
+// Its parts: sum_{b,k} m_bk ||...||, sum_{b,k} m_bk, min_count 1e-12.
+LossParts TriangulationLossParts(const torch::Tensor& pred, const torch::Tensor& target,
+                                 const torch::Tensor& valid = {});
 
 // L_R: the multi-view weak-perspective re-projection loss for poses
 // predicted in camera i's frame.
@@ -47,6 +62,10 @@ torch::Tensor TriangulationLoss(const torch::Tensor& pred, const torch::Tensor& 
 torch::Tensor ReprojectionLoss(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
                                const torch::Tensor& joint_conf = {});
+// Its parts: sum_b sum_v e_bv, B', min_count 1.
+LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
+                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
+                                const torch::Tensor& joint_conf = {});
 
 // WGAN (Arjovsky et al. 2017) with critic scores D (B) or (B, 1):
 //   critic:    mean(D(fake)) - mean(D(real))   (minimised by the critic)

@@ -18,6 +18,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/learn/camnet.h"
 #include "tripose/learn/critic.h"
+#include "tripose/learn/distributed.h"
 #include "tripose/learn/losses.h"
 #include "tripose/learn/threading.h"
 
@@ -150,13 +151,14 @@ std::string SerializeCheckpoint(const Nets& nets, const RunState& st, const Trai
 }
 
 // Loads the archive of a checkpoint; every failure becomes one clear Error.
-void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, CheckpointInfo* info) {
+void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, CheckpointInfo* info,
+                 const torch::Device& device = torch::kCPU) {
   TRIPOSE_CHECK(PathExists(path), path << ": checkpoint not found");
   const std::string bytes = ReadFile(path);
   TRIPOSE_CHECK(!bytes.empty(), path << ": not a complete tripose checkpoint (empty file)");
   try {
     std::istringstream is(bytes);
-    ar->load_from(is);
+    ar->load_from(is, device);
   } catch (const c10::Error& e) {
     std::string what = e.what_without_backtrace();
     if (what.size() > 160) what = what.substr(0, 160) + "...";
@@ -477,7 +479,19 @@ class Trainer {
   void BuildNets();
   void Resume(TrainResult* r);
   double Step(const std::vector<int64_t>& indices, Json* terms);
+  struct StepTerm {
+    const char* name;
+    double weight;   // in the loss; 0: a logged statistic only
+    LossParts parts;
+  };
+  std::vector<StepTerm> Losses(const std::vector<int64_t>& indices);
+  std::vector<StepTerm> ZeroTerms() const;
   PoseErrorSummary Validate();
+  void Agreed(const std::string& what, const std::function<void()>& fn);
+  std::vector<torch::Tensor> TrainedParameters() const;
+  void SyncFromRankZero(bool parameters);
+  bool StopNow() const { return world_ > 1 ? stop_agreed_ : TrainingStopRequested(); }
+  bool main_rank() const { return rank_ == 0; }
   void SaveCheckpoint(bool best, TrainResult* r);
   int64_t StepsPerEpoch() const;
   void SetLearningRate(double lr);
@@ -490,10 +504,21 @@ class Trainer {
   Nets nets_;
   RunState st_;
   MetricsLog log_;
+  Communicator* comm_ = nullptr;
+  int rank_ = 0, world_ = 1;
+  std::unique_ptr<GradientBuckets> buckets_;
+  bool stop_agreed_ = false;  // data parallel: some rank asked to stop (reduced with the last step)
 };
 
 void Trainer::CheckInputs() const {
   TRIPOSE_CHECK(in_.train != nullptr, "train: no training data");
+  if (world_ > 1) {
+    TRIPOSE_CHECK(mode_ != TrainMode::kUp3d, "train --mode up3d: data-parallel training is not supported (the "
+                                             "critic steps run on one process); use one process");
+    TRIPOSE_CHECK(o_.model.kind != "tcn" || o_.batch / world_ >= 2,
+                  "train --model tcn: batch norm needs >= 2 samples per process: batch " << o_.batch << " over "
+                                                                                        << world_ << " processes");
+  }
   const WindowDataset& d = *in_.train;
   const std::string m = "train --mode " + o_.mode;
   const int64_t want = o_.model.kind == "single" ? 1 : o_.model.window;
@@ -553,6 +578,9 @@ int64_t Trainer::StepsPerEpoch() const {
   int64_t steps = (n + o_.batch - 1) / o_.batch;
   // A last batch of one sample is dropped (batch norm needs two).
   if (steps > 1 && n % o_.batch == 1) --steps;
+  // Data parallel: the same for a last batch whose smallest shard is one sample.
+  if (world_ > 1 && o_.model.kind == "tcn" && steps > 1 && n % o_.batch != 0 && (n % o_.batch) / world_ < 2)
+    --steps;
   if (o_.max_steps_per_epoch > 0) steps = std::min(steps, o_.max_steps_per_epoch);
   return std::max<int64_t>(steps, 1);
 }
@@ -569,7 +597,7 @@ void Trainer::Resume(TrainResult* r) {
   }
   torch::serialize::InputArchive ar;
   CheckpointInfo again;
-  LoadArchive(info.path, &ar, &again);
+  LoadArchive(info.path, &ar, &again, device_);
   LoadSub(ar, "model", *nets_.lifter, info.path);
   LoadSub(ar, "optimizer", *nets_.opt, info.path);
   if (nets_.camnet) {
@@ -582,7 +610,7 @@ void Trainer::Resume(TrainResult* r) {
   }
   torch::Tensor rng;
   TRIPOSE_CHECK(ar.try_read("rng_cpu", rng), info.path << ": checkpoint has no generator state");
-  SetCpuGeneratorState(rng);
+  SetCpuGeneratorState(rng.to(torch::kCPU));
   st_.epoch = info.epoch;
   st_.step_in_epoch = info.step_in_epoch;
   st_.global_step = info.global_step;
@@ -595,35 +623,51 @@ void Trainer::Resume(TrainResult* r) {
   r->resumed_from = info.path;
 }
 
-double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
+std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
+  // The terms of each mode, zero: what a rank with an empty shard contributes.
+  auto zero = [] { return torch::zeros({}, torch::kFloat32); };
+  auto term = [&](const char* name, double w, double min_count) { return StepTerm{name, w, {zero(), zero(), min_count}}; };
+  switch (mode_) {
+    case TrainMode::kSupervised: return {term("mpjpe", o_.weights.triang, 1e-12)};
+    case TrainMode::kMvTriang: return {term("l_t", o_.weights.triang, 1e-12)};
+    case TrainMode::kMvReproj: return {term("l_r", o_.weights.reproj, 1.0)};
+    case TrainMode::kMv: return {term("l_t", o_.weights.triang, 1e-12), term("l_r", o_.weights.reproj, 1.0)};
+    case TrainMode::kMvCamnet:
+      return {term("l_t", o_.weights.triang, 1e-12), term("l_r", o_.weights.reproj, 1.0), term("camnet_deg", 0, 1.0)};
+    case TrainMode::kUp3d: break;
+  }
+  TRIPOSE_FAIL("train --mode " << o_.mode << ": no data-parallel terms");
+}
+
+std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indices) {
   const WindowDataset& d = *in_.train;
   WindowBatch b = d.Batch(indices);
   auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(device_) : t; };
   nets_.lifter->train();
   torch::Tensor pred = nets_.lifter->forward(dev(b.kp2d));
-  torch::Tensor loss = torch::zeros({}, pred.options());
-  auto add = [&](const char* name, double w, const torch::Tensor& term) {
-    (*terms)[name] = term.item<double>();
-    if (w != 0) loss = loss + w * term;
-  };
+  std::vector<StepTerm> t;
+  // A plain value as parts (x / 1 is exact): the up3d terms.
+  auto whole = [&](const torch::Tensor& v) { return LossParts{v, torch::ones({}, v.options()), 1.0}; };
   switch (mode_) {
     case TrainMode::kSupervised:
-      add("mpjpe", o_.weights.triang, TriangulationLoss(pred, dev(b.gt3d), dev(b.gt_mask)));
+      t.push_back({"mpjpe", o_.weights.triang, TriangulationLossParts(pred, dev(b.gt3d), dev(b.gt_mask))});
       break;
     case TrainMode::kMvTriang:
-      add("l_t", o_.weights.triang, TriangulationLoss(pred, dev(b.target3d), dev(b.target_mask)));
+      t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
       break;
     case TrainMode::kMvReproj:
-      add("l_r", o_.weights.reproj,
-          ReprojectionLoss(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask)));
+      t.push_back({"l_r", o_.weights.reproj,
+                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present),
+                                         dev(b.views_mask))});
       break;
     case TrainMode::kMv:
-      add("l_t", o_.weights.triang, TriangulationLoss(pred, dev(b.target3d), dev(b.target_mask)));
-      add("l_r", o_.weights.reproj,
-          ReprojectionLoss(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask)));
+      t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
+      t.push_back({"l_r", o_.weights.reproj,
+                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present),
+                                         dev(b.views_mask))});
       break;
     case TrainMode::kMvCamnet: {
-      add("l_t", o_.weights.triang, TriangulationLoss(pred, dev(b.target3d), dev(b.target_mask)));
+      t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
       // dR for every (i, v): the camera net on cat(window_i, window_v).
       const int64_t B = b.size(), V = d.num_views(), T = d.window();
       torch::Tensor wi = dev(b.kp2d).unsqueeze(1).expand({B, V, T, J, 2});
@@ -634,13 +678,14 @@ double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
       torch::Tensor eye = torch::eye(3, dR.options()).view({1, 1, 3, 3});
       dR = self * eye + (1 - self) * dR;
       torch::Tensor rot = torch::matmul(dR, dev(b.rot_i_to_v));
-      add("l_r", o_.weights.reproj, ReprojectionLoss(pred, dev(b.views2d), rot, dev(b.view_present), dev(b.views_mask)));
+      t.push_back({"l_r", o_.weights.reproj,
+                   ReprojectionLossParts(pred, dev(b.views2d), rot, dev(b.view_present), dev(b.views_mask))});
       // Mean correction angle (degrees) over the other present views, for the log.
       torch::NoGradGuard ng;
       torch::Tensor tr = dR.diagonal(0, 2, 3).sum(-1);
       torch::Tensor ang = torch::acos(((tr - 1) / 2).clamp(-1, 1)) * (180.0 / M_PI);
       torch::Tensor w = (1 - self.view({B, V})) * dev(b.view_present);
-      (*terms)["camnet_deg"] = ((ang * w).sum() / w.sum().clamp_min(1)).item<double>();
+      t.push_back({"camnet_deg", 0, {(ang * w).sum(), w.sum(), 1.0}});
       break;
     }
     case TrainMode::kUp3d: {
@@ -650,7 +695,7 @@ double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
       torch::Tensor own_mask = dev(b.kp2d_mask).select(1, h).unsqueeze(1);  // (B,1,17)
       torch::Tensor own_present = dev(b.view_present).gather(1, idx);       // (B,1)
       torch::Tensor eye = torch::eye(3, pred.options()).expand({B, 1, 3, 3});
-      add("l_r", o_.weights.reproj, ReprojectionLoss(pred, own2d, eye, own_present, own_mask));
+      t.push_back({"l_r", o_.weights.reproj, ReprojectionLossParts(pred, own2d, eye, own_present, own_mask)});
       // Fake motion: the lifter on consecutive frames around the first
       // ceil(B / L) samples of the batch.
       const int64_t L = o_.critic_window;
@@ -662,7 +707,7 @@ double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
       fake = fake - fake.narrow(2, 0, 1);
       // The unpaired poses of this step depend only on (seed, step).
       SplitMix64 rng(o_.seed * 0xD1B54A32D192ED03ull + static_cast<uint64_t>(st_.global_step) + 17);
-      double critic_loss = 0;
+      torch::Tensor critic_loss;
       nets_.critic->train();
       for (int64_t k = 0; k < o_.n_critic; ++k) {
         torch::Tensor real = dev(in_.unpaired->Sample(m, L, &rng, o_.unpaired));
@@ -671,19 +716,66 @@ double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
         lc.backward();
         nets_.critic_opt->step();
         nets_.critic->ClipWeights(o_.critic_clip);
-        critic_loss = lc.item<double>();
+        critic_loss = lc.detach();
       }
-      (*terms)["critic"] = critic_loss;
-      add("adv", o_.weights.adversarial, WganGeneratorLoss(nets_.critic->forward(fake)));
+      t.push_back({"critic", 0, whole(critic_loss)});
+      t.push_back({"adv", o_.weights.adversarial, whole(WganGeneratorLoss(nets_.critic->forward(fake)))});
       break;
+    }
+  }
+  return t;
+}
+
+double Trainer::Step(const std::vector<int64_t>& batch, Json* terms) {
+  // This rank's shard of the global batch: a contiguous slice, so that the
+  // ranks together see exactly the batch of one process.
+  const int64_t n = static_cast<int64_t>(batch.size());
+  const std::vector<int64_t> indices(batch.begin() + n * rank_ / world_, batch.begin() + n * (rank_ + 1) / world_);
+  if (world_ > 1) SyncFromRankZero(/*parameters=*/false);  // batch-norm statistics, as torch DDP
+  std::vector<StepTerm> t = indices.empty() ? ZeroTerms() : Losses(indices);
+  const size_t K = t.size();
+  // Data parallel: the global count and sum of every term (the stop flag rides along).
+  std::vector<double> global_count(K), global_sum(K);
+  if (world_ > 1) {
+    torch::Tensor stats = torch::zeros({static_cast<int64_t>(2 * K + 1)}, torch::kFloat64);
+    for (size_t k = 0; k < K; ++k) {
+      stats[k] = t[k].parts.count.item<double>();
+      stats[K + k] = t[k].parts.sum.item<double>();
+    }
+    stats[2 * K] = TrainingStopRequested() ? 1.0 : 0.0;
+    if (comm_->backend() == "nccl") stats = stats.to(device_);
+    std::vector<torch::Tensor> v{stats};
+    comm_->AllreduceSum(v);
+    stats = v[0].to(torch::kCPU);
+    for (size_t k = 0; k < K; ++k) {
+      global_count[k] = stats[k].item<double>();
+      global_sum[k] = stats[K + k].item<double>();
+    }
+    stop_agreed_ = stats[2 * K].item<double>() > 0;
+  }
+  torch::Tensor loss;
+  double value = 0;
+  for (size_t k = 0; k < K; ++k) {
+    const LossParts& p = t[k].parts;
+    // One process: sum / count. Data parallel: this shard's sum over the
+    // global count, whose gradients summed over the ranks are the gradient
+    // of the global sum / global count.
+    torch::Tensor v = world_ > 1 ? p.sum / std::max(global_count[k], p.min_count) : p.Value();
+    const double shown = world_ > 1 ? global_sum[k] / std::max(global_count[k], p.min_count) : v.item<double>();
+    (*terms)[t[k].name] = shown;
+    if (!loss.defined()) loss = torch::zeros({}, v.options());
+    if (t[k].weight != 0) {
+      loss = loss + t[k].weight * v;
+      value += t[k].weight * shown;
     }
   }
   nets_.opt->zero_grad();
   if (nets_.camnet_opt) nets_.camnet_opt->zero_grad();
-  loss.backward();
+  if (!indices.empty()) loss.backward();
+  if (world_ > 1) buckets_->AllreduceSum(*comm_);
   nets_.opt->step();
   if (nets_.camnet_opt) nets_.camnet_opt->step();
-  const double v = loss.item<double>();
+  const double v = world_ > 1 ? value : loss.item<double>();
   TRIPOSE_CHECK(std::isfinite(v), "train: the loss became " << v << " at step " << st_.global_step + 1
                                                             << " (lower --lr, or check the input data)");
   return v;
@@ -692,61 +784,121 @@ double Trainer::Step(const std::vector<int64_t>& indices, Json* terms) {
 PoseErrorSummary Trainer::Validate() {
   const WindowDataset& v = *in_.val;
   const int64_t N = v.size();
+  // Data parallel: each rank predicts its slice, the slices are gathered.
+  const int64_t lo = N * rank_ / world_, hi = N * (rank_ + 1) / world_;
   JointArray pred(N), ref(N);
   torch::NoGradGuard no_grad;
   nets_.lifter->eval();
-  for (int64_t s = 0; s < N; s += o_.val_batch) {
-    const int64_t e = std::min(N, s + o_.val_batch);
+  std::vector<torch::Tensor> chunks;
+  for (int64_t s = lo; s < hi; s += o_.val_batch) {
+    const int64_t e = std::min(hi, s + o_.val_batch);
     std::vector<int64_t> idx;
     for (int64_t k = s; k < e; ++k) idx.push_back(k);
-    torch::Tensor p = nets_.lifter->forward(v.Windows(idx).to(device_)).to(torch::kCPU, torch::kFloat32).contiguous();
-    std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - s) * J * 3, pred.data.begin() + s * J * 3);
-    for (int64_t k = s; k < e; ++k) v.ReferencePose(k, ref.data.data() + k * J * 3);
+    chunks.push_back(nets_.lifter->forward(v.Windows(idx).to(device_)).to(torch::kFloat32));
   }
+  torch::Tensor local = chunks.empty() ? torch::zeros({0, J, 3}, torch::TensorOptions().device(device_))
+                                       : torch::cat(chunks, 0);
+  if (world_ > 1) {
+    if (comm_->backend() != "nccl") local = local.to(torch::kCPU);
+    local = comm_->AllgatherRows(local.contiguous());
+  }
+  torch::Tensor all = local.to(torch::kCPU).contiguous();
+  TRIPOSE_CHECK(all.size(0) == N, "train: validation gathered " << all.size(0) << " of " << N << " predictions");
+  std::copy(all.data_ptr<float>(), all.data_ptr<float>() + N * J * 3, pred.data.begin());
+  for (int64_t k = 0; k < N; ++k) v.ReferencePose(k, ref.data.data() + k * J * 3);
   nets_.lifter->train();
   return ScorePoses(pred, ref);
 }
 
+void Trainer::Agreed(const std::string& what, const std::function<void()>& fn) {
+  if (world_ > 1)
+    comm_->RunAgreed(what, fn);
+  else
+    fn();
+}
+
+std::vector<torch::Tensor> Trainer::TrainedParameters() const {
+  std::vector<torch::Tensor> p = nets_.lifter->parameters();
+  if (nets_.camnet)
+    for (const auto& q : nets_.camnet->parameters()) p.push_back(q);
+  return p;
+}
+
+void Trainer::SyncFromRankZero(bool parameters) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> t = nets_.lifter->buffers();
+  if (nets_.camnet)
+    for (const auto& q : nets_.camnet->buffers()) t.push_back(q);
+  if (parameters)
+    for (const auto& q : TrainedParameters()) t.push_back(q);
+  if (!t.empty()) comm_->Broadcast(t, 0);
+}
+
 void Trainer::SaveCheckpoint(bool best, TrainResult* r) {
+  r->last_checkpoint = JoinPath(o_.out_dir, "last.pt");
+  if (!main_rank()) return;  // rank 0 writes; the ranks hold the same weights
   log_.Flush();
   WriteCheckpointFiles(o_.out_dir, SerializeCheckpoint(nets_, st_, o_), best);
-  r->last_checkpoint = JoinPath(o_.out_dir, "last.pt");
 }
 
 TrainResult Trainer::Run() {
-  o_.Check();
-  CheckInputs();
-  if (o_.device != "cpu") {
-    TRIPOSE_CHECK(torch::cuda::is_available(), "train --device " << o_.device
-                                                                 << ": no CUDA device (this LibTorch build has no "
-                                                                    "CUDA or no GPU is visible)");
-    device_ = torch::Device(o_.device);
+  if (in_.comm) {
+    comm_ = in_.comm;
+    rank_ = comm_->rank();
+    world_ = comm_->size();
   }
-  if (o_.threads > 0) SetComputeThreads(o_.threads);
-  MakeDirs(o_.out_dir);
-  log_.path = JoinPath(o_.out_dir, "metrics.jsonl");
-  BuildNets();
-
   TrainResult r;
   r.best_val_mpjpe_mm = kNaN;
+  r.world_size = world_;
   if (in_.val) r.val_reference = in_.val->has_ground_truth() ? "ground_truth" : "triangulation";
-  if (o_.resume) {
-    Resume(&r);
-  } else {
-    TRIPOSE_CHECK(!PathExists(JoinPath(o_.out_dir, "last.pt")),
-                  o_.out_dir << ": already holds a training run (last.pt); pass --resume to continue it or choose "
-                                "another --out");
+  // Every rank checks and builds; a failure on one rank fails them all.
+  Agreed("setting up training", [&] {
+    o_.Check();
+    CheckInputs();
+    if (o_.device != "cpu") {
+      TRIPOSE_CHECK(torch::cuda::is_available(), "train --device " << o_.device
+                                                                   << ": no CUDA device (this LibTorch build has no "
+                                                                      "CUDA or no GPU is visible)");
+      device_ = torch::Device(o_.device);
+    }
+    if (o_.threads > 0) SetComputeThreads(o_.threads);
+    if (!main_rank()) o_.progress.style = ProgressOptions::Style::kSilent;
+    if (main_rank()) MakeDirs(o_.out_dir);
+    log_.path = JoinPath(o_.out_dir, "metrics.jsonl");
+    BuildNets();
+    if (o_.resume) {
+      Resume(&r);  // every rank reads the checkpoint (MODEL_DIR must be visible to all)
+    } else if (main_rank()) {
+      TRIPOSE_CHECK(!PathExists(JoinPath(o_.out_dir, "last.pt")),
+                    o_.out_dir << ": already holds a training run (last.pt); pass --resume to continue it or choose "
+                                  "another --out");
+    }
+  });
+  if (world_ > 1) {
+    SyncFromRankZero(/*parameters=*/true);
+    buckets_ = std::make_unique<GradientBuckets>(
+        TrainedParameters(), static_cast<int64_t>(comm_->options().bucket_mb * 1024 * 1024));
   }
-  Json resolved;
-  resolved["format"] = "tripose-model";
-  resolved["version"] = 1;
-  resolved["train"] = o_.ToJson();
-  resolved["data"] = in_.data;
-  resolved["train_samples"] = in_.train->size();
-  resolved["val_samples"] = in_.val ? in_.val->size() : 0;
-  resolved["val_reference"] = r.val_reference;
-  resolved["parameters"] = CountParameters(*nets_.lifter);
-  WriteJsonFile(JoinPath(o_.out_dir, "options.json"), resolved);
+  if (main_rank()) {
+    Json resolved;
+    resolved["format"] = "tripose-model";
+    resolved["version"] = 1;
+    resolved["train"] = o_.ToJson();
+    resolved["data"] = in_.data;
+    resolved["train_samples"] = in_.train->size();
+    resolved["val_samples"] = in_.val ? in_.val->size() : 0;
+    resolved["val_reference"] = r.val_reference;
+    resolved["parameters"] = CountParameters(*nets_.lifter);
+    Json par = {{"world_size", world_}};
+    if (world_ > 1) {
+      par["backend"] = comm_->backend();
+      par["bucket_mb"] = comm_->options().bucket_mb;
+      par["buckets"] = buckets_->num_buckets();
+      par["shard"] = "contiguous slice [r*n/N, (r+1)*n/N) of every global batch";
+    }
+    resolved["parallel"] = par;
+    WriteJsonFile(JoinPath(o_.out_dir, "options.json"), resolved);
+  }
 
   const DataOrder order(o_.seed, in_.train->size());
   const int64_t steps = StepsPerEpoch();
@@ -762,7 +914,7 @@ TrainResult Trainer::Run() {
     }
     bar.Update(st_.step_in_epoch);
     for (; st_.step_in_epoch < steps; ++st_.step_in_epoch) {
-      if (TrainingStopRequested()) {
+      if (StopNow()) {
         bar.Finish("stopped");
         ClearTrainingStop();  // the request is consumed
         SaveCheckpoint(false, &r);

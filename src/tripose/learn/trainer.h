@@ -30,6 +30,21 @@
 //   best.pt        the checkpoint with the lowest validation MPJPE so far
 //   metrics.jsonl  one JSON object per line: {"kind":"step",...} every log_every
 //                  steps and {"kind":"epoch",...} with the validation metrics
+// Data parallel (TrainInputs::comm, learn/distributed.h): every rank runs
+// Train() with the same options and data. Each global batch of `batch`
+// samples (the same global order as one process) is split into contiguous
+// shards, rank r taking samples [r*n/N, (r+1)*n/N); the loss counts are
+// all-reduced before dividing and the gradients summed in buckets, so the
+// step is that of one process on the whole batch up to float summation
+// order. Rank 0 writes options.json, the checkpoints, metrics.jsonl and the
+// progress bar; the others stay silent. Validation is sharded the same way
+// and the predictions gathered, so every rank scores the whole set. A stop
+// request on any rank stops every rank after the same step. Caveats: the
+// TCN's batch-norm statistics are per shard (its running statistics are
+// rank 0's, broadcast before every step as torch DDP does), so a TCN run is
+// close to, not equal to, one process; dropout masks differ likewise; up3d
+// (its critic steps) is single-process only.
+//
 // A checkpoint is a LibTorch archive (torch::save format) holding the model,
 // optimiser state(s), critic / camera net when used, the position (epoch, step
 // in epoch, global step), the best validation score and the torch generator
@@ -50,6 +65,8 @@
 #include "tripose/learn/models.h"
 
 namespace tripose {
+
+class Communicator;  // learn/distributed.h
 
 enum class TrainMode { kSupervised, kMvTriang, kMvReproj, kMv, kMvCamnet, kUp3d };
 // "supervised", "mv-triang", "mv-reproj", "mv", "mv+camnet", "up3d".
@@ -121,7 +138,8 @@ struct TrainResult {
   double best_val_mpjpe_mm = 0;          // NaN when never validated
   int64_t best_epoch = 0;
   std::string val_reference;             // "ground_truth", "triangulation" or "" (no validation)
-  std::string last_checkpoint;           // path of the checkpoint written last
+  std::string last_checkpoint;           // path of the checkpoint written last (by rank 0)
+  int world_size = 1;                    // processes that trained together
   std::string BriefReport() const;
 };
 
@@ -130,6 +148,7 @@ struct TrainInputs {
   const WindowDataset* val = nullptr;       // optional: validation every epoch
   const UnpairedPoses* unpaired = nullptr;  // up3d: the unpaired motion
   Json data;                                // data description written to options.json ("data")
+  Communicator* comm = nullptr;             // data-parallel group; null or size 1: this process alone
 };
 
 struct TrainHooks {

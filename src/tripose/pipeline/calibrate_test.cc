@@ -2,6 +2,8 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
+#include <limits>
 
 #include <cstdio>
 
@@ -165,6 +167,141 @@ TEST(CalibrateRealData, Pose2SimBalancingTrialAgainstTheBoard) {
   const double median = 0.5 * (err[err.size() / 2 - 1] + err[err.size() / 2]);
   EXPECT_LE(median, 1.5) << r.calib.BriefReport();
   EXPECT_LE(err.back(), 3.0) << r.calib.BriefReport();
+  std::filesystem::remove_all(cap);
+}
+
+// ---- Numerical robustness (issue 6): defined behaviour and a clear message.
+
+// Rewrites one camera's keypoint file of sequence "walk" in a capture.
+void EditKeypoints(const std::string& cap, const std::string& camera, const std::function<void(JointArray*)>& edit) {
+  const std::string path = JoinPath(cap, "walk/" + camera + ".npy");
+  JointArray a = ReadJointArray(path, 3);
+  edit(&a);
+  WriteJointArray(path, a);
+}
+
+std::string CalibrateError(const std::string& cap) {
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.progress = false;
+  try {
+    RunCalibrateImpl(o);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CalibrateRobustness, NanAndInfKeypointsAreMissingObservations) {
+  SyntheticSceneOptions so;
+  so.frames = 150;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("naninf", so, &scene);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  for (const Camera& c : scene.cameras)
+    EditKeypoints(cap, c.name, [&](JointArray* a) {
+      for (int64_t f = 0; f < a->frames; ++f) {
+        const int j = static_cast<int>(f % kNumJoints);
+        if (f % 3 == 0) (*a)(f, j, 0) = nan;                       // NaN x, confidence kept
+        if (f % 4 == 0) (*a)(f, (j + 5) % kNumJoints, 1) = inf;    // +inf y
+        if (f % 5 == 0) (*a)(f, (j + 9) % kNumJoints, 0) = -inf;   // -inf x
+        if (f % 6 == 0) (*a)(f, (j + 3) % kNumJoints, 2) = inf;    // +inf confidence
+        if (f % 7 == 0) (*a)(f, (j + 7) % kNumJoints, 2) = nan;    // NaN confidence
+      }
+    });
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.progress = false;
+  const CalibrateResult r = RunCalibrateImpl(o);
+  ASSERT_EQ(r.rig.cameras.size(), 4u);
+  for (const Camera& c : r.rig.cameras) {
+    EXPECT_TRUE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite()) << c.name;
+    EXPECT_TRUE(c.K.allFinite()) << c.name;
+  }
+  EXPECT_LT(MaxPairError(r.rig.cameras, scene.cameras), 0.3);  // the clean capture gives ~0.1 deg at 1 px
+  // Every poisoned slot was dropped, none used: 150 frames x 17 joints x 4 cameras minus the edits.
+  EXPECT_LT(r.calib.input.present, 150 * 17 * 4);
+  EXPECT_GT(r.calib.input.present, 150 * 17 * 4 * 9 / 10);
+  std::filesystem::remove_all(cap);
+}
+
+TEST(CalibrateRobustness, AllZeroConfidencesNameTheCamera) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("zeroconf", so, &scene);
+  for (const Camera& c : scene.cameras)
+    EditKeypoints(cap, c.name, [](JointArray* a) {
+      for (int64_t f = 0; f < a->frames; ++f)
+        for (int j = 0; j < kNumJoints; ++j) (*a)(f, j, 2) = 0.f;  // positions kept, confidence 0
+    });
+  const std::string msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("camera 'cam0' never sees the person: 0 keypoints"), std::string::npos) << msg;
+  std::filesystem::remove_all(cap);
+}
+
+TEST(CalibrateRobustness, CameraWithoutDetectionsForTheWholeSequence) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("nodet", so, &scene);
+  // (a) its keypoint file is all missing; (b) capture.json lists no file for it.
+  EditKeypoints(cap, "cam2", [](JointArray* a) {
+    for (int64_t f = 0; f < a->frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j) a->at(f, j)[0] = a->at(f, j)[1] = std::numeric_limits<float>::quiet_NaN();
+  });
+  std::string msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("camera 'cam2' never sees the person: 0 keypoints"), std::string::npos) << msg;
+  Json j = ReadJsonFile(JoinPath(cap, "capture.json"));
+  j["sequences"][0]["keypoints"].erase("cam3");
+  WriteJsonFile(JoinPath(cap, "capture.json"), j);
+  msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("never sees the person: 0 keypoints"), std::string::npos) << msg;
+  std::filesystem::remove_all(cap);
+}
+
+TEST(CalibrateRobustness, DuplicatedCameraName) {
+  SyntheticSceneOptions so;
+  so.frames = 10;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("dupname", so, &scene);
+  Json j = ReadJsonFile(JoinPath(cap, "capture.json"));
+  j["cameras"][3]["name"] = "cam1";
+  j["sequences"][0]["keypoints"].erase("cam3");
+  WriteJsonFile(JoinPath(cap, "capture.json"), j);
+  const std::string msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("duplicated camera name 'cam1'"), std::string::npos) << msg;
+  std::filesystem::remove_all(cap);
+}
+
+TEST(CalibrateRobustness, IdenticalCameraDataUnderTwoNames) {
+  SyntheticSceneOptions so;
+  so.frames = 150;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("dupdata", so, &scene);
+  // cam3 becomes a copy of cam1: same intrinsics, same keypoints (a camera listed twice).
+  Json j = ReadJsonFile(JoinPath(cap, "capture.json"));
+  Json copy = j["cameras"][1];
+  copy["name"] = "cam3";
+  j["cameras"][3] = copy;
+  WriteJsonFile(JoinPath(cap, "capture.json"), j);
+  const JointArray cam1 = ReadJointArray(JoinPath(cap, "walk/cam1.npy"), 3);
+  EditKeypoints(cap, "cam3", [&](JointArray* a) { *a = cam1; });
+  const std::string msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("cameras 'cam1' and 'cam3' have the same keypoints"), std::string::npos) << msg;
+  std::filesystem::remove_all(cap);
+}
+
+TEST(CalibrateRobustness, OneFrameSequence) {
+  SyntheticSceneOptions so;
+  so.frames = 1;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("oneframe", so, &scene);
+  const std::string msg = CalibrateError(cap);
+  EXPECT_NE(msg.find("camera 'cam0' has too few keypoints to calibrate: 17 keypoints"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("in 1 frames (need 50)"), std::string::npos) << msg;
   std::filesystem::remove_all(cap);
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 
 #include "tripose/core/error.h"
@@ -99,9 +100,11 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
     s.errors = ScorePoses(pred, ref);
     s.frames_total = pred.frames;
     s.coverage = Coverage(pred);
-    sum_m += s.errors.mpjpe_mm * s.errors.frames;
-    sum_n += s.errors.n_mpjpe_mm * s.errors.frames;
-    sum_p += s.errors.p_mpjpe_mm * s.errors.frames;
+    if (s.errors.frames > 0) {  // an unscored sequence is NaN; NaN * 0 would poison the overall mean
+      sum_m += s.errors.mpjpe_mm * s.errors.frames;
+      sum_n += s.errors.n_mpjpe_mm * s.errors.frames;
+      sum_p += s.errors.p_mpjpe_mm * s.errors.frames;
+    }
     n_frames += s.errors.frames;
     n_total += s.frames_total;
     cov_sum += s.coverage * s.frames_total;
@@ -113,6 +116,8 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
     r.overall.mpjpe_mm = sum_m / n_frames;
     r.overall.n_mpjpe_mm = sum_n / n_frames;
     r.overall.p_mpjpe_mm = sum_p / n_frames;
+  } else {  // nothing could be scored: NaN (null in the JSON), as ScorePoses, not 0 mm
+    r.overall.mpjpe_mm = r.overall.n_mpjpe_mm = r.overall.p_mpjpe_mm = std::numeric_limits<double>::quiet_NaN();
   }
   r.overall.frames = n_frames;
   r.overall.frames_skipped = n_total - n_frames;

@@ -12,6 +12,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/utf8.h"
 #include "tripose/io/alphapose.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/cameras_file.h"
@@ -141,6 +142,8 @@ double FindPose2SimFrameRate(const std::string& dir, int levels, std::string* so
     std::error_code ec;
     if (fs::is_regular_file(config, ec)) {
       try {
+        // toml11 overreads on invalid UTF-8 (docs/robustness.md): such a file gives no frame rate.
+        TRIPOSE_CHECK(FindInvalidUtf8(ReadFile(config.string())) < 0, config.string() << ": not UTF-8");
         const toml::value data = toml::parse(config.string());
         if (data.is_table() && data.contains("project")) {
           const toml::value& project = data.at("project");
@@ -262,8 +265,16 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
       names = DefaultCameraNames(o.inputs, o.detector == "openpose");
     }
   }
-  std::set<std::string> unique(names.begin(), names.end());
-  TRIPOSE_CHECK(unique.size() == names.size(), "import: camera names must be unique");
+  for (size_t i = 0; i < n; ++i)
+    for (size_t k = 0; k < i; ++k) {
+      TRIPOSE_CHECK(names[i] != names[k], "import: camera name '" << names[i] << "' is given twice (cameras " << k + 1
+                                                                  << " and " << i + 1 << "); names must be unique");
+      std::error_code ec;
+      const bool same = fs::equivalent(o.inputs[i], o.inputs[k], ec) && !ec;
+      TRIPOSE_CHECK(!same, "import: inputs " << k + 1 << " and " << i + 1 << " are the same "
+                                             << (o.detector == "openpose" ? "folder" : "file") << " (" << o.inputs[i]
+                                             << "): one camera given twice");
+    }
   for (size_t i = 0; i < n; ++i) {
     TRIPOSE_CHECK(PlainName(names[i]), "import: camera name '" << names[i] << "' is not a plain file name");
     cameras[i].name = names[i];
@@ -338,6 +349,17 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     summary.cameras.push_back(cs);
     keypoints.push_back(std::move(a));
   }
+  // The same detections under two names (a copied folder or file): the
+  // capture is written, but calibration refuses the pair (no baseline).
+  for (size_t i = 0; i < n; ++i)
+    for (size_t k = 0; k < i; ++k)
+      if (keypoints[i].frames == keypoints[k].frames &&
+          std::equal(keypoints[i].data.begin(), keypoints[i].data.end(), keypoints[k].data.begin(),
+                     [](float a, float b) { return a == b || (std::isnan(a) && std::isnan(b)); }) &&
+          summary.cameras[i].stats.frames_with_person > 0)
+        summary.warnings.push_back("cameras " + cameras[k].name + " and " + cameras[i].name +
+                                   " have identical detections: the same camera twice? (calibration will refuse "
+                                   "the pair)");
   if (row_counts.size() > 1) {
     std::string counts;
     for (size_t i = 0; i < n; ++i) counts += (i ? ", " : "") + std::to_string(summary.cameras[i].rows_read);

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -347,6 +348,118 @@ TEST(Import, FindsPose2SimFrameRate) {
   EXPECT_EQ(FindPose2SimFrameRate(d + "/session/trial/pose/cam1_json", 5, &source), 50.0);
   EXPECT_EQ(FindPose2SimFrameRate(d + "/session/trial/pose/cam1_json", 2, &source), 0.0);
   fs::remove_all(d);
+}
+
+// ---- Numerical robustness (issue 6): defined behaviour and a clear message.
+
+// A copy of the BODY_25 fixture folder where `edit` rewrites every frame's JSON.
+std::string EditedOpenPoseFolder(const std::string& out, const std::string& name,
+                                 const std::function<void(Json*)>& edit) {
+  const std::string dir = JoinPath(out, name);
+  MakeDirs(dir);
+  for (const auto& e : fs::directory_iterator(kFixtures + "/openpose_body25")) {
+    Json j = ReadJsonFile(e.path().string());
+    edit(&j);
+    WriteJsonFile(JoinPath(dir, e.path().filename().string()), j);
+  }
+  return dir;
+}
+
+TEST(ImportRobustness, CameraWithoutDetectionsAndZeroConfidences) {
+  const std::string tmp = TempDir("robust_nodet");
+  ImportOptions o;
+  o.detector = "openpose";
+  o.image_width = 1000;
+  o.image_height = 1000;
+  o.fps = 25;
+  o.format = "body25";  // "auto" cannot tell the skeleton from a folder without a person (an error)
+  o.inputs = {kFixtures + "/openpose_body25",
+              EditedOpenPoseFolder(tmp, "empty_json", [](Json* j) { (*j)["people"] = Json::array(); }),
+              EditedOpenPoseFolder(tmp, "zeroconf_json", [](Json* j) {
+                for (Json& p : (*j)["people"])
+                  for (size_t i = 2; i < p["pose_keypoints_2d"].size(); i += 3) p["pose_keypoints_2d"][i] = 0.0;
+              })};
+  o.out = JoinPath(tmp, "cap");
+  const ImportSummary s = RunImportImpl(o);
+  auto has = [&](const std::string& w) {
+    return std::find(s.warnings.begin(), s.warnings.end(), w) != s.warnings.end();
+  };
+  EXPECT_TRUE(has("camera empty: no person detected in any frame")) << s.BriefReport();
+  EXPECT_TRUE(has("camera zeroconf: no person detected in any frame")) << s.BriefReport();
+  EXPECT_EQ(s.cameras[1].stats.frames_with_person, 0);
+  EXPECT_EQ(s.cameras[2].stats.joints_present, 0.0);
+  const Capture cap = ReadCapture(o.out);
+  for (int c = 1; c <= 2; ++c) {
+    const JointArray a = cap.LoadKeypoints(0, c);
+    ASSERT_EQ(a.frames, 4);
+    for (int64_t f = 0; f < a.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j) {
+        EXPECT_TRUE(std::isnan(a(f, j, 0))) << c;
+        EXPECT_EQ(a(f, j, 2), 0.f) << c;
+      }
+  }
+  fs::remove_all(tmp);
+}
+
+TEST(ImportRobustness, DuplicatedCameras) {
+  const std::string tmp = TempDir("robust_dup");
+  ImportOptions o;
+  o.detector = "openpose";
+  o.image_width = 1000;
+  o.image_height = 1000;
+  o.fps = 25;
+  o.out = JoinPath(tmp, "cap");
+  // The same folder twice.
+  o.inputs = {kFixtures + "/openpose_body25", kFixtures + "/openpose_body25/"};
+  try {
+    RunImportImpl(o);
+    ADD_FAILURE() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("inputs 1 and 2 are the same folder"), std::string::npos) << e.what();
+  }
+  // The same name twice.
+  o.inputs = {kFixtures + "/openpose_body25", kFixtures + "/openpose_body25b"};
+  o.camera_names = {"a", "a"};
+  try {
+    RunImportImpl(o);
+    ADD_FAILURE() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("camera name 'a' is given twice"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.out + "/capture.json"));
+  // Identical data under two names (a copied folder): imported, with a warning.
+  o.camera_names.clear();
+  o.inputs = {kFixtures + "/openpose_body25", EditedOpenPoseFolder(tmp, "copy_json", [](Json*) {})};
+  const ImportSummary s = RunImportImpl(o);
+  EXPECT_NE(std::find(s.warnings.begin(), s.warnings.end(),
+                      "cameras openpose_body25 and copy have identical detections: the same camera twice? "
+                      "(calibration will refuse the pair)"),
+            s.warnings.end())
+      << s.BriefReport();
+  fs::remove_all(tmp);
+}
+
+TEST(ImportRobustness, OneFrame) {
+  const std::string tmp = TempDir("robust_one");
+  const std::string dir = JoinPath(tmp, "one_json");
+  MakeDirs(dir);
+  fs::copy_file(kFixtures + "/openpose_body25/walk_000000000002_keypoints.json",
+                JoinPath(dir, "walk_000000000002_keypoints.json"));
+  ImportOptions o;
+  o.detector = "openpose";
+  o.image_width = 1000;
+  o.image_height = 1000;
+  o.fps = 25;
+  o.format = "body25";  // one person cannot always tell BODY_25 from BODY_25B
+  o.inputs = {dir};
+  o.out = JoinPath(tmp, "cap");
+  const ImportSummary s = RunImportImpl(o);
+  EXPECT_EQ(s.frames, 1);
+  EXPECT_EQ(s.first_frame, 2);
+  const Capture cap = ReadCapture(o.out);
+  EXPECT_EQ(cap.sequences[0].frames, 1);
+  EXPECT_EQ(cap.LoadKeypoints(0, 0).frames, 1);
+  fs::remove_all(tmp);
 }
 
 }  // namespace

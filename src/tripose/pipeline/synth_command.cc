@@ -1,8 +1,8 @@
 #include <cstdio>
 #include <iostream>
 
-#include "tripose/core/fs.h"
 #include "tripose/core/error.h"
+#include "tripose/core/fs.h"
 #include "tripose/core/split.h"
 #include "tripose/pipeline/command.h"
 #include "tripose/pipeline/synth.h"

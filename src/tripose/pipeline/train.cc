@@ -30,6 +30,8 @@ void TrainCommandOptions::Check() const {
   TRIPOSE_CHECK(min_view_joints >= 1 && min_view_joints <= kNumJoints,
                 "train: --min-view-joints must be in [1, 17], got " << min_view_joints);
   train.Check();
+  dist.Check();
+  if (dist.parallel()) comm.Check();
   const TrainMode mode = ParseTrainMode(train.mode);
   if (mode == TrainMode::kUp3d)
     TRIPOSE_CHECK(!unpaired_seqs.empty() || !unpaired_motion.empty(),
@@ -40,6 +42,11 @@ void TrainCommandOptions::Check() const {
 namespace {
 
 Json ListJson(const std::vector<std::string>& v) { return Json(v); }
+
+// Discards what is written to it (the log of the ranks other than 0).
+struct NullStream : std::ostream {
+  NullStream() : std::ostream(nullptr) {}
+};
 
 }  // namespace
 
@@ -53,22 +60,49 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   const bool needs_triang = ModeUsesTriangulation(mode);
   const bool needs_rig = ModeUsesRotations(mode);
 
+  // Data parallel: join the group first; rank 0 alone logs.
+  TrainOptions train_options = o.train;
+  std::unique_ptr<Communicator> comm;
+  if (o.dist.parallel()) {
+    TRIPOSE_CHECK(HaveC10d(), "train: WORLD_SIZE=" << o.dist.world_size
+                                                   << " but this build has no c10d process groups (LibTorch "
+                                                      "without distributed support or no libgloo-dev); train "
+                                                      "with one process");
+    // One GPU per process on a machine: cuda -> cuda:LOCAL_RANK.
+    if (train_options.device == "cuda") train_options.device = "cuda:" + std::to_string(o.dist.local_rank);
+    const torch::Device device = train_options.device == "cpu" ? torch::Device(torch::kCPU)
+                                                               : torch::Device(train_options.device);
+    comm = Communicator::Create(o.dist, o.comm, device);
+  }
+  const bool main_rank = o.dist.rank == 0;
+  NullStream null_stream;
+  std::ostream& log = main_rank ? static_cast<std::ostream&>(std::cerr) : null_stream;
+  auto agreed = [&](const std::string& what, const std::function<void()>& fn) {
+    if (comm)
+      comm->RunAgreed(what, fn);
+    else
+      fn();
+  };
+
   // Triangulation and rig.
   std::string triang = o.triangulation, cameras = o.cameras;
   if (triang.empty() && (needs_triang || (needs_rig && cameras.empty()))) {
     triang = JoinPath(o.train.out_dir, "triangulation");
     if (o.train.resume && PathExists(JoinPath(triang, "triangulation.json"))) {
-      std::cerr << "train: reusing the triangulation in " << triang << "\n";
+      log << "train: reusing the triangulation in " << triang << "\n";
     } else {
-      TriangulateOptions t;
-      t.capture_dir = o.capture;
-      t.cameras_path = o.cameras;
-      t.out_dir = triang;
-      t.calib.method = ParseCalibrationMethod(o.triangulation_method, "train --triangulation-method");
-      if (o.train.threads > 0) t.calib.threads = o.train.threads;
-      std::cerr << "train: no --triangulation given: triangulating " << o.capture << " into " << triang
-                << (o.cameras.empty() ? " (self-calibrating first)" : "") << "\n";
-      RunTriangulateImpl(t);
+      agreed("triangulating", [&] {
+        if (!main_rank) return;  // rank 0 triangulates, the others wait for it here
+        TriangulateOptions t;
+        t.capture_dir = o.capture;
+        t.cameras_path = o.cameras;
+        t.out_dir = triang;
+        t.calib.method = ParseCalibrationMethod(o.triangulation_method, "train --triangulation-method");
+        if (o.train.threads > 0) t.calib.threads = o.train.threads;
+        log << "train: no --triangulation given: triangulating " << o.capture << " into " << triang
+            << (o.cameras.empty() ? " (self-calibrating first)" : "") << "\n";
+        RunTriangulateImpl(t);
+      });
     }
   }
   if (cameras.empty() && !triang.empty() && PathExists(JoinPath(triang, "cameras.json")))
@@ -103,8 +137,10 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
       break;
   }
   d.load_view_windows = mode == TrainMode::kMvCamnet;
-  const WindowDataset train(d);
-  std::cerr << "train: " << train.BriefReport() << "\n";
+  std::unique_ptr<WindowDataset> train_data;
+  agreed("loading the training data", [&] { train_data = std::make_unique<WindowDataset>(d); });
+  const WindowDataset& train = *train_data;
+  log << "train: " << train.BriefReport() << "\n";
 
   std::unique_ptr<WindowDataset> val;
   std::string val_reference;
@@ -126,8 +162,8 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
       v.min_valid_joints = kNumJoints;
       val_reference = "triangulation";
     }
-    val = std::make_unique<WindowDataset>(v);
-    std::cerr << "train: validation " << val->BriefReport() << " (scored against " << val_reference << ")\n";
+    agreed("loading the validation data", [&] { val = std::make_unique<WindowDataset>(v); });
+    log << "train: validation " << val->BriefReport() << " (scored against " << val_reference << ")\n";
   }
 
   UnpairedPoses unpaired;
@@ -135,7 +171,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
     if (!o.unpaired_seqs.empty()) unpaired.AddCaptureSequences(train.capture(), o.unpaired_seqs);
     for (const auto& f : o.unpaired_motion) unpaired.AddWorldMotion(LoadMotion(f).poses3d_world);
     TRIPOSE_CHECK(unpaired.frames() > 0, "train --mode up3d: the unpaired motion has no complete pose");
-    std::cerr << "train: " << unpaired.frames() << " unpaired 3D poses\n";
+    log << "train: " << unpaired.frames() << " unpaired 3D poses\n";
   }
 
   TrainInputs in;
@@ -154,8 +190,12 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
              {"min_view_joints", o.min_view_joints},
              {"normalisation", "u' = 2u/w - 1, v' = 2v/w - h/w (image width w, height h)"},
              {"output", "root-relative metres in the camera frame, (17,3) per centre frame"}};
-  TrainResult r = Train(o.train, in);
-  std::cerr << "train: " << r.BriefReport() << "\n";
+  in.comm = comm.get();
+  if (comm)
+    log << "train: data parallel over " << comm->size() << " processes (" << comm->backend() << ", global batch "
+        << o.train.batch << ", about " << o.train.batch / comm->size() << " per process)\n";
+  TrainResult r = Train(train_options, in);
+  log << "train: " << r.BriefReport() << "\n";
   return r;
 }
 

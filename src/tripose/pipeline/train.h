@@ -4,6 +4,7 @@
 //                 --train-seqs a,b,c --val-seqs d --mode MODE --model gru|tcn|single
 //                 --window 27 --hidden H --epochs E --seed S --threads T --out MODEL_DIR
 //                 [--resume] [--batch B] [--lr LR] [--device cpu|cuda]
+//                 [--nproc N] [--dist-backend gloo|nccl|auto] [--dist-timeout S] [--bucket-mb MB]
 //
 // Data:
 //   - the training windows come from the train sequences, every camera (or
@@ -20,6 +21,13 @@
 //     --unpaired-seqs (checked disjoint from the train and val sequences)
 //     and/or mocap files (--unpaired-motion, io/motion.h).
 // SIGINT/SIGTERM: the trainer writes a checkpoint and returns (interrupted).
+//
+// Data parallel (learn/trainer.h, learn/distributed.h): `--nproc N` on one
+// machine launches N workers of this binary (pipeline/launch.h) that join
+// a c10d group on loopback; on several machines run one `tripose train` per
+// process with RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT set
+// (core/distributed_env.h). Rank 0 triangulates first when needed (the
+// others wait), every rank loads the data, rank 0 alone prints and writes.
 #pragma once
 
 #ifdef TRIPOSE_HAVE_TORCH
@@ -27,6 +35,8 @@
 #include <string>
 #include <vector>
 
+#include "tripose/core/distributed_env.h"
+#include "tripose/learn/distributed.h"
 #include "tripose/learn/trainer.h"
 
 namespace tripose {
@@ -44,6 +54,8 @@ struct TrainCommandOptions {
   int min_view_joints = 8;                  // 2D joints for a view to enter L_R
   TrainOptions train;                       // mode, model, epochs, batch, lr, seed, threads, out_dir, ...
   bool handle_signals = true;               // install SIGINT/SIGTERM -> checkpoint and stop
+  DistributedEnv dist;                      // this process's rank in a data-parallel group (default: alone)
+  CommunicatorOptions comm;                 // backend, timeout and gradient bucket size when dist.parallel()
   void Check() const;
 };
 

@@ -1,12 +1,15 @@
 // `tripose train` (pipeline/train.h). Built only with LibTorch.
 #ifdef TRIPOSE_HAVE_TORCH
 
+#include <cstdlib>
 #include <iostream>
 #include <map>
 
 #include "tripose/core/error.h"
+#include "tripose/core/fs.h"
 #include "tripose/core/split.h"
 #include "tripose/pipeline/command.h"
+#include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/train.h"
 
 namespace tripose {
@@ -84,8 +87,42 @@ int RunTrainCommand(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--out", t.out_dir, "MODEL_DIR")->required();
   app.add_flag("--resume", t.resume, "continue the run in MODEL_DIR from its last complete checkpoint");
+  int nproc = 1;
+  app.add_option("--nproc", nproc,
+                 "data-parallel worker processes on this machine (c10d Gloo on loopback; --batch is the global "
+                 "batch, split over them; set --threads per process). Several machines: run one process each "
+                 "with RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT set instead")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--dist-backend", o.comm.backend, "data parallel: gloo | nccl | auto (nccl with --device cuda)")
+      ->capture_default_str();
+  app.add_option("--dist-timeout", o.comm.timeout_s, "data parallel: rendezvous and collective timeout, seconds")
+      ->capture_default_str();
+  app.add_option("--bucket-mb", o.comm.bucket_mb, "data parallel: gradient all-reduce bucket size, MiB")
+      ->capture_default_str();
   bool interrupted = false;
   const int rc = RunCommand(app, argc, argv, [&] {
+    const bool launched = std::getenv("TRIPOSE_LAUNCHED") != nullptr;
+    o.dist = DistributedEnv::FromEnvironment();
+    if (nproc > 1 && !launched) {
+      // The launcher: N workers of this binary with the same flags.
+      TRIPOSE_CHECK(!o.dist.from_environment,
+                    "train --nproc " << nproc << ": RANK/WORLD_SIZE are already set (" << o.dist.BriefReport()
+                                     << "); give either --nproc or the environment variables, not both");
+      LaunchOptions lo;
+      lo.nproc = nproc;
+      lo.name = "train --nproc " + std::to_string(nproc);
+      std::vector<std::string> args = {SelfExecutable()};
+      for (int i = 0; i < argc; ++i) args.push_back(argv[i]);
+      const LaunchResult lr = LaunchWorkers(args, lo);
+      TRIPOSE_CHECK(lr.exit_code == 0 || lr.exit_code == 130, lr.failure);
+      interrupted = lr.exit_code == 130;
+      if (interrupted) std::cerr << "train: interrupted; continue with --resume\n";
+      return;
+    }
+    if (launched)
+      TRIPOSE_CHECK(o.dist.world_size == nproc, "train: launched as " << o.dist.BriefReport() << " but --nproc "
+                                                                      << nproc);
     o.train_seqs = SplitComma(train_seqs);
     o.val_seqs = SplitComma(val_seqs);
     o.train_cameras = SplitComma(train_cams);
@@ -102,7 +139,8 @@ int RunTrainCommand(int argc, char** argv) {
     t.progress.style = it->second;
     const TrainResult r = RunTrainImpl(o);
     interrupted = r.interrupted;
-    if (interrupted)
+    if (o.dist.rank == 0) WriteFileAtomic(JoinPath(t.out_dir, "train_config.toml"), ResolvedConfig(app));
+    if (interrupted && o.dist.rank == 0)
       std::cerr << "train: interrupted; checkpoint written to " << r.last_checkpoint << "; continue with --resume\n";
   });
   // 130 = 128 + SIGINT, the usual status of a run stopped by Ctrl-C.

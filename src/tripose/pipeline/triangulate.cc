@@ -1,9 +1,11 @@
 #include "tripose/pipeline/triangulate.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <map>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
@@ -24,8 +26,79 @@ void TriangulateOptions::Check() const {
                 "triangulate: --per-frame applies to the default method (the paper method is per frame already)");
   TRIPOSE_CHECK(!(per_frame && !cameras_path.empty()),
                 "triangulate: --per-frame estimates the cameras of every frame; do not give --cameras with it");
+  TRIPOSE_CHECK(shard_count >= 1 && shard_index >= 0 && shard_index < shard_count,
+                "triangulate: --shard must be i/N with 0 <= i < N, got " << shard_index << "/" << shard_count);
+  if (shard_count > 1) {
+    TRIPOSE_CHECK(!out_dir.empty(), "triangulate --shard: needs --out (the shards write into one TRIANG_DIR)");
+    TRIPOSE_CHECK(!cameras_path.empty() || per_frame,
+                  "triangulate --shard: needs --cameras CAMERAS.json so that every shard uses the same rig "
+                  "(calibrate once with `tripose calibrate`)");
+  }
   calib.Check();
   triangulation.Check();
+}
+
+std::vector<int> AssignShards(const std::vector<int64_t>& frames, int count) {
+  TRIPOSE_CHECK(count >= 1, "triangulate: shard count must be >= 1, got " << count);
+  std::vector<size_t> order(frames.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return frames[a] > frames[b]; });
+  std::vector<int64_t> load(static_cast<size_t>(count), 0);
+  std::vector<int> shard(frames.size(), 0);
+  for (size_t i : order) {
+    const size_t best = static_cast<size_t>(std::min_element(load.begin(), load.end()) - load.begin());
+    shard[i] = static_cast<int>(best);
+    load[best] += frames[i];
+  }
+  return shard;
+}
+
+std::string ShardReportName(int index, int count) {
+  return "triangulation.shard-" + std::to_string(index) + "-of-" + std::to_string(count) + ".json";
+}
+
+bool MergeTriangulationShards(const std::string& out_dir, int count) {
+  // The fields that differ between the shards of one run.
+  static const std::vector<std::string> per_shard = {"sequences", "overall", "seconds", "shard", "merged"};
+  std::vector<Json> reports;
+  for (int i = 0; i < count; ++i) {
+    const std::string path = JoinPath(out_dir, ShardReportName(i, count));
+    if (!PathExists(path)) return false;
+    reports.push_back(ReadJsonFile(path));
+  }
+  auto common = [&](Json j) {
+    for (const auto& k : per_shard) j.erase(k);
+    return j;
+  };
+  const Json run = common(reports[0]);
+  for (const Json& r : reports)
+    if (common(r) != run || !r.contains("shard") || r["shard"].value("sequence_order", Json()) !=
+                                                         reports[0]["shard"].value("sequence_order", Json()))
+      return false;  // a shard report of another run (stale): leave it to a rerun of that shard
+  std::map<std::string, Json> by_name;
+  int64_t frames = 0, complete = 0;
+  double seconds = 0;
+  for (const Json& r : reports) {
+    for (const Json& s : r.at("sequences")) by_name[s.at("name").get<std::string>()] = s;
+    frames += r.at("overall").at("frames").get<int64_t>();
+    complete += r.at("overall").at("frames_complete").get<int64_t>();
+    seconds = std::max(seconds, r.value("seconds", 0.0));
+  }
+  Json merged = run;
+  Json seqs = Json::array();
+  for (const Json& name : reports[0]["shard"]["sequence_order"]) {
+    auto it = by_name.find(name.get<std::string>());
+    if (it == by_name.end()) return false;
+    seqs.push_back(it->second);
+  }
+  merged["sequences"] = seqs;
+  merged["overall"] = {{"frames", frames},
+                       {"frames_complete", complete},
+                       {"coverage", frames ? static_cast<double>(complete) / frames : 0.0}};
+  merged["seconds"] = seconds;
+  merged["shards"] = count;
+  WriteJsonFile(JoinPath(out_dir, "triangulation.json"), merged);
+  return true;
 }
 
 namespace {
@@ -105,8 +178,17 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
 
   InputStats input;
   const std::vector<NormalizedSequence> norm = NormalizeSequences(result.cameras, seqs, &input);
+  // Sharding: this process's sequences.
+  std::vector<bool> mine(norm.size(), true);
+  if (options.shard_count > 1) {
+    std::vector<int64_t> frames;
+    for (const auto& s : norm) frames.push_back(s.frames);
+    const std::vector<int> shard = AssignShards(frames, options.shard_count);
+    for (size_t s = 0; s < norm.size(); ++s) mine[s] = shard[s] == options.shard_index;
+  }
   int64_t total_frames = 0;
-  for (const auto& s : norm) total_frames += s.frames;
+  for (size_t s = 0; s < norm.size(); ++s)
+    if (mine[s]) total_frames += norm[s].frames;
   ProgressOptions po;
   if (!options.progress) po.style = ProgressOptions::Style::kSilent;
   ProgressBar bar("triangulate", std::max<int64_t>(1, total_frames), po);
@@ -114,6 +196,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   Json seq_reports = Json::array();
   int64_t frames_complete = 0, frames_all = 0;
   for (size_t s = 0; s < norm.size(); ++s) {
+    if (!mine[s]) continue;
     RigTriangulation tri;
     if (options.per_frame) {
       tri = PerFrameTriangulation(result.cameras, norm[s], co, to);
@@ -191,7 +274,22 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                     {"coverage", frames_all ? static_cast<double>(frames_complete) / frames_all : 0.0}};
   if (result.calibrated) rep["calibration"] = calibration_summary;
   rep["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!options.out_dir.empty()) {
+  if (options.shard_count > 1) {
+    Json order = Json::array(), names = Json::array();
+    for (size_t s = 0; s < norm.size(); ++s) {
+      order.push_back(norm[s].name);
+      if (mine[s]) names.push_back(norm[s].name);
+    }
+    rep["shard"] = {{"index", options.shard_index},
+                    {"count", options.shard_count},
+                    {"sequences", names},
+                    {"sequence_order", order}};
+    MakeDirs(options.out_dir);
+    WriteJsonFile(JoinPath(options.out_dir, ShardReportName(options.shard_index, options.shard_count)), rep);
+    // The last shard to finish finds every report and merges (two shards
+    // finishing together both write the same file, atomically).
+    rep["merged"] = MergeTriangulationShards(options.out_dir, options.shard_count);
+  } else if (!options.out_dir.empty()) {
     MakeDirs(options.out_dir);
     WriteJsonFile(JoinPath(options.out_dir, "triangulation.json"), rep);
   }
@@ -200,6 +298,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
       std::cerr << "[triangulate] " << ts.name << ": " << ts.stats.BriefReport() << "\n";
     std::cerr << "[triangulate] done in " << rep["seconds"].get<double>() << " s";
     if (!options.out_dir.empty()) std::cerr << ", wrote " << options.out_dir;
+    if (options.shard_count > 1)
+      std::cerr << " (shard " << options.shard_index << "/" << options.shard_count << ", "
+                << result.sequences.size() << " sequence(s)"
+                << (rep["merged"].get<bool>() ? ", merged triangulation.json" : ", other shards pending") << ")";
     std::cerr << "\n";
   }
   return result;

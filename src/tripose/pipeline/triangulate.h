@@ -24,6 +24,17 @@
 //            world with the rig.
 //   --per-frame (default method only): the rig is re-estimated for every
 //            frame (moving cameras), see calib/self_calibration.h.
+//
+// Sharding by sequence (`--shard i/N`, or `--shard env` for RANK/WORLD_SIZE):
+// N processes (on one machine or several sharing TRIANG_DIR) each
+// triangulate a disjoint set of sequences, balanced by frame count
+// (AssignShards), with the same rig (--cameras is required, so that every
+// shard has the same world). Shard i writes its sequences' files and
+// TRIANG_DIR/triangulation.shard-i-of-N.json (its report); the shard that
+// finds all N shard reports of the same run present writes the merged
+// TRIANG_DIR/triangulation.json (MergeTriangulationShards), equal to the
+// report of one process but for "seconds" and a "shards" field. Every file
+// is written atomically.
 #pragma once
 
 #include <string>
@@ -48,6 +59,9 @@ struct TriangulateOptions {
                                   // no --cameras; only camera 0's pose3d_cam is written)
   bool write_camera_frames = true;        // also write <camera>.pose3d_cam.npy
   bool progress = true;           // progress lines on stderr
+  int shard_index = 0;            // this process's shard of the sequences, [0, shard_count)
+  int shard_count = 1;            // > 1: triangulate only this shard's sequences (needs cameras_path or
+                                  // per_frame, and out_dir)
   void Check() const;             // throws Error on a bad value
 };
 
@@ -66,6 +80,22 @@ struct TriangulateResult {
   bool calibrated = false;                 // true when the rig was self-calibrated here
 };
 
+// With shard_count > 1, result.sequences and result.report hold this
+// shard's sequences only; result.report["merged"] says whether this call
+// also wrote the merged triangulation.json.
 TriangulateResult RunTriangulateImpl(const TriangulateOptions& options);
+
+// The shard of every sequence: longest first to the least-loaded shard
+// (ties: the lower index), so the shards' frame totals are balanced; it
+// depends only on the frame counts, so every process computes the same.
+std::vector<int> AssignShards(const std::vector<int64_t>& frames, int count);
+
+// The name of shard i's report: "triangulation.shard-<i>-of-<N>.json".
+std::string ShardReportName(int index, int count);
+
+// Writes out_dir/triangulation.json from the N shard reports when all are
+// present and belong to the same run (same capture, rig, method and
+// settings); returns false (writing nothing) otherwise.
+bool MergeTriangulationShards(const std::string& out_dir, int count);
 
 }  // namespace tripose

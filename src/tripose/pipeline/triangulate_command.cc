@@ -1,3 +1,6 @@
+#include "tripose/core/distributed_env.h"
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
 #include "tripose/pipeline/calibration_flags.h"
 #include "tripose/pipeline/command.h"
 #include "tripose/pipeline/triangulate.h"
@@ -37,6 +40,10 @@ int RunTriangulate(int argc, char** argv) {
   app.add_flag("--no-view-ransac", no_view_ransac, "use every view, no RANSAC over views");
   app.add_flag("--no-camera-frames", no_camera_frames, "do not write <camera>.pose3d_cam.npy");
   app.add_flag("--quiet", quiet, "no progress on stderr");
+  std::string shard;
+  app.add_option("--shard", shard,
+                 "i/N: triangulate only shard i of N of the sequences (balanced by frames; needs --cameras); "
+                 "'env': i/N from RANK/WORLD_SIZE. The last shard to finish merges triangulation.json");
   return RunCommand(app, argc, argv, [&] {
     ResolveCalibrationFlags(f, &o.calib);
     o.triangulation.threads = o.calib.threads;
@@ -44,7 +51,16 @@ int RunTriangulate(int argc, char** argv) {
     o.triangulation.triangulation.ransac_over_views = !no_view_ransac;
     o.write_camera_frames = !no_camera_frames;
     o.progress = !quiet;
+    if (shard == "env") {
+      const DistributedEnv env = DistributedEnv::FromEnvironment();
+      TRIPOSE_CHECK(env.from_environment, "triangulate --shard env: RANK and WORLD_SIZE are not set");
+      o.shard_index = env.rank;
+      o.shard_count = env.world_size;
+    } else if (!shard.empty()) {
+      ParseShard(shard, &o.shard_index, &o.shard_count, "triangulate --shard");
+    }
     RunTriangulateImpl(o);
+    if (!o.out_dir.empty()) WriteFileAtomic(JoinPath(o.out_dir, "triangulate_config.toml"), ResolvedConfig(app));
   });
 }
 

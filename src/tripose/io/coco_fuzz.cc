@@ -1,0 +1,14 @@
+// libFuzzer: COCO keypoint results JSON (ReadCocoResults).
+#include "tripose/core/fuzz_testing.h"
+#include "tripose/io/coco.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  using namespace tripose;
+  fuzz::OnlyTriposeErrors([&] {
+    const KeypointTrack t = ReadCocoResults(fuzz::WriteScratch("results.json", data, size));
+    if (t.kp2d_px.frames != static_cast<int64_t>(t.frame_numbers.size())) std::abort();
+    for (size_t i = 1; i < t.frame_numbers.size(); ++i)
+      if (t.frame_numbers[i] <= t.frame_numbers[i - 1]) std::abort();
+  });
+  return 0;
+}
