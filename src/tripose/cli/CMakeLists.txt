@@ -1,5 +1,33 @@
 add_executable(tripose main.cc)
 # Commands register themselves from static initialisers in the pipeline
 # library, so the whole archive is linked in.
+# OpenBLAS first: Ceres/SuiteSparse pull in ATLAS's libf77blas (Debian's
+# libblas.so development link points at ATLAS), and the first library in the
+# link order that defines sgemm_ serves every BLAS call, LibTorch's included.
+# Measured: the full-size GRUA trained 2x faster with OpenBLAS's sgemm_.
+find_library(TRIPOSE_OPENBLAS NAMES openblas libopenblas.so.0
+             PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread /usr/lib/x86_64-linux-gnu)
+if(TRIPOSE_OPENBLAS)
+  target_link_libraries(tripose PRIVATE -Wl,--no-as-needed ${TRIPOSE_OPENBLAS} -Wl,--as-needed)
+endif()
 target_link_libraries(tripose PRIVATE -Wl,--whole-archive tripose_pipeline -Wl,--no-whole-archive tripose_pipeline)
 set_target_properties(tripose PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+# `tripose --help` and `tripose <command> --help` work for every command: each
+# must print its usage and every flag's description (CLI11's "Options:").
+if(BUILD_TESTING OR NOT DEFINED BUILD_TESTING)
+  add_test(NAME cli/help COMMAND tripose --help)
+  set_tests_properties(cli/help PROPERTIES PASS_REGULAR_EXPRESSION "Commands:.*triangulate")
+  set(tripose_commands import synth calibrate triangulate eval export render demo)
+  if(TRIPOSE_WITH_TORCH)
+    list(APPEND tripose_commands train infer)
+    add_test(NAME cli/help_bench COMMAND tripose bench lifter --help)
+    set_tests_properties(cli/help_bench PROPERTIES PASS_REGULAR_EXPRESSION "Usage: .*lifter.*Options:.*--threads")
+  endif()
+  foreach(cmd IN LISTS tripose_commands)
+    add_test(NAME cli/help_${cmd} COMMAND tripose ${cmd} --help)
+    set_tests_properties(cli/help_${cmd} PROPERTIES PASS_REGULAR_EXPRESSION "Usage: ${cmd}.*Options:.*--config")
+  endforeach()
+  add_test(NAME cli/unknown_command COMMAND tripose no-such-command)
+  set_tests_properties(cli/unknown_command PROPERTIES WILL_FAIL TRUE)
+endif()
