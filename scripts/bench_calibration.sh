@@ -14,6 +14,10 @@
 #    our rig against the board's.
 # 3. Speed: calibrate + triangulate (one `triangulate` without --cameras) of
 #    a 10,000-frame x 4-view capture, with all threads and with one.
+# 4. Speed of the per-frame paper method against OpenCV's per-frame path and
+#    of the DLT fast path, one core, in one Google Benchmark run
+#    (BUILD_DIR/src/tripose/calib/bench_calib_paper, built with
+#    -DTRIPOSE_BUILD_BENCHMARKS=ON; skipped when it is absent).
 # Prints a table (scripts/calibration_table.py); JSON in $OUT/table.json.
 # Environment: OUT (work folder, default /tmp/tripose_bench_calibration),
 #   THREADS (default: nproc), PYTHON (a python3 with numpy).
@@ -136,3 +140,16 @@ ts1=$(elapsed "$t0")
 "$PY" "$TABLE" table "$ROWS" --json "$OUT/table.json"
 printf '\nSpeed: calibrate + triangulate (default method, one command) of %s frames x 4 views: %.2f s with %s threads, %.2f s with 1 thread\n' \
   "$FRAMES" "$ts" "$THREADS" "$ts1"
+
+# 4. Per-frame paper method vs OpenCV's per-frame path, and DLT, one core.
+# OPENBLAS_NUM_THREADS=1: nothing here calls BLAS, but an idle OpenBLAS
+# worker spins on the second core after start-up and slows the measurement.
+BENCH="$ROOT/$BUILD/src/tripose/calib/bench_calib_paper"
+if [ -x "$BENCH" ]; then
+  echo "" 
+  echo "Per-frame speed, one core (items_per_second = multi-view frames/s; median of 3):"
+  OPENBLAS_NUM_THREADS=1 "$BENCH" --benchmark_filter='PaperMethod|TriangulateDLT' --benchmark_repetitions=3 \
+    --benchmark_report_aggregates_only=true --benchmark_counters_tabular=true 2>/dev/null | grep -E 'Benchmark|_median'
+else
+  echo "(per-frame speed skipped: $BENCH not built; configure with -DTRIPOSE_BUILD_BENCHMARKS=ON)"
+fi

@@ -1,5 +1,7 @@
 #include "tripose/calib/fast_triangulation.h"
 
+#include "tripose/geometry/polynomial.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,92 +13,18 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-inline double Horner(const double* c, int deg, double x) {
-  double v = c[deg];
-  for (int k = deg - 1; k >= 0; --k) v = v * x + c[k];
-  return v;
-}
-
-// The root of a polynomial monotone on [lo, hi] with a sign change.
-double RootInBracket(const double* c, const double* dc, int deg, double lo, double hi, double flo) {
-  double x = 0.5 * (lo + hi);
-  for (int it = 0; it < 100; ++it) {
-    const double fx = Horner(c, deg, x);
-    if (fx == 0) return x;
-    if ((fx < 0) == (flo < 0)) {
-      lo = x;
-      flo = fx;
-    } else {
-      hi = x;
-    }
-    const double d = Horner(dc, deg - 1, x);
-    double next = d != 0 ? x - fx / d : 0.5 * (lo + hi);
-    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // Newton left the bracket: bisect
-    if (std::abs(next - x) <= 1e-13 * (1.0 + std::abs(x))) return next;
-    x = next;
-  }
-  return x;
-}
-
 }  // namespace
 
 int PolynomialRealRoots(const double* c_in, int deg, double* roots) {
-  double c[7];
+  if (deg < 1 || deg > kMaxCompanionDegree) return 0;
   double cmax = 0;
-  for (int k = 0; k <= deg; ++k) {
-    c[k] = c_in[k];
-    cmax = std::max(cmax, std::abs(c[k]));
-  }
+  for (int k = 0; k <= deg; ++k) cmax = std::max(cmax, std::abs(c_in[k]));
   if (!(cmax > 0) || !std::isfinite(cmax)) return 0;
-  while (deg > 0 && !(std::abs(c[deg]) > 1e-14 * cmax)) --deg;
+  // A leading coefficient that vanishes to rounding lowers the degree (g(t)
+  // loses degrees when an epipole is at infinity).
+  while (deg > 0 && !(std::abs(c_in[deg]) > 1e-14 * cmax)) --deg;
   if (deg == 0) return 0;
-  if (deg == 1) {
-    roots[0] = -c[0] / c[1];
-    return 1;
-  }
-  if (deg == 2) {
-    const double a = c[2], b = c[1], cc = c[0];
-    const double disc = b * b - 4 * a * cc;
-    if (disc < 0) return 0;
-    const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
-    double r1 = q / a, r2 = q != 0 ? cc / q : r1;
-    if (r1 > r2) std::swap(r1, r2);
-    roots[0] = r1;
-    roots[1] = r2;
-    return r1 == r2 ? 1 : 2;
-  }
-  // Critical points: the real roots of the derivative.
-  double dc[6];
-  for (int k = 1; k <= deg; ++k) dc[k - 1] = k * c[k];
-  double crit[6];
-  const int nc = PolynomialRealRoots(dc, deg - 1, crit);
-  // Cauchy bound on the roots' magnitude.
-  double bound = 0;
-  for (int k = 0; k < deg; ++k) bound = std::max(bound, std::abs(c[k] / c[deg]));
-  bound += 1.0;
-  double ends[8];
-  int ne = 0;
-  ends[ne++] = -bound;
-  for (int i = 0; i < nc; ++i)
-    if (crit[i] > -bound && crit[i] < bound) ends[ne++] = crit[i];
-  ends[ne++] = bound;
-  int n = 0;
-  double flo = Horner(c, deg, ends[0]);
-  for (int i = 0; i + 1 < ne; ++i) {
-    const double lo = ends[i], hi = ends[i + 1];
-    const double fhi = Horner(c, deg, hi);
-    if (flo == 0) {
-      if (n == 0 || roots[n - 1] != lo) roots[n++] = lo;
-    } else if (fhi != 0 && (flo < 0) != (fhi < 0)) {
-      roots[n++] = RootInBracket(c, dc, deg, lo, hi, flo);
-    } else if (i + 1 < ne - 1 && std::abs(fhi) <= 1e-12 * cmax) {
-      // A (near) double root at a critical point: the polynomial touches zero.
-      roots[n++] = hi;
-    }
-    flo = fhi;
-  }
-  if (flo == 0 && (n == 0 || roots[n - 1] != ends[ne - 1])) roots[n++] = ends[ne - 1];
-  return n;
+  return RealPolynomialRoots(c_in, deg, roots);
 }
 
 FastOptimalTriangulator::FastOptimalTriangulator(const Eigen::Matrix3d& R, const Eigen::Vector3d& t)

@@ -2,11 +2,11 @@
 // loop (17 joints x 6 pairs per frame): the same polynomial method as
 // geometry/triangulation.h OptimalTriangulator (Hartley & Sturm 1997; H&Z
 // algorithm 12.1) with E = [t]x R known in closed form (epipoles e1 = R^T t,
-// e2 = t) and a faster real-root finder for the degree-6 polynomial g(t):
-// instead of the eigenvalues of its companion matrix, the real roots are
-// isolated between the real roots of g' (recursively down to a quadratic)
-// and polished by safeguarded Newton-bisection. The minimum of the cost s(t)
-// lies at a real root of g or at t = infinity, so only real roots are
+// e2 = t) and the real-root finder of geometry/polynomial.h
+// (RealPolynomialRoots: isolation between the real roots of g', recursively
+// down to a quadratic, and safeguarded Newton) instead of the eigenvalues of
+// the companion matrix. The minimum of the cost s(t) lies at a real root of
+// g or at t = infinity, so only real roots are
 // candidates. Checked against OptimalTriangulator and cv::correctMatches in
 // fast_triangulation_test.cc.
 #pragma once
@@ -15,8 +15,10 @@
 
 namespace tripose {
 
-// Real roots of c[0] + c[1] x + ... + c[deg] x^deg (deg <= 6), ascending.
-// Returns their count (a root of multiplicity > 1 may be reported once).
+// Real roots of c[0] + c[1] x + ... + c[deg] x^deg (deg <= 6), ascending,
+// after dropping leading coefficients below 1e-14 of the largest (g loses
+// degrees when an epipole is at infinity). Returns their count (a root of
+// multiplicity > 1 may be reported once).
 int PolynomialRealRoots(const double* c, int deg, double* roots);
 
 class FastOptimalTriangulator {

@@ -74,6 +74,23 @@ void BM_PaperMethodTripose(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperMethodTripose)->Arg(0)->Arg(20)->ArgName("noise_px_x10");
 
+// The same method through the product path (SolvePaperFrames, as
+// `tripose calibrate --method paper` runs it): 2000 frames per iteration,
+// frames spread over N threads; wall-clock frames/s.
+void BM_PaperMethodTriposeThreads(benchmark::State& state) {
+  const Fixture& fx = GetFixture(2000, 0.0);
+  PaperOptions o;
+  const int threads = static_cast<int>(state.range(0));
+  int64_t frames = 0;
+  for (auto _ : state) {
+    const auto out = SolvePaperFrames(fx.scene.cameras, fx.seqs, o, threads);
+    benchmark::DoNotOptimize(out.data());
+    frames += fx.seqs[0].frames;
+  }
+  state.SetItemsProcessed(frames);
+}
+BENCHMARK(BM_PaperMethodTriposeThreads)->Arg(1)->Arg(2)->ArgName("threads")->UseRealTime()->Unit(benchmark::kMillisecond);
+
 // OpenCV's per-frame path on the same normalised points: findFundamentalMat
 // (FM_RANSAC, 3/(f1+f2), 0.999) + recoverPose + correctMatches +
 // triangulatePoints, then the same bone-length scaling.

@@ -137,14 +137,16 @@ bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const 
   pair->num_inliers = num_inliers;
   if (num_inliers < options.min_inliers) return false;
 
-  // 2. E: on normalised coordinates F is E up to the manifold projection.
-  const Eigen::Matrix3d E = ProjectToEssential(F);
-  if (!E.allFinite() || !(E.norm() > 0)) return false;
+  // 2. E: on normalised coordinates F is E up to the projection onto the
+  // essential manifold, E = U diag(s, s, 0) V^T with F's own U and V. The
+  // four (R, t) below depend only on U and V, so they are decomposed from F
+  // directly, with one SVD instead of two.
+  if (!F.allFinite() || !(F.norm() > 0)) return false;
 
   // 3. Four solutions, cheirality on the inliers.
   Eigen::Matrix3d Rs[4];
   Eigen::Vector3d ts[4];
-  DecomposeEssential(E, Rs, ts);
+  DecomposeEssential(F, Rs, ts);
   int best = -1, best_count = 0;
   for (int s = 0; s < 4; ++s) {
     int count = 0;

@@ -56,38 +56,78 @@ inline double TermScale(const double* c, int n, double x) {
   return s;
 }
 
-// The root of p in [a, b] with p(a), p(b) of opposite signs (one root when
-// p is monotone there). Newton steps while they stay inside the bracket and
-// shrink the step at least by half; bisection otherwise, so the bracket
-// always closes.
-double SolveBracketed(const double* c, int n, double a, double b, double pa) {
-  double lo = a, hi = b;  // invariant: sign(p(lo)) == sign(pa) != sign(p(hi))
-  double x = 0.5 * (a + b);
-  double step_old = std::abs(b - a), step = step_old;
-  for (int it = 0; it < 400; ++it) {
+// p(x) and p''(x) / 2.
+inline void HornerCurvature(const double* c, int n, double x, double* v, double* half_d2) {
+  double pv = c[n], pd = 0.0, ph = 0.0;
+  for (int k = n - 1; k >= 0; --k) {
+    ph = ph * x + pd;
+    pd = pd * x + pv;
+    pv = pv * x + c[k];
+  }
+  *v = pv;
+  *half_d2 = ph;
+}
+
+// The bisection point of [lo, hi]: 0 when the ends differ in sign,
+// geometric when they differ by orders of magnitude (the roots of the
+// Hartley-Sturm polynomial span several decades), arithmetic otherwise.
+// Keeps bisection to a few steps per decade.
+inline double Middle(double lo, double hi) {
+  if (lo < 0 && hi > 0) return 0.0;
+  const double alo = std::abs(lo), ahi = std::abs(hi);
+  const double small = std::min(alo, ahi), big = std::max(alo, ahi);
+  if (big > 8.0 * small) return std::copysign(std::sqrt(std::max(small, 1e-3 * big) * big), lo + hi);
+  return 0.5 * (lo + hi);
+}
+
+// The root of p in [lo, hi], where p is monotone and p(lo), p(hi) differ in
+// sign; lo_crit / hi_crit say that the end is a critical point (p' = 0).
+// Start: from a critical end, the root of the quadratic Taylor model
+// p(e) + p''(e)/2 (x - e)^2 (Newton from there would divide by p' = 0);
+// otherwise the bisection point. Then Newton steps while they stay inside
+// the shrinking bracket and at least halve the step; bisection otherwise.
+double SolveBracketed(const double* c, int n, double lo, double hi, double flo, double fhi, bool lo_crit,
+                      bool hi_crit, double unit, double rel_tol) {
+  double x = Middle(lo, hi);
+  const bool from_lo = lo_crit && (!hi_crit || std::abs(flo) < std::abs(fhi));
+  if (from_lo || hi_crit) {
+    const double e = from_lo ? lo : hi;
+    double v, h;
+    HornerCurvature(c, n, e, &v, &h);
+    const double q = -v / h;
+    if (q > 0) {
+      const double x0 = from_lo ? e + std::sqrt(q) : e - std::sqrt(q);
+      if (x0 > lo && x0 < hi) x = x0;
+    }
+  }
+  double step_old = hi - lo;
+  for (int it = 0; it < 200; ++it) {
     double v, d;
     Horner2(c, n, x, &v, &d);
     if (v == 0.0) return x;
-    if ((v > 0) == (pa > 0)) lo = x;
+    if ((v < 0) == (flo < 0)) lo = x;
     else hi = x;
-    const double left = std::min(lo, hi), right = std::max(lo, hi);
-    double next;
-    const double newton = d != 0.0 ? x - v / d : x;
-    if (d != 0.0 && newton > left && newton < right && 2.0 * std::abs(v) < std::abs(step_old * d)) {
-      next = newton;
-    } else {
-      next = 0.5 * (lo + hi);
+    const double tol = rel_tol * std::abs(x) + 1e-15 * unit;
+    if (d != 0.0 && std::abs(v) <= tol * std::abs(d)) {  // converged: one last Newton step
+      const double last = x - v / d;
+      return last >= lo && last <= hi ? last : x;
     }
-    step_old = step;
-    step = std::abs(next - x);
-    if (step <= 2 * kEps * std::abs(next) || right - left <= 2 * kEps * std::max(std::abs(left), std::abs(right)))
-      return next;
+    double next = d != 0.0 ? x - v / d : lo;
+    if (!(next > lo && next < hi) || 2.0 * std::abs(next - x) > step_old) next = Middle(lo, hi);
+    step_old = std::abs(next - x);
+    if (hi - lo <= tol) return next;
     x = next;
   }
   return x;
 }
 
-int RealRootsRec(const double* c, int n, double bound, double* roots) {
+// The real roots of p (degree n, c[n] != 0) in (-bound, bound), ascending,
+// to the relative tolerance rel_tol. bound holds every root of p, so it holds
+// those of its derivatives too (Gauss-Lucas), and one bound serves the whole
+// recursion. The derivatives' roots only split the axis, so they are found
+// to 1e-10: p at a critical point is then still exact to rounding (the
+// error is quadratic), and the last Newton steps are saved.
+int RealRootsRec(const double* c, int n, double bound, double rel_tol, double* roots) {
   if (n == 1) {
     roots[0] = -c[0] / c[1];
     return 1;
@@ -113,31 +153,36 @@ int RealRootsRec(const double* c, int n, double bound, double* roots) {
     if (r0 > r1) std::swap(r0, r1);
     roots[0] = r0;
     roots[1] = r1;
-    return 2;
+    return r0 == r1 ? 1 : 2;
   }
   double deriv[kMaxCompanionDegree];
   for (int i = 0; i < n; ++i) deriv[i] = (i + 1) * c[i + 1];
   double crit[kMaxCompanionDegree];
-  const int nc = RealRootsRec(deriv, n - 1, bound, crit);
+  const int nc = RealRootsRec(deriv, n - 1, bound, 1e-10, crit);
   double pts[kMaxCompanionDegree + 2];
   int np = 0;
   pts[np++] = -bound;
   for (int i = 0; i < nc; ++i)
     if (crit[i] > pts[np - 1] && crit[i] < bound) pts[np++] = crit[i];
   pts[np++] = bound;
+  // Beyond every root p has the sign of c[n] (times (-1)^n on the left), so
+  // the ends need no evaluation unless they bracket a root.
+  const double sign_left = (n & 1) ? -c[n] : c[n];
   int count = 0;
-  double pa = Horner(c, n, pts[0]);
+  double pa = sign_left;
   for (int i = 0; i + 1 < np; ++i) {
     const double a = pts[i], b = pts[i + 1];
-    const double pb = Horner(c, n, b);
-    const bool a_zero = std::abs(pa) <= 8 * kEps * TermScale(c, n, a);
-    const bool b_zero = std::abs(pb) <= 8 * kEps * TermScale(c, n, b);
+    const bool a_crit = i > 0, b_crit = i + 2 < np;
+    const double pb = b_crit ? Horner(c, n, b) : c[n];
+    const bool a_zero = a_crit && std::abs(pa) <= 8 * kEps * TermScale(c, n, a);
+    const bool b_zero = b_crit && std::abs(pb) <= 8 * kEps * TermScale(c, n, b);
     if (a_zero) {
       if (count == 0 || roots[count - 1] != a) roots[count++] = a;
     } else if (!b_zero && (pa > 0) != (pb > 0)) {
-      roots[count++] = SolveBracketed(c, n, a, b, pa);
+      const double fa = a_crit ? pa : Horner(c, n, a);
+      const double fb = b_crit ? pb : Horner(c, n, b);
+      roots[count++] = SolveBracketed(c, n, a, b, fa, fb, a_crit, b_crit, bound, rel_tol);
     }
-    if (b_zero && i + 2 == np) roots[count++] = b;
     pa = pb;
     if (count >= n) break;
   }
@@ -150,22 +195,25 @@ int RealPolynomialRoots(const double* c, int n, double* roots) {
   if (n < 1 || n > kMaxCompanionDegree || !std::isfinite(c[n]) || c[n] == 0.0) return 0;
   for (int i = 0; i < n; ++i)
     if (!std::isfinite(c[i])) return 0;
-  // sigma = max_k |c[n-k] / c[n]|^(1/k): every root has modulus below
-  // 2 sigma (Fujiwara's bound), so tau = t / sigma lies in [-2, 2].
-  double sigma = 0.0;
-  for (int k = 1; k <= n; ++k) sigma = std::max(sigma, std::pow(std::abs(c[n - k] / c[n]), 1.0 / k));
-  if (sigma == 0.0) {  // c[n] t^n: the only root is 0
+  // Fujiwara: every root is shorter than 2 max_k |c[n-k] / c[n]|^(1/k).
+  // Each term is rounded up to a power of two, which needs no pow().
+  int emax = std::numeric_limits<int>::min();
+  for (int k = 1; k <= n; ++k) {
+    const double r = std::abs(c[n - k] / c[n]);
+    if (r == 0) continue;
+    if (!std::isfinite(r)) return 0;
+    int e;
+    std::frexp(r, &e);                                      // r < 2^e
+    const int ek = e >= 0 ? (e + k - 1) / k : -((-e) / k);  // ceil(e / k)
+    emax = std::max(emax, ek);
+  }
+  if (emax == std::numeric_limits<int>::min()) {  // c[n] t^n: the only root is 0
     roots[0] = 0.0;
     return 1;
   }
-  if (!(sigma > 1e-150 && sigma < 1e150)) return 0;
-  double monic[kMaxCompanionDegree + 1];
-  double sk = 1.0 / std::pow(sigma, n);
-  for (int i = 0; i < n; ++i, sk *= sigma) monic[i] = c[i] / c[n] * sk;
-  monic[n] = 1.0;
-  const int count = RealRootsRec(monic, n, 2.0 * (1.0 + 1e-12), roots);
-  for (int i = 0; i < count; ++i) roots[i] *= sigma;
-  return count;
+  if (emax > 500 || emax < -500) return 0;
+  const double bound = std::ldexp(2.0, emax) * (1.0 + 1e-12);
+  return RealRootsRec(c, n, bound, 4 * kEps, roots);
 }
 
 }  // namespace tripose

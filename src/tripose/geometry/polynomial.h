@@ -24,13 +24,16 @@ int PolynomialRoots(const double* c, int n, double* re, double* im);
 
 // Real roots only, ascending, by isolation between the critical points:
 // the real roots of p' (recursively, down to the closed-form quadratic)
-// split [-2 sigma, 2 sigma] (sigma = max_k |c_{n-k} / c_n|^(1/k): by
-// Fujiwara's bound every root is shorter than 2 sigma) into intervals on
-// which p is monotone; each interval with a sign change holds exactly one
-// root, found by Newton's method
-// safeguarded by bisection to full precision. A critical point where p
-// vanishes (to rounding) is reported as a (double) root. Returns the count
-// (<= n); 0 also for invalid input.
+// split [-B, B] into intervals on which p is monotone; each interval with a
+// sign change holds exactly one root. B is Fujiwara's bound
+// 2 max_k |c_{n-k} / c_n|^(1/k), each term rounded up to a power of two;
+// by Gauss-Lucas it also holds the roots of every derivative. Each root is
+// started from the quadratic Taylor model at a critical end of its interval
+// and polished by Newton's method, safeguarded by bisection (geometric across
+// decades), to full precision; the derivatives' roots only to 1e-10, which
+// leaves p at them exact to rounding. A critical point where p vanishes (to
+// rounding) is reported as a (double) root. Returns the count (<= n); 0 also
+// for invalid input.
 int RealPolynomialRoots(const double* c, int n, double* roots);
 
 }  // namespace tripose
