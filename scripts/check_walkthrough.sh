@@ -20,6 +20,7 @@ W=walkthrough_out
 for f in balancing/capture.json cameras.json triangulation/triangulation.json \
     triangulation/S00_P00_T01_BalancingTrial/pose3d_world.npy balancing.trc balancing.bvh balancing.csv \
     Calib_tripose.toml model/options.json model/last.pt pred/S00_P00_T01_BalancingTrial.npy \
+    pred_mono/S00_P00_T01_BalancingTrial.npy pred_mono/capture/capture.json \
     cam01_2d.mp4 balancing_3d.mp4 balancing.html triangulation_from_config/triangulation.json; do
   [ -s "$W/$f" ] || { echo "check_walkthrough: $W/$f missing or empty" >&2; exit 1; }
 done

@@ -1,5 +1,6 @@
 #include "tripose/pipeline/command.h"
 
+#include <cstdio>
 #include <iostream>
 
 #include "tripose/core/error.h"
@@ -36,5 +37,16 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
 }
 
 std::string ResolvedConfig(const CLI::App& app) { return app.config_to_str(true, false); }
+
+void ParseImageSizeFlag(const std::string& s, const std::string& command, int* w, int* h) {
+  if (s.empty()) return;
+  int a = 0, b = 0;
+  char x = 0, extra = 0;
+  const int got = std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &extra);
+  TRIPOSE_CHECK(got == 3 && (x == 'x' || x == 'X') && a > 0 && b > 0,
+                command << ": --image-size must be WxH in pixels (e.g. 1920x1080), got '" << s << "'");
+  *w = a;
+  *h = b;
+}
 
 }  // namespace tripose

@@ -41,4 +41,8 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
 // outputs; `tripose X --config that.toml` replays it).
 std::string ResolvedConfig(const CLI::App& app);
 
+// Parses an --image-size value "WxH" (pixels) into *w, *h; leaves them alone
+// when s is empty. Throws with "<command>: --image-size must be WxH ..." .
+void ParseImageSizeFlag(const std::string& s, const std::string& command, int* w, int* h);
+
 }  // namespace tripose

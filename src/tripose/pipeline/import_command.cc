@@ -1,4 +1,3 @@
-#include <cstdio>
 #include <iostream>
 
 #include "tripose/core/error.h"
@@ -8,21 +7,6 @@
 #include "tripose/pipeline/import.h"
 
 namespace tripose {
-
-namespace {
-
-void ParseImageSize(const std::string& s, int* w, int* h) {
-  if (s.empty()) return;
-  int a = 0, b = 0;
-  char x = 0, extra = 0;
-  const int got = std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &extra);
-  TRIPOSE_CHECK(got == 3 && (x == 'x' || x == 'X') && a > 0 && b > 0,
-                "import: --image-size must be WxH in pixels (e.g. 1920x1080), got '" << s << "'");
-  *w = a;
-  *h = b;
-}
-
-}  // namespace
 
 int RunImport(int argc, char** argv) {
   CLI::App app{"Import 2D detector output into a capture: OpenPose JSON folders (BODY_25 / BODY_25B), AlphaPose "
@@ -69,7 +53,7 @@ int RunImport(int argc, char** argv) {
   app.add_option("--max-gap", o.select.max_gap, "main person: frames after which the previous pick is forgotten")
       ->capture_default_str();
   return RunCommand(app, argc, argv, [&] {
-    ParseImageSize(image_size, &o.image_width, &o.image_height);
+    ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);
     o.camera_names = SplitComma(camera_names);
     const ImportSummary s = RunImportImpl(o);
     WriteFileAtomic(JoinPath(o.out, "import_config.toml"), ResolvedConfig(app));

@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iostream>
 #include <limits>
 #include <memory>
+#include <filesystem>
 #include <sstream>
 
 #include <torch/torch.h>
@@ -14,17 +16,27 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/progress.h"
+#include "tripose/io/calibration_toml.h"
 #include "tripose/io/capture.h"
 #include "tripose/learn/dataset.h"
 #include "tripose/learn/threading.h"
 #include "tripose/learn/trainer.h"
+#include "tripose/pipeline/import.h"
 
 namespace tripose {
 
 void InferOptions::Check() const {
   TRIPOSE_CHECK(!model_dir.empty(), "infer: --model MODEL_DIR is required");
-  TRIPOSE_CHECK(!capture.empty(), "infer: --capture is required");
-  TRIPOSE_CHECK(!camera.empty(), "infer: --camera is required");
+  TRIPOSE_CHECK(!capture.empty() || !input.empty(), "infer: --capture CAPTURE or --input INPUT is required");
+  TRIPOSE_CHECK(capture.empty() || input.empty(), "infer: give --capture or --input, not both");
+  TRIPOSE_CHECK(input_format == "auto" || input_format == "capture" || input_format == "openpose" ||
+                    input_format == "alphapose" || input_format == "coco",
+                "infer: --input-format must be auto, capture, openpose, alphapose or coco, got '" << input_format
+                                                                                                << "'");
+  TRIPOSE_CHECK(input_format == "auto" || !input.empty(), "infer: --input-format needs --input");
+  TRIPOSE_CHECK(image_width >= 0 && image_height >= 0 && (image_width > 0) == (image_height > 0),
+                "infer: --image-size must be WxH with both positive");
+  TRIPOSE_CHECK(image_width == 0 || calib.empty(), "infer: give --image-size or --calib, not both");
   TRIPOSE_CHECK(!out_dir.empty(), "infer: --out PRED_DIR is required");
   TRIPOSE_CHECK(batch >= 1, "infer: --batch must be >= 1, got " << batch);
   TRIPOSE_CHECK(threads >= 0, "infer: --threads must be >= 0, got " << threads);
@@ -32,8 +44,72 @@ void InferOptions::Check() const {
                 "infer: --device must be cpu or cuda[:N], got '" << device << "'");
 }
 
+namespace {
+
+// What --input holds: a capture directory, an OpenPose folder, or an
+// AlphaPose / COCO results file (told apart by AlphaPose's "box"/"idx").
+std::string DetectInputFormat(const std::string& input) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  TRIPOSE_CHECK(fs::exists(input, ec), "infer: --input " << input << ": no such file or directory");
+  if (fs::is_directory(input, ec)) return PathExists(JoinPath(input, "capture.json")) ? "capture" : "openpose";
+  const Json j = ReadJsonFile(input);
+  TRIPOSE_CHECK(j.is_array(), "infer: --input " << input
+                                                << ": a JSON file that is not a list of detections (AlphaPose or "
+                                                   "COCO results); give --input-format");
+  if (j.empty()) return "coco";  // either reader then says that it holds no detection
+  const Json& e = j.front();
+  if (e.is_object() && (e.contains("box") || e.contains("idx"))) return "alphapose";
+  return "coco";
+}
+
+// Imports one camera's detector output into PRED_DIR/capture (kept), and
+// points the options at it.
+void ImportDetectorInput(const std::string& format, InferOptions* o) {
+  ImportOptions im;
+  im.detector = format;
+  im.inputs = {o->input};
+  im.out = JoinPath(o->out_dir, "capture");
+  im.sequence = o->sequence;
+  if (!o->camera.empty()) im.camera_names = {o->camera};
+  if (!o->calib.empty()) {
+    const TomlCalibration calib = ReadCalibrationToml(o->calib);
+    const Camera* cam = nullptr;
+    std::string names;
+    for (const Camera& c : calib.cameras) {
+      names += (names.empty() ? "" : ", ") + c.name;
+      if (c.name == o->camera) cam = &c;
+    }
+    if (cam == nullptr && o->camera.empty() && calib.cameras.size() == 1) cam = &calib.cameras[0];
+    TRIPOSE_CHECK(cam != nullptr, "infer: --calib " << o->calib << " has cameras " << names << "; "
+                                                    << (o->camera.empty() ? "name one with --camera"
+                                                                          : "none is named '" + o->camera + "'"));
+    im.image_width = cam->width;
+    im.image_height = cam->height;
+    im.focal_px = cam->MeanFocal();
+    if (o->camera.empty()) im.camera_names = {cam->name};
+  } else {
+    TRIPOSE_CHECK(o->image_width > 0,
+                  "infer: --input " << o->input << " is " << format
+                                    << " output, which has no image size: give --image-size WxH (the 2D is "
+                                       "normalised by the image width) or --calib TOML");
+    im.image_width = o->image_width;
+    im.image_height = o->image_height;
+    im.fov_deg = kImportDefaultFovDeg;  // the focal length does not enter the lifter's input
+  }
+  const ImportSummary summary = RunImportImpl(im);
+  if (o->progress)
+    for (const auto& w : summary.warnings) std::cerr << "infer: import: " << w << "\n";
+  o->capture = im.out;
+  if (o->camera.empty()) o->camera = summary.cameras.at(0).name;
+}
+
+}  // namespace
+
 Json InferResult::ToJson() const {
   Json j;
+  j["capture"] = capture;
+  j["camera"] = camera;
   j["frames"] = frames;
   j["seconds"] = seconds;
   j["frames_per_s"] = frames_per_s;
@@ -51,8 +127,23 @@ std::string InferResult::BriefReport() const {
   return ss.str();
 }
 
-InferResult RunInferImpl(const InferOptions& o) {
-  o.Check();
+InferResult RunInferImpl(const InferOptions& options) {
+  options.Check();
+  InferOptions o = options;
+  std::string input_format;
+  if (!o.input.empty()) {
+    input_format = o.input_format == "auto" ? DetectInputFormat(o.input) : o.input_format;
+    if (input_format == "capture") {
+      TRIPOSE_CHECK(o.image_width == 0 && o.calib.empty() && o.sequence.empty(),
+                    "infer: --image-size, --calib and --sequence are for detector input; a capture has its own");
+      o.capture = o.input;
+    } else {
+      TRIPOSE_CHECK(o.seqs.empty(), "infer: --seqs is for a capture; detector input is one sequence (--sequence "
+                                    "names it)");
+      MakeDirs(o.out_dir);
+      ImportDetectorInput(input_format, &o);
+    }
+  }
   torch::Device device(torch::kCPU);
   if (o.device != "cpu") {
     TRIPOSE_CHECK(torch::cuda::is_available(), "infer --device " << o.device
@@ -67,6 +158,13 @@ InferResult RunInferImpl(const InferOptions& o) {
   const int64_t T = lifter.model->window();
 
   const Capture cap = ReadCapture(o.capture);
+  if (o.camera.empty()) {
+    std::string names;
+    for (const Camera& c : cap.cameras) names += (names.empty() ? "" : ", ") + c.name;
+    TRIPOSE_CHECK(cap.cameras.size() == 1, JoinPath(o.capture, "capture.json")
+                                               << " has cameras " << names << ": name one with --camera");
+    o.camera = cap.cameras[0].name;
+  }
   const int ci = cap.CameraIndex(o.camera);
   TRIPOSE_CHECK(ci >= 0, JoinPath(o.capture, "capture.json") << ": no camera '" << o.camera << "'");
   const Camera& cam = cap.cameras[ci];
@@ -91,6 +189,8 @@ InferResult RunInferImpl(const InferOptions& o) {
 
   MakeDirs(o.out_dir);
   InferResult r;
+  r.capture = o.capture;
+  r.camera = o.camera;
   ProgressOptions po;
   po.style = o.progress ? ProgressOptions::Style::kAuto : ProgressOptions::Style::kSilent;
   ProgressBar bar("infer " + o.camera, std::max<int64_t>(total, 1), po);
@@ -143,6 +243,10 @@ InferResult RunInferImpl(const InferOptions& o) {
   meta["lifter"] = lifter.options.ToJson()["model"];
   meta["train_mode"] = lifter.options.mode;
   meta["capture"] = o.capture;
+  if (!o.input.empty()) {
+    meta["input"] = o.input;
+    meta["input_format"] = input_format;
+  }
   WriteJsonFile(JoinPath(o.out_dir, "prediction.json"), meta);
   return r;
 }

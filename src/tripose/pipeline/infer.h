@@ -2,6 +2,18 @@
 //
 //   tripose infer --model MODEL_DIR --capture CAPTURE --camera NAME [--seqs d,e]
 //                 --out PRED_DIR [--batch B] [--threads T] [--device cpu|cuda]
+//   tripose infer --model MODEL_DIR --input INPUT [--camera NAME] --out PRED_DIR
+//                 [--input-format auto|capture|openpose|alphapose|coco]
+//                 [--image-size WxH | --calib TOML] [--sequence NAME]
+//
+// INPUT is a capture directory (as --capture), or one camera's detector
+// output: an OpenPose folder of per-frame JSON, or an AlphaPose / COCO
+// results JSON. Detector output is first imported (pipeline/import.h, the
+// same mapping to H36M-17 and main-person choice as `tripose import`) into
+// PRED_DIR/capture, which is kept, so that `tripose render` or a second
+// `infer --capture` can use it. Its image size (the 2D is normalised by the
+// image width) comes from --image-size, or from the camera NAME (or the only
+// camera) of a Pose2Sim/anipose --calib TOML.
 //
 // Single view: every frame f of a sequence gets the window f-h..f+h of the
 // camera's 2D keypoints (edge padded at the sequence ends, normalised by the
@@ -26,8 +38,15 @@ namespace tripose {
 struct InferOptions {
   std::string model_dir;              // MODEL_DIR from `tripose train`
   std::string checkpoint = "best";    // best (falls back to last) | last | a checkpoint path
-  std::string capture;                // CAPTURE directory
-  std::string camera;                 // camera whose 2D is lifted (its frame is the output's)
+  std::string capture;                // CAPTURE directory (or give `input`)
+  std::string input;                  // a capture directory or one camera's detector output
+  std::string input_format = "auto";  // auto | capture | openpose | alphapose | coco
+  int image_width = 0;                // px, for detector input without `calib`
+  int image_height = 0;
+  std::string calib;                  // Pose2Sim/anipose TOML giving a detector input's image size
+  std::string sequence;               // sequence name of a detector input (default: from its folder)
+  std::string camera;                 // camera whose 2D is lifted (its frame is the output's); may be
+                                      // empty when the capture has one camera, or for detector input
   std::vector<std::string> seqs;      // sequences; empty: every sequence with keypoints of `camera`
   std::string out_dir;                // PRED_DIR
   int64_t batch = 1024;               // windows per forward pass
@@ -45,6 +64,8 @@ struct InferSequenceResult {
 };
 
 struct InferResult {
+  std::string capture;                // the capture that was read (PRED_DIR/capture for detector input)
+  std::string camera;                 // the camera that was lifted
   std::vector<InferSequenceResult> sequences;
   int64_t frames = 0;
   double seconds = 0;                 // wall time of the forward passes

@@ -20,6 +20,9 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
 #include "tripose/learn/tiny_capture_testing.h"
+#include "tripose/io/calibration_toml.h"
+#include "tripose/io/capture.h"
+#include "tripose/pipeline/import.h"
 #include "tripose/pipeline/infer.h"
 
 namespace tripose {
@@ -132,6 +135,135 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   io.out_dir = JoinPath(root_, "pred_all");
   EXPECT_EQ(RunInferImpl(io).sequences.size(), 3u);
   for (const char* s : {"s0.npy", "s1.npy", "s2.npy"}) EXPECT_TRUE(PathExists(JoinPath(io.out_dir, s))) << s;
+}
+
+// infer --input: one camera's detector output is imported into
+// PRED_DIR/capture and lifted; the result is the same as importing it with
+// `tripose import` and running infer --capture on that.
+TEST_F(TrainCommandTest, InferTakesDetectorOutputDirectly) {
+  const TrainCommandOptions o = Tiny("model_input");
+  RunTrainImpl(o);
+  const std::string fixtures = std::string(TRIPOSE_SOURCE_DIR) + "/tests/fixtures/import";
+  const std::string openpose = fixtures + "/openpose_body25";
+
+  InferOptions io;
+  io.model_dir = o.train.out_dir;
+  io.input = openpose;
+  io.image_width = 640;
+  io.image_height = 480;
+  io.out_dir = JoinPath(root_, "pred_openpose");
+  io.progress = false;
+  const InferResult r = RunInferImpl(io);
+  EXPECT_EQ(r.capture, JoinPath(io.out_dir, "capture"));
+  EXPECT_EQ(r.camera, "openpose_body25");  // the folder's name, as `tripose import` names it
+  ASSERT_EQ(r.sequences.size(), 1u);
+  const NpyArray a = ReadNpy(r.sequences[0].path);
+  ASSERT_EQ(a.shape.size(), 3u);
+  EXPECT_EQ(a.shape[0], r.sequences[0].frames);
+  EXPECT_GT(a.shape[0], 0);
+  EXPECT_EQ(a.shape[1], 17);
+  const Json meta = ReadJsonFile(JoinPath(io.out_dir, "prediction.json"));
+  EXPECT_EQ(meta["input_format"], "openpose");
+  EXPECT_EQ(meta["camera"], "openpose_body25");
+
+  // The same through `tripose import` + infer --capture.
+  const std::string cap = JoinPath(root_, "imported_openpose");
+  ImportOptions im;
+  im.detector = "openpose";
+  im.inputs = {openpose};
+  im.out = cap;
+  im.image_width = 640;
+  im.image_height = 480;
+  im.fov_deg = 60;
+  RunImportImpl(im);
+  InferOptions ic;
+  ic.model_dir = o.train.out_dir;
+  ic.capture = cap;  // one camera: --camera may be left out
+  ic.out_dir = JoinPath(root_, "pred_imported");
+  ic.progress = false;
+  const InferResult rc = RunInferImpl(ic);
+  ASSERT_EQ(rc.sequences.size(), 1u);
+  EXPECT_EQ(rc.sequences[0].name, r.sequences[0].name);
+  const NpyArray b = ReadNpy(rc.sequences[0].path);
+  ASSERT_EQ(a.shape, b.shape);
+  for (size_t k = 0; k < a.f32.size(); ++k) {
+    if (std::isnan(a.f32[k])) {
+      EXPECT_TRUE(std::isnan(b.f32[k])) << k;
+    } else {
+      EXPECT_EQ(a.f32[k], b.f32[k]) << k;
+    }
+  }
+
+  // AlphaPose and COCO results files, told apart automatically; --sequence
+  // and --camera name the outputs.
+  for (const auto& [file, format] : {std::pair<std::string, std::string>{"alphapose_coco17.json", "alphapose"},
+                                     {"coco_results.json", "coco"}}) {
+    InferOptions ia = io;
+    ia.input = JoinPath(fixtures, file);
+    ia.sequence = "take";
+    ia.camera = "front";
+    ia.out_dir = JoinPath(root_, "pred_" + format);
+    const InferResult ra = RunInferImpl(ia);
+    EXPECT_EQ(ra.camera, "front");
+    ASSERT_EQ(ra.sequences.size(), 1u);
+    EXPECT_EQ(ra.sequences[0].name, "take");
+    EXPECT_TRUE(PathExists(JoinPath(ia.out_dir, "take.npy")));
+    EXPECT_EQ(ReadJsonFile(JoinPath(ia.out_dir, "prediction.json"))["input_format"], format) << file;
+  }
+
+  // --calib gives the image size from the named TOML camera.
+  {
+    InferOptions ik = io;
+    ik.image_width = ik.image_height = 0;
+    ik.calib = JoinPath(fixtures, "calib_two_cameras.toml");
+    const TomlCalibration calib = ReadCalibrationToml(ik.calib);
+    ASSERT_GE(calib.cameras.size(), 2u);
+    ik.camera = calib.cameras[1].name;
+    ik.out_dir = JoinPath(root_, "pred_calib");
+    const InferResult rk = RunInferImpl(ik);
+    const Capture c = ReadCapture(rk.capture);
+    ASSERT_EQ(c.cameras.size(), 1u);
+    EXPECT_EQ(c.cameras[0].name, calib.cameras[1].name);
+    EXPECT_EQ(c.cameras[0].width, calib.cameras[1].width);
+    EXPECT_EQ(c.cameras[0].height, calib.cameras[1].height);
+  }
+
+  // Clear errors.
+  auto expect_error = [&](InferOptions bad, const std::string& needle) {
+    bad.out_dir = JoinPath(root_, "pred_bad");
+    try {
+      RunInferImpl(bad);
+      ADD_FAILURE() << "no error; expected: " << needle;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  InferOptions bad = io;
+  bad.image_width = bad.image_height = 0;
+  expect_error(bad, "give --image-size WxH");
+  bad = io;
+  bad.capture = paths_.capture;
+  expect_error(bad, "give --capture or --input, not both");
+  bad = io;
+  bad.input = JoinPath(root_, "absent");
+  expect_error(bad, "no such file or directory");
+  bad = io;
+  bad.input = "";
+  bad.capture = paths_.capture;  // three cameras
+  expect_error(bad, "name one with --camera");
+  bad = io;
+  bad.calib = JoinPath(fixtures, "calib_two_cameras.toml");
+  bad.image_width = bad.image_height = 0;
+  expect_error(bad, "name one with --camera");
+
+  // The command-line form.
+  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640x480",
+                                    "--out", JoinPath(root_, "pred_cli"), "--quiet"}),
+            0);
+  EXPECT_TRUE(PathExists(JoinPath(root_, "pred_cli/capture/capture.json")));
+  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640",
+                                    "--out", JoinPath(root_, "pred_cli2"), "--quiet"}),
+            1);
 }
 
 TEST_F(TrainCommandTest, InferRejectsATruncatedCheckpointClearly) {
