@@ -1,13 +1,10 @@
 #include "tripose/pipeline/demo.h"
 
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <iomanip>
 #include <iostream>
-#include <mutex>
 #include <sstream>
-#include <thread>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
@@ -191,39 +188,27 @@ Json RunDemoImpl(const DemoOptions& in) {
     tr.train.seed = o.seed;
     tr.train.threads = o.threads;
     tr.train.out_dir = JoinPath(o.out_dir, "model");
-    // The time budget: a watchdog asks the trainer to stop (it finishes the
-    // step, writes a checkpoint and returns with interrupted = true).
+    // The time budget, checked after every step: once it is spent the
+    // trainer is asked to stop (it writes a checkpoint and returns with
+    // interrupted = true). At least one step is always taken.
     TrainResult res;
     {
-      std::mutex mu;
-      std::condition_variable cv;
-      bool finished = false;
+      const auto budget = std::chrono::duration<double>(o.train_minutes * 60.0);
+      const auto train_start = std::chrono::steady_clock::now();
       bool fired = false;
-      std::thread watchdog([&] {
-        std::unique_lock<std::mutex> lock(mu);
-        const auto budget = std::chrono::duration<double>(o.train_minutes * 60.0);
-        if (!cv.wait_for(lock, budget, [&] { return finished; })) {
+      tr.hooks.on_step = [&](int64_t, double) {
+        if (!fired && std::chrono::steady_clock::now() - train_start >= budget) {
           fired = true;
           RequestTrainingStop();
         }
-      });
-      auto stop_watchdog = [&] {
-        {
-          std::lock_guard<std::mutex> lock(mu);
-          finished = true;
-        }
-        cv.notify_all();
-        watchdog.join();
       };
       try {
         res = RunTrainImpl(tr);
       } catch (...) {
-        stop_watchdog();
         ClearTrainingStop();
         throw;
       }
-      stop_watchdog();
-      ClearTrainingStop();  // a request that came after the last step
+      ClearTrainingStop();  // a request after the last step
       if (fired && res.interrupted)
         std::cout << "  the training budget (" << std::defaultfloat << std::setprecision(3) << o.train_minutes
                   << " min) was spent: stopped after " << res.global_step << " step(s) (--train-minutes sets it)"

@@ -1,5 +1,6 @@
-// `tripose demo --quick` end to end (RunDemoImpl), with a training budget of
-// a second so that the time-budget stop is exercised too.
+// `tripose demo --quick` end to end (RunDemoImpl), with a training budget
+// that is spent after the first step, so that the time-budget stop is
+// exercised too (the budget is checked after every step).
 #include "tripose/pipeline/demo.h"
 
 #include <gtest/gtest.h>
@@ -18,7 +19,7 @@ TEST(Demo, QuickRunPrintsAndWritesEveryStep) {
   DemoOptions o;
   o.quick = true;
   o.threads = 2;
-  o.train_minutes = 1.0 / 60.0;  // one second: the watchdog stops training
+  o.train_minutes = 1e-6;  // spent by the first step: training stops after it
   o.out_dir = "/tmp/tripose_demo_test_" + std::to_string(::getpid());
   std::filesystem::remove_all(o.out_dir);
   const Json s = RunDemoImpl(o);
@@ -30,7 +31,7 @@ TEST(Demo, QuickRunPrintsAndWritesEveryStep) {
 #ifdef TRIPOSE_HAVE_TORCH
   ASSERT_TRUE(s.contains("lifter"));
   EXPECT_TRUE(s["train"]["stopped_by_time_budget"].get<bool>());
-  EXPECT_GE(s["train"]["steps"].get<int64_t>(), 1);
+  EXPECT_EQ(s["train"]["steps"].get<int64_t>(), 1);
   EXPECT_TRUE(PathExists(JoinPath(o.out_dir, "model/last.pt")));
   const double mpjpe = s["lifter"]["mpjpe_mm"].get<double>();
   EXPECT_TRUE(std::isfinite(mpjpe) && mpjpe > 0) << mpjpe;

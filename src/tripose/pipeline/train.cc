@@ -194,7 +194,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   if (comm)
     log << "train: data parallel over " << comm->size() << " processes (" << comm->backend() << ", global batch "
         << o.train.batch << ", about " << o.train.batch / comm->size() << " per process)\n";
-  TrainResult r = Train(train_options, in);
+  TrainResult r = Train(train_options, in, o.hooks);
   log << "train: " << r.BriefReport() << "\n";
   return r;
 }

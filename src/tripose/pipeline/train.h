@@ -56,6 +56,7 @@ struct TrainCommandOptions {
   bool handle_signals = true;               // install SIGINT/SIGTERM -> checkpoint and stop
   DistributedEnv dist;                      // this process's rank in a data-parallel group (default: alone)
   CommunicatorOptions comm;                 // backend, timeout and gradient bucket size when dist.parallel()
+  TrainHooks hooks;                         // callbacks for callers in this process (the demo's time budget)
   void Check() const;
 };
 
