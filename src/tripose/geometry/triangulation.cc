@@ -318,6 +318,8 @@ void TriangulationOptions::Check() const {
                 "TriangulationOptions.view_outlier_px: expected a positive number of pixels, got " << view_outlier_px);
   TRIPOSE_CHECK(min_views >= 2 && min_views <= 32,
                 "TriangulationOptions.min_views: expected a value in [2, 32], got " << min_views);
+  TRIPOSE_CHECK(std::isfinite(min_angle_deg) && min_angle_deg >= 0 && min_angle_deg < 90,
+                "TriangulationOptions.min_angle_deg: expected a value in [0, 90) degrees, got " << min_angle_deg);
 }
 
 namespace {
@@ -507,6 +509,22 @@ TriangulatedPoint TriangulateMultiView(const std::vector<ViewObservation>& views
     mask_out |= 1u << set.index[k];
   }
   if (num_used < options.min_views || !X.allFinite()) return out;
+  if (options.min_angle_deg > 0) {
+    // The widest pair of rays at X (camera centre C = -R^T t to X).
+    const double cos_min = std::cos(options.min_angle_deg * M_PI / 180.0);
+    Eigen::Vector3d ray[32];
+    int nr = 0;
+    for (int k = 0; k < set.n; ++k) {
+      if (!(used >> k & 1u)) continue;
+      const Eigen::Matrix3d R = set.obs[k]->P.leftCols<3>();
+      const Eigen::Vector3d C = -R.transpose() * set.obs[k]->P.col(3);
+      ray[nr++] = (X - C).normalized();
+    }
+    bool wide = false;
+    for (int a = 0; a < nr && !wide; ++a)
+      for (int b = a + 1; b < nr && !wide; ++b) wide = ray[a].dot(ray[b]) <= cos_min;
+    if (!wide) return out;
+  }
   out.point_in_world = X;
   out.views_used_mask = mask_out;
   out.mean_reproj_px = sum_px / num_used;

@@ -96,6 +96,11 @@ struct TriangulationOptions {
   bool ransac_over_views = true;   // reject a wrong detection when >= 3 views
   double view_outlier_px = 15.0;   // reprojection error that marks a view as an outlier, pixels
   int min_views = 2;               // fewer usable views: invalid
+  // The largest angle between two used rays at the point (camera centre to
+  // point) must reach this, degrees. Below it the depth is not determined:
+  // two cameras at one place (the same camera twice), or a point far away
+  // for the baseline. 0 turns the check off.
+  double min_angle_deg = 1.0;
   void Check() const;
 };
 
@@ -118,8 +123,9 @@ struct TriangulatedPoint {
 //  3. With RANSAC: views are re-classified at the refined point (any usable
 //     view within view_outlier_px is used) and, if the set changed, step 2 is
 //     redone once.
-// Invalid when fewer than min_views are used, the point is not finite, or it
-// is behind (depth <= 0) any used camera. Throws for more than 32 views.
+// Invalid when fewer than min_views are used, the point is not finite, it
+// is behind (depth <= 0) any used camera, or no two used rays meet at
+// min_angle_deg or more. Throws for more than 32 views.
 TriangulatedPoint TriangulateMultiView(const std::vector<ViewObservation>& views, const TriangulationOptions& options);
 
 // Weighted DLT only (no refinement, no view RANSAC): the fast path.

@@ -394,6 +394,40 @@ TEST(TriangulateMultiView, InvalidCases) {
   EXPECT_THROW(TriangulateMultiView(views, bad), Error);
 }
 
+// Rays that meet at a tiny angle leave the depth undetermined: two cameras at
+// one place (looking different ways), or a narrow baseline for the distance.
+TEST(TriangulateMultiView, RaysMustMeetAtTheMinimumAngle) {
+  const Eigen::Vector3d X(0.2, 0.1, 1.0);
+  auto observe = [&](const std::vector<Camera>& cams, double noise_px) {
+    std::mt19937_64 rng(4);
+    return Observe(cams, X, noise_px, &rng);
+  };
+  TriangulationOptions opt;  // min_angle_deg = 1
+  // Same centre, different orientation: the two rays coincide.
+  const Camera a = LookAtCamera({0, -4, 1}, {0, 0, 1}, 1000), b = LookAtCamera({0, -4, 1}, {0.5, 0, 1.2}, 1000);
+  const TriangulatedPoint same = TriangulateMultiView(observe({a, b}, 0.5), opt);
+  EXPECT_FALSE(same.valid);
+  EXPECT_TRUE(same.point_in_world.array().isNaN().all());
+  // 5 cm baseline at 5 m: about 0.57 degrees.
+  const Camera n0 = LookAtCamera({0, -4, 1}, X, 1000), n1 = LookAtCamera({0.05, -4, 1}, X, 1000);
+  EXPECT_FALSE(TriangulateMultiView(observe({n0, n1}, 0.0), opt).valid);
+  TriangulationOptions loose = opt;
+  loose.min_angle_deg = 0.3;
+  const TriangulatedPoint narrow = TriangulateMultiView(observe({n0, n1}, 0.0), loose);
+  ASSERT_TRUE(narrow.valid);
+  EXPECT_LT((narrow.point_in_world - X).norm(), 1e-6);
+  loose.min_angle_deg = 0;  // no check
+  EXPECT_TRUE(TriangulateMultiView(observe({n0, n1}, 0.0), loose).valid);
+  // The ring rig's rays meet at tens of degrees: unaffected.
+  EXPECT_TRUE(TriangulateMultiView(observe(RingRig(4), 1.0), opt).valid);
+  // A third view far enough apart makes the coincident pair usable.
+  const Camera c = LookAtCamera({3, -3, 1}, X, 1000);
+  EXPECT_TRUE(TriangulateMultiView(observe({a, b, c}, 0.0), opt).valid);
+  TriangulationOptions bad = opt;
+  bad.min_angle_deg = -1;
+  EXPECT_THROW(TriangulateMultiView(observe({a, b, c}, 0.0), bad), Error);
+}
+
 TEST(TriangulateMultiView, ManyViewsAndMaskUsesOriginalIndices) {
   std::mt19937_64 rng(10);
   const auto rig = RingRig(8);

@@ -36,6 +36,11 @@ int RunTriangulate(int argc, char** argv) {
                  "RANSAC over views: a view further than this from the consensus point is rejected, px")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--tri-min-angle", o.triangulation.triangulation.min_angle_deg,
+                 "a joint is triangulated only when two of its rays meet at this angle or more, degrees (below it "
+                 "the depth is not determined, e.g. the same camera twice); 0: no check")
+      ->check(CLI::Range(0.0, 89.0))
+      ->capture_default_str();
   app.add_flag("--no-refine", no_refine, "weighted DLT only, no Gauss-Newton refinement");
   app.add_flag("--no-view-ransac", no_view_ransac, "use every view, no RANSAC over views");
   app.add_flag("--no-camera-frames", no_camera_frames, "do not write <camera>.pose3d_cam.npy");

@@ -297,10 +297,9 @@ TEST(TriangulateRobustness, DuplicatedCameras) {
 // Identical data under two names: cam1 and cam3 are the same camera (same rig
 // entry, same keypoints) and cam0, cam2 see nothing: the two rays coincide,
 // so no joint can be triangulated (missing, not a point at an arbitrary depth).
-// DISABLED: open finding (docs/robustness.md): 1 of 170 joints passes the
-// degeneracy test of SolveDltNormal (geometry/triangulation.cc) and comes out
-// "triangulated" at an arbitrary depth; needs a parallax check there.
-TEST(TriangulateRobustness, DISABLED_IdenticalCamerasUnderTwoNames) {
+// (Before the ray-angle check of TriangulateMultiView, 1 of 170 joints passed
+// the DLT's conditioning test and came out at an arbitrary depth.)
+TEST(TriangulateRobustness, IdenticalCamerasUnderTwoNames) {
   SyntheticScene scene;
   std::string cap;
   TriangulateOptions o = WithTrueRig("dupdata", 10, &scene, &cap);
