@@ -150,51 +150,81 @@ std::string SerializeCheckpoint(const Nets& nets, const RunState& st, const Trai
   return os.str();
 }
 
+// LibTorch's readers throw c10::Error, but also torch::jit::ErrorReport (a
+// corrupt code/ record), std::out_of_range and others: every exception but
+// tripose's own becomes one Error naming the checkpoint.
+template <class F>
+void AsCheckpointError(const std::string& path, const std::string& what, F&& f) {
+  try {
+    f();
+  } catch (const Error&) {
+    throw;
+  } catch (const c10::Error& e) {
+    std::string msg = e.what_without_backtrace();
+    if (msg.size() > 160) msg = msg.substr(0, 160) + "...";
+    TRIPOSE_FAIL(path << ": " << what << " (LibTorch: " << msg << ")");
+  } catch (const std::exception& e) {
+    std::string msg = e.what();
+    for (char& c : msg)
+      if (c == '\n') c = ' ';
+    if (msg.size() > 160) msg = msg.substr(0, 160) + "...";
+    TRIPOSE_FAIL(path << ": " << what << " (LibTorch: " << msg << ")");
+  }
+}
+
 // Loads the archive of a checkpoint; every failure becomes one clear Error.
 void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, CheckpointInfo* info,
                  const torch::Device& device = torch::kCPU) {
   TRIPOSE_CHECK(PathExists(path), path << ": checkpoint not found");
   const std::string bytes = ReadFile(path);
   TRIPOSE_CHECK(!bytes.empty(), path << ": not a complete tripose checkpoint (empty file)");
-  try {
-    std::istringstream is(bytes);
-    ar->load_from(is, device);
-  } catch (const c10::Error& e) {
-    std::string what = e.what_without_backtrace();
-    if (what.size() > 160) what = what.substr(0, 160) + "...";
-    TRIPOSE_FAIL(path << ": not a complete tripose checkpoint (truncated or corrupt, " << bytes.size()
-                      << " bytes; LibTorch: " << what << ")");
-  }
   c10::IValue meta_value;
-  TRIPOSE_CHECK(ar->try_read("meta", meta_value) && meta_value.isString(),
-                path << ": not a tripose checkpoint (no 'meta' record)");
+  bool has_meta = false;
+  AsCheckpointError(path, "not a complete tripose checkpoint (truncated or corrupt, " + std::to_string(bytes.size()) +
+                              " bytes)",
+                    [&] {
+                      std::istringstream is(bytes);
+                      ar->load_from(is, device);
+                      has_meta = ar->try_read("meta", meta_value) && meta_value.isString();
+                    });
+  TRIPOSE_CHECK(has_meta, path << ": not a tripose checkpoint (no 'meta' record)");
   const Json meta = ParseJson(meta_value.toStringRef(), path + " meta");
-  TRIPOSE_CHECK(meta.value("format", std::string()) == kCheckpointFormat,
-                path << ": not a tripose checkpoint (format '" << meta.value("format", std::string()) << "')");
-  TRIPOSE_CHECK(meta.value("version", 0) == kCheckpointVersion,
-                path << ": unsupported checkpoint version " << meta.value("version", 0));
+  TRIPOSE_CHECK(meta.is_object(), path << ": not a tripose checkpoint (its 'meta' record is not a JSON object)");
+  const std::string format =
+      meta.contains("format") && meta["format"].is_string() ? meta["format"].get<std::string>() : std::string();
+  TRIPOSE_CHECK(format == kCheckpointFormat, path << ": not a tripose checkpoint (format '" << format << "')");
+  TRIPOSE_CHECK(meta.contains("version") && meta["version"].is_number_integer() &&
+                    meta["version"].get<int64_t>() == kCheckpointVersion,
+                path << ": unsupported checkpoint version " << (meta.contains("version") ? meta["version"].dump() : "(none)"));
   info->path = path;
-  info->epoch = meta.at("epoch").get<int64_t>();
-  info->step_in_epoch = meta.at("step_in_epoch").get<int64_t>();
-  info->global_step = meta.at("global_step").get<int64_t>();
+  // Counts must be non-negative integers; a meta record of the wrong shape is
+  // an Error, never a JSON library exception.
+  auto count = [&](const char* key, bool required) -> int64_t {
+    if (!meta.contains(key) && !required) return 0;
+    TRIPOSE_CHECK(meta.contains(key) && meta[key].is_number_integer() && meta[key].get<int64_t>() >= 0,
+                  path << ": not a tripose checkpoint (meta '" << key << "' is missing or not a count)");
+    return meta[key].get<int64_t>();
+  };
+  info->epoch = count("epoch", true);
+  info->step_in_epoch = count("step_in_epoch", true);
+  info->global_step = count("global_step", true);
   info->best_val_mpjpe_mm = JsonNumberOr(meta, "best_val_mpjpe_mm", kNaN);
-  info->best_epoch = meta.value("best_epoch", int64_t{0});
-  info->epoch_loss_sum = meta.value("epoch_loss_sum", 0.0);
-  info->epoch_loss_n = meta.value("epoch_loss_n", int64_t{0});
+  info->best_epoch = count("best_epoch", false);
+  info->epoch_loss_sum = JsonNumberOr(meta, "epoch_loss_sum", 0.0);
+  info->epoch_loss_n = count("epoch_loss_n", false);
   info->options = RequireField(meta, "options", path + " meta");
+  TRIPOSE_CHECK(info->options.is_object(), path << ": not a tripose checkpoint (meta 'options' is not an object)");
 }
 
 template <typename M>
 void LoadSub(torch::serialize::InputArchive& ar, const char* key, M& module, const std::string& path) {
   torch::serialize::InputArchive a;
-  try {
-    TRIPOSE_CHECK(ar.try_read(key, a), path << ": checkpoint has no '" << key << "' record");
-    module.load(a);
-  } catch (const c10::Error& e) {
-    std::string what = e.what_without_backtrace();
-    if (what.size() > 160) what = what.substr(0, 160) + "...";
-    TRIPOSE_FAIL(path << ": checkpoint record '" << key << "' does not match this model (" << what << ")");
-  }
+  bool found = false;
+  AsCheckpointError(path, std::string("not a complete tripose checkpoint (record '") + key + "' is corrupt)",
+                    [&] { found = ar.try_read(key, a); });
+  TRIPOSE_CHECK(found, path << ": checkpoint has no '" << key << "' record");
+  AsCheckpointError(path, std::string("checkpoint record '") + key + "' does not match this model",
+                    [&] { module.load(a); });
 }
 
 void WriteCheckpointFiles(const std::string& out_dir, const std::string& bytes, bool best) {
@@ -409,10 +439,17 @@ CheckpointInfo ReadCheckpointInfo(const std::string& path) {
   LoadArchive(path, &ar, &info);
   // Every record must be present: read the model and optimiser sub-archives.
   torch::serialize::InputArchive sub;
-  for (const char* key : {"model", "optimizer"})
-    TRIPOSE_CHECK(ar.try_read(key, sub), path << ": not a complete tripose checkpoint (no '" << key << "' record)");
+  for (const char* key : {"model", "optimizer"}) {
+    bool found = false;
+    AsCheckpointError(path, std::string("not a complete tripose checkpoint (record '") + key + "' is corrupt)",
+                      [&] { found = ar.try_read(key, sub); });
+    TRIPOSE_CHECK(found, path << ": not a complete tripose checkpoint (no '" << key << "' record)");
+  }
   torch::Tensor rng;
-  TRIPOSE_CHECK(ar.try_read("rng_cpu", rng), path << ": not a complete tripose checkpoint (no generator state)");
+  bool has_rng = false;
+  AsCheckpointError(path, "not a complete tripose checkpoint (generator state is corrupt)",
+                    [&] { has_rng = ar.try_read("rng_cpu", rng); });
+  TRIPOSE_CHECK(has_rng, path << ": not a complete tripose checkpoint (no generator state)");
   return info;
 }
 
@@ -609,7 +646,9 @@ void Trainer::Resume(TrainResult* r) {
     LoadSub(ar, "critic_optimizer", *nets_.critic_opt, info.path);
   }
   torch::Tensor rng;
-  TRIPOSE_CHECK(ar.try_read("rng_cpu", rng), info.path << ": checkpoint has no generator state");
+  bool has_rng = false;
+  AsCheckpointError(info.path, "checkpoint generator state is corrupt", [&] { has_rng = ar.try_read("rng_cpu", rng); });
+  TRIPOSE_CHECK(has_rng, info.path << ": checkpoint has no generator state");
   SetCpuGeneratorState(rng.to(torch::kCPU));
   st_.epoch = info.epoch;
   st_.step_in_epoch = info.step_in_epoch;

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <sstream>
 
 #include <torch/torch.h>
 
@@ -349,6 +351,115 @@ TEST_F(TrainerTest, TruncatedCheckpointIsRejectedAndResumeUsesThePreviousOne) {
   EXPECT_EQ(r.resumed_from, pick.path);
   EXPECT_EQ(r.epochs_completed, 2);
   EXPECT_EQ(r.epochs.size(), 1u);
+}
+
+// Deterministic mutation of a real checkpoint (the CI-sized companion of the
+// libFuzzer target learn/checkpoint_fuzz.cc): truncations at 97 lengths and
+// 400 random edits (byte flips, overwritten runs, inserted and deleted
+// bytes). ReadCheckpointInfo either reads the file or throws tripose::Error
+// naming it; another exception type fails the test, a crash fails the binary.
+// LoadLifter on the same files must behave the same way.
+TEST_F(TrainerTest, CorruptedCheckpointsGiveAnErrorOrLoad) {
+  WindowDataset train(DataOptions({"s0"}));
+  TrainInputs in{&train, nullptr, nullptr, Json::object()};
+  TrainOptions o = TinyOptions("corrupt", "mv-triang");
+  o.epochs = 1;
+  Train(o, in);
+  const std::string last = JoinPath(o.out_dir, "last.pt");
+  const std::string good = ReadFile(last);
+  ASSERT_GT(good.size(), 1000u);
+  const std::string probe = JoinPath(o.out_dir, "probe.pt");
+  int errors = 0, loaded = 0;
+  auto check = [&](const std::string& bytes, const std::string& what) {
+    WriteFileAtomic(probe, bytes);
+    try {
+      ReadCheckpointInfo(probe);
+      ++loaded;
+    } catch (const Error& e) {
+      ++errors;
+      EXPECT_NE(std::string(e.what()).find(probe), std::string::npos) << what << ": " << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << what << ": not a tripose::Error: " << e.what();
+    }
+    try {
+      LoadLifter(o.out_dir, probe);
+    } catch (const Error&) {
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << what << ": LoadLifter: not a tripose::Error: " << e.what();
+    }
+  };
+  for (int k = 0; k < 97; ++k) {
+    const size_t keep = good.size() * k / 97;
+    check(good.substr(0, keep), "truncated to " + std::to_string(keep));
+  }
+  std::mt19937_64 rng(17);
+  std::uniform_int_distribution<size_t> pos(0, good.size() - 1);
+  std::uniform_int_distribution<int> byte(0, 255), kind(0, 3), len(1, 64);
+  for (int k = 0; k < 400; ++k) {
+    std::string b = good;
+    const size_t p = pos(rng);
+    switch (kind(rng)) {
+      case 0:
+        b[p] = static_cast<char>(b[p] ^ (1 << (byte(rng) % 8)));
+        break;
+      case 1:
+        for (int i = 0, n = len(rng); i < n && p + i < b.size(); ++i) b[p + i] = static_cast<char>(byte(rng));
+        break;
+      case 2:
+        b.insert(p, std::string(static_cast<size_t>(len(rng)), static_cast<char>(byte(rng))));
+        break;
+      default:
+        b.erase(p, static_cast<size_t>(len(rng)));
+        break;
+    }
+    check(b, "edit " + std::to_string(k) + " at byte " + std::to_string(p));
+  }
+  EXPECT_GT(errors, 97);  // every truncation but the full length, and many edits
+  EXPECT_EQ(errors + loaded, 97 + 400);
+
+  // Well-formed archives whose meta record is wrong (the zip's CRCs stop
+  // random edits before the meta JSON is read, so these are written here).
+  const Json real_meta = [&] {
+    torch::serialize::InputArchive ar;
+    std::istringstream is(good);
+    ar.load_from(is);
+    c10::IValue v;
+    EXPECT_TRUE(ar.try_read("meta", v));
+    return ParseJson(v.toStringRef(), "meta");
+  }();
+  auto with_meta = [&](const std::string& meta_text) {
+    torch::serialize::OutputArchive ar;
+    ar.write("meta", c10::IValue(meta_text));
+    std::ostringstream os;
+    ar.save_to(os);
+    return os.str();
+  };
+  std::vector<std::pair<std::string, std::string>> bad_metas = {
+      {"[1, 2]", "is not a JSON object"}, {"{\"format\": 7}", "format ''"}};
+  for (const char* key : {"epoch", "global_step", "step_in_epoch"}) {
+    Json m = real_meta;
+    m[key] = "three";
+    bad_metas.push_back({m.dump(), std::string("meta '") + key + "'"});
+    m[key] = -1;
+    bad_metas.push_back({m.dump(), std::string("meta '") + key + "'"});
+  }
+  Json m = real_meta;
+  m["version"] = "1";
+  bad_metas.push_back({m.dump(), "unsupported checkpoint version"});
+  m = real_meta;
+  m["options"] = 5;
+  bad_metas.push_back({m.dump(), "'options'"});
+  for (const auto& [text, needle] : bad_metas) {
+    WriteFileAtomic(probe, with_meta(text));
+    try {
+      ReadCheckpointInfo(probe);
+      ADD_FAILURE() << "accepted meta " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << text << ": " << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << text << ": not a tripose::Error: " << e.what();
+    }
+  }
 }
 
 TEST_F(TrainerTest, RefusesToOverwriteOrToResumeWithOtherSettings) {
