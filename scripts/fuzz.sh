@@ -14,6 +14,10 @@
 #   FUZZ_SECONDS         seconds per target (default 60)
 #   FUZZ_TARGETS         space-separated subset, e.g. "io_bvh core_npy" (default: all)
 #   TRIPOSE_FUZZ_BUILD_DIR   build folder (default build-fuzz)
+#   FUZZ_TORCH           1: also the LibTorch layer's checkpoint reader (target
+#                        learn_checkpoint, build folder build-fuzz-torch); its seed is
+#                        a tiny checkpoint trained by TRIPOSE_BIN (default: the first of
+#                        build-train/tripose, build/tripose that has `train`)
 #   FUZZ_KEEP_GOING      1: libFuzzer fork mode, keeps fuzzing after a crash so one run
 #                        collects several crash inputs (default 0: stop at the first)
 #   TRIPOSE_JOBS         parallel build jobs (default 2)
@@ -22,15 +26,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
-BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz}
+TORCH=OFF
+[ "${FUZZ_TORCH:-0}" = 1 ] && TORCH=ON
+if [ $TORCH = ON ]; then BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz-torch}; else BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz}; fi
 SECS=${FUZZ_SECONDS:-60}
 ALL="core_npy io_capture io_cameras_file io_openpose io_coco io_alphapose io_bvh io_asf io_amc io_calibration_toml io_joint_map"
+[ $TORCH = ON ] && ALL="$ALL learn_checkpoint"
 TARGETS=${FUZZ_TARGETS:-$ALL}
 start=$(date +%s)
 
 mkdir -p "$BUILD"
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER="${CXX:-clang++}" \
-  -DTRIPOSE_FUZZ=ON -DTRIPOSE_WITH_TORCH=OFF -DTRIPOSE_BUILD_BENCHMARKS=OFF >"$BUILD/fuzz-cmake.log" 2>&1 \
+  -DTRIPOSE_FUZZ=ON -DTRIPOSE_WITH_TORCH=$TORCH -DTRIPOSE_BUILD_BENCHMARKS=OFF >"$BUILD/fuzz-cmake.log" 2>&1 \
   || { cat "$BUILD/fuzz-cmake.log"; exit 1; }
 progs=()
 for t in $TARGETS; do progs+=("fuzz_$t"); done
@@ -83,8 +90,25 @@ npy(out + "/vec_f4_v2.npy", "<f4", "(3,)", [1.0, 2.0, 3.0], "f", major=2)
 npy(out + "/scalar_f8.npy", "<f8", "()", [7.0], "d")
 npy(out + "/empty_f4.npy", "<f4", "(0, 17, 3)", [], "f")
 PY
+if [[ " $TARGETS " == *" learn_checkpoint "* ]]; then
+  # A real checkpoint of a tiny model (about 75 KB), trained here.
+  TB=${TRIPOSE_BIN:-}
+  if [ -z "$TB" ]; then
+    for cand in "$ROOT/build-train/tripose" "$ROOT/build/tripose"; do
+      if [ -x "$cand" ] && "$cand" train --help >/dev/null 2>&1; then TB=$cand; break; fi
+    done
+  fi
+  [ -n "$TB" ] || { echo "fuzz: learn_checkpoint needs a tripose with LibTorch to make its seed (set TRIPOSE_BIN)" >&2; exit 1; }
+  ck="$BUILD/fuzz/ckpt_seed"
+  rm -rf "$ck"
+  "$TB" synth --builtin walk,jog --builtin-seconds 1 --rig ring:2 --out "$ck/cap" >/dev/null
+  "$TB" train --capture "$ck/cap" --train-seqs builtin_walk --val-seqs builtin_jog --mode supervised --model gru \
+    --window 3 --hidden 8 --epochs 1 --seed 1 --threads 1 --out "$ck/model" >/dev/null 2>&1
+  seed learn_checkpoint "$ck/model/last.pt"
+fi
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:allocator_may_return_null=0
+export LSAN_OPTIONS=suppressions=$ROOT/scripts/lsan.supp:print_suppressions=0
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 fail=0
 summary=()
@@ -101,6 +125,7 @@ for t in $TARGETS; do
   mode=()
   case $t in
     core_npy) ;;
+    learn_checkpoint) mode+=(-max_len=131072) ;;
     io_bvh|io_asf|io_amc|io_calibration_toml) mode+=(-dict="$FIX/fuzz/text.dict") ;;
     *) mode+=(-dict="$FIX/fuzz/json.dict") ;;
   esac
@@ -108,7 +133,7 @@ for t in $TARGETS; do
   # TMPDIR: readers that take a path get a scratch folder per process there.
   set +e
   TMPDIR="$BUILD/fuzz/tmp" bash -c 'mkdir -p "$TMPDIR"; exec "$@"' _ \
-    "$prog" "${mode[@]}" -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 -max_len=16384 -print_final_stats=1 \
+    "$prog" -max_len=16384 "${mode[@]}" -max_total_time="$SECS" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$crashes/" "$corpus" "$SEEDS/${t}" >"$log" 2>&1
   rc=$?
   set -e

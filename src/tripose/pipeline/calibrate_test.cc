@@ -14,39 +14,17 @@
 #include "tripose/core/fs.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/pipeline/import.h"
+#include "tripose/pipeline/synthetic_capture_testing.h"
 
 namespace tripose {
 namespace {
 
-std::string TempDir(const std::string& name) {
-  const std::string d = (std::filesystem::temp_directory_path() / ("tripose_calib_" + name + "_" +
-                                                                     std::to_string(::getpid())))
-                            .string();
-  std::filesystem::remove_all(d);
-  MakeDirs(d);
-  return d;
-}
+std::string TempDir(const std::string& name) { return testing::FreshTempDir("calib", name); }
 
 // A capture with the calibration layer's synthetic scene, ground truth included.
 std::string WriteSyntheticCapture(const std::string& name, const SyntheticSceneOptions& so, SyntheticScene* out) {
   const std::string dir = TempDir(name);
-  *out = MakeSyntheticScene(so);
-  Capture cap;
-  cap.fps = so.fps;
-  for (const Camera& c : out->cameras) {
-    Camera k = c;
-    k.cam_from_world_R.setIdentity();
-    k.cam_from_world_t.setZero();
-    cap.cameras.push_back(k);
-  }
-  CaptureSequence seq;
-  seq.name = "walk";
-  seq.frames = so.frames;
-  cap.sequences.push_back(seq);
-  GroundTruth gt;
-  for (const Camera& c : out->cameras) gt.cameras[c.name] = c;
-  gt.poses3d_world["walk"] = out->pose3d_world;
-  WriteCapture(dir, cap, {out->sequence.kp2d_px}, &gt);
+  testing::WriteSyntheticSceneCapture(dir, so, /*ground_truth=*/true, out);
   return dir;
 }
 

@@ -17,6 +17,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/temp_dir_testing.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/cameras_file.h"
@@ -25,31 +26,7 @@
 namespace tripose {
 namespace {
 
-// Temporary directories, removed at the end unless a test failed (kept to inspect).
-std::vector<std::string>& TempDirs() {
-  static std::vector<std::string> dirs;
-  return dirs;
-}
-class RemoveTempDirs : public ::testing::Environment {
- public:
-  void TearDown() override {
-    if (::testing::UnitTest::GetInstance()->Failed()) return;
-    for (const std::string& d : TempDirs()) {
-      std::error_code ec;
-      std::filesystem::remove_all(d, ec);
-    }
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kRemoveTempDirs = ::testing::AddGlobalTestEnvironment(new RemoveTempDirs);
-
-std::string TempDir() {
-  char tmpl[] = "/tmp/tripose_export_XXXXXX";
-  const char* d = mkdtemp(tmpl);
-  EXPECT_NE(d, nullptr);
-  if (!d) return "/tmp";
-  TempDirs().push_back(d);
-  return d;
-}
+std::string TempDir() { return testing::NewTempDir("export"); }
 
 std::map<std::string, Camera> CamerasFromPose2SimToml(const toml::value& v);
 

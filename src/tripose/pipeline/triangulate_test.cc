@@ -14,27 +14,15 @@
 #include "tripose/geometry/metrics.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
+#include "tripose/pipeline/synthetic_capture_testing.h"
 
 namespace tripose {
 namespace {
 
+// The calibration layer's synthetic scene as a capture, without ground truth.
 std::string WriteCapture(const std::string& name, const SyntheticSceneOptions& so, SyntheticScene* out) {
-  const std::string dir =
-      (std::filesystem::temp_directory_path() / ("tripose_tri_" + name + "_" + std::to_string(::getpid()))).string();
-  std::filesystem::remove_all(dir);
-  *out = MakeSyntheticScene(so);
-  Capture cap;
-  for (const Camera& c : out->cameras) {
-    Camera k = c;
-    k.cam_from_world_R.setIdentity();
-    k.cam_from_world_t.setZero();
-    cap.cameras.push_back(k);
-  }
-  CaptureSequence seq;
-  seq.name = "walk";
-  seq.frames = so.frames;
-  cap.sequences.push_back(seq);
-  WriteCapture(dir, cap, {out->sequence.kp2d_px});
+  const std::string dir = testing::FreshTempDir("tri", name);
+  testing::WriteSyntheticSceneCapture(dir, so, /*ground_truth=*/false, out);
   return dir;
 }
 
