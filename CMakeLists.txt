@@ -75,9 +75,10 @@ function(tripose_layer layer)
   file(GLOB srcs CONFIGURE_DEPENDS ${dir}/*.cc)
   list(FILTER srcs EXCLUDE REGEX "_test\\.cc$|_benchmark\\.cc$|_fuzz\\.cc$|/main\\.cc$")
   if(TRIPOSE_FUZZ AND layer STREQUAL "geometry")
-    # The fuzz build only builds the readers (core, io): of geometry they use
-    # the camera model, so the rest is not compiled there.
-    list(FILTER srcs INCLUDE REGEX "/(camera|rotation)\\.cc$")
+    # The fuzz build only builds the readers (core, io, and learn's checkpoint
+    # reader with LibTorch): of geometry they use the camera model and the
+    # pose metrics, so the rest is not compiled there.
+    list(FILTER srcs INCLUDE REGEX "/(camera|rotation|metrics)\\.cc$")
   endif()
   if(srcs)
     add_library(tripose_${layer} ${srcs})
