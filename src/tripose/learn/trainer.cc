@@ -28,7 +28,7 @@ namespace {
 
 constexpr int J = kNumJoints;
 constexpr const char* kCheckpointFormat = "tripose-checkpoint";
-constexpr int kCheckpointVersion = 1;
+constexpr int kCheckpointVersion = 2;  // 2: the framed file (checkpoint container below)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::atomic<bool> g_stop{false};
@@ -147,8 +147,69 @@ std::string SerializeCheckpoint(const Nets& nets, const RunState& st, const Trai
   ar.write("rng_cpu", CpuGeneratorState());
   std::ostringstream os;
   ar.save_to(os);
-  return os.str();
+  return FrameCheckpoint(os.str());
 }
+
+}  // namespace
+
+// The checkpoint container: "TPCKPT02", the payload's size and its FNV-1a
+// 64-bit hash (both little-endian uint64), then the LibTorch archive. The
+// hash is checked before LibTorch parses anything: its archive reader trusts
+// its input (a fuzzed archive crashed Debian's LibTorch 1.13 inside the
+// TorchScript type parser), so a truncated or corrupted file must be stopped
+// here.
+namespace {
+constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', '0', '2'};
+constexpr size_t kCheckpointHeader = 24;
+
+uint64_t Fnv1a64(const char* data, size_t n) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (size_t i = 0; i < n; ++i) {
+    h ^= static_cast<unsigned char>(data[i]);
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+void PutU64(uint64_t v, char* out) {
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((v >> (8 * i)) & 0xff);
+}
+
+uint64_t GetU64(const char* in) {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v |= static_cast<uint64_t>(static_cast<unsigned char>(in[i])) << (8 * i);
+  return v;
+}
+}  // namespace
+
+std::string FrameCheckpoint(const std::string& archive) {
+  std::string out(kCheckpointHeader, '\0');
+  std::copy(kCheckpointMagic, kCheckpointMagic + 8, out.begin());
+  PutU64(archive.size(), &out[8]);
+  PutU64(Fnv1a64(archive.data(), archive.size()), &out[16]);
+  return out + archive;
+}
+
+std::string UnframeCheckpoint(const std::string& bytes, const std::string& path) {
+  TRIPOSE_CHECK(!bytes.empty(), path << ": not a complete tripose checkpoint (empty file)");
+  if (bytes.size() >= 4 && bytes.compare(0, 4, "PK\x03\x04", 4) == 0)
+    TRIPOSE_FAIL(path << ": a bare LibTorch archive, not a tripose checkpoint (tripose before checkpoint version 2 "
+                         "wrote these; train afresh)");
+  const size_t m = std::min<size_t>(bytes.size(), 8);
+  TRIPOSE_CHECK(std::equal(bytes.begin(), bytes.begin() + m, kCheckpointMagic),
+                path << ": not a tripose checkpoint (no TPCKPT02 header)");
+  TRIPOSE_CHECK(bytes.size() >= kCheckpointHeader,
+                path << ": not a complete tripose checkpoint (" << bytes.size() << " bytes, shorter than its header)");
+  const uint64_t size = GetU64(&bytes[8]);
+  TRIPOSE_CHECK(size == bytes.size() - kCheckpointHeader,
+                path << ": not a complete tripose checkpoint (" << bytes.size() - kCheckpointHeader << " of " << size
+                     << " payload bytes: truncated or overwritten)");
+  TRIPOSE_CHECK(GetU64(&bytes[16]) == Fnv1a64(bytes.data() + kCheckpointHeader, size),
+                path << ": not a complete tripose checkpoint (checksum mismatch: the file is corrupt)");
+  return bytes.substr(kCheckpointHeader);
+}
+
+namespace {
 
 // LibTorch's readers throw c10::Error, but also torch::jit::ErrorReport (a
 // corrupt code/ record), std::out_of_range and others: every exception but
@@ -176,8 +237,7 @@ void AsCheckpointError(const std::string& path, const std::string& what, F&& f) 
 void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, CheckpointInfo* info,
                  const torch::Device& device = torch::kCPU) {
   TRIPOSE_CHECK(PathExists(path), path << ": checkpoint not found");
-  const std::string bytes = ReadFile(path);
-  TRIPOSE_CHECK(!bytes.empty(), path << ": not a complete tripose checkpoint (empty file)");
+  const std::string bytes = UnframeCheckpoint(ReadFile(path), path);
   c10::IValue meta_value;
   bool has_meta = false;
   AsCheckpointError(path, "not a complete tripose checkpoint (truncated or corrupt, " + std::to_string(bytes.size()) +

@@ -182,6 +182,14 @@ struct CheckpointInfo {
   Json options;                // the TrainOptions JSON stored inside
 };
 
+// The checkpoint file around a LibTorch archive: an 8-byte magic
+// "TPCKPT02", the archive's size and its FNV-1a 64 hash (little-endian
+// uint64s), then the archive. UnframeCheckpoint checks all three and returns
+// the archive; Error "<path>: not a complete tripose checkpoint ..." when the
+// file is truncated or corrupt. LibTorch never sees a file that fails it.
+std::string FrameCheckpoint(const std::string& libtorch_archive);
+std::string UnframeCheckpoint(const std::string& file_bytes, const std::string& path);
+
 // Reads and validates a whole checkpoint (every tensor), without building a
 // model. Throws Error("<path>: not a complete tripose checkpoint ...") on a
 // truncated or corrupt file.

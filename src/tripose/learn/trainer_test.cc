@@ -358,8 +358,9 @@ TEST_F(TrainerTest, TruncatedCheckpointIsRejectedAndResumeUsesThePreviousOne) {
 // 400 random edits (byte flips, overwritten runs, inserted and deleted
 // bytes). ReadCheckpointInfo either reads the file or throws tripose::Error
 // naming it; another exception type fails the test, a crash fails the binary.
-// LoadLifter on the same files must behave the same way.
-TEST_F(TrainerTest, CorruptedCheckpointsGiveAnErrorOrLoad) {
+// LoadLifter on the same files must behave the same way. The container's
+// checksum stops every one of them before LibTorch parses it.
+TEST_F(TrainerTest, CorruptedCheckpointsAreRefusedWithAnError) {
   WindowDataset train(DataOptions({"s0"}));
   TrainInputs in{&train, nullptr, nullptr, Json::object()};
   TrainOptions o = TinyOptions("corrupt", "mv-triang");
@@ -414,14 +415,14 @@ TEST_F(TrainerTest, CorruptedCheckpointsGiveAnErrorOrLoad) {
     }
     check(b, "edit " + std::to_string(k) + " at byte " + std::to_string(p));
   }
-  EXPECT_GT(errors, 97);  // every truncation but the full length, and many edits
-  EXPECT_EQ(errors + loaded, 97 + 400);
+  EXPECT_EQ(loaded, 0);
+  EXPECT_EQ(errors, 97 + 400);
 
   // Well-formed archives whose meta record is wrong (the zip's CRCs stop
   // random edits before the meta JSON is read, so these are written here).
   const Json real_meta = [&] {
     torch::serialize::InputArchive ar;
-    std::istringstream is(good);
+    std::istringstream is(UnframeCheckpoint(good, last));
     ar.load_from(is);
     c10::IValue v;
     EXPECT_TRUE(ar.try_read("meta", v));
@@ -432,8 +433,18 @@ TEST_F(TrainerTest, CorruptedCheckpointsGiveAnErrorOrLoad) {
     ar.write("meta", c10::IValue(meta_text));
     std::ostringstream os;
     ar.save_to(os);
-    return os.str();
+    return FrameCheckpoint(os.str());
   };
+  {
+    torch::serialize::InputArchive ar;
+    WriteFileAtomic(probe, UnframeCheckpoint(good, last));  // the bare LibTorch archive
+    try {
+      ReadCheckpointInfo(probe);
+      ADD_FAILURE() << "accepted a bare LibTorch archive";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("a bare LibTorch archive"), std::string::npos) << e.what();
+    }
+  }
   std::vector<std::pair<std::string, std::string>> bad_metas = {
       {"[1, 2]", "is not a JSON object"}, {"{\"format\": 7}", "format ''"}};
   for (const char* key : {"epoch", "global_step", "step_in_epoch"}) {
