@@ -473,6 +473,28 @@ TEST_F(TrainerTest, CorruptedCheckpointsAreRefusedWithAnError) {
   }
 }
 
+// The input with which libFuzzer crashed LibTorch 1.13 (SEGV in
+// torch::jit::ScriptTypeParser::parseClassConstant) when checkpoints were bare
+// LibTorch archives: refused before LibTorch reads it.
+TEST(Checkpoint, FuzzCrashInputIsRefusedBeforeLibTorchParsesIt) {
+  const std::string crash =
+      std::string(TRIPOSE_SOURCE_DIR) + "/tests/fixtures/fuzz/checkpoint/crash_parse_class_constant.pt";
+  try {
+    ReadCheckpointInfo(crash);
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a bare LibTorch archive, not a tripose checkpoint"), std::string::npos)
+        << e.what();
+  }
+  // The frame round-trips. (A framed copy of this input has a valid
+  // checksum and would reach LibTorch, which crashes on it: LibTorch trusts
+  // archives, as PyTorch documents; the frame guards against corruption, not
+  // against files crafted to pass it.)
+  const std::string framed = FrameCheckpoint(ReadFile(crash));
+  EXPECT_EQ(framed.size(), ReadFile(crash).size() + 24);
+  EXPECT_EQ(UnframeCheckpoint(framed, "framed"), ReadFile(crash));
+}
+
 TEST_F(TrainerTest, RefusesToOverwriteOrToResumeWithOtherSettings) {
   WindowDataset train(DataOptions({"s0"}));
   TrainInputs in{&train, nullptr, nullptr, Json::object()};
