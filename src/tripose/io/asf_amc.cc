@@ -221,7 +221,10 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
             break;
           }
           if (k == "id") {
-            bone.id = static_cast<int>(Number(file, e, 1, "the bone id"));
+            const double id = Number(file, e, 1, "the bone id");
+            if (!(id == std::floor(id) && std::abs(id) <= 1e9))
+              FailLine(file, e.number, "the bone id must be a whole number of at most 1e9 in magnitude");
+            bone.id = static_cast<int>(id);
           } else if (k == "name") {
             if (e.words.size() != 2) FailLine(file, e.number, "'name' needs one word");
             bone.name = e.words[1];

@@ -177,6 +177,9 @@ TEST(AsfAmc, MalformedAsfThrowsWithFileAndLine) {
   ExpectAsfError(Replace(ok, "(-60.0 70.0)\n", ""), 23, "3 dofs but 4 limit numbers");
   ExpectAsfError(Replace(ok, "axis 0 0 30 XYZ", "axis 0 0 30 XXZ"), 32, "axis");
   ExpectAsfError(Replace(ok, "femur tibia", "femur fibula"), 39, "unknown bone 'fibula'");
+  // Found by fuzz_io_asf: an id beyond int was a float-to-int overflow (UBSan).
+  ExpectAsfError(Replace(ok, "id 1\n", "id 9223372036854775807\n"), 17, "bone id must be a whole number");
+  ExpectAsfError(Replace(ok, "id 1\n", "id 1.5\n"), 17, "bone id must be a whole number");
   ExpectAsfError(Replace(ok, "    femur tibia\n", ""), 27, "not connected to the root");
   // Truncated inside :bonedata and inside :hierarchy.
   ExpectAsfError(ok.substr(0, ok.find("  end\n  begin")), 16, "not closed by 'end'");
