@@ -220,12 +220,10 @@ void AsCheckpointError(const std::string& path, const std::string& what, F&& f) 
     f();
   } catch (const Error&) {
     throw;
-  } catch (const c10::Error& e) {
-    std::string msg = e.what_without_backtrace();
-    if (msg.size() > 160) msg = msg.substr(0, 160) + "...";
-    TRIPOSE_FAIL(path << ": " << what << " (LibTorch: " << msg << ")");
   } catch (const std::exception& e) {
-    std::string msg = e.what();
+    // c10::Error's what() carries a backtrace; keep its first line of text.
+    const auto* c10e = dynamic_cast<const c10::Error*>(&e);
+    std::string msg = c10e ? c10e->what_without_backtrace() : e.what();
     for (char& c : msg)
       if (c == '\n') c = ' ';
     if (msg.size() > 160) msg = msg.substr(0, 160) + "...";
