@@ -57,6 +57,10 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
             w = w < 0 ? 0 : 1;
           }
           if (w <= 0) continue;
+          if (FarOutsideImage(p[0], p[1], cam.width, cam.height)) {
+            ++st.outside_image;
+            continue;
+          }
           const Eigen::Vector2d n = cam.PixelToNormalized(Eigen::Vector2d(p[0], p[1]));
           if (!n.allFinite()) {
             ++st.non_finite;

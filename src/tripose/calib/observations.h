@@ -49,6 +49,7 @@ struct InputStats {
   int64_t present = 0;             // with a finite position and confidence > 0
   int64_t non_finite = 0;          // a NaN/inf coordinate or confidence (made missing)
   int64_t clamped_confidence = 0;  // confidence outside [0, 1] (clamped)
+  int64_t outside_image = 0;       // farther than kOutsideImageMargin beyond an image edge (made missing)
   std::vector<int64_t> present_per_camera;
 };
 

@@ -496,6 +496,7 @@ Json SelfCalibrationResult::Summary() const {
                 {"present", input.present},
                 {"non_finite", input.non_finite},
                 {"clamped_confidence", input.clamped_confidence},
+                {"outside_image", input.outside_image},
                 {"present_per_camera", input.present_per_camera}};
   j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}};
   Json per_cam = Json::object();
@@ -565,6 +566,9 @@ std::string SelfCalibrationResult::BriefReport() const {
      << reproj_median_px << " px, p90 " << reproj_p90_px << " px";
   if (method == CalibrationMethod::kDefault) os << ", " << ba.BriefReport() << ", " << scale.BriefReport();
   os << ", " << seconds << " s";
+  if (input.outside_image > 0)
+    os << "; " << input.outside_image << " keypoints more than " << 100 * kOutsideImageMargin
+       << "% of the image size outside the image were treated as missing";
   return os.str();
 }
 

@@ -28,6 +28,10 @@ if(BUILD_TESTING OR NOT DEFINED BUILD_TESTING)
     add_test(NAME cli/help_${cmd} COMMAND tripose ${cmd} --help)
     set_tests_properties(cli/help_${cmd} PROPERTIES PASS_REGULAR_EXPRESSION "Usage: ${cmd}.*Options:.*--config")
   endforeach()
+  # Integrity at the command line: empty --out, --config checks, ulimit -f,
+  # folder locks, FIFOs (tests/cli/integrity.sh).
+  add_test(NAME cli/integrity COMMAND bash ${CMAKE_SOURCE_DIR}/tests/cli/integrity.sh $<TARGET_FILE:tripose>)
+  set_tests_properties(cli/integrity PROPERTIES TIMEOUT 300)
   add_test(NAME cli/unknown_command COMMAND tripose no-such-command)
   set_tests_properties(cli/unknown_command PROPERTIES WILL_FAIL TRUE)
 endif()

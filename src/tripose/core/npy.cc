@@ -55,7 +55,22 @@ std::string HeaderValue(const std::string& header, const std::string& key, const
 
 }  // namespace
 
+namespace {
+// Parses the magic, the header and the shape; with header_only the data is
+// neither checked nor copied, and *data_bytes receives the size the header
+// announces.
+NpyArray ParseNpyImpl(const std::string& bytes, const std::string& name, bool header_only, size_t* header_end,
+                      size_t* data_bytes);
+}  // namespace
+
 NpyArray ParseNpy(const std::string& bytes, const std::string& name) {
+  size_t header_end = 0, data_bytes = 0;
+  return ParseNpyImpl(bytes, name, false, &header_end, &data_bytes);
+}
+
+namespace {
+NpyArray ParseNpyImpl(const std::string& bytes, const std::string& name, bool header_only, size_t* header_end,
+                      size_t* data_bytes) {
   TRIPOSE_CHECK(bytes.size() >= 10, name << ": not an .npy file (only " << bytes.size() << " bytes)");
   TRIPOSE_CHECK(std::memcmp(bytes.data(), "\x93NUMPY", 6) == 0, name << ": not an .npy file (bad magic)");
   const unsigned major = static_cast<unsigned char>(bytes[6]);
@@ -114,6 +129,9 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& name) {
   const size_t elem = a.dtype == DType::kFloat32 ? 4 : 8;
   const size_t data_start = header_start + header_len;
   const size_t need = static_cast<size_t>(count) * elem;
+  *header_end = data_start;
+  *data_bytes = need;
+  if (header_only) return a;
   TRIPOSE_CHECK(bytes.size() - data_start >= need,
                 name << ": truncated .npy data (shape needs " << need << " bytes, file has "
                      << bytes.size() - data_start << ")");
@@ -129,7 +147,21 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& name) {
   return a;
 }
 
-NpyArray ReadNpy(const std::string& path) { return ParseNpy(ReadFile(path), path); }
+}  // namespace
+
+NpyArray ReadNpy(const std::string& path) {
+  // The header first: the file's size must be what the header announces
+  // before the data is read (a 2-byte header cannot make us read 1 TB).
+  int64_t file_size = 0;
+  const std::string head = ReadFilePrefix(path, 12 + 65536, &file_size);
+  size_t header_end = 0, data_bytes = 0;
+  ParseNpyImpl(head, path, true, &header_end, &data_bytes);
+  const int64_t need = static_cast<int64_t>(header_end + data_bytes);
+  TRIPOSE_CHECK(file_size == need, path << ": the .npy header announces " << data_bytes << " bytes of data but the file has "
+                                        << file_size - static_cast<int64_t>(header_end)
+                                        << (file_size < need ? " (truncated)" : " (trailing bytes)"));
+  return ParseNpy(ReadFile(path), path);
+}
 
 std::string SerializeNpy(const NpyArray& a) {
   const bool f32 = a.dtype == DType::kFloat32;

@@ -45,4 +45,15 @@ struct Camera {
   Eigen::Vector2d Project(const Eigen::Vector3d& point_in_world) const;
 };
 
+// A detection this far beyond an image edge, as a share of the image size,
+// is not a detection of anything in view: readers treat it as missing.
+constexpr double kOutsideImageMargin = 0.25;
+
+// True when (x, y) px lies more than kOutsideImageMargin x the image size
+// beyond an edge of a width x height image.
+inline bool FarOutsideImage(double x, double y, int width, int height) {
+  const double mx = kOutsideImageMargin * width, my = kOutsideImageMargin * height;
+  return x < -mx || x > width + mx || y < -my || y > height + my;
+}
+
 }  // namespace tripose

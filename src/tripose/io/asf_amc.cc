@@ -56,11 +56,13 @@ std::vector<Line> SplitLines(const std::string& text) {
   throw Error(file + ":" + std::to_string(line) + ": " + msg);
 }
 
-double Number(const std::string& file, const Line& l, size_t k, const char* what) {
+double Number(const std::string& file, const Line& l, size_t k, const char* what, bool bounded = true) {
   if (k >= l.words.size()) FailLine(file, l.number, std::string("missing ") + what);
   double v = 0;
   if (!ParseFiniteDouble(l.words[k], &v))
     FailLine(file, l.number, std::string("expected ") + what + " (a finite number), got '" + l.words[k] + "'");
+  if (bounded && std::abs(v) > kMaxMocapValue)
+    FailLine(file, l.number, std::string(what) + " '" + l.words[k] + "' is beyond 1e9 in magnitude (not a recording)");
   return v;
 }
 
@@ -161,7 +163,8 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
         const std::string k = ToLower(u.words[0]);
         if (k == "length") {
           s.length_multiplier = Number(file, u, 1, "the length multiplier");
-          if (!(s.length_multiplier > 0)) FailLine(file, u.number, "units length must be positive");
+          if (!(s.length_multiplier >= 1e-6 && s.length_multiplier <= 1e6))
+            FailLine(file, u.number, "units length must be positive and between 1e-6 and 1e6");
           s.metres_per_unit = 0.0254 / s.length_multiplier;
         } else if (k == "angle") {
           if (u.words.size() < 2) FailLine(file, u.number, "units angle needs 'deg' or 'rad'");
@@ -221,7 +224,7 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
             break;
           }
           if (k == "id") {
-            const double id = Number(file, e, 1, "the bone id");
+            const double id = Number(file, e, 1, "the bone id", /*bounded=*/false);
             if (!(id == std::floor(id) && std::abs(id) <= 1e9))
               FailLine(file, e.number, "the bone id must be a whole number of at most 1e9 in magnitude");
             bone.id = static_cast<int>(id);

@@ -204,6 +204,25 @@ TEST(AsfAmc, MalformedAmcThrowsWithFileAndLine) {
   ExpectAmcError(Replace(ok, "1\nroot 1 2 3 0 0 0", "0\nroot 1 2 3 0 0 0"), 7, "expected frame number 1");
 }
 
+// Issue 11: dof values beyond any recording (1e300: forward kinematics
+// overflows to infinity) and absurd unit multipliers are errors.
+TEST(AsfAmcIntegrity, HugeValuesAndAbsurdUnitsAreErrors) {
+  ExpectAmcError(Replace(kSmallAmc, "tibia 45", "tibia 1e300"), 10, "a dof value '1e300' is beyond 1e9 in magnitude");
+  ExpectAmcError(Replace(kSmallAmc, "root 1 2 3 0 90 0", "root 1 2 -5e12 0 90 0"), 8, "beyond 1e9");
+  const std::string asf = kSmallAsf;
+  const size_t p = asf.find("length ");
+  ASSERT_NE(p, std::string::npos);
+  const size_t e = asf.find('\n', p);
+  const std::string tiny = asf.substr(0, p) + "length 1e-300" + asf.substr(e);
+  try {
+    ParseAsf(tiny, "t.asf");
+    ADD_FAILURE() << "accepted a length multiplier of 1e-300";
+  } catch (const Error& err) {
+    EXPECT_NE(std::string(err.what()).find("units length must be positive and between 1e-6 and 1e6"), std::string::npos)
+        << err.what();
+  }
+}
+
 TEST(AsfAmc, TruncatedRealFilesThrow) {
   const std::string asf_path = kShared + "/data/cmu/asf_amc/01.asf";
   const std::string amc_path = kShared + "/data/cmu/asf_amc/01_01.amc";

@@ -1,6 +1,7 @@
 #include "tripose/io/bvh.h"
 
 #include <cmath>
+#include <sstream>
 
 #include <Eigen/Geometry>
 
@@ -60,7 +61,12 @@ class BvhParser {
     ExpectLabel("Time");
     const int time_line = tok_.Line();
     m.frame_time_s = tok_.NextNumber("the frame time in seconds");
-    if (!(m.frame_time_s > 0)) tok_.FailAt(time_line, "frame time must be positive, got " + std::to_string(m.frame_time_s));
+    if (!(m.frame_time_s >= kMinFrameTimeS && m.frame_time_s <= kMaxFrameTimeS)) {
+      std::ostringstream os;
+      os << "frame time must be positive and between " << kMinFrameTimeS << " and " << kMaxFrameTimeS << " s (10 kHz to 0.1 Hz), got "
+         << m.frame_time_s;
+      tok_.FailAt(time_line, os.str());
+    }
     if (m.num_channels == 0) tok_.Fail("the hierarchy declares no channels");
     if (m.frames > (int64_t(1) << 40) / m.num_channels)
       tok_.FailAt(frames_line, "implausible frame count " + std::to_string(m.frames));
@@ -70,7 +76,14 @@ class BvhParser {
         if (tok_.AtEnd())
           tok_.Fail("truncated MOTION data: 'Frames: " + std::to_string(m.frames) + "' but only " + std::to_string(f) +
                     " complete frames of " + std::to_string(m.num_channels) + " values");
-        m.values.push_back(tok_.NextNumber("a channel value"));
+        const double v = tok_.NextNumber("a channel value");
+        if (std::abs(v) > kMaxMocapValue) {
+          std::ostringstream os;
+          os << "channel value " << v << " of frame " << f << " is beyond " << kMaxMocapValue
+             << " in magnitude (not a recording)";
+          tok_.Fail(os.str());
+        }
+        m.values.push_back(v);
       }
     }
     if (!tok_.AtEnd())
@@ -97,7 +110,10 @@ class BvhParser {
   Eigen::Vector3d ParseOffset() {
     tok_.Expect("OFFSET");
     Eigen::Vector3d o;
-    for (int i = 0; i < 3; ++i) o[i] = tok_.NextNumber("an OFFSET coordinate");
+    for (int i = 0; i < 3; ++i) {
+      o[i] = tok_.NextNumber("an OFFSET coordinate");
+      if (std::abs(o[i]) > kMaxMocapValue) tok_.Fail("an OFFSET coordinate is beyond 1e9 in magnitude");
+    }
     return o;
   }
 

@@ -165,6 +165,21 @@ TEST(Bvh, MalformedFilesThrowWithFileAndLine) {
   ExpectBvhError(Replace(ok, "  }\n}\nMOTION", "  }\nMOTION"), 15, "expected JOINT, End Site or '}'");
 }
 
+// Issue 11: an absurd frame time (1e-300 s gave a 1-frame or an endless
+// resampled output) and channel values whose forward kinematics overflow to
+// infinity are errors naming the file and line.
+TEST(BvhIntegrity, AbsurdFrameTimesAndHugeChannelValuesAreErrors) {
+  const std::string ok = kSmallBvh;
+  ExpectBvhError(Replace(ok, "Frame Time: 0.02", "Frame Time: 1e-300"), 18, "frame time must be positive and between");
+  ExpectBvhError(Replace(ok, "Frame Time: 0.02", "Frame Time: 1e300"), 18, "frame time must be positive and between");
+  ExpectBvhError(Replace(ok, "Frame Time: 0.02", "Frame Time: inf"), 18, "the frame time in seconds (a finite number)");
+  ExpectBvhError(Replace(ok, "Frame Time: 0.02", "Frame Time: -0.02"), 18, "frame time must be positive");
+  ExpectBvhError(Replace(ok, "10 20 30 90", "1e300 20 30 90"), 20, "channel value 1e+300 of frame 1 is beyond 1e+09");
+  ExpectBvhError(Replace(ok, "10 20 30 90", "10 -1e200 30 90"), 20, "is beyond 1e+09");
+  ExpectBvhError(Replace(ok, "OFFSET 0 -4 3", "OFFSET 0 -4 1e300"), 9, "OFFSET coordinate is beyond 1e9");
+  EXPECT_NO_THROW(ParseBvh(Replace(ok, "Frame Time: 0.02", "Frame Time: 0.0083333"), "ok.bvh"));
+}
+
 // Cutting the real file anywhere gives an Error naming it, never a crash.
 TEST(Bvh, TruncatedRealFileThrows) {
   const std::string path = kShared + "/data/cmu/bvh/131_03.bvh";

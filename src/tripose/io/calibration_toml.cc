@@ -16,10 +16,6 @@
 
 namespace tripose {
 
-namespace {
-
-// toml11's messages span several lines with a source excerpt; keep the
-// first line (without the "[error] toml::fn:" prefix) and the line number.
 std::string OneLineTomlError(const std::string& what) {
   std::istringstream in(what);
   std::string first, line;
@@ -40,6 +36,8 @@ std::string OneLineTomlError(const std::string& what) {
   }
   return first;
 }
+
+namespace {
 
 bool IsNumber(const toml::value& v) { return v.is_integer() || v.is_floating(); }
 double Number(const toml::value& v) {

@@ -50,6 +50,10 @@ struct TomlCalibration {
   double error_px = 0.0;        // [metadata] error (Pose2Sim: mean reprojection error, px)
 };
 
+// toml11's messages span several lines with a source excerpt; this keeps the
+// first line (without the "[error] toml::fn:" prefix) and the line number.
+std::string OneLineTomlError(const std::string& what);
+
 TomlCalibration ParseCalibrationToml(const std::string& text, const std::string& name, double metres_per_unit = 1.0);
 TomlCalibration ReadCalibrationToml(const std::string& path, double metres_per_unit = 1.0);
 

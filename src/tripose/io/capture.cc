@@ -6,6 +6,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/safe_path.h"
 
 namespace tripose {
 
@@ -45,6 +46,7 @@ Json CameraIntrinsicsToJson(const Camera& c) {
 Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
   Camera c;
   c.name = RequireString(j, "name", where);
+  CheckSafeName(c.name, where, "camera name");
   const std::string w = where + " camera '" + c.name + "'";
   const Json& size = RequireField(j, "image_size", w);
   TRIPOSE_CHECK(size.is_array() && size.size() == 2 && size[0].is_number() && size[1].is_number(),
@@ -103,6 +105,8 @@ JointArray Capture::LoadKeypoints(int s, int c) const {
     return a;
   }
   const std::string path = JoinPath(dir, it->second);
+  ResolveInputInside(dir, it->second,
+                     "capture.json sequence '" + seq.name + "' keypoints of camera '" + cameras[c].name + "'");
   JointArray a = ReadJointArray(path, 3);
   TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
                                               << seq.name << "' has " << seq.frames);
@@ -134,7 +138,8 @@ Capture ReadCapture(const std::string& dir) {
   if (j.contains("skeleton")) cap.skeleton = RequireString(j, "skeleton", path);
   TRIPOSE_CHECK(cap.skeleton == "h36m17", path << ": skeleton '" << cap.skeleton << "' is not supported (h36m17)");
   cap.fps = RequireNumber(j, "fps", path);
-  TRIPOSE_CHECK(cap.fps > 0 && std::isfinite(cap.fps), path << ": fps must be positive");
+  TRIPOSE_CHECK(cap.fps > 0 && std::isfinite(cap.fps) && cap.fps <= kMaxFps,
+                path << ": field 'fps' must be a frame rate in (0, " << kMaxFps << "] Hz, got " << cap.fps);
   const Json& cams = RequireField(j, "cameras", path);
   TRIPOSE_CHECK(cams.is_array() && !cams.empty(), path << ": 'cameras' must be a non-empty list");
   std::set<std::string> names;
@@ -152,8 +157,7 @@ Capture ReadCapture(const std::string& dir) {
     const std::string w = path + " sequences[" + std::to_string(i) + "]";
     CaptureSequence s;
     s.name = RequireString(seqs[i], "name", w);
-    TRIPOSE_CHECK(!s.name.empty() && s.name.find('/') == std::string::npos && s.name != "." && s.name != "..",
-                  w << ": sequence name must be a plain file name");
+    CheckSafeName(s.name, w, "sequence name");
     TRIPOSE_CHECK(seq_names.insert(s.name).second, path << ": duplicated sequence name '" << s.name << "'");
     const double frames = RequireNumber(seqs[i], "frames", w);
     TRIPOSE_CHECK(frames >= 1 && frames == std::floor(frames), w << ": 'frames' must be a positive integer");
@@ -166,9 +170,17 @@ Capture ReadCapture(const std::string& dir) {
       TRIPOSE_CHECK(names.count(it.key()), w << ": keypoints for unknown camera '" << it.key() << "'");
       TRIPOSE_CHECK(it.value().is_string(), w << ": keypoints path for camera '" << it.key() << "' must be a string");
       s.keypoint_files[it.key()] = it.value().get<std::string>();
+      CheckRelativeInputPath(s.keypoint_files[it.key()], w + " keypoints of camera '" + it.key() + "'");
     }
     cap.sequences.push_back(s);
   }
+  int64_t view_frames = 0;
+  for (const CaptureSequence& s : cap.sequences) view_frames += s.frames * static_cast<int64_t>(cap.cameras.size());
+  TRIPOSE_CHECK(view_frames <= kMaxCaptureViewFrames,
+                path << ": field 'frames': the sequences hold " << view_frames << " frames x cameras in all ("
+                     << cap.cameras.size() << " cameras), more than the " << kMaxCaptureViewFrames
+                     << " a capture may have (about " << kMaxCaptureViewFrames * 6 / 10000 / 1000.0
+                     << " GB of working memory); split the recording into several captures");
   cap.has_ground_truth = j.contains("ground_truth") && !j["ground_truth"].is_null();
   return cap;
 }
@@ -196,7 +208,10 @@ GroundTruth ReadGroundTruth(const Capture& cap) {
     TRIPOSE_CHECK(g["poses3d_world"].is_object(), path << ": ground_truth.poses3d_world must be an object");
     for (auto it = g["poses3d_world"].begin(); it != g["poses3d_world"].end(); ++it) {
       TRIPOSE_CHECK(it.value().is_string(), path << ": ground_truth.poses3d_world." << it.key() << " must be a path");
-      const std::string p = JoinPath(cap.dir, it.value().get<std::string>());
+      CheckSafeName(it.key(), path + " ground_truth.poses3d_world", "sequence name");
+      const std::string rel = it.value().get<std::string>();
+      const std::string p = JoinPath(cap.dir, rel);
+      ResolveInputInside(cap.dir, rel, path + " ground_truth.poses3d_world." + it.key());
       JointArray a = ReadJointArray(p, 3);
       int si = cap.SequenceIndex(it.key());
       TRIPOSE_CHECK(si < 0 || a.frames == cap.sequences[si].frames,
@@ -232,7 +247,7 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
                                             << cap.cameras[c].name << "' has " << a.frames << " frames, expected "
                                             << seq.frames);
       const std::string rel = seq.name + "/" + cap.cameras[c].name + ".npy";
-      WriteJointArray(JoinPath(dir, rel), a);
+      WriteJointArray(OutputPath(dir, {seq.name, cap.cameras[c].name + ".npy"}), a);
       sj["keypoints"][cap.cameras[c].name] = rel;
     }
     j["sequences"].push_back(sj);
@@ -249,7 +264,7 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
     g["poses3d_world"] = Json::object();
     for (const auto& [name, a] : gt->poses3d_world) {
       const std::string rel = name + "/gt_world.npy";
-      WriteJointArray(JoinPath(dir, rel), a);
+      WriteJointArray(OutputPath(dir, {name, "gt_world.npy"}), a);
       g["poses3d_world"][name] = rel;
     }
     j["ground_truth"] = g;

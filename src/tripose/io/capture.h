@@ -19,6 +19,13 @@ namespace tripose {
 // The most frames a sequence may have (2 GB of float32 keypoints per camera;
 // 55 hours at 50 fps): a larger count in capture.json is an error.
 constexpr int64_t kMaxCaptureFrames = 10000000;
+// The most frames x cameras a whole capture may have: calibrate and
+// triangulate hold about 0.6 kB per camera and frame (2.9 GB at this bound,
+// 4 cameras x 7 hours at 50 fps). A larger capture is an error at
+// ReadCapture, before anything is allocated.
+constexpr int64_t kMaxCaptureViewFrames = 5000000;
+// The highest frame rate a capture or a synthetic motion may have (Hz).
+constexpr double kMaxFps = 1000.0;
 
 struct CaptureSequence {
   std::string name;

@@ -1,11 +1,13 @@
 #include "tripose/io/capture.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <functional>
 #include <limits>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -164,6 +166,126 @@ TEST(CaptureReader, HostileValuesGiveErrors) {
               (*j)["sequences"][0]["frames"] = 1e9;
               (*j)["sequences"][0]["keypoints"] = Json::object();
             }).find("'frames' is 1e+09, more than the 10000000 frames"),
+            std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 11: names from input files become output paths; each unsafe form is
+// refused when capture.json / cameras.json is read, naming the field.
+TEST(CaptureIntegrity, UnsafeCameraAndSequenceNamesAreRefusedWhenRead) {
+  const std::string dir = TwoCameraCapture("names", 2);
+  const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
+  auto error_with = [&](const std::function<void(Json*)>& edit) {
+    Json j = good;
+    edit(&j);
+    WriteJsonFile(JoinPath(dir, "capture.json"), j);
+    return ErrorOf([&] { ReadCapture(dir); });
+  };
+  for (const std::string& bad : std::vector<std::string>{"../../../x", "/abs", "", "a/b", "..", ".", std::string(200, 'n'), "a b", "x\\y"}) {
+    const std::string cam = error_with([&](Json* j) {
+      (*j)["cameras"][0]["name"] = bad;
+      Json kp = (*j)["sequences"][0]["keypoints"];
+      (*j)["sequences"][0]["keypoints"] = {{bad, kp["a"]}, {"b", kp["b"]}};
+    });
+    EXPECT_NE(cam.find("capture.json cameras[0]: camera name"), std::string::npos) << bad << ": " << cam;
+    EXPECT_NE(cam.find("is not a safe name"), std::string::npos) << bad << ": " << cam;
+    const std::string seq = error_with([&](Json* j) { (*j)["sequences"][0]["name"] = bad; });
+    EXPECT_NE(seq.find("capture.json sequences[0]: sequence name"), std::string::npos) << bad << ": " << seq;
+  }
+  // cameras.json goes through the same reader.
+  RigFile rig;
+  rig.cameras = {TestCamera("a"), TestCamera("b")};
+  const std::string cams = JoinPath(dir, "cameras.json");
+  WriteCamerasFile(cams, rig);
+  Json cj = ReadJsonFile(cams);
+  cj["cameras"][1]["name"] = "../../etc/x";
+  WriteJsonFile(cams, cj);
+  const std::string e = ErrorOf([&] { ReadCamerasFile(cams); });
+  EXPECT_NE(e.find("camera name '../../etc/x' is not a safe name (contains '/')"), std::string::npos) << e;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CaptureIntegrity, KeypointPathsStayInsideTheCaptureAndAreRegularFiles) {
+  namespace fs = std::filesystem;
+  const std::string dir = TwoCameraCapture("paths", 2);
+  const std::string outside = TempDir("paths_outside");
+  fs::copy_file(JoinPath(dir, "s/a.npy"), JoinPath(outside, "a.npy"));
+  const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
+  auto error_with_path = [&](const std::string& rel) {
+    Json j = good;
+    j["sequences"][0]["keypoints"]["a"] = rel;
+    WriteJsonFile(JoinPath(dir, "capture.json"), j);
+    return ErrorOf([&] {
+      const Capture cap = ReadCapture(dir);
+      cap.LoadKeypoints(0, 0);
+    });
+  };
+  EXPECT_NE(error_with_path(JoinPath(outside, "a.npy")).find("is an absolute path"), std::string::npos);
+  EXPECT_NE(error_with_path("/dev/zero").find("is an absolute path"), std::string::npos);
+  EXPECT_NE(error_with_path("../" + fs::path(outside).filename().string() + "/a.npy").find("leaves the folder"),
+            std::string::npos);
+  EXPECT_NE(error_with_path("s/../../x.npy").find("leaves the folder"), std::string::npos);
+  EXPECT_EQ(error_with_path("s/../s/a.npy"), "");  // '..' that stays inside is fine
+  // A symlink inside the capture that leads out of it.
+  fs::create_symlink(JoinPath(outside, "a.npy"), JoinPath(dir, "s/link.npy"));
+  EXPECT_NE(error_with_path("s/link.npy").find("outside"), std::string::npos);
+  fs::create_symlink("/dev/zero", JoinPath(dir, "s/zero.npy"));
+  EXPECT_NE(error_with_path("s/zero.npy").find("outside"), std::string::npos);
+  // A FIFO (today: hangs forever) and a directory are not regular files.
+  ASSERT_EQ(::mkfifo(JoinPath(dir, "s/fifo.npy").c_str(), 0600), 0);
+  EXPECT_NE(error_with_path("s/fifo.npy").find("not a regular file"), std::string::npos);
+  fs::create_directories(JoinPath(dir, "s/dir.npy"));
+  EXPECT_NE(error_with_path("s/dir.npy").find("not a regular file"), std::string::npos);
+  // The ground-truth paths follow the same rules.
+  Json j = good;
+  j["ground_truth"] = {{"poses3d_world", {{"s", "../x/gt_world.npy"}}}};
+  WriteJsonFile(JoinPath(dir, "capture.json"), j);
+  const std::string g = ErrorOf([&] { ReadGroundTruth(ReadCapture(dir)); });
+  EXPECT_NE(g.find("leaves the folder"), std::string::npos) << g;
+  fs::remove_all(dir);
+  fs::remove_all(outside);
+}
+
+TEST(CaptureIntegrity, FileSizeIsComparedWithTheHeaderBeforeReading) {
+  const std::string dir = TempDir("npysize");
+  // A header that announces (1e9, 17, 3) float32 (204 GB) on a 128-byte file.
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1000000000, 17, 3), }";
+  while ((10 + header.size() + 1) % 64 != 0) header += ' ';
+  header += '\n';
+  std::string bytes = std::string("\x93NUMPY\x01\x00", 8);
+  bytes += static_cast<char>(header.size() & 0xff);
+  bytes += static_cast<char>(header.size() >> 8);
+  bytes += header;
+  bytes += std::string(16, '\0');
+  WriteFileAtomic(JoinPath(dir, "big.npy"), bytes);
+  const std::string e = ErrorOf([&] { ReadJointArray(JoinPath(dir, "big.npy"), 3); });
+  EXPECT_NE(e.find("announces 204000000000 bytes of data but the file has 16 (truncated)"), std::string::npos) << e;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CaptureIntegrity, SizesAreBoundedBeforeAnythingIsAllocated) {
+  const std::string dir = TwoCameraCapture("bounds", 2);
+  const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
+  auto error_with = [&](const std::function<void(Json*)>& edit) {
+    Json j = good;
+    edit(&j);
+    WriteJsonFile(JoinPath(dir, "capture.json"), j);
+    return ErrorOf([&] {
+      const Capture cap = ReadCapture(dir);
+      for (size_t c = 0; c < cap.cameras.size(); ++c) cap.LoadKeypoints(0, static_cast<int>(c));
+    });
+  };
+  // frames 1e7 with no keypoint files: was a 2 GB allocation per camera and a
+  // bare std::bad_alloc further on.
+  const std::string e = error_with([](Json* j) {
+    (*j)["sequences"][0]["frames"] = 1e7;
+    (*j)["sequences"][0]["keypoints"] = Json::object();
+  });
+  EXPECT_NE(e.find("field 'frames': the sequences hold 20000000 frames x cameras in all (2 cameras), more than the "
+                   "5000000"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(error_with([](Json* j) { (*j)["fps"] = 1e9; }).find("field 'fps' must be a frame rate in (0, 1000] Hz"),
             std::string::npos);
   std::filesystem::remove_all(dir);
 }

@@ -13,6 +13,15 @@ struct MocapToken {
   int line = 0;  // 1-based
 };
 
+// The largest magnitude a mocap channel, dof or offset value may have: a
+// larger value (1e300 cm) is not a recording, and forward kinematics of it
+// overflows to infinity.
+constexpr double kMaxMocapValue = 1e9;
+// BVH frame times outside [kMinFrameTimeS, kMaxFrameTimeS] (10 kHz to
+// 0.1 Hz) are errors.
+constexpr double kMinFrameTimeS = 1e-4;
+constexpr double kMaxFrameTimeS = 10.0;
+
 class MocapTokens {
  public:
   // Splits `text` at whitespace; when `split_braces` is true, '{' and '}'

@@ -132,6 +132,14 @@ std::string Stem(const std::string& path) { return std::filesystem::path(path).s
 
 // Frame times in files are rounded (".0083333", "0.016667"): snap the rate to
 // the nearest integer when it is within 0.1% of it.
+// Forward kinematics of huge channel values overflows; such a frame is an error.
+void CheckFiniteFrame(const JointArray& a, int64_t f, const std::string& path) {
+  const float* p = a.at(f, 0);
+  for (int k = 0; k < kNumJoints * 3; ++k)
+    TRIPOSE_CHECK(std::isfinite(p[k]), path << ": frame " << f << ": forward kinematics gives a non-finite joint "
+                                            << "position (channel values too large for a recording)");
+}
+
 double SnapFps(double fps) {
   const double r = std::round(fps);
   return (r > 0 && std::abs(fps - r) < 1e-3 * r) ? r : fps;
@@ -183,6 +191,7 @@ MotionClip LoadBvhMotion(const std::string& path, const MotionLoadOptions& o) {
   for (int64_t f = 0; f < count; ++f) {
     BvhForwardKinematics(bvh, first + f, &s.positions, &s.rotations);
     MapFrame(r, map, s, clip.poses3d_world.at(f, 0));
+    CheckFiniteFrame(clip.poses3d_world, f, path);
   }
   std::ostringstream src;
   src << "BVH " << path << " (" << bvh.joints.size() << " joints, " << bvh.frames << " frames at " << clip.fps
@@ -251,6 +260,7 @@ MotionClip LoadAmcMotion(const std::string& path, const MotionLoadOptions& o) {
     s.positions[2 * nb] = pose.root;
     s.rotations[2 * nb] = Eigen::Matrix3d::Identity();
     MapFrame(r, map, s, clip.poses3d_world.at(f, 0));
+    CheckFiniteFrame(clip.poses3d_world, f, path);
   }
   std::ostringstream src;
   src << "AMC " << path << " with ASF " << asf_path << " (" << nb << " bones, " << amc.frames << " frames at "
@@ -309,8 +319,8 @@ JointSourcePoint PointFromJson(const Json& v, const std::string& where) {
 void MotionLoadOptions::Check() const {
   TRIPOSE_CHECK(skip_frames >= 0, "motion options: skip_frames must be >= 0, got " << skip_frames);
   TRIPOSE_CHECK(max_frames >= 0, "motion options: max_frames must be >= 0 (0 = all), got " << max_frames);
-  TRIPOSE_CHECK(npy_fps > 0 && std::isfinite(npy_fps), "motion options: npy_fps must be positive, got " << npy_fps);
-  TRIPOSE_CHECK(amc_fps > 0 && std::isfinite(amc_fps), "motion options: amc_fps must be positive, got " << amc_fps);
+  TRIPOSE_CHECK(npy_fps > 0 && npy_fps <= 1000, "motion options: npy_fps must be in (0, 1000] Hz, got " << npy_fps);
+  TRIPOSE_CHECK(amc_fps > 0 && amc_fps <= 1000, "motion options: amc_fps must be in (0, 1000] Hz, got " << amc_fps);
 }
 
 Eigen::Matrix3d WorldFromSource(char up_axis) {

@@ -67,6 +67,7 @@ void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector
     for (int j = 0; j < J; ++j) {
       const float* p = kp.at(f, j);
       if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) && p[2] > 0.f)) continue;
+      if (FarOutsideImage(p[0], p[1], width, height)) continue;  // not a detection of anything in view
       const size_t k = static_cast<size_t>(f * J + j);
       (*xy)[2 * k] = static_cast<float>(p[0] * sx - 1.0);
       (*xy)[2 * k + 1] = static_cast<float>(p[1] * sx - oy);

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "tripose/core/error.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
 
 namespace tripose {
@@ -37,6 +38,7 @@ RigFile RigFileFromCalibration(const SelfCalibrationResult& result) {
 
 CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   options.Check();
+  if (!options.out_path.empty()) RemoveStaleTempSiblings(options.out_path);  // temp files of killed runs
   const Capture capture = ReadCapture(options.capture_dir);
   const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   SelfCalibrationOptions co = options.calib;

@@ -204,6 +204,44 @@ TEST(CalibrateRobustness, NanAndInfKeypointsAreMissingObservations) {
   std::filesystem::remove_all(cap);
 }
 
+// Issue 11: half of one camera's frames at (5000, 5000) px in a 1000 px
+// image used to give a 72 degree rotation error with a normal-looking
+// residual. Such keypoints are missing, and counted in the summary.
+TEST(CalibrateRobustness, KeypointsFarOutsideTheImageAreMissingAndCounted) {
+  SyntheticSceneOptions so;
+  so.frames = 150;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("outside", so, &scene);
+  ASSERT_EQ(scene.cameras[2].width, 1000);
+  int64_t edited = 0;
+  EditKeypoints(cap, scene.cameras[2].name, [&](JointArray* a) {
+    for (int64_t f = 0; f < a->frames; f += 2)
+      for (int j = 0; j < kNumJoints; ++j) {
+        (*a)(f, j, 0) = 5000.f;
+        (*a)(f, j, 1) = 5000.f;
+        (*a)(f, j, 2) = 0.95f;
+        ++edited;
+      }
+  });
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.out_path = JoinPath(cap, "cameras.json");
+  o.progress = false;
+  const CalibrateResult r = RunCalibrateImpl(o);
+  EXPECT_EQ(r.calib.input.outside_image, edited);
+  EXPECT_LT(MaxPairError(r.rig.cameras, scene.cameras), 0.3);
+  EXPECT_NE(r.calib.BriefReport().find(std::to_string(edited) + " keypoints more than 25% of the image size outside"),
+            std::string::npos)
+      << r.calib.BriefReport();
+  EXPECT_EQ(ReadJsonFile(o.out_path)["summary"]["input"]["outside_image"], edited);
+  // Just outside the edge (within the margin) is still a keypoint.
+  EXPECT_FALSE(FarOutsideImage(1200, -200, 1000, 1000));
+  EXPECT_TRUE(FarOutsideImage(1251, 500, 1000, 1000));
+  EXPECT_TRUE(FarOutsideImage(500, -251, 1000, 1000));
+  std::filesystem::remove_all(cap);
+}
+
 TEST(CalibrateRobustness, AllZeroConfidencesNameTheCamera) {
   SyntheticSceneOptions so;
   so.frames = 40;

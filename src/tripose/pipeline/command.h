@@ -37,6 +37,11 @@ struct CommandRegistrar {
 // with its default.
 int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>& impl);
 
+// Checks a --config file against `app`'s flags before CLI11 reads it
+// (io/config_toml.h: keys are the long flag names without "--"; an unknown
+// key, a value of the wrong type or invalid TOML is an Error naming it).
+void ValidateConfigFile(const CLI::App& app, const std::string& path);
+
 // The resolved configuration of a parsed app as TOML (for writing next to
 // outputs; `tripose X --config that.toml` replays it).
 std::string ResolvedConfig(const CLI::App& app);

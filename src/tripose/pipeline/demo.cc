@@ -8,6 +8,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/calibrate.h"
@@ -55,6 +56,7 @@ Json RunDemoImpl(const DemoOptions& in) {
   }
   o.Check();
   const auto t_all = Clock::now();
+  FolderLock lock(o.out_dir, "demo");  // one demo per output folder at a time
   MakeDirs(o.out_dir);
   Json summary;
   summary["options"] = {{"quick", o.quick},       {"threads", o.threads}, {"seed", o.seed},
@@ -101,7 +103,11 @@ Json RunDemoImpl(const DemoOptions& in) {
   }
   const std::string heldout = seqs.back().name;
   const std::string capture_dir = JoinPath(o.out_dir, "capture");
-  WriteSyntheticCapture(capture_dir, rig, seqs);
+  {
+    StagedFolder staged(capture_dir, "demo", "capture.json");
+    WriteSyntheticCapture(staged.path(), rig, seqs);
+    staged.Commit();
+  }
   int64_t frames = 0;
   SynthStats stats;
   for (const auto& s : seqs) {

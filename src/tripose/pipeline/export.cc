@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "tripose/core/error.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/core/json.h"
@@ -71,6 +72,7 @@ std::string ExportResult::BriefReport() const {
 
 ExportResult RunExportImpl(const ExportOptions& o) {
   o.Check();
+  for (const std::string& out : o.outs) RemoveStaleTempSiblings(out);  // temp files of killed exports
   ExportResult r;
   const UpAxis up = ParseUpAxis(o.up, "export: --up");
   r.fps = o.fps;

@@ -12,6 +12,8 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/output_folder.h"
+#include "tripose/core/safe_path.h"
 #include "tripose/core/utf8.h"
 #include "tripose/io/alphapose.h"
 #include "tripose/io/calibration_toml.h"
@@ -40,11 +42,6 @@ std::string ParentDir(const std::string& path) {
   return p.parent_path().string();
 }
 
-bool PlainName(const std::string& s) {
-  return !s.empty() && s != "." && s != ".." && s.find('/') == std::string::npos &&
-         s.find('\\') == std::string::npos;
-}
-
 bool StartsWithPose(const std::string& s) {
   std::string l = s;
   std::transform(l.begin(), l.end(), l.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -57,7 +54,7 @@ std::string DefaultSequenceName(const std::string& first_input) {
   std::string dir = ParentDir(fs::absolute(first_input).lexically_normal().string());
   std::string name = BaseName(dir);
   if (StartsWithPose(name)) name = BaseName(ParentDir(dir));
-  return PlainName(name) ? name : std::string("sequence");
+  return MakeSafeName(name, "sequence");
 }
 
 std::vector<std::string> DefaultCameraNames(const std::vector<std::string>& inputs, bool folders) {
@@ -98,12 +95,10 @@ void ImportOptions::Check() const {
   TRIPOSE_CHECK(std::isfinite(calib_metres_per_unit) && calib_metres_per_unit > 0,
                 "import: --calib-metres-per-unit must be positive, got " << calib_metres_per_unit);
   TRIPOSE_CHECK(std::isfinite(fps) && fps >= 0, "import: --fps must be positive (or 0 for auto), got " << fps);
-  TRIPOSE_CHECK(sequence.empty() || PlainName(sequence), "import: --sequence must be a plain file name, got '"
-                                                             << sequence << "'");
+  if (!sequence.empty()) CheckSafeName(sequence, "import --sequence", "sequence name");
   TRIPOSE_CHECK(camera_names.empty() || camera_names.size() == inputs.size(),
                 "import: --camera-names has " << camera_names.size() << " names for " << inputs.size() << " inputs");
-  for (const std::string& n : camera_names)
-    TRIPOSE_CHECK(PlainName(n), "import: camera name '" << n << "' must be a plain file name");
+  for (const std::string& n : camera_names) CheckSafeName(n, "import --camera-names", "camera name");
   TRIPOSE_CHECK(image_width >= 0 && image_height >= 0 && (image_width > 0) == (image_height > 0),
                 "import: --image-size must be WxH with both positive");
   TRIPOSE_CHECK(std::isfinite(focal_px) && focal_px >= 0, "import: --focal must be positive, got " << focal_px);
@@ -215,6 +210,10 @@ Json ImportSummary::ToJson() const {
 
 ImportSummary RunImportImpl(const ImportOptions& o) {
   o.Check();
+  // The capture is written as a whole (core/output_folder.h): a re-import
+  // killed half-way leaves the old capture, and one writer at a time.
+  StagedFolder staged(o.out, "import", "capture.json");
+  const std::string out = staged.path();
   ImportSummary summary;
   summary.capture_dir = o.out;
   const size_t n = o.inputs.size();
@@ -264,6 +263,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     } else {
       names = DefaultCameraNames(o.inputs, o.detector == "openpose");
     }
+    for (size_t i = 0; i < names.size(); ++i) names[i] = MakeSafeName(names[i], "cam" + std::to_string(i + 1));
   }
   for (size_t i = 0; i < n; ++i)
     for (size_t k = 0; k < i; ++k) {
@@ -276,7 +276,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
                                              << "): one camera given twice");
     }
   for (size_t i = 0; i < n; ++i) {
-    TRIPOSE_CHECK(PlainName(names[i]), "import: camera name '" << names[i] << "' is not a plain file name");
+    CheckSafeName(names[i], "import: camera " + std::to_string(i + 1), "camera name");
     cameras[i].name = names[i];
   }
 
@@ -395,7 +395,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   seq.name = summary.sequence;
   seq.frames = frames;
   cap.sequences.push_back(seq);
-  WriteCapture(o.out, cap, {keypoints});
+  WriteCapture(out, cap, {keypoints});
 
   if (!o.calib.empty()) {
     RigFile rig;
@@ -407,7 +407,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     rig.summary["kind"] = "reference calibration from a Pose2Sim/anipose TOML (not ground truth)";
     rig.summary["metres_per_unit"] = o.calib_metres_per_unit;
     if (calib.has_metadata) rig.summary["toml_error_px"] = calib.error_px;
-    WriteCamerasFile(JoinPath(o.out, "reference_cameras.json"), rig);
+    WriteCamerasFile(JoinPath(out, "reference_cameras.json"), rig);
     summary.wrote_reference_cameras = true;
   }
 
@@ -416,7 +416,9 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   record["detector"] = o.detector;
   record["inputs"] = o.inputs;
   record["calib"] = o.calib;
-  WriteJsonFile(JoinPath(o.out, "import.json"), record);
+  WriteJsonFile(JoinPath(out, "import.json"), record);
+  if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(out, "import_config.toml"), o.config_toml);
+  staged.Commit();
   return summary;
 }
 

@@ -32,6 +32,7 @@ struct ImportOptions {
   std::string detector;                   // openpose | alphapose | coco
   std::vector<std::string> inputs;        // one per camera: a folder (openpose) or a results file
   std::string out;                        // capture directory
+  std::string config_toml;                // written as out/import_config.toml with the capture (empty: none)
   std::string calib;                      // Pose2Sim/anipose calibration TOML; empty: none
   double calib_metres_per_unit = 1.0;     // metres per TOML translation unit (anipose in mm: 0.001)
   std::string format = "auto";            // openpose: auto|body25|body25b; alphapose: auto|coco17|halpe26; coco: auto|coco17

@@ -55,8 +55,8 @@ int RunImport(int argc, char** argv) {
   return RunCommand(app, argc, argv, [&] {
     ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);
     o.camera_names = SplitComma(camera_names);
+    o.config_toml = ResolvedConfig(app);
     const ImportSummary s = RunImportImpl(o);
-    WriteFileAtomic(JoinPath(o.out, "import_config.toml"), ResolvedConfig(app));
     std::cout << s.BriefReport();
   });
 }

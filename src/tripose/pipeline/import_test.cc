@@ -302,7 +302,12 @@ TEST(Import, BadOptionsAndInputsGiveOneLineErrors) {
   expect(o, "absent_json");
   o = base;
   o.camera_names = {"a/b"};
-  expect(o, "plain file name");
+  expect(o, "import --camera-names: camera name 'a/b' is not a safe name (contains '/')");
+  o.camera_names = {".."};
+  expect(o, "is not a safe name");
+  o = base;
+  o.sequence = "../x";
+  expect(o, "import --sequence: sequence name '../x' is not a safe name");
   o = base;
   o.detector = "coco";
   o.inputs = {kFixtures + "/alphapose_halpe26.json"};

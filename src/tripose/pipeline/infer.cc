@@ -15,6 +15,8 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/output_folder.h"
+#include "tripose/core/safe_path.h"
 #include "tripose/core/progress.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/capture.h"
@@ -65,11 +67,11 @@ std::string DetectInputFormat(const std::string& input) {
 
 // Imports one camera's detector output into PRED_DIR/capture (kept), and
 // points the options at it.
-void ImportDetectorInput(const std::string& format, InferOptions* o) {
+void ImportDetectorInput(const std::string& format, const std::string& write_dir, InferOptions* o) {
   ImportOptions im;
   im.detector = format;
   im.inputs = {o->input};
-  im.out = JoinPath(o->out_dir, "capture");
+  im.out = JoinPath(write_dir, "capture");
   im.sequence = o->sequence;
   if (!o->camera.empty()) im.camera_names = {o->camera};
   if (!o->calib.empty()) {
@@ -87,7 +89,9 @@ void ImportDetectorInput(const std::string& format, InferOptions* o) {
     im.image_width = cam->width;
     im.image_height = cam->height;
     im.focal_px = cam->MeanFocal();
-    if (o->camera.empty()) im.camera_names = {cam->name};
+    // The capture's camera gets the TOML camera's name made safe ("cam 2" -> "cam_2").
+    o->camera = MakeSafeName(cam->name, "cam1");
+    im.camera_names = {o->camera};
   } else {
     TRIPOSE_CHECK(o->image_width > 0,
                   "infer: --input " << o->input << " is " << format
@@ -130,6 +134,11 @@ std::string InferResult::BriefReport() const {
 InferResult RunInferImpl(const InferOptions& options) {
   options.Check();
   InferOptions o = options;
+  // PRED_DIR is written as a whole (core/output_folder.h), by one process at
+  // a time; the reports name the final folder.
+  StagedFolder staged(o.out_dir, "infer", "prediction.json");
+  const std::string out_dir = staged.path();
+  std::string capture_reported = o.capture;
   std::string input_format;
   if (!o.input.empty()) {
     input_format = o.input_format == "auto" ? DetectInputFormat(o.input) : o.input_format;
@@ -137,11 +146,12 @@ InferResult RunInferImpl(const InferOptions& options) {
       TRIPOSE_CHECK(o.image_width == 0 && o.calib.empty() && o.sequence.empty(),
                     "infer: --image-size, --calib and --sequence are for detector input; a capture has its own");
       o.capture = o.input;
+      capture_reported = o.capture;
     } else {
       TRIPOSE_CHECK(o.seqs.empty(), "infer: --seqs is for a capture; detector input is one sequence (--sequence "
                                     "names it)");
-      MakeDirs(o.out_dir);
-      ImportDetectorInput(input_format, &o);
+      ImportDetectorInput(input_format, out_dir, &o);
+      capture_reported = JoinPath(o.out_dir, "capture");
     }
   }
   torch::Device device(torch::kCPU);
@@ -187,9 +197,8 @@ InferResult RunInferImpl(const InferOptions& options) {
   int64_t total = 0;
   for (int s : seqs) total += cap.sequences[s].frames;
 
-  MakeDirs(o.out_dir);
   InferResult r;
-  r.capture = o.capture;
+  r.capture = capture_reported;
   r.camera = o.camera;
   ProgressOptions po;
   po.style = o.progress ? ProgressOptions::Style::kAuto : ProgressOptions::Style::kSilent;
@@ -226,7 +235,7 @@ InferResult RunInferImpl(const InferOptions& options) {
       }
     }
     sr.path = JoinPath(o.out_dir, seq.name + ".npy");
-    WriteJointArray(sr.path, out);
+    WriteJointArray(OutputPath(out_dir, {seq.name + ".npy"}), out);
     r.frames += F;
     r.sequences.push_back(sr);
   }
@@ -242,12 +251,14 @@ InferResult RunInferImpl(const InferOptions& options) {
   meta["checkpoint_epoch"] = lifter.checkpoint.epoch;
   meta["lifter"] = lifter.options.ToJson()["model"];
   meta["train_mode"] = lifter.options.mode;
-  meta["capture"] = o.capture;
+  meta["capture"] = capture_reported;
   if (!o.input.empty()) {
     meta["input"] = o.input;
     meta["input_format"] = input_format;
   }
-  WriteJsonFile(JoinPath(o.out_dir, "prediction.json"), meta);
+  if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(out_dir, "infer_config.toml"), o.config_toml);
+  WriteJsonFile(JoinPath(out_dir, "prediction.json"), meta);
+  staged.Commit();
   return r;
 }
 

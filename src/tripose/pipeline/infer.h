@@ -49,6 +49,7 @@ struct InferOptions {
                                       // empty when the capture has one camera, or for detector input
   std::vector<std::string> seqs;      // sequences; empty: every sequence with keypoints of `camera`
   std::string out_dir;                // PRED_DIR
+  std::string config_toml;            // written as out_dir/infer_config.toml with the predictions (empty: none)
   int64_t batch = 1024;               // windows per forward pass
   int threads = 0;                    // CPU threads (0: LibTorch's default)
   std::string device = "cpu";         // cpu | cuda

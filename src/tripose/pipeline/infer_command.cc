@@ -51,8 +51,8 @@ int RunInferCommand(int argc, char** argv) {
     o.seqs = SplitComma(seqs);
     ParseImageSizeFlag(image_size, "infer", &o.image_width, &o.image_height);
     o.progress = !quiet;
+    o.config_toml = ResolvedConfig(app);
     const InferResult r = RunInferImpl(o);
-    WriteFileAtomic(JoinPath(o.out_dir, "infer_config.toml"), ResolvedConfig(app));
     if (!quiet) std::cerr << "infer: " << r.BriefReport() << "\n";
   });
 }

@@ -19,6 +19,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "tripose/core/error.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/core/skeleton.h"
@@ -288,6 +289,12 @@ std::string RenderResult::BriefReport() const {
 
 RenderResult RunRenderImpl(const RenderOptions& o) {
   o.Check();
+  // One render per video at a time; partial videos of killed renders go.
+  std::unique_ptr<FolderLock> lock;
+  if (!o.out.empty()) {
+    lock = std::make_unique<FolderLock>(o.out, "render");
+    RemoveStaleTempSiblings(o.out);
+  }
   RenderResult r;
   const UpAxis up = ParseUpAxis(o.up, "render: --up");
   const UpAxis gt_up = o.gt_up.empty() ? up : ParseUpAxis(o.gt_up, "render: --gt-up");

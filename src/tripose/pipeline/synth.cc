@@ -7,6 +7,8 @@
 #include <sstream>
 
 #include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/synth/procedural_motion.h"
 
 namespace tripose {
@@ -59,6 +61,7 @@ std::string SynthSummary::BriefReport() const {
 
 SynthSummary RunSynthImpl(const SynthOptions& o) {
   o.Check();
+  StagedFolder staged(o.out, "synth", "capture.json");  // written as a whole, one writer at a time
   SynthSummary summary;
   summary.out = o.out;
   summary.rig = MakeRig(o.rig, o.ring);
@@ -84,6 +87,7 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
   for (MotionClip& c : clips) {
     std::string name;
     for (char ch : c.name) name += (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-') ? ch : '_';
+    name = name.substr(0, 100);
     if (name.empty() || name == "." || name == "..") name = "motion";
     const int k = ++seen[name];
     c.name = k == 1 ? name : name + "_" + std::to_string(k);
@@ -93,7 +97,9 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
     summary.sequences.push_back(SynthesizeSequence(clips[i], summary.rig, o.synth, static_cast<int>(i)));
     summary.stats.Add(summary.sequences.back().stats);
   }
-  WriteSyntheticCapture(o.out, summary.rig, summary.sequences);
+  WriteSyntheticCapture(staged.path(), summary.rig, summary.sequences);
+  if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(staged.path(), "synth_config.toml"), o.config_toml);
+  staged.Commit();
   return summary;
 }
 

@@ -26,6 +26,7 @@ struct SynthOptions {
   RingRigOptions ring;               // --ring-radius, --ring-height, --focal, --image-size for ring:N
   SynthesizeOptions synth;           // --fps, --noise-px, --outliers, --dropouts, --max-frames, --seed
   std::string out;                   // capture directory to write
+  std::string config_toml;           // written as out/synth_config.toml with the capture (empty: none)
   void Check() const;
 };
 

@@ -81,8 +81,8 @@ int RunSynth(int argc, char** argv) {
     o.builtin = SplitComma(builtin);
     o.synth.center_in_rig = !no_center;
     ParseSize(image_size, &o.ring.width, &o.ring.height);
+    o.config_toml = ResolvedConfig(app);
     const SynthSummary s = RunSynthImpl(o);
-    WriteFileAtomic(JoinPath(o.out, "synth_config.toml"), ResolvedConfig(app));
     std::cout << s.BriefReport();
   });
 }

@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <iostream>
+#include <memory>
 #include <set>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/io/motion.h"
 #include "tripose/pipeline/triangulate.h"
 
@@ -52,6 +54,18 @@ struct NullStream : std::ostream {
 
 TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   o.Check();
+  // MODEL_DIR is written in place (checkpoints are what --resume continues
+  // from; each is written atomically) by one process at a time: rank 0 holds
+  // the folder's lock for the whole run, and temp files of killed runs are
+  // removed first.
+  std::unique_ptr<FolderLock> lock;
+  if (o.dist.rank == 0) {
+    lock = std::make_unique<FolderLock>(o.train.out_dir, "train");
+    MakeDirs(o.train.out_dir);
+    const int64_t stale = RemoveStaleTempFiles(o.train.out_dir);
+    if (stale > 0) std::cerr << "train: removed " << stale << " temp file(s) of an interrupted run in " << o.train.out_dir << "\n";
+    if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(o.train.out_dir, "train_config.toml"), o.config_toml);
+  }
   if (o.handle_signals) {
     ClearTrainingStop();
     InstallTrainingStopSignalHandlers();

@@ -54,6 +54,7 @@ struct TrainCommandOptions {
   int min_view_joints = 8;                  // 2D joints for a view to enter L_R
   TrainOptions train;                       // mode, model, epochs, batch, lr, seed, threads, out_dir, ...
   bool handle_signals = true;               // install SIGINT/SIGTERM -> checkpoint and stop
+  std::string config_toml;                  // written as MODEL_DIR/train_config.toml at the start (empty: none)
   DistributedEnv dist;                      // this process's rank in a data-parallel group (default: alone)
   CommunicatorOptions comm;                 // backend, timeout and gradient bucket size when dist.parallel()
   TrainHooks hooks;                         // callbacks for callers in this process (the demo's time budget)

@@ -137,9 +137,9 @@ int RunTrainCommand(int argc, char** argv) {
     TRIPOSE_CHECK(it != styles.end(), "train: --progress must be auto, terminal, lines or silent, got '" << progress
                                                                                                        << "'");
     t.progress.style = it->second;
+    o.config_toml = ResolvedConfig(app);
     const TrainResult r = RunTrainImpl(o);
     interrupted = r.interrupted;
-    if (o.dist.rank == 0) WriteFileAtomic(JoinPath(t.out_dir, "train_config.toml"), ResolvedConfig(app));
     if (interrupted && o.dist.rank == 0)
       std::cerr << "train: interrupted; checkpoint written to " << r.last_checkpoint << "; continue with --resume\n";
   });

@@ -21,6 +21,7 @@
 #include "tripose/core/npy.h"
 #include "tripose/learn/tiny_capture_testing.h"
 #include "tripose/io/calibration_toml.h"
+#include "tripose/core/output_folder.h"
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/import.h"
 #include "tripose/pipeline/infer.h"
@@ -223,7 +224,8 @@ TEST_F(TrainCommandTest, InferTakesDetectorOutputDirectly) {
     const InferResult rk = RunInferImpl(ik);
     const Capture c = ReadCapture(rk.capture);
     ASSERT_EQ(c.cameras.size(), 1u);
-    EXPECT_EQ(c.cameras[0].name, calib.cameras[1].name);
+    EXPECT_EQ(calib.cameras[1].name, "cam 2");
+    EXPECT_EQ(c.cameras[0].name, "cam_2");  // made a safe file name
     EXPECT_EQ(c.cameras[0].width, calib.cameras[1].width);
     EXPECT_EQ(c.cameras[0].height, calib.cameras[1].height);
   }
@@ -420,6 +422,37 @@ TEST_F(TrainCommandTest, SigintSavesACheckpointAndExitsCleanly) {
   const int64_t steps_per_epoch = (n + 15) / 16 - (n % 16 == 1 ? 1 : 0);
   EXPECT_EQ(r.global_step, (info.epoch + 1) * steps_per_epoch);
   EXPECT_EQ(static_cast<int64_t>(r.step_losses.size()), r.global_step - info.global_step);
+}
+
+// Issue 11: one writer per MODEL_DIR (two runs used to both exit 0 and mix
+// one run's options.json with the other's weights), and the temp files of
+// killed runs are removed when the next run starts.
+TEST_F(TrainCommandTest, OneWriterPerModelFolderAndStaleTempFilesAreRemoved) {
+  TrainCommandOptions o = Tiny("model_lock");
+  o.train.epochs = 1;
+  o.val_seqs.clear();
+  RunTrainImpl(o);
+  const std::string out = o.train.out_dir;
+  o.train.resume = true;
+  o.train.epochs = 2;
+  {
+    FolderLock other(out, "train");
+    std::string error;
+    try {
+      RunTrainImpl(o);
+    } catch (const Error& e) {
+      error = e.what();
+    }
+    EXPECT_NE(error.find("model_lock: another process is writing this folder (tripose train, pid"), std::string::npos)
+        << error;
+  }
+  WriteFileAtomic(JoinPath(out, "last.pt.tmp.999999905"), std::string(1000, 'x'));
+  WriteFileAtomic(JoinPath(out, "triangulation/cameras.json.tmp.999999906"), "x");
+  const TrainResult r = RunTrainImpl(o);
+  EXPECT_TRUE(r.resumed);
+  EXPECT_EQ(r.epochs_completed, 2);
+  EXPECT_FALSE(PathExists(JoinPath(out, "last.pt.tmp.999999905")));
+  EXPECT_FALSE(PathExists(JoinPath(out, "triangulation/cameras.json.tmp.999999906")));
 }
 
 }  // namespace

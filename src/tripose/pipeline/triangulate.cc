@@ -6,10 +6,13 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <memory>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
+#include "tripose/core/output_folder.h"
+#include "tripose/core/safe_path.h"
 #include "tripose/core/progress.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
@@ -140,6 +143,21 @@ JointArray PerJoint(const std::vector<float>& v, int64_t frames) {
 TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   options.Check();
   const auto t0 = std::chrono::steady_clock::now();
+  // The output folder: one writer at a time, and written as a whole (a
+  // staging folder swapped into place at the end), so that a killed re-run
+  // leaves the old complete triangulation. Shards write one folder together:
+  // they share its lock (a plain run is kept out) and write in place; the
+  // merged triangulation.json comes last.
+  std::unique_ptr<StagedFolder> staged;
+  std::unique_ptr<FolderLock> shard_lock;
+  std::string out_dir;
+  if (!options.out_dir.empty() && options.shard_count > 1) {
+    shard_lock = std::make_unique<FolderLock>(options.out_dir, "triangulate --shard", FolderLock::Mode::kShared);
+    out_dir = options.out_dir;
+  } else if (!options.out_dir.empty()) {
+    staged = std::make_unique<StagedFolder>(options.out_dir, "triangulate", "triangulation.json");
+    out_dir = staged->path();
+  }
   const Capture capture = ReadCapture(options.capture_dir);
   const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   TriangulateResult result;
@@ -169,10 +187,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     calibration_summary = cal.Summary();
     cameras_source = "self-calibrated (" + std::string(CalibrationMethodName(co.method)) + ")";
     if (options.progress) std::cerr << "[triangulate] " << cal.BriefReport() << "\n";
-    if (!options.out_dir.empty()) {
+    if (!out_dir.empty()) {
       RigFile rig = RigFileFromCalibration(cal);
       rig.summary["capture"] = options.capture_dir;
-      WriteCamerasFile(JoinPath(options.out_dir, "cameras.json"), rig);
+      WriteCamerasFile(JoinPath(out_dir, "cameras.json"), rig);
     }
   }
 
@@ -218,8 +236,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
 
     Json sj = ts.stats.ToJson();
     sj["name"] = ts.name;
-    if (!options.out_dir.empty()) {
-      const std::string dir = JoinPath(options.out_dir, ts.name);
+    if (!out_dir.empty()) {
+      const std::string dir = OutputPath(out_dir, {ts.name});
       MakeDirs(dir);
       WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world);
       WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
@@ -234,7 +252,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
           if (options.per_frame && c > 0) break;
           const Camera& cam = result.cameras[c];
           const std::string name = cam.name + ".pose3d_cam.npy";
-          WriteJointArray(JoinPath(dir, name),
+          WriteJointArray(OutputPath(dir, {name}),
                           options.per_frame ? ts.pose3d_world : ToCamera(ts.pose3d_world, cam));
           cams[cam.name] = ts.name + "/" + name;
         }
@@ -268,7 +286,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   rep["input"] = {{"observations", input.observations},
                   {"present", input.present},
                   {"non_finite", input.non_finite},
-                  {"clamped_confidence", input.clamped_confidence}};
+                  {"clamped_confidence", input.clamped_confidence},
+                  {"outside_image", input.outside_image}};
   rep["sequences"] = seq_reports;
   rep["overall"] = {{"frames", frames_all},
                     {"frames_complete", frames_complete},
@@ -285,14 +304,20 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                     {"count", options.shard_count},
                     {"sequences", names},
                     {"sequence_order", order}};
-    MakeDirs(options.out_dir);
-    WriteJsonFile(JoinPath(options.out_dir, ShardReportName(options.shard_index, options.shard_count)), rep);
+    MakeDirs(out_dir);
+    WriteJsonFile(JoinPath(out_dir, ShardReportName(options.shard_index, options.shard_count)), rep);
     // The last shard to finish finds every report and merges (two shards
     // finishing together both write the same file, atomically).
-    rep["merged"] = MergeTriangulationShards(options.out_dir, options.shard_count);
-  } else if (!options.out_dir.empty()) {
-    MakeDirs(options.out_dir);
-    WriteJsonFile(JoinPath(options.out_dir, "triangulation.json"), rep);
+    rep["merged"] = MergeTriangulationShards(out_dir, options.shard_count);
+    if (!options.config_toml.empty())
+      WriteFileAtomic(JoinPath(out_dir, "triangulate_config.toml"), options.config_toml);
+  } else if (staged) {
+    if (staged->stale_removed() > 0)
+      rep["stale_removed"] = staged->stale_removed();
+    if (!options.config_toml.empty())
+      WriteFileAtomic(JoinPath(out_dir, "triangulate_config.toml"), options.config_toml);
+    WriteJsonFile(JoinPath(out_dir, "triangulation.json"), rep);
+    staged->Commit();
   }
   if (options.progress) {
     for (const TriangulatedSequence& ts : result.sequences)

@@ -52,6 +52,7 @@ struct TriangulateOptions {
   std::string capture_dir;        // capture directory (capture.json)
   std::string cameras_path;       // CAMERAS.json; empty: self-calibrate first
   std::string out_dir;            // TRIANG_DIR; empty: do not write files (results in memory only)
+  std::string config_toml;        // written as out_dir/triangulate_config.toml with the result (empty: none)
   SelfCalibrationOptions calib;   // method, calibration settings and threads (calib.method also picks
                                   // the per-frame triangulation)
   RigTriangulationOptions triangulation;  // DLT / refinement / view RANSAC settings

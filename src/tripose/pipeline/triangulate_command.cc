@@ -64,8 +64,8 @@ int RunTriangulate(int argc, char** argv) {
     } else if (!shard.empty()) {
       ParseShard(shard, &o.shard_index, &o.shard_count, "triangulate --shard");
     }
+    o.config_toml = ResolvedConfig(app);
     RunTriangulateImpl(o);
-    if (!o.out_dir.empty()) WriteFileAtomic(JoinPath(o.out_dir, "triangulate_config.toml"), ResolvedConfig(app));
   });
 }
 

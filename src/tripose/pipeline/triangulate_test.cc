@@ -1,6 +1,9 @@
 #include "tripose/pipeline/triangulate.h"
 
+#include <sys/wait.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <limits>
@@ -331,6 +334,106 @@ TEST(TriangulateRobustness, OneFrameSequence) {
     EXPECT_NE(std::string(e.what()).find("has too few keypoints to calibrate: 17 keypoints"), std::string::npos)
         << e.what();
   }
+  std::filesystem::remove_all(cap);
+}
+
+// Issue 11: a re-run that stops half-way (here: the file-size limit stops it
+// while it writes the second sequence) leaves the old complete result; it
+// used to leave the new first sequence under the old triangulation.json,
+// which eval scored with exit 0.
+TEST(TriangulateIntegrity, AStoppedReRunLeavesTheOldCompleteResult) {
+  const std::string tripose = std::string(TRIPOSE_BINARY_DIR) + "/tripose";
+  if (!PathExists(tripose)) GTEST_SKIP() << "tripose binary not built";
+  SyntheticSceneOptions so;
+  so.frames = 2000;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  const std::string cap = testing::FreshTempDir("tri", "stopped");
+  Capture c;
+  c.fps = so.fps;
+  std::vector<JointArray> short_kp, long_kp = scene.sequence.kp2d_px;
+  for (const Camera& k : scene.cameras) {
+    Camera i = k;
+    i.cam_from_world_R.setIdentity();
+    i.cam_from_world_t.setZero();
+    c.cameras.push_back(i);
+  }
+  for (const JointArray& a : long_kp) {
+    JointArray b(10, kNumJoints, 3);
+    std::copy(a.data.begin(), a.data.begin() + b.data.size(), b.data.begin());
+    short_kp.push_back(b);
+  }
+  c.sequences = {CaptureSequence{"a_short", 10, {}}, CaptureSequence{"b_long", 2000, {}}};
+  tripose::WriteCapture(cap, c, {short_kp, long_kp});
+  RigFile rig;
+  rig.cameras = scene.cameras;
+  WriteCamerasFile(JoinPath(cap, "truth.json"), rig);
+  for (Camera& k : rig.cameras) k.cam_from_world_t *= 2;  // another rig: every output differs
+  WriteCamerasFile(JoinPath(cap, "other.json"), rig);
+  const std::string out = JoinPath(cap, "tri");
+  const std::string base = tripose + " triangulate " + cap + " --out " + out + " --quiet --cameras ";
+  ASSERT_EQ(std::system((base + JoinPath(cap, "truth.json")).c_str()), 0);
+  const std::string old_report = ReadFile(JoinPath(out, "triangulation.json"));
+  const std::string old_a = ReadFile(JoinPath(out, "a_short/pose3d_world.npy"));
+  const std::string old_b = ReadFile(JoinPath(out, "b_long/pose3d_world.npy"));
+  // 64 KiB: a_short's files (2 KB) fit, b_long's pose3d_world.npy (408 KB) does not.
+  const std::string log = JoinPath(cap, "stopped.log");
+  const int rc = std::system(("bash -c 'ulimit -f 64; exec " + base + JoinPath(cap, "other.json") + "' 2>" + log).c_str());
+  ASSERT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 1);  // a clean error, not SIGXFSZ
+  const std::string msg = ReadFile(log);
+  EXPECT_NE(msg.find("pose3d_world.npy: write failed (File too large; the file-size limit (ulimit -f)"),
+            std::string::npos)
+      << msg;
+  EXPECT_EQ(ReadFile(JoinPath(out, "triangulation.json")), old_report);
+  EXPECT_EQ(ReadFile(JoinPath(out, "a_short/pose3d_world.npy")), old_a);
+  EXPECT_EQ(ReadFile(JoinPath(out, "b_long/pose3d_world.npy")), old_b);
+  // Nothing of the stopped run is left beside or inside it.
+  for (const auto& e : std::filesystem::recursive_directory_iterator(cap)) {
+    const std::string n = e.path().filename().string();
+    EXPECT_EQ(n.find("staging"), std::string::npos) << e.path();
+    EXPECT_EQ(n.find(".tmp."), std::string::npos) << e.path();
+  }
+  // The leftovers of a killed run go at the next start; a complete re-run
+  // replaces every file.
+  std::filesystem::create_directories(JoinPath(cap, ".tri.staging.999999907/b_long"));
+  WriteFileAtomic(JoinPath(out, "b_long/quality.npy.tmp.999999908"), "x");
+  TriangulateOptions o;
+  o.capture_dir = cap;
+  o.cameras_path = JoinPath(cap, "other.json");
+  o.out_dir = out;
+  o.progress = false;
+  const TriangulateResult r = RunTriangulateImpl(o);
+  EXPECT_EQ(r.report["stale_removed"], 2);
+  EXPECT_FALSE(PathExists(JoinPath(cap, ".tri.staging.999999907")));
+  EXPECT_FALSE(PathExists(JoinPath(out, "b_long/quality.npy.tmp.999999908")));
+  EXPECT_NE(ReadFile(JoinPath(out, "a_short/pose3d_world.npy")), old_a);
+  std::filesystem::remove_all(cap);
+}
+
+// Issue 11: a camera name from capture.json never leaves --out.
+TEST(TriangulateIntegrity, HostileCameraNamesWriteNothing) {
+  SyntheticSceneOptions so;
+  so.frames = 20;
+  SyntheticScene scene;
+  const std::string cap = WriteCapture("hostile_names", so, &scene);
+  Json j = ReadJsonFile(JoinPath(cap, "capture.json"));
+  j["cameras"][1]["name"] = "../../../escaped";
+  j["sequences"][0]["keypoints"]["../../../escaped"] = j["sequences"][0]["keypoints"]["cam1"];
+  j["sequences"][0]["keypoints"].erase("cam1");
+  WriteJsonFile(JoinPath(cap, "capture.json"), j);
+  TriangulateOptions o;
+  o.capture_dir = cap;
+  o.out_dir = JoinPath(cap, "a/b/tri");
+  o.progress = false;
+  std::string error;
+  try {
+    RunTriangulateImpl(o);
+  } catch (const Error& e) {
+    error = e.what();
+  }
+  EXPECT_NE(error.find("camera name '../../../escaped' is not a safe name"), std::string::npos) << error;
+  EXPECT_FALSE(PathExists(JoinPath(cap, "a/b/tri")));
+  EXPECT_FALSE(PathExists(JoinPath(cap, "escaped.pose3d_cam.npy")));
   std::filesystem::remove_all(cap);
 }
 

@@ -38,7 +38,8 @@ std::array<int, kNumJoints> Partners() {
 }  // namespace
 
 void SynthesizeOptions::Check() const {
-  TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "synth: fps must be >= 0 (0 keeps the motion's rate), got " << fps);
+  TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps) && fps <= kMaxFps,
+                "synth: fps must be in [0, " << kMaxFps << "] Hz (0 keeps the motion's rate), got " << fps);
   TRIPOSE_CHECK(max_frames >= 0, "synth: max_frames must be >= 0, got " << max_frames);
   TRIPOSE_CHECK(noise_px >= 0 && std::isfinite(noise_px), "synth: noise must be >= 0 px, got " << noise_px);
   TRIPOSE_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1, "synth: outlier fraction must be in [0,1], got "
@@ -86,8 +87,12 @@ JointArray ResampleJoints(const JointArray& in, double fps_in, double fps_out) {
                                                                                      << ")");
   TRIPOSE_CHECK(in.frames >= 1, "resample: no frames");
   if (fps_in == fps_out) return in;
-  const int64_t out_frames =
-      static_cast<int64_t>(std::floor(static_cast<double>(in.frames - 1) * fps_out / fps_in + 1e-9)) + 1;
+  const double out_frames_d = std::floor(static_cast<double>(in.frames - 1) * fps_out / fps_in + 1e-9) + 1;
+  TRIPOSE_CHECK(std::isfinite(out_frames_d) && out_frames_d <= static_cast<double>(kMaxCaptureFrames),
+                "resample: " << in.frames << " frames at " << fps_in << " fps resampled to " << fps_out << " fps give "
+                             << out_frames_d << " frames, more than the " << kMaxCaptureFrames
+                             << " a sequence may have");
+  const int64_t out_frames = static_cast<int64_t>(out_frames_d);
   JointArray out(out_frames, in.joints, in.channels);
   for (int64_t k = 0; k < out_frames; ++k) {
     const double src = static_cast<double>(k) * fps_in / fps_out;
