@@ -1,6 +1,7 @@
 #include "tripose/pipeline/demo.h"
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <iomanip>
 #include <iostream>
@@ -194,6 +195,13 @@ Json RunDemoImpl(const DemoOptions& in) {
     tr.train.seed = o.seed;
     tr.train.threads = o.threads;
     tr.train.out_dir = JoinPath(o.out_dir, "model");
+    // A re-run of the demo trains afresh: the previous demo's model folder
+    // (inside the demo's own locked output folder) is replaced.
+    {
+      std::error_code ec;
+      std::filesystem::remove_all(tr.train.out_dir, ec);
+      TRIPOSE_CHECK(!ec, tr.train.out_dir << ": cannot remove the previous demo's model (" << ec.message() << ")");
+    }
     // The time budget, checked after every step: once it is spent the
     // trainer is asked to stop (it writes a checkpoint and returns with
     // interrupted = true). At least one step is always taken.

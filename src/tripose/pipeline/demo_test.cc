@@ -38,6 +38,15 @@ TEST(Demo, QuickRunPrintsAndWritesEveryStep) {
 #else
   EXPECT_FALSE(s.contains("lifter"));
 #endif
+  // A second run into the same folder works (the training step used to
+  // refuse the previous demo's model) and gives the same calibration.
+  const Json again = RunDemoImpl(o);
+  EXPECT_NEAR(again["calibrate"]["rotation_error_median_deg"].get<double>(),
+              s["calibrate"]["rotation_error_median_deg"].get<double>(), 1e-7);  // 2 threads: equal to ~1e-11
+  for (const auto& e : std::filesystem::recursive_directory_iterator(o.out_dir)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+    EXPECT_EQ(e.path().filename().string().find(".staging."), std::string::npos) << e.path();
+  }
   std::filesystem::remove_all(o.out_dir);
 }
 
