@@ -9,7 +9,7 @@ PKGS=(
   libcli11-dev nlohmann-json3-dev libtoml11-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread libgloo-dev
-  python3 python3-numpy python3-torch python3-opencv
+  python3 python3-dev python3-numpy python3-torch python3-opencv pybind11-dev python3-pybind11
   clang libclang-rt-14-dev
   chromium
 )

@@ -19,7 +19,7 @@ TEST(PolynomialRealRoots, KnownRoots) {
     std::vector<double> r(p.size() + q.size() - 1, 0.0);
     for (size_t i = 0; i < p.size(); ++i)
       for (size_t j = 0; j < q.size(); ++j) r[i + j] += p[i] * q[j];
-    p = r;
+    p.swap(r);
   };
   mul({-1, 1});
   mul({2, 1});
@@ -63,7 +63,9 @@ TEST(FastOptimalTriangulator, MatchesGeometryAndOpenCv) {
     ASSERT_TRUE(fast.Triangulate(xa, xb, &P1));
     ASSERT_TRUE(ref.Triangulate(xa, xb, &P2));
     EXPECT_LT((P1 - P2).norm(), 1e-8 * (1 + P2.norm())) << i;
-    if (noise == 0) EXPECT_LT((P1 - X).norm(), 1e-9);
+    if (noise == 0) {
+      EXPECT_LT((P1 - X).norm(), 1e-9);
+    }
     // Epipolar constraint holds after the correction.
     EXPECT_NEAR(Eigen::Vector3d(cb.x(), cb.y(), 1).dot(E * Eigen::Vector3d(ca.x(), ca.y(), 1)), 0.0, 1e-12);
     std::vector<cv::Point2d> pa = {{xa.x(), xa.y()}}, pb = {{xb.x(), xb.y()}}, oa, ob;

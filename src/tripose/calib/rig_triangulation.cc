@@ -153,4 +153,10 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   return out;
 }
 
+RigTriangulation TriangulateSequence(const std::vector<Camera>& rig, const MultiViewSequence& sequence,
+                                     const RigTriangulationOptions& options, InputStats* input) {
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(rig, {sequence}, input);
+  return TriangulateWithRig(rig, norm.front(), options);
+}
+
 }  // namespace tripose

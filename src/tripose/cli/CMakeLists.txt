@@ -1,4 +1,5 @@
 add_executable(tripose main.cc)
+target_include_directories(tripose PRIVATE ${CMAKE_SOURCE_DIR}/src)
 # Commands register themselves from static initialisers in the pipeline
 # library, so the whole archive is linked in.
 # OpenBLAS first: Ceres/SuiteSparse pull in ATLAS's libf77blas (Debian's
@@ -15,7 +16,7 @@ set_target_properties(tripose PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY
 
 # `tripose --help` and `tripose <command> --help` work for every command: each
 # must print its usage and every flag's description (CLI11's "Options:").
-if(BUILD_TESTING OR NOT DEFINED BUILD_TESTING)
+if(BUILD_TESTING)
   add_test(NAME cli/help COMMAND tripose --help)
   set_tests_properties(cli/help PROPERTIES PASS_REGULAR_EXPRESSION "Commands:.*triangulate")
   set(tripose_commands import synth calibrate triangulate eval export render demo)

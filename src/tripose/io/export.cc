@@ -113,7 +113,7 @@ Vec3 TPoseDirection(int child) {
 }
 
 // R = Rz(z) Rx(x) Ry(y), angles in radians.
-Mat3 EulerZXYToMatrix(const Vec3& zxy) {
+[[maybe_unused]] Mat3 EulerZXYToMatrix(const Vec3& zxy) {  // the convention MatrixToEulerZXY inverts
   return (Eigen::AngleAxisd(zxy[0], Vec3::UnitZ()) * Eigen::AngleAxisd(zxy[1], Vec3::UnitX()) *
           Eigen::AngleAxisd(zxy[2], Vec3::UnitY()))
       .toRotationMatrix();

@@ -1090,4 +1090,42 @@ TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const 
   return t.Run();
 }
 
+LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp, int width, int height,
+                        const LiftOptions& options) {
+  TRIPOSE_CHECK(lifter.model, "LiftSequence: no model loaded");
+  TRIPOSE_CHECK(options.batch >= 1, "LiftSequence: batch must be >= 1, got " << options.batch);
+  TRIPOSE_CHECK(kp.joints == kNumJoints && kp.channels == 3 && kp.frames >= 1,
+                "LiftSequence: keypoints must be (F,17,3) with F >= 1, got (" << kp.frames << "," << kp.joints << ","
+                                                                              << kp.channels << ")");
+  const torch::Device device = options.device == "cpu" ? torch::Device(torch::kCPU) : torch::Device(options.device);
+  constexpr int J = kNumJoints;
+  const int64_t T = lifter.model->window();
+  const int64_t F = kp.frames;
+  std::vector<float> xy, mask;
+  NormalizeKeypoints(kp, width, height, &xy, &mask);
+  LiftResult r;
+  r.pose3d_cam = JointArray(F, J, 3, std::numeric_limits<float>::quiet_NaN());
+  torch::NoGradGuard no_grad;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t b = 0; b < F; b += options.batch) {
+    const int64_t e = std::min(F, b + options.batch);
+    torch::Tensor x = MakeWindows(xy, F, b, e, T).to(device);
+    torch::Tensor p = lifter.model->forward(x);
+    p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative
+    std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - b) * J * 3, r.pose3d_cam.data.begin() + b * J * 3);
+    if (options.on_frames) options.on_frames(e);
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (int64_t f = 0; f < F; ++f) {
+    bool any = false;
+    for (int j = 0; j < J; ++j) any = any || mask[f * J + j] > 0;
+    if (!any) {
+      ++r.frames_without_2d;
+      std::fill(r.pose3d_cam.data.begin() + f * J * 3, r.pose3d_cam.data.begin() + (f + 1) * J * 3,
+                std::numeric_limits<float>::quiet_NaN());
+    }
+  }
+  return r;
+}
+
 }  // namespace tripose

@@ -165,7 +165,6 @@ InferResult RunInferImpl(const InferOptions& options) {
   LoadedLifter lifter = LoadLifter(o.model_dir, o.checkpoint);
   lifter.model->to(device);
   lifter.model->eval();
-  const int64_t T = lifter.model->window();
 
   const Capture cap = ReadCapture(o.capture);
   if (o.camera.empty()) {
@@ -203,37 +202,21 @@ InferResult RunInferImpl(const InferOptions& options) {
   ProgressOptions po;
   po.style = o.progress ? ProgressOptions::Style::kAuto : ProgressOptions::Style::kSilent;
   ProgressBar bar("infer " + o.camera, std::max<int64_t>(total, 1), po);
-  torch::NoGradGuard no_grad;
-  constexpr int J = kNumJoints;
   for (int s : seqs) {
     const CaptureSequence& seq = cap.sequences[s];
-    const JointArray kp = cap.LoadKeypoints(s, ci);
-    std::vector<float> xy, mask;
-    NormalizeKeypoints(kp, cam.width, cam.height, &xy, &mask);
-    const int64_t F = seq.frames;
-    JointArray out(F, J, 3, std::numeric_limits<float>::quiet_NaN());
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int64_t b = 0; b < F; b += o.batch) {
-      const int64_t e = std::min(F, b + o.batch);
-      torch::Tensor x = MakeWindows(xy, F, b, e, T).to(device);
-      torch::Tensor p = lifter.model->forward(x);
-      p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative
-      std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - b) * J * 3, out.data.begin() + b * J * 3);
-      bar.Update(r.frames + e);
-    }
-    r.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    LiftOptions lo;
+    lo.batch = o.batch;
+    lo.device = o.device;
+    const int64_t done_before = r.frames;
+    lo.on_frames = [&](int64_t done) { bar.Update(done_before + done); };
+    const LiftResult lifted = LiftSequence(lifter, cap.LoadKeypoints(s, ci), cam.width, cam.height, lo);
+    r.seconds += lifted.seconds;
     InferSequenceResult sr;
     sr.name = seq.name;
-    sr.frames = F;
-    for (int64_t f = 0; f < F; ++f) {
-      bool any = false;
-      for (int j = 0; j < J; ++j) any = any || mask[f * J + j] > 0;
-      if (!any) {
-        ++sr.frames_without_2d;
-        std::fill(out.data.begin() + f * J * 3, out.data.begin() + (f + 1) * J * 3,
-                  std::numeric_limits<float>::quiet_NaN());
-      }
-    }
+    sr.frames = seq.frames;
+    sr.frames_without_2d = lifted.frames_without_2d;
+    const JointArray& out = lifted.pose3d_cam;
+    const int64_t F = seq.frames;
     sr.path = JoinPath(o.out_dir, seq.name + ".npy");
     WriteJointArray(OutputPath(out_dir, {seq.name + ".npy"}), out);
     r.frames += F;

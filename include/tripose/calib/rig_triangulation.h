@@ -47,6 +47,13 @@ struct RigTriangulation {
   RigTriangulationStats stats;
 };
 
+// In memory, from pixels: `rig` (calibrated cameras, in the order of
+// sequence.kp2d_px) and one (F,17,3) keypoint array per camera; the keypoints
+// are undistorted and normalised (NormalizeSequences), then triangulated.
+// *input (optional) receives the input counts.
+RigTriangulation TriangulateSequence(const std::vector<Camera>& rig, const MultiViewSequence& sequence,
+                                     const RigTriangulationOptions& options, InputStats* input = nullptr);
+
 // `rig` in the order of the sequence's cameras (any world frame).
 RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const NormalizedSequence& sequence,
                                     const RigTriangulationOptions& options);

@@ -211,4 +211,23 @@ struct LoadedLifter {
 };
 LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which = "best");
 
+// In memory: lifts one camera's (F,17,3) pixel keypoints (x, y, confidence;
+// NaN or confidence 0 where missing) of a width x height image to (F,17,3)
+// root-relative 3D poses in that camera's frame, metres. Windows of the
+// model's length are centred on each frame (edge padded), `batch` frames at
+// a time on `device`. A frame without any 2D joint is NaN. `on_frames`
+// (optional) is called with the frames done so far after every batch.
+struct LiftOptions {
+  int64_t batch = 256;                 // frames per forward pass (>= 1)
+  std::string device = "cpu";          // cpu | cuda | cuda:N
+  std::function<void(int64_t)> on_frames;
+};
+struct LiftResult {
+  JointArray pose3d_cam;               // (F,17,3)
+  int64_t frames_without_2d = 0;
+  double seconds = 0;                  // forward passes only
+};
+LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp2d_px, int width, int height,
+                        const LiftOptions& options = LiftOptions());
+
 }  // namespace tripose
