@@ -91,10 +91,13 @@ set(TRIPOSE_INCLUDE_DIR ${CMAKE_SOURCE_DIR}/include)
 # its *.cc files (tests, benchmarks and fuzzers excluded); every *_test.cc is a
 # ctest "<layer>/<name>", every *_benchmark.cc a program bench_<layer>_<name>.
 function(tripose_layer layer)
-  cmake_parse_arguments(L "" "" "DEPS;TEST_LIBS" ${ARGN})
+  cmake_parse_arguments(L "" "" "DEPS;TEST_LIBS;EXCLUDE" ${ARGN})
   set(dir ${CMAKE_SOURCE_DIR}/src/tripose/${layer})
   file(GLOB srcs CONFIGURE_DEPENDS ${dir}/*.cc)
   list(FILTER srcs EXCLUDE REGEX "_test\\.cc$|_benchmark\\.cc$|_fuzz\\.cc$|/main\\.cc$")
+  foreach(x ${L_EXCLUDE})
+    list(REMOVE_ITEM srcs ${dir}/${x})
+  endforeach()
   if(TRIPOSE_FUZZ AND layer STREQUAL "geometry")
     # The fuzz build only builds the readers (core, io, and learn's checkpoint
     # reader with LibTorch): of geometry they use the camera model and the
@@ -149,6 +152,7 @@ function(tripose_layer layer)
   endif()
 endfunction()
 
+# cli is not a library layer: it builds the programs (its own CMakeLists.txt).
 foreach(layer core geometry calib io synth learn pipeline cli)
   if(EXISTS ${CMAKE_SOURCE_DIR}/src/tripose/${layer}/CMakeLists.txt)
     if(layer STREQUAL "learn" AND NOT TRIPOSE_WITH_TORCH)
@@ -177,6 +181,9 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/tripose-config-version.cmak
 install(FILES ${CMAKE_BINARY_DIR}/tripose-config.cmake ${CMAKE_BINARY_DIR}/tripose-config-version.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tripose)
 install(TARGETS tripose RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+if(TARGET tripose-learn)
+  install(TARGETS tripose-learn RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
 
 if(BUILD_TESTING AND NOT TRIPOSE_FUZZ AND NOT TRIPOSE_SANITIZE)
   # The installed package as a user sees it: install into a temporary

@@ -77,9 +77,6 @@ struct InferResult {
 
 InferResult RunInferImpl(const InferOptions& options);
 
-// The command itself (argv[0] = "infer"): parses the flags and runs RunInferImpl.
-int RunInferCommand(int argc, char** argv);
-
 }  // namespace tripose
 
 #endif  // TRIPOSE_HAVE_TORCH

@@ -63,11 +63,6 @@ struct TrainCommandOptions {
 
 TrainResult RunTrainImpl(const TrainCommandOptions& options);
 
-// The command itself (argv[0] = "train"): parses the flags and runs
-// RunTrainImpl. Returns 0, 1 on an error, 2 on a command-line error, 130
-// when stopped by SIGINT/SIGTERM (after writing a checkpoint).
-int RunTrainCommand(int argc, char** argv);
-
 }  // namespace tripose
 
 #endif  // TRIPOSE_HAVE_TORCH

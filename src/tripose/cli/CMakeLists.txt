@@ -1,18 +1,37 @@
+# The command table is cli/main.cc; each command is cli/<name>_command.cc.
+# `tripose` leaves LibTorch out: it runs `tripose-learn` (same folder) for
+# train, infer, bench and demo, so that the other commands start at once.
+set(cli_base command.cc calibrate_command.cc eval_command.cc export_command.cc import_command.cc
+             render_command.cc synth_command.cc triangulate_command.cc)
+set(cli_learn train_command.cc infer_command.cc bench_command.cc demo_command.cc)
+add_library(tripose_cli STATIC ${cli_base})
+target_include_directories(tripose_cli PUBLIC ${CMAKE_SOURCE_DIR}/src)
+target_link_libraries(tripose_cli PUBLIC tripose_pipeline)
 add_executable(tripose main.cc)
-target_include_directories(tripose PRIVATE ${CMAKE_SOURCE_DIR}/src)
-# Commands register themselves from static initialisers in the pipeline
-# library, so the whole archive is linked in.
-# OpenBLAS first: Ceres/SuiteSparse pull in ATLAS's libf77blas (Debian's
-# libblas.so development link points at ATLAS), and the first library in the
-# link order that defines sgemm_ serves every BLAS call, LibTorch's included.
-# Measured: the full-size GRUA trained 2x faster with OpenBLAS's sgemm_.
-find_library(TRIPOSE_OPENBLAS NAMES openblas libopenblas.so.0
-             PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread /usr/lib/x86_64-linux-gnu)
-if(TRIPOSE_OPENBLAS)
-  target_link_libraries(tripose PRIVATE -Wl,--no-as-needed ${TRIPOSE_OPENBLAS} -Wl,--as-needed)
-endif()
-target_link_libraries(tripose PRIVATE -Wl,--whole-archive tripose_pipeline -Wl,--no-whole-archive tripose_pipeline)
 set_target_properties(tripose PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+if(TRIPOSE_WITH_TORCH)
+  add_library(tripose_cli_learn STATIC ${cli_learn})
+  target_link_libraries(tripose_cli_learn PUBLIC tripose_cli tripose_pipeline_learn)
+  target_link_libraries(tripose PRIVATE tripose_cli)
+  target_compile_definitions(tripose PRIVATE TRIPOSE_WITH_LEARNING=1)
+  add_executable(tripose-learn main.cc)
+  target_compile_definitions(tripose-learn PRIVATE TRIPOSE_WITH_LEARNING=1 TRIPOSE_CLI_LEARN=1)
+  # OpenBLAS first: Ceres/SuiteSparse pull in ATLAS's libf77blas (Debian's
+  # libblas.so development link points at ATLAS), and the first library in the
+  # link order that defines sgemm_ serves every BLAS call, LibTorch's included.
+  # Measured: the full-size GRUA trained 2x faster with OpenBLAS's sgemm_.
+  find_library(TRIPOSE_OPENBLAS NAMES openblas libopenblas.so.0
+               PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread /usr/lib/x86_64-linux-gnu)
+  if(TRIPOSE_OPENBLAS)
+    target_link_libraries(tripose-learn PRIVATE -Wl,--no-as-needed ${TRIPOSE_OPENBLAS} -Wl,--as-needed)
+  endif()
+  target_link_libraries(tripose-learn PRIVATE tripose_cli_learn)
+  set_target_properties(tripose-learn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  add_dependencies(tripose tripose-learn)
+else()
+  target_sources(tripose_cli PRIVATE ${cli_learn})
+  target_link_libraries(tripose PRIVATE tripose_cli)
+endif()
 
 # `tripose --help` and `tripose <command> --help` work for every command: each
 # must print its usage and every flag's description (CLI11's "Options:").

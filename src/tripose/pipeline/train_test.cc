@@ -2,6 +2,7 @@
 // the command-line contract, and a real SIGINT to a training process).
 #ifdef TRIPOSE_HAVE_TORCH
 
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/train.h"
 
 #include <gtest/gtest.h>

@@ -3,7 +3,8 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/split.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/import.h"
 
 namespace tripose {
@@ -61,6 +62,6 @@ int RunImport(int argc, char** argv) {
   });
 }
 
-TRIPOSE_REGISTER_COMMAND(import, "import OpenPose / AlphaPose / COCO keypoints into a capture", RunImport);
+int RunImportCommand(int argc, char** argv) { return RunImport(argc, argv); }
 
 }  // namespace tripose

@@ -1,8 +1,9 @@
 #include "tripose/core/distributed_env.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
-#include "tripose/pipeline/calibration_flags.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/calibration_flags.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/triangulate.h"
 
 namespace tripose {
@@ -71,6 +72,6 @@ int RunTriangulate(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(triangulate, "3D poses of every frame (self-calibrates without --cameras)", RunTriangulate);
+int RunTriangulateCommand(int argc, char** argv) { return RunTriangulate(argc, argv); }
 
 }  // namespace tripose

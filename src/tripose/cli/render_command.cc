@@ -1,7 +1,8 @@
 #include <iostream>
 
 #include "tripose/core/fs.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/render.h"
 
 namespace tripose {
@@ -55,6 +56,6 @@ int RunRender(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(render, "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", RunRender);
+int RunRenderCommand(int argc, char** argv) { return RunRender(argc, argv); }
 
 }  // namespace tripose

@@ -1,8 +1,8 @@
-// The command table of the `tripose` binary. Each command lives in its own
-// pipeline/<name>_command.cc, parses and validates its flags with CLI11 in
-// RunX(argc, argv), and calls a RunXImpl(options) that has its own test.
-// Commands register themselves:
-//   TRIPOSE_REGISTER_COMMAND(calibrate, "self-calibrate a rig from 2D keypoints", RunCalibrate);
+// What every command of the `tripose` binary shares: CLI11 parsing with
+// --config, the one-line error contract and the resolved configuration.
+// Each command lives in cli/<name>_command.cc, parses and validates its
+// flags in Run<Name>Command(argc, argv) (cli/commands.h) and calls a
+// pipeline RunXImpl(options) that has its own test; the table is in main.cc.
 #pragma once
 
 #include <functional>
@@ -12,23 +12,6 @@
 #include <CLI/CLI.hpp>
 
 namespace tripose {
-
-using CommandFn = int (*)(int argc, char** argv);
-
-struct CommandInfo {
-  std::string name;
-  std::string summary;
-  CommandFn fn;
-};
-
-std::vector<CommandInfo>& CommandRegistry();
-
-struct CommandRegistrar {
-  CommandRegistrar(const char* name, const char* summary, CommandFn fn);
-};
-
-#define TRIPOSE_REGISTER_COMMAND(name, summary, fn) \
-  static ::tripose::CommandRegistrar tripose_register_##name(#name, summary, fn)
 
 // Parses argv with `app` (argv[0] is the command name), adds --config FILE
 // (TOML) to every command, and runs `impl`. Returns the exit code: 0 on

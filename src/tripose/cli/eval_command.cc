@@ -2,7 +2,8 @@
 
 #include "tripose/core/fs.h"
 #include "tripose/core/split.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/eval.h"
 
 namespace tripose {
@@ -34,6 +35,6 @@ int RunEval(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(eval, "score predicted 3D poses (and a rig) against ground truth", RunEval);
+int RunEvalCommand(int argc, char** argv) { return RunEval(argc, argv); }
 
 }  // namespace tripose

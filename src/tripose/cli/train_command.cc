@@ -8,7 +8,8 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/split.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/train.h"
 
@@ -147,7 +148,6 @@ int RunTrainCommand(int argc, char** argv) {
   return rc == 0 && interrupted ? 130 : rc;
 }
 
-TRIPOSE_REGISTER_COMMAND(train, "train a 2D-to-3D lifter (supervised, multi-view weak supervision, up3d)", RunTrainCommand);
 
 }  // namespace tripose
 

@@ -1,7 +1,8 @@
 #include <iostream>
 
 #include "tripose/core/fs.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/export.h"
 
 namespace tripose {
@@ -38,6 +39,6 @@ int RunExport(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(export, "export 3D poses (CSV, JSON, TRC, BVH) and cameras (Pose2Sim TOML)", RunExport);
+int RunExportCommand(int argc, char** argv) { return RunExport(argc, argv); }
 
 }  // namespace tripose

@@ -1,7 +1,8 @@
 #include <iostream>
 
 #include "tripose/pipeline/bench.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 
 namespace tripose {
 namespace {
@@ -34,6 +35,6 @@ int RunBench(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(bench, "benchmarks: `bench lifter` (training / inference throughput)", RunBench);
+int RunBenchCommand(int argc, char** argv) { return RunBench(argc, argv); }
 
 }  // namespace tripose

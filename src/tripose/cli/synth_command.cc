@@ -4,7 +4,8 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/split.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/synth.h"
 
 namespace tripose {
@@ -89,6 +90,6 @@ int RunSynth(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(synth, "synthesize a capture with ground truth from mocap or built-in motion", RunSynth);
+int RunSynthCommand(int argc, char** argv) { return RunSynth(argc, argv); }
 
 }  // namespace tripose

@@ -1,5 +1,6 @@
 #include "tripose/core/fs.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/demo.h"
 
 namespace tripose {
@@ -37,7 +38,6 @@ int RunDemo(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(demo, "the whole method on built-in data: synth, calibrate, triangulate, train, infer, eval",
-                         RunDemo);
+int RunDemoCommand(int argc, char** argv) { return RunDemo(argc, argv); }
 
 }  // namespace tripose

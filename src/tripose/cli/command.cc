@@ -1,4 +1,4 @@
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
 
 #include <algorithm>
 #include <csignal>
@@ -14,15 +14,6 @@
 #include "tripose/io/config_toml.h"
 
 namespace tripose {
-
-std::vector<CommandInfo>& CommandRegistry() {
-  static std::vector<CommandInfo> registry;
-  return registry;
-}
-
-CommandRegistrar::CommandRegistrar(const char* name, const char* summary, CommandFn fn) {
-  CommandRegistry().push_back({name, summary, fn});
-}
 
 namespace {
 

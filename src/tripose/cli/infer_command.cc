@@ -5,7 +5,8 @@
 
 #include "tripose/core/fs.h"
 #include "tripose/core/split.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 #include "tripose/pipeline/infer.h"
 
 namespace tripose {
@@ -57,7 +58,6 @@ int RunInferCommand(int argc, char** argv) {
   });
 }
 
-TRIPOSE_REGISTER_COMMAND(infer, "lift a camera's 2D keypoints to root-relative 3D with a trained model", RunInferCommand);
 
 }  // namespace tripose
 

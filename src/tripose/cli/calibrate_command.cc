@@ -1,7 +1,8 @@
 #include "tripose/core/fs.h"
 #include "tripose/pipeline/calibrate.h"
-#include "tripose/pipeline/calibration_flags.h"
-#include "tripose/pipeline/command.h"
+#include "tripose/cli/calibration_flags.h"
+#include "tripose/cli/command.h"
+#include "tripose/cli/commands.h"
 
 namespace tripose {
 namespace {
@@ -29,6 +30,6 @@ int RunCalibrate(int argc, char** argv) {
 
 }  // namespace
 
-TRIPOSE_REGISTER_COMMAND(calibrate, "self-calibrate a rig from 2D keypoints", RunCalibrate);
+int RunCalibrateCommand(int argc, char** argv) { return RunCalibrate(argc, argv); }
 
 }  // namespace tripose
