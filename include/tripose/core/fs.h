@@ -43,6 +43,10 @@ bool PathExists(const std::string& path);
 // Joins with '/', leaving absolute `b` unchanged.
 std::string JoinPath(const std::string& a, const std::string& b);
 
+// Last component of a path, trailing slashes ignored ("a/b/" -> "b",
+// "walk.trc" -> "walk.trc"; "" for "" and "/").
+std::string BaseName(const std::string& path);
+
 // Directory part of a path ("." when none).
 std::string DirName(const std::string& path);
 

@@ -7,6 +7,7 @@
 
 #include "tripose/calib/fast_triangulation.h"
 #include "tripose/calib/scale.h"
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/geometry/epipolar.h"
 #include "tripose/geometry/ransac.h"
@@ -269,13 +270,9 @@ std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>&
       for (int64_t f = 0; f < sequences[s].frames; ++f, ++global)
         if (global % nt == tid) solver.Solve(sequences[s].frame(f), static_cast<uint64_t>(global), &out[s][f]);
   };
-  if (nt == 1) {
-    worker(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 0; t < nt; ++t) pool.emplace_back(worker, t);
-    for (auto& th : pool) th.join();
-  }
+  // One chunk per thread (the chunks and so the results do not depend on
+  // scheduling); an exception in a worker is rethrown here.
+  ParallelFor(nt, nt, [&](int64_t tid) { worker(static_cast<int>(tid)); });
   return out;
 }
 

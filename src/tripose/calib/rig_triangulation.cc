@@ -6,6 +6,7 @@
 #include <sstream>
 #include <thread>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 
 namespace tripose {
@@ -139,13 +140,9 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
         out.views_used[idx] = static_cast<uint8_t>(__builtin_popcount(tp.views_used_mask));
       }
   };
-  if (nt == 1) {
-    worker(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 0; t < nt; ++t) pool.emplace_back(worker, t);
-    for (auto& th : pool) th.join();
-  }
+  // One chunk per thread (the chunks and so the results do not depend on
+  // scheduling); an exception in a worker is rethrown here.
+  ParallelFor(nt, nt, [&](int64_t tid) { worker(static_cast<int>(tid)); });
   int64_t total_offered = 0;
   for (int64_t o : offered) total_offered += o;
   out.stats = ComputeTriangulationStats(out.pose3d_world, out.quality_px, out.views_used, C, total_offered);

@@ -107,6 +107,12 @@ std::string JoinPath(const std::string& a, const std::string& b) {
   return a + "/" + b;
 }
 
+std::string BaseName(const std::string& path) {
+  std::filesystem::path p(path);
+  while (!p.empty() && p.filename().empty() && p != p.root_path()) p = p.parent_path();  // "dir/" -> "dir"
+  return p.filename().string();
+}
+
 std::string DirName(const std::string& path) {
   auto p = std::filesystem::path(path).parent_path().string();
   return p.empty() ? "." : p;

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
+#include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/temp_dir_testing.h"
 
@@ -18,14 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // The names directly inside `dir`, sorted.
 std::vector<std::string> Entries(const std::string& dir) {

@@ -9,20 +9,14 @@
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
+#include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/temp_dir_testing.h"
 
 namespace tripose {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 TEST(SafeName, AcceptsPlainNamesAndRefusesEverythingElse) {
   for (const char* ok : {"cam0", "int_cam01_img", "S1.walk-2", "a", "..a", "a..b"}) EXPECT_TRUE(IsSafeName(ok)) << ok;
@@ -98,6 +92,15 @@ TEST(ReadFile, RefusesFifosDevicesAndDirectoriesAndBoundsTheSize) {
   int64_t size = 0;
   EXPECT_EQ(ReadFilePrefix(JoinPath(dir, "ten"), 4, &size), "0123");
   EXPECT_EQ(size, 10);
+}
+
+TEST(BaseName, LastComponentIgnoringTrailingSlashes) {
+  EXPECT_EQ(BaseName("a/b/walk.trc"), "walk.trc");
+  EXPECT_EQ(BaseName("walk.trc"), "walk.trc");
+  EXPECT_EQ(BaseName("pose/cam01_json/"), "cam01_json");
+  EXPECT_EQ(BaseName("pose/cam01_json//"), "cam01_json");
+  EXPECT_EQ(BaseName("/"), "");
+  EXPECT_EQ(BaseName(""), "");
 }
 
 TEST(AtomicTempName, MatchesOnlyWriteFileAtomicLeftovers) {

@@ -11,6 +11,7 @@
 #include <toml.hpp>
 
 #include "tripose/core/error.h"
+#include "tripose/io/toml_text.h"
 #include "tripose/core/utf8.h"
 #include "tripose/core/fs.h"
 
@@ -192,19 +193,7 @@ Eigen::Vector3d RodriguesFromRotation(const Eigen::Matrix3d& R) {
 TomlCalibration ParseCalibrationToml(const std::string& text, const std::string& name, double metres_per_unit) {
   TRIPOSE_CHECK(std::isfinite(metres_per_unit) && metres_per_unit > 0,
                 name << ": metres per calibration unit must be positive, got " << metres_per_unit);
-  // TOML is UTF-8; toml11 itself overreads on invalid UTF-8 in a literal string.
-  const int64_t bad = FindInvalidUtf8(text);
-  if (bad >= 0) {
-    const int64_t line = 1 + std::count(text.begin(), text.begin() + bad, '\n');
-    TRIPOSE_FAIL(name << ": invalid TOML (line " << line << ": byte " << bad << " is not valid UTF-8)");
-  }
-  toml::value data;
-  try {
-    std::istringstream in(text);
-    data = toml::parse(in, name);
-  } catch (const std::exception& e) {
-    TRIPOSE_FAIL(name << ": invalid TOML (" << OneLineTomlError(e.what()) << ")");
-  }
+  const toml::value data = ParseTomlText(text, name);
   TRIPOSE_CHECK(data.is_table(), name << ": expected TOML tables [cam_01], ...");
   std::vector<std::pair<size_t, std::string>> keys;  // (line, key): file order
   for (const auto& [key, value] : data.as_table()) keys.emplace_back(value.location().line(), key);

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
+#include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
 #include "tripose/io/cameras_file.h"
@@ -51,13 +52,20 @@ std::string TwoCameraCapture(const std::string& name, int64_t frames) {
   return dir;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+using testing::ErrorOf;
+
+// The error of reading the capture in `dir` (and every camera's keypoints
+// of sequence 0) after `edit` changed a copy of its capture.json `good`.
+std::string ErrorAfterEdit(const std::string& dir, const Json& good, const std::function<void(Json*)>& edit,
+                           bool load_keypoints = true) {
+  Json j = good;
+  edit(&j);
+  WriteJsonFile(JoinPath(dir, "capture.json"), j);
+  return ErrorOf([&] {
+    const Capture cap = ReadCapture(dir);
+    if (!load_keypoints) return;
+    for (size_t c = 0; c < cap.cameras.size(); ++c) cap.LoadKeypoints(0, static_cast<int>(c));
+  });
 }
 
 TEST(CaptureRobustness, NonFiniteKeypointsBecomeMissing) {
@@ -140,15 +148,7 @@ TEST(CaptureRobustness, OneFrameSequenceAndFrameCountMismatch) {
 TEST(CaptureReader, HostileValuesGiveErrors) {
   const std::string dir = TwoCameraCapture("hostile", 2);
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
-  auto error_with = [&](const std::function<void(Json*)>& edit) {
-    Json j = good;
-    edit(&j);
-    WriteJsonFile(JoinPath(dir, "capture.json"), j);
-    return ErrorOf([&] {
-      const Capture cap = ReadCapture(dir);
-      for (size_t c = 0; c < cap.cameras.size(); ++c) cap.LoadKeypoints(0, static_cast<int>(c));
-    });
-  };
+  auto error_with = [&](const std::function<void(Json*)>& edit) { return ErrorAfterEdit(dir, good, edit); };
   // image_size 1e20: was a float->int conversion overflow (UBSan).
   EXPECT_NE(error_with([](Json* j) { (*j)["cameras"][0]["image_size"] = {1e20, 480}; })
                 .find("cameras[0] camera 'a': image_size must be two positive whole numbers of pixels below 1e6"),
@@ -175,12 +175,7 @@ TEST(CaptureReader, HostileValuesGiveErrors) {
 TEST(CaptureIntegrity, UnsafeCameraAndSequenceNamesAreRefusedWhenRead) {
   const std::string dir = TwoCameraCapture("names", 2);
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
-  auto error_with = [&](const std::function<void(Json*)>& edit) {
-    Json j = good;
-    edit(&j);
-    WriteJsonFile(JoinPath(dir, "capture.json"), j);
-    return ErrorOf([&] { ReadCapture(dir); });
-  };
+  auto error_with = [&](const std::function<void(Json*)>& edit) { return ErrorAfterEdit(dir, good, edit, false); };
   for (const std::string& bad : std::vector<std::string>{"../../../x", "/abs", "", "a/b", "..", ".", std::string(200, 'n'), "a b", "x\\y"}) {
     const std::string cam = error_with([&](Json* j) {
       (*j)["cameras"][0]["name"] = bad;
@@ -212,13 +207,7 @@ TEST(CaptureIntegrity, KeypointPathsStayInsideTheCaptureAndAreRegularFiles) {
   fs::copy_file(JoinPath(dir, "s/a.npy"), JoinPath(outside, "a.npy"));
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
   auto error_with_path = [&](const std::string& rel) {
-    Json j = good;
-    j["sequences"][0]["keypoints"]["a"] = rel;
-    WriteJsonFile(JoinPath(dir, "capture.json"), j);
-    return ErrorOf([&] {
-      const Capture cap = ReadCapture(dir);
-      cap.LoadKeypoints(0, 0);
-    });
+    return ErrorAfterEdit(dir, good, [&](Json* j) { (*j)["sequences"][0]["keypoints"]["a"] = rel; });
   };
   EXPECT_NE(error_with_path(JoinPath(outside, "a.npy")).find("is an absolute path"), std::string::npos);
   EXPECT_NE(error_with_path("/dev/zero").find("is an absolute path"), std::string::npos);
@@ -266,15 +255,7 @@ TEST(CaptureIntegrity, FileSizeIsComparedWithTheHeaderBeforeReading) {
 TEST(CaptureIntegrity, SizesAreBoundedBeforeAnythingIsAllocated) {
   const std::string dir = TwoCameraCapture("bounds", 2);
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
-  auto error_with = [&](const std::function<void(Json*)>& edit) {
-    Json j = good;
-    edit(&j);
-    WriteJsonFile(JoinPath(dir, "capture.json"), j);
-    return ErrorOf([&] {
-      const Capture cap = ReadCapture(dir);
-      for (size_t c = 0; c < cap.cameras.size(); ++c) cap.LoadKeypoints(0, static_cast<int>(c));
-    });
-  };
+  auto error_with = [&](const std::function<void(Json*)>& edit) { return ErrorAfterEdit(dir, good, edit); };
   // frames 1e7 with no keypoint files: was a 2 GB allocation per camera and a
   // bare std::bad_alloc further on.
   const std::string e = error_with([](Json* j) {

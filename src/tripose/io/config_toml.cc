@@ -7,6 +7,7 @@
 #include <toml.hpp>
 
 #include "tripose/core/error.h"
+#include "tripose/io/toml_text.h"
 #include "tripose/core/utf8.h"
 #include "tripose/io/calibration_toml.h"
 
@@ -77,19 +78,7 @@ std::string NearestName(const std::string& key, const std::vector<std::string>& 
 
 void ValidateConfigToml(const std::string& text, const std::string& name, const std::vector<ConfigKey>& keys,
                         const std::string& hint) {
-  const int64_t bad = FindInvalidUtf8(text);
-  if (bad >= 0) {
-    const int64_t line = 1 + std::count(text.begin(), text.begin() + bad, '\n');
-    TRIPOSE_FAIL(name << ": invalid TOML (line " << line << ": byte " << bad << " is not valid UTF-8)");
-  }
-  TRIPOSE_CHECK(text.find('\0') == std::string::npos, name << ": invalid TOML (a NUL byte)");
-  toml::value data;
-  try {
-    std::istringstream in(text);
-    data = toml::parse(in, name);
-  } catch (const std::exception& e) {
-    TRIPOSE_FAIL(name << ": invalid TOML (" << OneLineTomlError(e.what()) << ")");
-  }
+  const toml::value data = ParseTomlText(text, name);
   TRIPOSE_CHECK(data.is_table(), name << ": expected TOML keys (flag = value)");
   std::map<std::string, const ConfigKey*> by_name;
   std::vector<std::string> names;

@@ -30,11 +30,6 @@ namespace fs = std::filesystem;
 
 constexpr int64_t kMaxFrames = 10000000;
 
-std::string BaseName(const std::string& path) {
-  fs::path p(path);
-  while (!p.empty() && p.filename().empty()) p = p.parent_path();  // "dir/" -> "dir"
-  return p.filename().string();
-}
 
 std::string ParentDir(const std::string& path) {
   fs::path p(path);

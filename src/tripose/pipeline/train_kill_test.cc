@@ -176,7 +176,9 @@ TEST(TrainKill, RepeatedSigkillThenResumeEqualsAnUninterruptedRun) {
   // Every checkpoint under a final name is complete.
   for (const char* name : {"last.pt", "last.prev.pt"}) {
     const std::string p = JoinPath(out, name);
-    if (PathExists(p)) EXPECT_NO_THROW(ReadCheckpointInfo(p)) << p;
+    if (PathExists(p)) {
+      EXPECT_NO_THROW(ReadCheckpointInfo(p)) << p;
+    }
   }
   fs::remove_all(root);
 }

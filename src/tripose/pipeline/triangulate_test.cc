@@ -74,7 +74,9 @@ TEST(TriangulateCommand, SelfCalibratesAndWritesEveryOutput) {
   // Camera 0 is the world: its camera-frame file equals the world file.
   const JointArray cam0 = ReadJointArray(JoinPath(o.out_dir, "walk/cam0.pose3d_cam.npy"));
   for (size_t i = 0; i < world.data.size(); i += 97)
-    if (std::isfinite(world.data[i])) EXPECT_NEAR(cam0.data[i], world.data[i], 1e-5);
+    if (std::isfinite(world.data[i])) {
+      EXPECT_NEAR(cam0.data[i], world.data[i], 1e-5);
+    }
   // A camera-frame pose is in front of its camera.
   const JointArray cam2 = ReadJointArray(JoinPath(o.out_dir, "walk/cam2.pose3d_cam.npy"));
   EXPECT_GT(cam2(10, 0, 2), 2.0);
