@@ -7,6 +7,7 @@
 #   TRIPOSE_DEMO_ARGS  extra flags for `tripose demo` (e.g. --quick)
 #   TRIPOSE_SKIP_DEMO  set to 1 to only install and build
 #   TRIPOSE_WITH_TORCH ON (default) or OFF: build the LibTorch learning layer
+#   TRIPOSE_WERROR     ON: compiler warnings are errors (CI sets it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -21,7 +22,8 @@ bash scripts/vendor_web.sh
 # TRIPOSE_WITH_TORCH=OFF builds everything else only (no train/infer/bench).
 TORCH=${TRIPOSE_WITH_TORCH:-ON}
 echo "[setup] configuring ($BUILD, Release, TRIPOSE_WITH_TORCH=$TORCH)"
-cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTRIPOSE_WITH_TORCH="$TORCH" >"$BUILD.cmake.log" 2>&1 || { cat "$BUILD.cmake.log"; exit 1; }
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DTRIPOSE_WITH_TORCH="$TORCH" \
+  -DTRIPOSE_WERROR="${TRIPOSE_WERROR:-OFF}" >"$BUILD.cmake.log" 2>&1 || { cat "$BUILD.cmake.log"; exit 1; }
 echo "[setup] building with $JOBS jobs"
 cmake --build "$BUILD" -j "$JOBS"
 t2=$(date +%s)
