@@ -70,8 +70,7 @@ py::array_t<double> FromMat3(const Eigen::Matrix3d& m) {
 // 5: k1 k2 p1 p2 k3), optional R (3x3, cam_from_world) and t (3, metres).
 Camera ToCamera(const py::dict& d, size_t index) {
   const std::string w = "cameras[" + std::to_string(index) + "]";
-  for (const char* k : {"width", "height", "K"})
-    TRIPOSE_CHECK(d.contains(k), w << ": needs '" << k << "'");
+  for (const char* k : {"width", "height", "K"}) TRIPOSE_CHECK(d.contains(k), w << ": needs '" << k << "'");
   Camera c;
   c.name = d.contains("name") ? py::str(d["name"]).cast<std::string>() : "cam" + std::to_string(index);
   c.width = d["width"].cast<int>();
@@ -220,18 +219,24 @@ PYBIND11_MODULE(tripose, m) {
   m.def("score", &Score, py::arg("pred"), py::arg("gt"),
         "MPJPE, N-MPJPE and P-MPJPE in mm of two (F,17,3) arrays in metres (root-relative inside; frames with\n"
         "a non-finite joint are skipped and counted).");
-  m.def("mpjpe", [](const py::handle& p, const py::handle& g) {
+  m.def(
+      "mpjpe",
+      [](const py::handle& p, const py::handle& g) {
         return ScorePoses(ToJointArray(p, "pred"), ToJointArray(g, "gt")).mpjpe_mm;
       },
-        py::arg("pred"), py::arg("gt"), "mean per-joint position error, mm (root-relative)");
-  m.def("n_mpjpe", [](const py::handle& p, const py::handle& g) {
+      py::arg("pred"), py::arg("gt"), "mean per-joint position error, mm (root-relative)");
+  m.def(
+      "n_mpjpe",
+      [](const py::handle& p, const py::handle& g) {
         return ScorePoses(ToJointArray(p, "pred"), ToJointArray(g, "gt")).n_mpjpe_mm;
       },
-        py::arg("pred"), py::arg("gt"), "MPJPE after the optimal scale, mm");
-  m.def("p_mpjpe", [](const py::handle& p, const py::handle& g) {
+      py::arg("pred"), py::arg("gt"), "MPJPE after the optimal scale, mm");
+  m.def(
+      "p_mpjpe",
+      [](const py::handle& p, const py::handle& g) {
         return ScorePoses(ToJointArray(p, "pred"), ToJointArray(g, "gt")).p_mpjpe_mm;
       },
-        py::arg("pred"), py::arg("gt"), "MPJPE after Procrustes alignment, mm");
+      py::arg("pred"), py::arg("gt"), "MPJPE after Procrustes alignment, mm");
   m.def(
       "synthetic_scene",
       [](int64_t frames, double noise_px, int num_cameras, uint64_t seed) {
@@ -272,8 +277,7 @@ PYBIND11_MODULE(tripose, m) {
             }
             return ToNumpy(r.pose3d_cam);
           },
-          py::arg("keypoints"), py::arg("width"), py::arg("height"), py::arg("batch") = 256,
-          py::arg("device") = "cpu",
+          py::arg("keypoints"), py::arg("width"), py::arg("height"), py::arg("batch") = 256, py::arg("device") = "cpu",
           "Lifts one camera's (F,17,3) pixel keypoints of a width x height image to (F,17,3) root-relative 3D\n"
           "poses in that camera's frame, metres (NaN for frames without 2D).");
   m.def("load_lifter", &LoadLifter, py::arg("model_dir"), py::arg("checkpoint") = "best",

@@ -31,8 +31,9 @@ int main() {
   double worst_deg = 0;
   for (size_t a = 0; a < cal.cameras.size(); ++a)
     for (size_t b = a + 1; b < cal.cameras.size(); ++b) {
-      const double e = RotationErrorDeg(cal.cameras[b].cam_from_world_R * cal.cameras[a].cam_from_world_R.transpose(),
-                                        scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose());
+      const double e =
+          RotationErrorDeg(cal.cameras[b].cam_from_world_R * cal.cameras[a].cam_from_world_R.transpose(),
+                           scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose());
       worst_deg = std::max(worst_deg, e);
     }
 

@@ -9,7 +9,6 @@
 // docs/api.md shows the main calls.
 #pragma once
 
-
 #include "tripose/core/distributed_env.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"

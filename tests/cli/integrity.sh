@@ -61,6 +61,15 @@ check ulimit_export 1 "write failed (File too large; the file-size limit (ulimit
   bash -c "ulimit -f 1; exec '$T' export tri/builtin_walk/pose3d_world.npy --out walk.trc"
 ls walk.trc* >/dev/null 2>&1 && { echo "FAIL: export left walk.trc*"; fails=$((fails + 1)); }
 
+# A re-run of synth stopped half-way (the file-size limit stops it while it
+# writes the longer sequence) leaves the old capture as it was.
+before=$(cd cap && find . -type f | sort | xargs md5sum)
+check stopped_synth 1 "file-size limit" -- \
+  bash -c "ulimit -f 40; exec '$T' synth --builtin walk,jog --builtin-seconds 30 --rig ring:4 --out cap"
+after=$(cd cap && find . -type f | sort | xargs md5sum)
+[ "$before" = "$after" ] || { echo "FAIL: the stopped synth changed cap/"; fails=$((fails + 1)); }
+ls -a | grep -q "staging" && { echo "FAIL: a staging folder was left"; fails=$((fails + 1)); }
+
 # A FIFO as a keypoint file used to block forever.
 mkfifo cap/builtin_walk/fifo.npy
 python3 - <<'PY'

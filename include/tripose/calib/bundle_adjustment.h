@@ -23,27 +23,27 @@
 namespace tripose {
 
 struct BundleAdjustmentOptions {
-  double loss_px = 0.0;          // Huber scale, px; 0: 2.5 robust sigmas of the initial residuals (>= 1 px)
-  bool refine_focal = false;     // also refine one focal scale per camera
-  int max_iterations = 50;       // Levenberg-Marquardt iterations
+  double loss_px = 0.0;              // Huber scale, px; 0: 2.5 robust sigmas of the initial residuals (>= 1 px)
+  bool refine_focal = false;         // also refine one focal scale per camera
+  int max_iterations = 50;           // Levenberg-Marquardt iterations
   double function_tolerance = 1e-7;  // relative cost change to stop
-  double max_seconds = 60.0;     // wall-clock cap of one solve
-  int threads = 1;               // Ceres threads
+  double max_seconds = 60.0;         // wall-clock cap of one solve
+  int threads = 1;                   // Ceres threads
   void Check() const;
 };
 
 struct BAObservation {
   int camera = 0;
-  int64_t point = 0;             // index into BAProblem::points
-  Eigen::Vector2d kp2d_px;       // observed pixel (distorted, as detected)
-  double weight = 1.0;           // confidence
+  int64_t point = 0;        // index into BAProblem::points
+  Eigen::Vector2d kp2d_px;  // observed pixel (distorted, as detected)
+  double weight = 1.0;      // confidence
 };
 
 struct BAProblem {
-  std::vector<Camera> cameras;             // poses (and focals) in/out; camera 0 is held fixed
-  std::vector<Eigen::Vector3d> points;     // in/out, world frame
+  std::vector<Camera> cameras;          // poses (and focals) in/out; camera 0 is held fixed
+  std::vector<Eigen::Vector3d> points;  // in/out, world frame
   std::vector<BAObservation> observations;
-  int gauge_camera = -1;                   // |t| of this camera held fixed; -1: none
+  int gauge_camera = -1;  // |t| of this camera held fixed; -1: none
 };
 
 struct BundleAdjustmentSummary {

@@ -32,7 +32,7 @@ struct NormalizedSequence {
   std::string name;
   int64_t frames = 0;
   int num_cameras = 0;
-  std::vector<NormalizedObs> obs;   // frames * 17 * num_cameras
+  std::vector<NormalizedObs> obs;  // frames * 17 * num_cameras
   const NormalizedObs& at(int64_t f, int j, int c) const {
     return obs[(static_cast<size_t>(f) * kNumJoints + j) * num_cameras + c];
   }

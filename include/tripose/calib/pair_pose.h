@@ -39,8 +39,8 @@
 namespace tripose {
 
 struct PoolingOptions {
-  double min_confidence = 0.3;     // observations with a lower confidence are not pooled (nor used in the BA)
-  bool use_view_filter = false;    // pool only views that pass the paper's view filter
+  double min_confidence = 0.3;   // observations with a lower confidence are not pooled (nor used in the BA)
+  bool use_view_filter = false;  // pool only views that pass the paper's view filter
   ViewFilterOptions view_filter;
   void Check() const;
 };
@@ -49,49 +49,49 @@ struct PoolingOptions {
 struct PairCorrespondences {
   int cam_a = 0, cam_b = 0;
   std::vector<Eigen::Vector2d> xa, xb;
-  std::vector<double> weight;      // min of the two confidences
-  std::vector<int64_t> point_id;   // track id: (sequence offset + frame) * 17 + joint
+  std::vector<double> weight;     // min of the two confidences
+  std::vector<int64_t> point_id;  // track id: (sequence offset + frame) * 17 + joint
 };
 
 // frames_by_sequence[s]: the frames of sequence s to pool (empty vector: all).
-std::vector<PairCorrespondences> PoolCorrespondences(const std::vector<NormalizedSequence>& sequences,
-                                                     const PoolingOptions& options,
-                                                     const std::vector<std::vector<int64_t>>* frames_by_sequence = nullptr);
+std::vector<PairCorrespondences> PoolCorrespondences(
+    const std::vector<NormalizedSequence>& sequences, const PoolingOptions& options,
+    const std::vector<std::vector<int64_t>>* frames_by_sequence = nullptr);
 
 struct PairPoseOptions {
-  double sampson_threshold_px = 10.0; // RANSAC inlier threshold, px (divided by the mean focal); the
-                                      // refinement's inliers are within min(this, 3 robust sigmas)
-  int max_ransac_points = 4000;       // RANSAC hypotheses are scored on a random subset this large
+  double sampson_threshold_px = 10.0;  // RANSAC inlier threshold, px (divided by the mean focal); the
+                                       // refinement's inliers are within min(this, 3 robust sigmas)
+  int max_ransac_points = 4000;        // RANSAC hypotheses are scored on a random subset this large
   double ransac_confidence = 0.9999;
   int ransac_max_iterations = 5000;
   uint64_t seed = 7;
-  bool refine = true;                 // Ceres refinement of the Sampson error
-  int refine_max_points = 20000;      // refinement uses at most this many inliers (evenly strided)
-  double refine_loss_px = 0.0;        // Cauchy scale of the refinement, px; 0: the robust sigma (>= 0.5)
-  int min_inliers = 30;               // fewer inliers: the pair is not valid
-  double min_parallax_deg = 1.0;      // median triangulation angle of the inliers, degrees
-  double min_spread_ratio = 0.02;     // sqrt(smallest / largest eigenvalue) of the inlier cloud
+  bool refine = true;                    // Ceres refinement of the Sampson error
+  int refine_max_points = 20000;         // refinement uses at most this many inliers (evenly strided)
+  double refine_loss_px = 0.0;           // Cauchy scale of the refinement, px; 0: the robust sigma (>= 0.5)
+  int min_inliers = 30;                  // fewer inliers: the pair is not valid
+  double min_parallax_deg = 1.0;         // median triangulation angle of the inliers, degrees
+  double min_spread_ratio = 0.02;        // sqrt(smallest / largest eigenvalue) of the inlier cloud
   double min_homography_error_px = 4.0;  // a homography fitting all correspondences better: degenerate
-  int threads = 1;                    // Ceres threads for the refinement
+  int threads = 1;                       // Ceres threads for the refinement
   void Check() const;
 };
 
 struct PairPoseResult {
   int cam_a = 0, cam_b = 0;
   bool valid = false;
-  std::string failure;                // why not valid (empty when valid)
-  RelativePose pose;                  // cam_b_from_cam_a, |t| = 1
+  std::string failure;  // why not valid (empty when valid)
+  RelativePose pose;    // cam_b_from_cam_a, |t| = 1
   int64_t num_correspondences = 0;
-  int64_t num_inliers = 0;            // on every correspondence, after refinement
-  double noise_sigma_px = 0;          // robust sigma of the RANSAC model's Sampson distances
-  double inlier_threshold_px = 0;     // the refinement's inlier threshold
+  int64_t num_inliers = 0;         // on every correspondence, after refinement
+  double noise_sigma_px = 0;       // robust sigma of the RANSAC model's Sampson distances
+  double inlier_threshold_px = 0;  // the refinement's inlier threshold
   int ransac_iterations = 0;
-  double median_sampson_px = 0;       // over the inliers
+  double median_sampson_px = 0;  // over the inliers
   double median_parallax_deg = 0;
-  double spread_ratio = 0;            // sqrt(l3 / l1) of the triangulated inliers
-  double homography_median_px = 0;    // median transfer error of the best homography (degeneracy test)
-  double collinearity_ratio = 0;      // sqrt(l2 / l1)
-  std::vector<char> inlier_mask;      // one per correspondence
+  double spread_ratio = 0;          // sqrt(l3 / l1) of the triangulated inliers
+  double homography_median_px = 0;  // median transfer error of the best homography (degeneracy test)
+  double collinearity_ratio = 0;    // sqrt(l2 / l1)
+  std::vector<char> inlier_mask;    // one per correspondence
   std::string BriefReport() const;
 };
 

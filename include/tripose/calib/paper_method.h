@@ -40,36 +40,36 @@
 namespace tripose {
 
 struct PaperOptions {
-  bool use_view_filter = true;      // apply the 0.8 / 0.7 view filter
+  bool use_view_filter = true;  // apply the 0.8 / 0.7 view filter
   ViewFilterOptions view_filter;
-  double ransac_threshold_px = 3.0; // Sampson threshold = this / (f_a + f_b), normalised units
-  double ransac_confidence = 0.999; // adaptive stopping confidence
-  int ransac_max_iterations = 1000; // hard cap on RANSAC iterations per pair
-  int min_inliers = 12;             // a pair with fewer RANSAC inliers (of 17) is not valid
-  uint64_t seed = 1;                // sampling seed (mixed with the frame index)
+  double ransac_threshold_px = 3.0;    // Sampson threshold = this / (f_a + f_b), normalised units
+  double ransac_confidence = 0.999;    // adaptive stopping confidence
+  int ransac_max_iterations = 1000;    // hard cap on RANSAC iterations per pair
+  int min_inliers = 12;                // a pair with fewer RANSAC inliers (of 17) is not valid
+  uint64_t seed = 1;                   // sampling seed (mixed with the frame index)
   std::vector<double> bone_lengths_m;  // prior, one per H36mBones(); empty: H36M means
-  void Check() const;               // throws Error on a bad value
+  void Check() const;                  // throws Error on a bad value
 };
 
 // One camera pair of one frame.
 struct PaperPair {
-  int cam_a = 0, cam_b = 0;         // a < b
-  bool valid = false;               // false: too few inliers, no cheirality solution, or no scale
+  int cam_a = 0, cam_b = 0;  // a < b
+  bool valid = false;        // false: too few inliers, no cheirality solution, or no scale
   Eigen::Matrix3d b_from_a_R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d b_from_a_t = Eigen::Vector3d::Zero();  // metres (after the bone-prior scaling)
-  double scale = 0.0;               // metres per unit baseline
-  int num_inliers = 0;              // RANSAC inliers of the 17 joints
-  int iterations = 0;               // RANSAC iterations
-  Eigen::Matrix<double, 3, kNumJoints> pose3d_a;  // joints in camera a, metres
+  double scale = 0.0;                                    // metres per unit baseline
+  int num_inliers = 0;                                   // RANSAC inliers of the 17 joints
+  int iterations = 0;                                    // RANSAC iterations
+  Eigen::Matrix<double, 3, kNumJoints> pose3d_a;         // joints in camera a, metres
 };
 
 struct PaperFrame {
-  std::vector<char> view_passes;    // per camera: passed the view filter
-  std::vector<PaperPair> pairs;     // every pair (a < b) of passing views, valid or not
-  int reference_camera = -1;        // lowest-index camera in a valid pair; -1: none
+  std::vector<char> view_passes;  // per camera: passed the view filter
+  std::vector<PaperPair> pairs;   // every pair (a < b) of passing views, valid or not
+  int reference_camera = -1;      // lowest-index camera in a valid pair; -1: none
   // Mean of the valid pairs (reference, b), in the reference camera, metres.
   Eigen::Matrix<double, 3, kNumJoints> pose3d_ref;
-  int pairs_used = 0;               // pairs averaged into pose3d_ref
+  int pairs_used = 0;  // pairs averaged into pose3d_ref
 };
 
 // Solves the pairs of one frame. Construct once per thread and reuse.
@@ -91,9 +91,8 @@ class PaperFrameSolver {
 // joint_ids[0..n) (a joint not listed is NaN in pose3d_a). `threshold` is
 // the Sampson threshold in normalised units, `prior` the bone lengths.
 // Returns pair->valid.
-bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const int* joint_ids, int n,
-                    double threshold, const PaperOptions& options, const std::vector<double>& prior, uint64_t seed,
-                    PaperPair* pair);
+bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const int* joint_ids, int n, double threshold,
+                    const PaperOptions& options, const std::vector<double>& prior, uint64_t seed, PaperPair* pair);
 
 }  // namespace tripose
 
@@ -110,14 +109,15 @@ std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>&
 // Per-pair aggregate of the per-frame relative poses.
 struct PaperPairAggregate {
   int cam_a = 0, cam_b = 0;
-  int64_t frames_valid = 0;         // frames where the pair was valid
+  int64_t frames_valid = 0;                                  // frames where the pair was valid
   Eigen::Matrix3d b_from_a_R = Eigen::Matrix3d::Identity();  // robust chordal mean
   Eigen::Vector3d b_from_a_t = Eigen::Vector3d::Zero();      // median per axis, metres
-  double rotation_spread_deg = 0;   // median angle of the per-frame rotations to the mean
+  double rotation_spread_deg = 0;                            // median angle of the per-frame rotations to the mean
 };
 // Rotations: chordal mean, then the mean of the frames within 3 median
 // deviations (at least 2 degrees) of it.
-std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras, const std::vector<std::vector<PaperFrame>>& frames);
+std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras,
+                                                    const std::vector<std::vector<PaperFrame>>& frames);
 
 // The paper method's per-frame 3D: each frame's pose3d_ref (reference camera
 // r) mapped to the world with the rig: X_w = R_r^T (X_r - t_r). Quality is

@@ -47,9 +47,9 @@ struct RigInitOptions {
 };
 
 struct RigInitResult {
-  std::vector<Camera> cameras;   // intrinsics + cam_from_world (unit-baseline scale)
-  std::vector<int> tree_parent;  // spanning tree over the pair graph
-  int gauge_camera = -1;         // camera whose |t| = 1 fixes the scale
+  std::vector<Camera> cameras;              // intrinsics + cam_from_world (unit-baseline scale)
+  std::vector<int> tree_parent;             // spanning tree over the pair graph
+  int gauge_camera = -1;                    // camera whose |t| = 1 fixes the scale
   std::vector<double> resection_median_px;  // per camera (0 for the first two)
 };
 

@@ -28,22 +28,22 @@ struct RigTriangulationOptions {
 
 struct RigTriangulationStats {
   int64_t frames = 0;
-  int64_t frames_complete = 0;         // all 17 joints triangulated
+  int64_t frames_complete = 0;  // all 17 joints triangulated
   int64_t joints = 0, joints_triangulated = 0;
-  double coverage = 0;                 // frames_complete / frames
-  double joint_coverage = 0;           // joints_triangulated / joints
+  double coverage = 0;                        // frames_complete / frames
+  double joint_coverage = 0;                  // joints_triangulated / joints
   std::vector<int64_t> views_used_histogram;  // [k]: joints triangulated from k views
-  int64_t views_rejected = 0;          // observations offered but not used (view RANSAC)
+  int64_t views_rejected = 0;                 // observations offered but not used (view RANSAC)
   double reproj_median_px = 0, reproj_p90_px = 0, reproj_mean_px = 0;  // over triangulated joints
-  std::string method;                  // "default" or "paper"
+  std::string method;                                                  // "default" or "paper"
   Json ToJson() const;
   std::string BriefReport() const;
 };
 
 struct RigTriangulation {
-  JointArray pose3d_world;             // (F,17,3) metres, NaN where missing
-  std::vector<float> quality_px;       // F*17, NaN where missing
-  std::vector<uint8_t> views_used;     // F*17 number of views used
+  JointArray pose3d_world;          // (F,17,3) metres, NaN where missing
+  std::vector<float> quality_px;    // F*17, NaN where missing
+  std::vector<uint8_t> views_used;  // F*17 number of views used
   RigTriangulationStats stats;
 };
 

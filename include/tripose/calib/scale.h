@@ -15,18 +15,18 @@
 namespace tripose {
 
 struct ScaleOptions {
-  std::vector<double> bone_lengths_m;  // one per H36mBones(), metres; empty: H36M means
-  int min_bones_per_frame = 8;         // frames with fewer measurable bones are skipped
-  void Check() const;                  // throws Error on a bad value
+  std::vector<double> bone_lengths_m;        // one per H36mBones(), metres; empty: H36M means
+  int min_bones_per_frame = 8;               // frames with fewer measurable bones are skipped
+  void Check() const;                        // throws Error on a bad value
   const std::vector<double>& Prior() const;  // bone_lengths_m or the H36M means
 };
 
 struct ScaleEstimate {
-  bool ok = false;             // false: no frame had enough measurable bones
-  double scale = 1.0;          // multiply the input's lengths by this to get metres
+  bool ok = false;     // false: no frame had enough measurable bones
+  double scale = 1.0;  // multiply the input's lengths by this to get metres
   int64_t frames_used = 0;
   int64_t bones_used = 0;
-  double ratio_mad = 0.0;      // median absolute deviation of the per-bone ratios, relative to the median
+  double ratio_mad = 0.0;  // median absolute deviation of the per-bone ratios, relative to the median
   std::string BriefReport() const;
 };
 

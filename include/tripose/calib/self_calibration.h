@@ -44,27 +44,27 @@ CalibrationMethod ParseCalibrationMethod(const std::string& name, const std::str
 
 struct SelfCalibrationOptions {
   CalibrationMethod method = CalibrationMethod::kDefault;
-  PoolingOptions pooling;            // default method: which observations are pooled
-  PairPoseOptions pair;              // default method: pooled pair RANSAC + refinement
+  PoolingOptions pooling;  // default method: which observations are pooled
+  PairPoseOptions pair;    // default method: pooled pair RANSAC + refinement
   RigInitOptions rig_init;
   BundleAdjustmentOptions ba;
-  int ba_max_frames = 600;           // BA frames (evenly spread over the capture); 0: no BA
-  int ba_rounds = 3;                 // solves; each after the first drops outliers first
-  double outlier_px = 0.0;           // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
-  ScaleOptions scale;                // bone-length prior
-  PaperOptions paper;                // paper method
+  int ba_max_frames = 600;               // BA frames (evenly spread over the capture); 0: no BA
+  int ba_rounds = 3;                     // solves; each after the first drops outliers first
+  double outlier_px = 0.0;               // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
+  ScaleOptions scale;                    // bone-length prior
+  PaperOptions paper;                    // paper method
   int min_observations_per_camera = 50;  // fewer usable keypoints: "camera never sees the person"
-  int threads = 1;                   // worker threads (Ceres, pair estimation, triangulation)
+  int threads = 1;                       // worker threads (Ceres, pair estimation, triangulation)
   std::function<void(const std::string&)> log;  // progress lines; null: silent
   void Check() const;
 };
 
 struct SelfCalibrationResult {
   CalibrationMethod method = CalibrationMethod::kDefault;
-  std::vector<Camera> cameras;       // intrinsics (focal refined with refine_focal) + cam_from_world, metres
-  std::string scale_source;          // e.g. "bone-length prior (H36M mean), 12345 bones"
+  std::vector<Camera> cameras;  // intrinsics (focal refined with refine_focal) + cam_from_world, metres
+  std::string scale_source;     // e.g. "bone-length prior (H36M mean), 12345 bones"
   InputStats input;
-  std::vector<PairPoseResult> pairs; // default method (inlier masks dropped)
+  std::vector<PairPoseResult> pairs;            // default method (inlier masks dropped)
   std::vector<PaperPairAggregate> paper_pairs;  // paper method
   std::vector<int> tree_parent;
   BundleAdjustmentSummary ba;
@@ -72,14 +72,15 @@ struct SelfCalibrationResult {
   int64_t ba_observations_dropped = 0;
   ScaleEstimate scale;
   double reproj_median_px = 0, reproj_p90_px = 0;  // over the BA (or paper) observations, final rig
-  std::vector<double> camera_reproj_median_px;      // per camera
+  std::vector<double> camera_reproj_median_px;     // per camera
   double seconds = 0;
   std::vector<std::pair<std::string, double>> timing;  // stage -> seconds
-  Json Summary() const;              // the cameras file's "summary" block
+  Json Summary() const;                                // the cameras file's "summary" block
   std::string BriefReport() const;
 };
 
-SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics, const std::vector<MultiViewSequence>& sequences,
+SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
+                                    const std::vector<MultiViewSequence>& sequences,
                                     const SelfCalibrationOptions& options);
 // Same on already normalised sequences.
 SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,

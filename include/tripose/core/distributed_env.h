@@ -18,16 +18,16 @@
 namespace tripose {
 
 struct DistributedEnv {
-  int rank = 0;                            // [0, world_size)
-  int world_size = 1;                      // processes in the group, >= 1
-  int local_rank = 0;                      // index on this machine, >= 0
-  std::string master_addr = "127.0.0.1";   // host name or address of rank 0
-  int master_port = 29500;                 // TCP port of the rendezvous store, [1, 65535]
-  bool from_environment = false;           // RANK / WORLD_SIZE were set
+  int rank = 0;                           // [0, world_size)
+  int world_size = 1;                     // processes in the group, >= 1
+  int local_rank = 0;                     // index on this machine, >= 0
+  std::string master_addr = "127.0.0.1";  // host name or address of rank 0
+  int master_port = 29500;                // TCP port of the rendezvous store, [1, 65535]
+  bool from_environment = false;          // RANK / WORLD_SIZE were set
 
   bool parallel() const { return world_size > 1; }
   bool is_main() const { return rank == 0; }
-  void Check() const;  // throws Error naming the variable on a bad value
+  void Check() const;               // throws Error naming the variable on a bad value
   std::string BriefReport() const;  // "rank 1/2 (local 1), store 127.0.0.1:29500"
 
   // Reads the variables above. Throws Error on a malformed or inconsistent

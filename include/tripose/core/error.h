@@ -20,13 +20,13 @@ class Error : public std::runtime_error {
 }  // namespace tripose
 
 // TRIPOSE_CHECK(cond, "message " << value): throws tripose::Error when cond is false.
-#define TRIPOSE_CHECK(cond, msg)                 \
-  do {                                           \
-    if (!(cond)) {                               \
-      std::ostringstream tripose_check_os_;      \
-      tripose_check_os_ << msg;                  \
+#define TRIPOSE_CHECK(cond, msg)                       \
+  do {                                                 \
+    if (!(cond)) {                                     \
+      std::ostringstream tripose_check_os_;            \
+      tripose_check_os_ << msg;                        \
       throw ::tripose::Error(tripose_check_os_.str()); \
-    }                                            \
+    }                                                  \
   } while (0)
 
 #define TRIPOSE_FAIL(msg) TRIPOSE_CHECK(false, msg)

@@ -33,7 +33,6 @@ NpyArray ReadNpy(const std::string& path);
 
 std::string SerializeNpy(const NpyArray& array);
 void WriteNpy(const std::string& path, const NpyArray& array);
-void WriteNpyF32(const std::string& path, const std::vector<int64_t>& shape,
-                 const std::vector<float>& data);
+void WriteNpyF32(const std::string& path, const std::vector<int64_t>& shape, const std::vector<float>& data);
 
 }  // namespace tripose

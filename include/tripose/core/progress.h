@@ -17,12 +17,17 @@ namespace tripose {
 
 struct ProgressOptions {
   enum class Style { kAuto, kTerminal, kLines, kSilent };
-  Style style = Style::kAuto;  // kAuto: kTerminal when stderr is a TTY, else kLines
-  double percent_step = 10.0;  // kLines: print a line every this many percent (0 < step <= 100)
-  double redraw_seconds = 0.1; // kTerminal: minimum seconds between redraws
-  int bar_width = 20;          // characters of the bar
+  Style style = Style::kAuto;   // kAuto: kTerminal when stderr is a TTY, else kLines
+  double percent_step = 10.0;   // kLines: print a line every this many percent (0 < step <= 100)
+  double redraw_seconds = 0.1;  // kTerminal: minimum seconds between redraws
+  int bar_width = 20;           // characters of the bar
   void Check() const;
 };
+
+// The style's name ("auto", "terminal", "lines", "silent") and back; an
+// unknown name is Error("<where>: progress style must be ...").
+std::string ProgressStyleName(ProgressOptions::Style style);
+ProgressOptions::Style ParseProgressStyle(const std::string& name, const std::string& where);
 
 // "1h02m", "3m05s", "12s", "--" for a negative or non-finite time.
 std::string FormatDuration(double seconds);

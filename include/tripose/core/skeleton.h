@@ -16,9 +16,23 @@ namespace tripose {
 constexpr int kNumJoints = 17;
 
 enum H36mJoint : int {
-  kHip = 0, kRHip = 1, kRKnee = 2, kRFoot = 3, kLHip = 4, kLKnee = 5, kLFoot = 6,
-  kSpine = 7, kThorax = 8, kNeck = 9, kHead = 10, kLShoulder = 11, kLElbow = 12,
-  kLWrist = 13, kRShoulder = 14, kRElbow = 15, kRWrist = 16
+  kHip = 0,
+  kRHip = 1,
+  kRKnee = 2,
+  kRFoot = 3,
+  kLHip = 4,
+  kLKnee = 5,
+  kLFoot = 6,
+  kSpine = 7,
+  kThorax = 8,
+  kNeck = 9,
+  kHead = 10,
+  kLShoulder = 11,
+  kLElbow = 12,
+  kLWrist = 13,
+  kRShoulder = 14,
+  kRElbow = 15,
+  kRWrist = 16
 };
 
 const std::array<const char*, kNumJoints>& H36mJointNames();

@@ -56,7 +56,7 @@ double SampsonErrorSq(const Eigen::Matrix3d& F, const Eigen::Vector2d& x1, const
 struct RelativePose {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // cam2_from_cam1
   Eigen::Vector3d t = Eigen::Vector3d::Zero();      // unit norm
-  int num_in_front = 0;                              // cheirality count of the chosen solution
+  int num_in_front = 0;                             // cheirality count of the chosen solution
 };
 
 struct FundamentalRansacResult {
@@ -78,8 +78,8 @@ FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1
 
 struct EssentialRansacResult {
   Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
-  RelativePose pose;              // from RecoverPoseFromEssential on the inliers
-  bool pose_valid = false;        // cheirality found a solution
+  RelativePose pose;        // from RecoverPoseFromEssential on the inliers
+  bool pose_valid = false;  // cheirality found a solution
   RansacStats stats;
 };
 // The same on normalised coordinates with every model projected to the
@@ -93,16 +93,16 @@ EssentialRansacResult EssentialRansac(const std::vector<Eigen::Vector2d>& x1, co
                                       bool refine_pose = true);
 
 struct RelativePoseRefineOptions {
-  int max_iterations = 20;        // Levenberg-Marquardt iterations at most
-  double huber_threshold = 0.0;   // Sampson distance where the Huber loss turns linear (input units); 0: squared loss
+  int max_iterations = 20;       // Levenberg-Marquardt iterations at most
+  double huber_threshold = 0.0;  // Sampson distance where the Huber loss turns linear (input units); 0: squared loss
   void Check() const;
 };
 struct RelativePoseRefineSummary {
   int iterations = 0;
   int num_residuals = 0;
-  double initial_cost = 0.0;      // 0.5 sum_i w_i rho(r_i^2)
+  double initial_cost = 0.0;  // 0.5 sum_i w_i rho(r_i^2)
   double final_cost = 0.0;
-  bool success = false;           // enough residuals and a finite result (the cost never increases)
+  bool success = false;  // enough residuals and a finite result (the cost never increases)
   std::string BriefReport() const;
 };
 // Non-linear refinement of a relative pose on the essential manifold (5

@@ -22,8 +22,8 @@ namespace tripose {
 using Pose17 = Eigen::Matrix<double, 3, 17>;  // columns are joints
 
 double Mpjpe(const Pose17& pred, const Pose17& gt);
-double NMpjpe(const Pose17& pred, const Pose17& gt);   // pred root-centred and scaled
-double PMpjpe(const Pose17& pred, const Pose17& gt);   // after similarity Procrustes
+double NMpjpe(const Pose17& pred, const Pose17& gt);  // pred root-centred and scaled
+double PMpjpe(const Pose17& pred, const Pose17& gt);  // after similarity Procrustes
 
 // Similarity (s, R, t) minimising |s R a + t - b|^2 (Umeyama 1991), with the
 // reflection fix. Works for 3xN.
@@ -34,8 +34,8 @@ Pose17 RootRelative(const Pose17& p);
 
 struct PoseErrorSummary {
   double mpjpe_mm = 0, n_mpjpe_mm = 0, p_mpjpe_mm = 0;
-  int64_t frames = 0;         // frames scored
-  int64_t frames_skipped = 0; // frames with a non-finite joint in pred or gt
+  int64_t frames = 0;          // frames scored
+  int64_t frames_skipped = 0;  // frames with a non-finite joint in pred or gt
 };
 // Scores two (F,17,3) arrays in metres; root-relative inside. Means over
 // the frames scored; NaN (frames = 0) when no frame could be scored. Throws

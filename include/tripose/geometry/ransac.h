@@ -16,9 +16,9 @@
 //   repeat: draw a minimal sample (seeded, deterministic), generate models,
 //   keep the one with the lowest MSAC score. When a new best model also has
 //   more inliers than at the last local optimisation, or a score lower by
-//   more than 1e-3 threshold^2, LO' (Lebeda, Matas and Chum 2012): refit it on its inliers at a threshold shrinking from
-//   lo_threshold_multiplier * threshold to threshold in lo_iterations steps;
-//   every refit is scored at the threshold and competes for the best model.
+//   more than 1e-3 threshold^2, LO' (Lebeda, Matas and Chum 2012): refit it on its inliers at a threshold shrinking
+//   from lo_threshold_multiplier * threshold to threshold in lo_iterations steps; every refit is scored at the
+//   threshold and competes for the best model.
 // Adaptive stopping: N = log(1-confidence) / log(1 - w^s), w the largest
 // inlier ratio of any model scored so far, clamped to [min_iterations,
 // max_iterations].
@@ -34,21 +34,21 @@
 namespace tripose {
 
 struct RansacOptions {
-  double threshold = 1.0;         // inlier threshold, in the estimator's residual unit
-  double confidence = 0.999;      // stopping confidence, in (0, 1)
-  int min_iterations = 10;        // samples drawn at least (unless the data allow fewer distinct ones)
-  int max_iterations = 10000;     // samples drawn at most
-  uint64_t seed = 0;              // deterministic sampling
-  bool refine = true;             // least-squares refit on the final inliers
-  bool local_optimization = true; // LO' on new best models (see above)
+  double threshold = 1.0;                // inlier threshold, in the estimator's residual unit
+  double confidence = 0.999;             // stopping confidence, in (0, 1)
+  int min_iterations = 10;               // samples drawn at least (unless the data allow fewer distinct ones)
+  int max_iterations = 10000;            // samples drawn at most
+  uint64_t seed = 0;                     // deterministic sampling
+  bool refine = true;                    // least-squares refit on the final inliers
+  bool local_optimization = true;        // LO' on new best models (see above)
   double lo_threshold_multiplier = 3.0;  // initial LO inlier threshold, in units of threshold (>= 1)
-  int lo_iterations = 4;          // LO refits, threshold shrinking to threshold (>= 1)
-  void Check() const;             // throws Error on a bad value
+  int lo_iterations = 4;                 // LO refits, threshold shrinking to threshold (>= 1)
+  void Check() const;                    // throws Error on a bad value
 };
 
 struct RansacStats {
-  int iterations = 0;             // minimal samples drawn
-  int num_models = 0;             // models scored (a sample may give 0..k)
+  int iterations = 0;  // minimal samples drawn
+  int num_models = 0;  // models scored (a sample may give 0..k)
   int num_inliers = 0;
   double inlier_ratio = 0.0;      // num_inliers / num_data
   double score = 0.0;             // MSAC score of the returned model

@@ -157,8 +157,7 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
       }
       // LO for a new best with more inliers or a score lower by more than
       // 1e-3 of one outlier's cost (not for rounding-level gains).
-      if (options.local_optimization && num_inl > kS &&
-          (num_inl > lo_inliers || score < lo_score - 1e-3 * th2)) {
+      if (options.local_optimization && num_inl > kS && (num_inl > lo_inliers || score < lo_score - 1e-3 * th2)) {
         local_optimize(m);
         lo_inliers = std::max(num_inl, best_inliers);
         lo_score = best_score;

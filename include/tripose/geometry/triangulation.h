@@ -84,18 +84,18 @@ class OptimalTriangulator {
 };
 
 struct ViewObservation {
-  Eigen::Matrix<double, 3, 4> P;   // cam_from_world projection in normalised coordinates ([R|t])
-  Eigen::Vector2d x;               // normalised (undistorted) coordinates
-  double weight = 1.0;             // confidence
-  double focal_px = 1.0;           // to report reprojection error in pixels
+  Eigen::Matrix<double, 3, 4> P;  // cam_from_world projection in normalised coordinates ([R|t])
+  Eigen::Vector2d x;              // normalised (undistorted) coordinates
+  double weight = 1.0;            // confidence
+  double focal_px = 1.0;          // to report reprojection error in pixels
 };
 
 struct TriangulationOptions {
-  bool refine = true;              // Gauss-Newton on the weighted reprojection error
-  int refine_iterations = 5;       // Gauss-Newton iterations at most
-  bool ransac_over_views = true;   // reject a wrong detection when >= 3 views
-  double view_outlier_px = 15.0;   // reprojection error that marks a view as an outlier, pixels
-  int min_views = 2;               // fewer usable views: invalid
+  bool refine = true;             // Gauss-Newton on the weighted reprojection error
+  int refine_iterations = 5;      // Gauss-Newton iterations at most
+  bool ransac_over_views = true;  // reject a wrong detection when >= 3 views
+  double view_outlier_px = 15.0;  // reprojection error that marks a view as an outlier, pixels
+  int min_views = 2;              // fewer usable views: invalid
   // The largest angle between two used rays at the point (camera centre to
   // point) must reach this, degrees. Below it the depth is not determined:
   // two cameras at one place (the same camera twice), or a point far away
@@ -106,9 +106,9 @@ struct TriangulationOptions {
 
 struct TriangulatedPoint {
   Eigen::Vector3d point_in_world = Eigen::Vector3d::Zero();  // metres; NaN when !valid
-  bool valid = false;              // false: fewer than min_views, or behind the cameras
-  double mean_reproj_px = 0.0;     // over the views used
-  unsigned views_used_mask = 0;    // bit i: observation i used
+  bool valid = false;                                        // false: fewer than min_views, or behind the cameras
+  double mean_reproj_px = 0.0;                               // over the views used
+  unsigned views_used_mask = 0;                              // bit i: observation i used
 };
 
 // A view is usable when its x and P are finite and weight > 0. Steps:

@@ -46,20 +46,20 @@ struct AsfBone {
   std::string axis_order = "XYZ";
   std::vector<AsfDof> dofs;
   std::vector<std::pair<double, double>> limits;  // one per dof when given (file angle units)
-  int parent = -1;  // bone index; -1 means the root
+  int parent = -1;                                // bone index; -1 means the root
 };
 
 struct AsfSkeleton {
   std::string source;  // file name, for messages
   std::string name;
-  double length_multiplier = 1.0;  // ":units length L"
+  double length_multiplier = 1.0;   // ":units length L"
   double metres_per_unit = 0.0254;  // 0.0254 / L
   bool degrees = true;              // ":units angle deg"
   std::vector<AsfDof> root_order;   // the root's AMC values
   std::string root_axis_order = "XYZ";
   Eigen::Vector3d root_position = Eigen::Vector3d::Zero();         // file units
   Eigen::Vector3d root_orientation_deg = Eigen::Vector3d::Zero();  // degrees
-  std::vector<AsfBone> bones;  // sorted so that parents come before children
+  std::vector<AsfBone> bones;                                      // sorted so that parents come before children
 
   int BoneIndex(const std::string& name) const;  // -1 when absent
 };

@@ -37,7 +37,7 @@ struct BvhJoint {
 };
 
 struct BvhMotion {
-  std::string source;  // the file name, for messages
+  std::string source;            // the file name, for messages
   std::vector<BvhJoint> joints;  // parents come before children
   int num_channels = 0;          // values per frame
   int64_t frames = 0;

@@ -46,8 +46,8 @@ namespace tripose {
 struct TomlCalibration {
   std::vector<Camera> cameras;  // file order; K, dist, cam_from_world R and t (metres)
   bool has_metadata = false;
-  bool adjusted = false;        // [metadata] adjusted
-  double error_px = 0.0;        // [metadata] error (Pose2Sim: mean reprojection error, px)
+  bool adjusted = false;  // [metadata] adjusted
+  double error_px = 0.0;  // [metadata] error (Pose2Sim: mean reprojection error, px)
 };
 
 // toml11's messages span several lines with a source excerpt; this keeps the

@@ -35,15 +35,15 @@ struct CaptureSequence {
 };
 
 struct Capture {
-  std::string dir;                  // where capture.json lives
+  std::string dir;  // where capture.json lives
   std::string skeleton = "h36m17";
   double fps = 50.0;
-  std::vector<Camera> cameras;      // intrinsics only; R, t are identity/zero
+  std::vector<Camera> cameras;  // intrinsics only; R, t are identity/zero
   std::vector<CaptureSequence> sequences;
-  bool has_ground_truth = false;    // a ground_truth block is present (not parsed)
+  bool has_ground_truth = false;  // a ground_truth block is present (not parsed)
 
-  int CameraIndex(const std::string& name) const;      // -1 when absent
-  int SequenceIndex(const std::string& name) const;    // -1 when absent
+  int CameraIndex(const std::string& name) const;    // -1 when absent
+  int SequenceIndex(const std::string& name) const;  // -1 when absent
   // Loads the (F,17,3) keypoints of one sequence seen by one camera. A camera
   // missing from the sequence gives all-NaN keypoints with confidence 0.
   JointArray LoadKeypoints(int sequence, int camera) const;
@@ -64,8 +64,7 @@ GroundTruth ReadGroundTruth(const Capture& capture);
 // Keypoint paths are "<seq>/<camera>.npy". When `gt` is given, its cameras'
 // extrinsics and poses are written as the ground_truth block
 // ("<seq>/gt_world.npy").
-void WriteCapture(const std::string& dir, Capture capture,
-                  const std::vector<std::vector<JointArray>>& keypoints,
+void WriteCapture(const std::string& dir, Capture capture, const std::vector<std::vector<JointArray>>& keypoints,
                   const GroundTruth* gt = nullptr);
 
 // Camera (de)serialisation shared by capture.json and cameras.json.

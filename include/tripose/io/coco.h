@@ -36,8 +36,8 @@ struct ParsedResults {
 
 // Parses a results document; `allowed` lists the formats this reader takes
 // (the first is the one named in errors); `format` is "auto" or one of them.
-ParsedResults ParseKeypointResults(const Json& doc, const std::string& name,
-                                   const std::vector<KeypointFormat>& allowed, const std::string& format);
+ParsedResults ParseKeypointResults(const Json& doc, const std::string& name, const std::vector<KeypointFormat>& allowed,
+                                   const std::string& format);
 
 // COCO-17 results file -> main person per frame, mapped to H36M-17.
 KeypointTrack ReadCocoResults(const std::string& path, const KeypointResultsOptions& options = {});

@@ -41,19 +41,19 @@ struct PersonSelectOptions {
 };
 
 struct TrackStats {
-  int64_t frames = 0;              // rows of the track
-  int64_t frames_with_person = 0;  // rows where a person was picked
-  int64_t multi_person_frames = 0; // rows with more than one candidate
-  int64_t jumps = 0;               // picks whose box does not overlap the previous pick (IoU < 0.1)
-  double joints_present = 0.0;     // fraction of the 17 joints x rows that are present
-  double mean_confidence = 0.0;    // mean confidence of the present joints
+  int64_t frames = 0;               // rows of the track
+  int64_t frames_with_person = 0;   // rows where a person was picked
+  int64_t multi_person_frames = 0;  // rows with more than one candidate
+  int64_t jumps = 0;                // picks whose box does not overlap the previous pick (IoU < 0.1)
+  double joints_present = 0.0;      // fraction of the 17 joints x rows that are present
+  double mean_confidence = 0.0;     // mean confidence of the present joints
 
   std::string BriefReport() const;
 };
 
 // The result of reading one camera's detections.
 struct KeypointTrack {
-  std::string source;                  // the folder or file it came from
+  std::string source;  // the folder or file it came from
   KeypointFormat format = KeypointFormat::kCoco17;
   std::vector<int64_t> frame_numbers;  // one per row, strictly increasing
   JointArray kp2d_px;                  // (rows, 17, 3) H36M-17: x px, y px, confidence

@@ -77,10 +77,10 @@ Json PosesToJson(const JointArray& pose3d, double fps, const std::string& frame)
 
 // ---------------------------------------------------------------- TRC
 struct TrcOptions {
-  double fps = 50;              // frames/s: DataRate, CameraRate and OrigDataRate
-  UpAxis input_up = UpAxis::kZ; // up axis of the input poses; the file is Y up
+  double fps = 50;                      // frames/s: DataRate, CameraRate and OrigDataRate
+  UpAxis input_up = UpAxis::kZ;         // up axis of the input poses; the file is Y up
   std::string file_name = "poses.trc";  // written on the PathFileType line
-  int64_t orig_start_frame = 0; // OrigDataStartFrame: index of the first frame in the source (Pose2Sim writes 0)
+  int64_t orig_start_frame = 0;  // OrigDataStartFrame: index of the first frame in the source (Pose2Sim writes 0)
   void Check() const;
 };
 // The TRC text (tab separated, '\n' line ends):
@@ -98,17 +98,17 @@ std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& options);
 
 // ---------------------------------------------------------------- BVH
 struct BvhExportOptions {
-  double fps = 50;               // frames/s: "Frame Time: 1/fps"
-  UpAxis input_up = UpAxis::kZ;  // up axis of the input poses; the BVH is Y up, facing +Z
-  double units_per_metre = 100;  // BVH length unit: 100 writes centimetres, 1 metres
+  double fps = 50;                  // frames/s: "Frame Time: 1/fps"
+  UpAxis input_up = UpAxis::kZ;     // up axis of the input poses; the BVH is Y up, facing +Z
+  double units_per_metre = 100;     // BVH length unit: 100 writes centimetres, 1 metres
   double end_site_fraction = 0.25;  // End Site offset of a leaf joint, as a fraction of its own bone
   void Check() const;
 };
 
 struct BvhExportSummary {
   int64_t frames = 0;
-  int64_t frames_complete = 0;   // frames where every joint is finite
-  int64_t filled_values = 0;     // (frame, joint) rotations or root positions held from a neighbour frame
+  int64_t frames_complete = 0;        // frames where every joint is finite
+  int64_t filled_values = 0;          // (frame, joint) rotations or root positions held from a neighbour frame
   std::vector<double> bone_length_m;  // one per bone, H36mBones() order, as written
   // Forward kinematics of the written channels against the input, over the
   // frames where the joint is finite, in metres (before the unit scale).

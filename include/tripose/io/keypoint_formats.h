@@ -54,11 +54,11 @@ struct JointSource {
 };
 
 struct JointAlternative {
-  int tier = 0;                      // lower tiers are preferred
-  std::vector<JointSource> base;     // averaged
-  double extrapolate = 0.0;          // unitless factor on (mean(to) - mean(from))
+  int tier = 0;                   // lower tiers are preferred
+  std::vector<JointSource> base;  // averaged
+  double extrapolate = 0.0;       // unitless factor on (mean(to) - mean(from))
   std::vector<JointSource> from, to;
-  std::string description;           // e.g. "mid(LHip, RHip)"
+  std::string description;  // e.g. "mid(LHip, RHip)"
 };
 
 struct JointRule {

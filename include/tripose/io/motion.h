@@ -30,10 +30,10 @@
 namespace tripose {
 
 struct MotionClip {
-  std::string name;        // file stem, e.g. "01_01"
-  double fps = 0;          // frames per second of poses3d_world
+  std::string name;          // file stem, e.g. "01_01"
+  double fps = 0;            // frames per second of poses3d_world
   JointArray poses3d_world;  // (F,17,3) metres, world Z up
-  std::string source;      // what was read and how it was mapped (one line)
+  std::string source;        // what was read and how it was mapped (one line)
 };
 
 struct MotionLoadOptions {
@@ -60,10 +60,10 @@ struct JointRecipe {
   std::vector<int> h36m;                 // mean of these H36M joints (derived)
 };
 struct JointMap {
-  std::string name;                         // e.g. "cmu-bvh-motionbuilder"
-  std::array<JointRecipe, 17> joints;       // H36M order
-  double metres_per_unit = 1.0;             // source units -> metres
-  char up_axis = 'Y';                       // 'Y' or 'Z' (source frame)
+  std::string name;                    // e.g. "cmu-bvh-motionbuilder"
+  std::array<JointRecipe, 17> joints;  // H36M order
+  double metres_per_unit = 1.0;        // source units -> metres
+  char up_axis = 'Y';                  // 'Y' or 'Z' (source frame)
 };
 
 // The built-in maps (docs/mocap.md explains every derived joint).

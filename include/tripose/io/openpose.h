@@ -48,9 +48,9 @@ std::vector<std::pair<std::string, int64_t>> ListOpenPoseFiles(const std::string
 
 struct OpenPoseFormatGuess {
   KeypointFormat format = KeypointFormat::kBody25B;
-  std::string test;         // "feet" or "midpoints"
-  int people_tested = 0;    // measurements the test used
-  double statistic = 0.0;   // the median above (unitless)
+  std::string test;        // "feet" or "midpoints"
+  int people_tested = 0;   // measurements the test used
+  double statistic = 0.0;  // the median above (unitless)
 };
 // Tells BODY_25 from BODY_25B (see above). Throws Error naming `where` when
 // no person can be tested.

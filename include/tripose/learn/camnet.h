@@ -30,11 +30,11 @@
 namespace tripose {
 
 struct CamNetOptions {
-  TORCH_ARG(int64_t, hidden) = 1024;     // GRU hidden size
-  TORCH_ARG(int64_t, gru_layers) = 2;    // stacked GRU layers
-  TORCH_ARG(int64_t, fc_width) = 1000;   // width of the FC head
-  TORCH_ARG(int64_t, num_blocks) = 2;    // residual blocks in the head
-  TORCH_ARG(int64_t, num_joints) = 17;   // joints per view
+  TORCH_ARG(int64_t, hidden) = 1024;    // GRU hidden size
+  TORCH_ARG(int64_t, gru_layers) = 2;   // stacked GRU layers
+  TORCH_ARG(int64_t, fc_width) = 1000;  // width of the FC head
+  TORCH_ARG(int64_t, num_blocks) = 2;   // residual blocks in the head
+  TORCH_ARG(int64_t, num_joints) = 17;  // joints per view
  public:
   void Check() const;  // throws Error on a value out of range
 };

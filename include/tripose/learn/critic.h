@@ -10,9 +10,9 @@
 namespace tripose {
 
 struct CriticOptions {
-  TORCH_ARG(int64_t, hidden) = 256;      // GRU hidden size
-  TORCH_ARG(int64_t, gru_layers) = 2;    // stacked GRU layers
-  TORCH_ARG(int64_t, num_joints) = 17;   // joints per pose (3 coordinates each)
+  TORCH_ARG(int64_t, hidden) = 256;     // GRU hidden size
+  TORCH_ARG(int64_t, gru_layers) = 2;   // stacked GRU layers
+  TORCH_ARG(int64_t, num_joints) = 17;  // joints per pose (3 coordinates each)
  public:
   void Check() const;  // throws Error on a value out of range
 };

@@ -40,24 +40,24 @@ namespace tripose {
 
 // Which samples a dataset keeps.
 enum class SampleFilter {
-  kVisible2d,       // the centre frame of camera i has >= min_visible_joints 2D joints
-  kValidTarget,     // ... and a triangulated root-relative target with >= min_valid_joints joints
-  kValidGroundTruth // ... and a complete ground-truth pose
+  kVisible2d,        // the centre frame of camera i has >= min_visible_joints 2D joints
+  kValidTarget,      // ... and a triangulated root-relative target with >= min_valid_joints joints
+  kValidGroundTruth  // ... and a complete ground-truth pose
 };
 
 struct WindowDatasetOptions {
-  std::string capture_dir;                 // CAPTURE (capture.json)
-  std::vector<std::string> sequences;      // sequence names to use (non-empty)
-  std::vector<std::string> cameras;        // camera names giving samples; empty: every camera
-  int64_t window = 27;                     // frames per window (odd, >= 1)
-  std::string triangulation_dir;           // TRIANG_DIR; empty: no triangulated targets
-  std::string cameras_file;                // CAMERAS.json with cam_from_world R; empty: no rotations
-  bool load_ground_truth = false;          // read ground_truth (supervised training / evaluation only)
-  bool load_view_windows = false;          // also batch the windows of every view (camera-correction net)
+  std::string capture_dir;             // CAPTURE (capture.json)
+  std::vector<std::string> sequences;  // sequence names to use (non-empty)
+  std::vector<std::string> cameras;    // camera names giving samples; empty: every camera
+  int64_t window = 27;                 // frames per window (odd, >= 1)
+  std::string triangulation_dir;       // TRIANG_DIR; empty: no triangulated targets
+  std::string cameras_file;            // CAMERAS.json with cam_from_world R; empty: no rotations
+  bool load_ground_truth = false;      // read ground_truth (supervised training / evaluation only)
+  bool load_view_windows = false;      // also batch the windows of every view (camera-correction net)
   SampleFilter filter = SampleFilter::kVisible2d;
-  int min_visible_joints = 1;              // 2D joints needed in the centre frame, [1, 17]
-  int min_valid_joints = 1;                // triangulated joints needed for kValidTarget, [1, 17]
-  int min_view_joints = 8;                 // 2D joints for a view to count as present in L_R, [1, 17]
+  int min_visible_joints = 1;  // 2D joints needed in the centre frame, [1, 17]
+  int min_valid_joints = 1;    // triangulated joints needed for kValidTarget, [1, 17]
+  int min_view_joints = 8;     // 2D joints for a view to count as present in L_R, [1, 17]
   void Check() const;
 };
 
@@ -69,19 +69,19 @@ struct SampleRef {
 };
 
 struct WindowBatch {
-  torch::Tensor kp2d;          // (B,T,17,2) float32 normalised 2D of camera i, 0 where missing
-  torch::Tensor kp2d_mask;     // (B,T,17) float32 1 = detected
-  torch::Tensor target3d;      // (B,17,3) triangulated, root-relative, metres, camera i; 0 where invalid
-  torch::Tensor target_mask;   // (B,17) float32
-  torch::Tensor views2d;       // (B,V,17,2) centre-frame 2D of every camera (normalised by its width)
-  torch::Tensor views_mask;    // (B,V,17) float32
-  torch::Tensor view_present;  // (B,V) float32: view has >= min_view_joints joints (includes i)
-  torch::Tensor rot_i_to_v;    // (B,V,3,3) float32 R_v R_i^T (identity when no rig was given)
-  torch::Tensor view_index;    // (B) int64: i
+  torch::Tensor kp2d;               // (B,T,17,2) float32 normalised 2D of camera i, 0 where missing
+  torch::Tensor kp2d_mask;          // (B,T,17) float32 1 = detected
+  torch::Tensor target3d;           // (B,17,3) triangulated, root-relative, metres, camera i; 0 where invalid
+  torch::Tensor target_mask;        // (B,17) float32
+  torch::Tensor views2d;            // (B,V,17,2) centre-frame 2D of every camera (normalised by its width)
+  torch::Tensor views_mask;         // (B,V,17) float32
+  torch::Tensor view_present;       // (B,V) float32: view has >= min_view_joints joints (includes i)
+  torch::Tensor rot_i_to_v;         // (B,V,3,3) float32 R_v R_i^T (identity when no rig was given)
+  torch::Tensor view_index;         // (B) int64: i
   torch::Tensor view_windows;       // (B,V,T,17,2) when load_view_windows, else undefined
   torch::Tensor view_windows_mask;  // (B,V,T,17)
-  torch::Tensor gt3d;          // (B,17,3) ground truth, root-relative, camera i (when loaded)
-  torch::Tensor gt_mask;       // (B,17)
+  torch::Tensor gt3d;               // (B,17,3) ground truth, root-relative, camera i (when loaded)
+  torch::Tensor gt_mask;            // (B,17)
   std::vector<SampleRef> refs;
   int64_t size() const { return static_cast<int64_t>(refs.size()); }
 };
@@ -140,7 +140,7 @@ class WindowDataset {
     std::vector<float> mask;    // F*17
     std::vector<float> target;  // F*17*3 root-relative (triangulation)
     std::vector<float> target_mask;
-    std::vector<float> gt;      // F*17*3 root-relative (ground truth)
+    std::vector<float> gt;  // F*17*3 root-relative (ground truth)
     std::vector<float> gt_mask;
     std::vector<int8_t> centre_present;  // per frame: >= min_view_joints joints
   };
@@ -149,9 +149,9 @@ class WindowDataset {
 
   WindowDatasetOptions options_;
   Capture capture_;
-  std::vector<int> seq_index_;        // dataset sequence -> capture sequence
+  std::vector<int> seq_index_;  // dataset sequence -> capture sequence
   std::vector<int64_t> seq_frames_;
-  std::vector<View> views_;           // [sequence][camera]
+  std::vector<View> views_;  // [sequence][camera]
   std::vector<Eigen::Matrix3d> rotations_;
   bool has_rotations_ = false;
   std::vector<SampleRef> samples_;

@@ -15,9 +15,9 @@ namespace tripose {
 // the gradient exactly that of one process on the whole batch
 // (learn/distributed.h).
 struct LossParts {
-  torch::Tensor sum;      // 0-dim, differentiable
-  torch::Tensor count;    // 0-dim, no gradient
-  double min_count = 1;   // lower clamp of the count
+  torch::Tensor sum;     // 0-dim, differentiable
+  torch::Tensor count;   // 0-dim, no gradient
+  double min_count = 1;  // lower clamp of the count
   torch::Tensor Value() const { return sum / count.clamp_min(min_count); }
 };
 

@@ -32,13 +32,13 @@ namespace tripose {
 //   r = s(W_ir x + b_ir + W_hr h + b_hr), z = s(W_iz x + b_iz + W_hz h + b_hz)
 //   n = tanh(W_in x + b_in + r * (W_hn h + b_hn)), h' = (1 - z) * n + z * h.
 struct GruLifterOptions {
-  TORCH_ARG(int64_t, hidden) = 1024;         // GRU hidden size
-  TORCH_ARG(int64_t, gru_layers) = 2;        // stacked GRU layers
-  TORCH_ARG(int64_t, fc_width) = 1000;       // width of the FC head
-  TORCH_ARG(int64_t, num_blocks) = 2;        // residual blocks in the head
-  TORCH_ARG(int64_t, num_joints) = 17;       // joints in and out
-  TORCH_ARG(int64_t, input_channels) = 2;    // per joint (x, y)
-  TORCH_ARG(int64_t, window) = 27;           // frames T the trainer feeds (1: single-frame variant)
+  TORCH_ARG(int64_t, hidden) = 1024;       // GRU hidden size
+  TORCH_ARG(int64_t, gru_layers) = 2;      // stacked GRU layers
+  TORCH_ARG(int64_t, fc_width) = 1000;     // width of the FC head
+  TORCH_ARG(int64_t, num_blocks) = 2;      // residual blocks in the head
+  TORCH_ARG(int64_t, num_joints) = 17;     // joints in and out
+  TORCH_ARG(int64_t, input_channels) = 2;  // per joint (x, y)
+  TORCH_ARG(int64_t, window) = 27;         // frames T the trainer feeds (1: single-frame variant)
  public:
   void Check() const;  // throws Error on a value out of range
 };
@@ -56,10 +56,10 @@ struct GruLifterOptions {
 // frames gives one output frame.
 struct TcnLifterOptions {
   TORCH_ARG(std::vector<int64_t>, filter_widths) = std::vector<int64_t>{3, 3, 3};
-  TORCH_ARG(int64_t, channels) = 1024;       // conv channels
-  TORCH_ARG(double, dropout) = 0.25;         // dropout probability, [0, 1)
+  TORCH_ARG(int64_t, channels) = 1024;  // conv channels
+  TORCH_ARG(double, dropout) = 0.25;    // dropout probability, [0, 1)
   TORCH_ARG(int64_t, num_joints) = 17;
-  TORCH_ARG(int64_t, input_channels) = 2;    // per joint (x, y)
+  TORCH_ARG(int64_t, input_channels) = 2;  // per joint (x, y)
  public:
   void Check() const;  // throws Error on a value out of range
 };
@@ -68,7 +68,7 @@ struct TcnLifterOptions {
 struct LifterImpl : torch::nn::Module {
   // x: (B, T, 17, 2) -> (B, 17, 3)
   virtual torch::Tensor forward(torch::Tensor x) = 0;
-  virtual int64_t window() const = 0;   // T expected (1 for single-frame)
+  virtual int64_t window() const = 0;  // T expected (1 for single-frame)
 };
 
 class GruLifterImpl : public LifterImpl {
@@ -96,8 +96,8 @@ class GruLifterImpl : public LifterImpl {
 
  private:
   torch::Tensor Head(const torch::Tensor& pooled);
-  torch::Tensor HeadFused(const torch::Tensor& pooled);   // inference path
-  torch::Tensor PooledFused(const torch::Tensor& x);  // (B,T,in) -> (B, 2*hidden), inference path
+  torch::Tensor HeadFused(const torch::Tensor& pooled);  // inference path
+  torch::Tensor PooledFused(const torch::Tensor& x);     // (B,T,in) -> (B, 2*hidden), inference path
   GruLifterOptions options_;
 };
 TORCH_MODULE(GruLifter);

@@ -84,33 +84,33 @@ struct LossWeights {
 };
 
 struct TrainOptions {
-  std::string mode = "mv";         // see TrainMode names
-  LifterSpec model;                // kind gru|tcn|single, window (frames), hidden width
-  int64_t epochs = 10;             // epochs to reach (a resumed run continues up to this)
-  int64_t batch = 256;             // samples per step
-  double lr = 1e-3;                // Adam learning rate
-  double lr_decay = 1.0;           // lr multiplier applied after each epoch, (0, 1]
-  uint64_t seed = 1;               // weights, data order, unpaired sampling
-  int threads = 0;                 // CPU threads (SetComputeThreads); 0: leave LibTorch's default
-  std::string device = "cpu";      // cpu | cuda
+  std::string mode = "mv";     // see TrainMode names
+  LifterSpec model;            // kind gru|tcn|single, window (frames), hidden width
+  int64_t epochs = 10;         // epochs to reach (a resumed run continues up to this)
+  int64_t batch = 256;         // samples per step
+  double lr = 1e-3;            // Adam learning rate
+  double lr_decay = 1.0;       // lr multiplier applied after each epoch, (0, 1]
+  uint64_t seed = 1;           // weights, data order, unpaired sampling
+  int threads = 0;             // CPU threads (SetComputeThreads); 0: leave LibTorch's default
+  std::string device = "cpu";  // cpu | cuda
   LossWeights weights;
   // up3d
-  int64_t n_critic = 5;            // critic steps per lifter step
-  double critic_lr = 1e-3;         // SGD learning rate of the critic
-  double critic_clip = 0.01;       // critic weights clipped to [-clip, clip]
-  int64_t critic_hidden = 128;     // GRU width of the critic
-  int64_t critic_window = 9;       // frames of motion the critic scores (odd)
-  UnpairedPoseOptions unpaired;    // virtual-camera pitch range of the unpaired poses
+  int64_t n_critic = 5;          // critic steps per lifter step
+  double critic_lr = 1e-3;       // SGD learning rate of the critic
+  double critic_clip = 0.01;     // critic weights clipped to [-clip, clip]
+  int64_t critic_hidden = 128;   // GRU width of the critic
+  int64_t critic_window = 9;     // frames of motion the critic scores (odd)
+  UnpairedPoseOptions unpaired;  // virtual-camera pitch range of the unpaired poses
   // mv+camnet
-  int64_t camnet_hidden = 0;       // GRU/FC width of the camera net; 0: the lifter's hidden
+  int64_t camnet_hidden = 0;  // GRU/FC width of the camera net; 0: the lifter's hidden
   // Loop control
-  int64_t max_steps_per_epoch = 0; // 0: a full pass over the training samples
-  int64_t checkpoint_every = 0;    // steps between mid-epoch checkpoints; 0: epoch ends only
-  int64_t log_every = 50;          // steps between "step" lines in metrics.jsonl
-  int64_t val_batch = 1024;        // samples per validation forward pass
-  std::string out_dir;             // MODEL_DIR (required)
-  bool resume = false;             // continue from the last complete checkpoint in out_dir
-  ProgressOptions progress;        // progress bar on stderr (auto: redraw on a TTY, else every 10%)
+  int64_t max_steps_per_epoch = 0;  // 0: a full pass over the training samples
+  int64_t checkpoint_every = 0;     // steps between mid-epoch checkpoints; 0: epoch ends only
+  int64_t log_every = 50;           // steps between "step" lines in metrics.jsonl
+  int64_t val_batch = 1024;         // samples per validation forward pass
+  std::string out_dir;              // MODEL_DIR (required)
+  bool resume = false;              // continue from the last complete checkpoint in out_dir
+  ProgressOptions progress;         // progress bar on stderr (auto: redraw on a TTY, else every 10%)
   void Check() const;
 
   Json ToJson() const;
@@ -118,28 +118,28 @@ struct TrainOptions {
 };
 
 struct EpochRecord {
-  int64_t epoch = 0;           // 1-based number of the epoch completed
-  int64_t global_step = 0;     // steps done when it ended
-  double train_loss = 0;       // mean loss over its steps (a resumed epoch counts its earlier steps too)
+  int64_t epoch = 0;        // 1-based number of the epoch completed
+  int64_t global_step = 0;  // steps done when it ended
+  double train_loss = 0;    // mean loss over its steps (a resumed epoch counts its earlier steps too)
   double lr = 0;
-  PoseErrorSummary val;        // NaN / frames 0 without validation data
-  bool best = false;           // the best validation MPJPE so far
+  PoseErrorSummary val;  // NaN / frames 0 without validation data
+  bool best = false;     // the best validation MPJPE so far
   double seconds = 0;
 };
 
 struct TrainResult {
   int64_t epochs_completed = 0;
   int64_t global_step = 0;
-  bool interrupted = false;              // stopped by RequestTrainingStop()
+  bool interrupted = false;  // stopped by the on_step callback (TrainHooks)
   bool resumed = false;
-  std::string resumed_from;              // checkpoint path
-  std::vector<double> step_losses;       // the loss of every step run by this call, in order
-  std::vector<EpochRecord> epochs;       // epochs completed by this call
-  double best_val_mpjpe_mm = 0;          // NaN when never validated
+  std::string resumed_from;         // checkpoint path
+  std::vector<double> step_losses;  // the loss of every step run by this call, in order
+  std::vector<EpochRecord> epochs;  // epochs completed by this call
+  double best_val_mpjpe_mm = 0;     // NaN when never validated
   int64_t best_epoch = 0;
-  std::string val_reference;             // "ground_truth", "triangulation" or "" (no validation)
-  std::string last_checkpoint;           // path of the checkpoint written last (by rank 0)
-  int world_size = 1;                    // processes that trained together
+  std::string val_reference;    // "ground_truth", "triangulation" or "" (no validation)
+  std::string last_checkpoint;  // path of the checkpoint written last (by rank 0)
+  int world_size = 1;           // processes that trained together
   std::string BriefReport() const;
 };
 
@@ -151,35 +151,37 @@ struct TrainInputs {
   Communicator* comm = nullptr;             // data-parallel group; null or size 1: this process alone
 };
 
+// What a step callback tells the trainer (as Ceres' IterationCallback).
+enum class TrainCallbackReturn { kContinue, kStop };
+
 struct TrainHooks {
   // After every optimiser step: the global step (1-based) and its loss.
-  std::function<void(int64_t global_step, double loss)> on_step;
+  // kStop: the trainer writes a checkpoint and returns, interrupted = true,
+  // before the next step (data parallel: when any rank says so).
+  std::function<TrainCallbackReturn(int64_t global_step, double loss)> on_step;
 };
 
 TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const TrainHooks& hooks = {});
 
-// Asynchronous stop request (safe from a signal handler): the trainer checks
-// it between steps, writes a checkpoint and returns with interrupted = true,
-// clearing the request (it is consumed).
-void RequestTrainingStop();
-bool TrainingStopRequested();
-void ClearTrainingStop();
-// Installs SIGINT/SIGTERM handlers that call RequestTrainingStop(); a second
-// signal restores the default action (so a third Ctrl-C kills at once).
-void InstallTrainingStopSignalHandlers();
+// SIGINT/SIGTERM for a training process: the handlers only set a flag that
+// a run's on_step callback reads (pipeline/train.cc's does); a second signal
+// restores the default action, so a third Ctrl-C kills at once.
+void InstallStopSignalHandlers();
+bool StopSignalReceived();
+void ClearStopSignal();
 
 // Checkpoints -----------------------------------------------------------------
 
 struct CheckpointInfo {
   std::string path;
-  int64_t epoch = 0;           // epochs completed (the next one to run is epoch+1)
-  int64_t step_in_epoch = 0;   // steps of the next epoch already done
+  int64_t epoch = 0;          // epochs completed (the next one to run is epoch+1)
+  int64_t step_in_epoch = 0;  // steps of the next epoch already done
   int64_t global_step = 0;
   double best_val_mpjpe_mm = 0;
   int64_t best_epoch = 0;
-  double epoch_loss_sum = 0;   // loss sum and count of the steps of the epoch in progress
+  double epoch_loss_sum = 0;  // loss sum and count of the steps of the epoch in progress
   int64_t epoch_loss_n = 0;
-  Json options;                // the TrainOptions JSON stored inside
+  Json options;  // the TrainOptions JSON stored inside
 };
 
 // The checkpoint file around a LibTorch archive: an 8-byte magic
@@ -218,14 +220,14 @@ LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which =
 // a time on `device`. A frame without any 2D joint is NaN. `on_frames`
 // (optional) is called with the frames done so far after every batch.
 struct LiftOptions {
-  int64_t batch = 256;                 // frames per forward pass (>= 1)
-  std::string device = "cpu";          // cpu | cuda | cuda:N
+  int64_t batch = 256;         // frames per forward pass (>= 1)
+  std::string device = "cpu";  // cpu | cuda | cuda:N
   std::function<void(int64_t)> on_frames;
 };
 struct LiftResult {
-  JointArray pose3d_cam;               // (F,17,3)
+  JointArray pose3d_cam;  // (F,17,3)
   int64_t frames_without_2d = 0;
-  double seconds = 0;                  // forward passes only
+  double seconds = 0;  // forward passes only
 };
 LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp2d_px, int width, int height,
                         const LiftOptions& options = LiftOptions());

@@ -36,15 +36,15 @@ struct BenchLifterOptions {
 
 struct BenchLifterResult {
   BenchLifterOptions options;
-  int64_t fc_width = 0;        // resolved FC width (GRU kinds; 0 for the TCN)
-  int64_t parameters = 0;      // scalar parameters of the network
-  double train_seconds = 0;    // wall-clock of the timed training steps
-  double infer_seconds = 0;    // wall-clock of the timed inference batches
+  int64_t fc_width = 0;      // resolved FC width (GRU kinds; 0 for the TCN)
+  int64_t parameters = 0;    // scalar parameters of the network
+  double train_seconds = 0;  // wall-clock of the timed training steps
+  double infer_seconds = 0;  // wall-clock of the timed inference batches
   double train_samples_per_s = 0;
   double infer_samples_per_s = 0;
-  double first_loss = 0;       // MPJPE (m) of the first warm-up (or timed) step
-  double last_loss = 0;        // MPJPE (m) of the last timed step
-  std::string blas;            // BLAS in the process (learn/threading.h)
+  double first_loss = 0;  // MPJPE (m) of the first warm-up (or timed) step
+  double last_loss = 0;   // MPJPE (m) of the last timed step
+  std::string blas;       // BLAS in the process (learn/threading.h)
   std::string torch_version;
   // One JSON line: {"train_samples_per_s":..., "infer_samples_per_s":..., ...}.
   std::string ToJson() const;

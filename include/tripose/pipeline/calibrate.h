@@ -15,16 +15,16 @@
 namespace tripose {
 
 struct CalibrateOptions {
-  std::string capture_dir;        // capture directory (capture.json)
-  std::string out_path;           // CAMERAS.json to write; empty: do not write
-  SelfCalibrationOptions calib;   // method, pooling, RANSAC, BA, scale, threads
-  bool progress = true;           // progress lines on stderr for long jobs
-  void Check() const;             // throws Error on a bad value
+  std::string capture_dir;       // capture directory (capture.json)
+  std::string out_path;          // CAMERAS.json to write; empty: do not write
+  SelfCalibrationOptions calib;  // method, pooling, RANSAC, BA, scale, threads
+  bool progress = true;          // progress lines on stderr for long jobs
+  void Check() const;            // throws Error on a bad value
 };
 
 struct CalibrateResult {
-  RigFile rig;                    // cameras with extrinsics, scale source and summary
-  SelfCalibrationResult calib;    // the full numerical outcome
+  RigFile rig;                  // cameras with extrinsics, scale source and summary
+  SelfCalibrationResult calib;  // the full numerical outcome
 };
 
 // Loads every sequence's keypoints of `capture` into the calibration layer's

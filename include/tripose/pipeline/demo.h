@@ -30,9 +30,10 @@ struct DemoOptions {
   int64_t hidden = 128;              // lifter width (GRU and FC); quick: 32
   int64_t epochs = 8;                // training epochs at most; quick: 1
   int64_t steps_per_epoch = 150;     // optimiser steps per epoch (batch 128); quick: 30
-  double train_minutes = 4.0;        // wall-clock budget of step 4: training stops (with a checkpoint) when it is spent; quick: 1
-  double take_seconds = 16;          // length of each training take (s); quick: 4
-  bool train = true;                 // steps 4-6 (needs the LibTorch build)
+  double train_minutes =
+      4.0;  // wall-clock budget of step 4: training stops (with a checkpoint) when it is spent; quick: 1
+  double take_seconds = 16;  // length of each training take (s); quick: 4
+  bool train = true;         // steps 4-6 (needs the LibTorch build)
   void Check() const;
 };
 

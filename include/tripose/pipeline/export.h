@@ -15,15 +15,15 @@
 namespace tripose {
 
 struct ExportOptions {
-  std::string poses;               // (F,17,3) .npy in metres: TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy, gt_world.npy
-  std::vector<std::string> outs;   // output files; format from the extension: .csv .json .trc .bvh .toml
-  std::string format;              // force one format for every output: csv | json | trc | bvh | toml ("": from the extension)
-  std::string cameras;             // CAMERAS.json, for the .toml output
-  std::string csv_layout = "long"; // long (one row per frame and joint) | wide (one row per frame)
-  double fps = 0;                  // frames/s; 0: the fps of --capture, else 50
-  std::string capture;             // optional capture directory whose fps is used
-  std::string up = "z";            // up axis of the poses (and of nothing else): z | y | -y | auto
-  std::string frame_label;         // JSON "frame" field (default: "input, <up> up")
+  std::string poses;  // (F,17,3) .npy in metres: TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy, gt_world.npy
+  std::vector<std::string> outs;  // output files; format from the extension: .csv .json .trc .bvh .toml
+  std::string format;   // force one format for every output: csv | json | trc | bvh | toml ("": from the extension)
+  std::string cameras;  // CAMERAS.json, for the .toml output
+  std::string csv_layout = "long";   // long (one row per frame and joint) | wide (one row per frame)
+  double fps = 0;                    // frames/s; 0: the fps of --capture, else 50
+  std::string capture;               // optional capture directory whose fps is used
+  std::string up = "z";              // up axis of the poses (and of nothing else): z | y | -y | auto
+  std::string frame_label;           // JSON "frame" field (default: "input, <up> up")
   double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
   void Check() const;
 };
@@ -35,7 +35,7 @@ struct ExportResult {
   double fps = 0;
   bool has_bvh = false;
   BvhExportSummary bvh;
-  std::vector<std::string> notes;   // e.g. the world frame of a TOML
+  std::vector<std::string> notes;  // e.g. the world frame of a TOML
   std::string BriefReport() const;
 };
 

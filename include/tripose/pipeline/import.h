@@ -29,15 +29,15 @@ constexpr double kImportDefaultFps = 30.0;     // when --fps is 0 and no Pose2Si
 constexpr double kImportDefaultFovDeg = 60.0;  // horizontal FoV assumed without --calib, --focal or --fov
 
 struct ImportOptions {
-  std::string detector;                   // openpose | alphapose | coco
-  std::vector<std::string> inputs;        // one per camera: a folder (openpose) or a results file
-  std::string out;                        // capture directory
-  std::string config_toml;                // written as out/import_config.toml with the capture (empty: none)
-  std::string calib;                      // Pose2Sim/anipose calibration TOML; empty: none
-  double calib_metres_per_unit = 1.0;     // metres per TOML translation unit (anipose in mm: 0.001)
-  std::string format = "auto";            // openpose: auto|body25|body25b; alphapose: auto|coco17|halpe26; coco: auto|coco17
-  double fps = 0.0;                       // frames per second; 0: Pose2Sim Config.toml frame_rate, else 30
-  std::string sequence;                   // sequence name; empty: from the input folders
+  std::string detector;                // openpose | alphapose | coco
+  std::vector<std::string> inputs;     // one per camera: a folder (openpose) or a results file
+  std::string out;                     // capture directory
+  std::string config_toml;             // written as out/import_config.toml with the capture (empty: none)
+  std::string calib;                   // Pose2Sim/anipose calibration TOML; empty: none
+  double calib_metres_per_unit = 1.0;  // metres per TOML translation unit (anipose in mm: 0.001)
+  std::string format = "auto";  // openpose: auto|body25|body25b; alphapose: auto|coco17|halpe26; coco: auto|coco17
+  double fps = 0.0;             // frames per second; 0: Pose2Sim Config.toml frame_rate, else 30
+  std::string sequence;         // sequence name; empty: from the input folders
   std::vector<std::string> camera_names;  // empty: the TOML's names, else from the inputs
   int image_width = 0;                    // px; required without --calib
   int image_height = 0;                   // px; required without --calib
@@ -51,22 +51,22 @@ struct ImportOptions {
 struct ImportCameraSummary {
   std::string name;
   std::string source;
-  std::string format;            // detector skeleton that was read
-  int64_t rows_read = 0;         // frames the input has (files / image ids)
-  int64_t first_frame = 0;       // frame numbers in the input
+  std::string format;       // detector skeleton that was read
+  int64_t rows_read = 0;    // frames the input has (files / image ids)
+  int64_t first_frame = 0;  // frame numbers in the input
   int64_t last_frame = 0;
-  TrackStats stats;              // over the rows read
-  double inside_image = 0.0;     // fraction of present joints inside [0,W)x[0,H)
+  TrackStats stats;           // over the rows read
+  double inside_image = 0.0;  // fraction of present joints inside [0,W)x[0,H)
 };
 
 struct ImportSummary {
   std::string capture_dir;
   std::string sequence;
-  int64_t frames = 0;            // rows of the capture's sequence
-  int64_t first_frame = 0;       // frame number of row 0
+  int64_t frames = 0;       // rows of the capture's sequence
+  int64_t first_frame = 0;  // frame number of row 0
   double fps = 0.0;
-  std::string fps_source;        // "--fps", a Config.toml path, or "default"
-  std::string intrinsics_source; // the TOML path, or "--focal ...", "--fov ..."
+  std::string fps_source;         // "--fps", a Config.toml path, or "default"
+  std::string intrinsics_source;  // the TOML path, or "--focal ...", "--fov ..."
   bool wrote_reference_cameras = false;
   std::vector<ImportCameraSummary> cameras;
   std::vector<std::string> warnings;

@@ -43,33 +43,33 @@ struct InferOptions {
   std::string input_format = "auto";  // auto | capture | openpose | alphapose | coco
   int image_width = 0;                // px, for detector input without `calib`
   int image_height = 0;
-  std::string calib;                  // Pose2Sim/anipose TOML giving a detector input's image size
-  std::string sequence;               // sequence name of a detector input (default: from its folder)
-  std::string camera;                 // camera whose 2D is lifted (its frame is the output's); may be
-                                      // empty when the capture has one camera, or for detector input
-  std::vector<std::string> seqs;      // sequences; empty: every sequence with keypoints of `camera`
-  std::string out_dir;                // PRED_DIR
-  std::string config_toml;            // written as out_dir/infer_config.toml with the predictions (empty: none)
-  int64_t batch = 1024;               // windows per forward pass
-  int threads = 0;                    // CPU threads (0: LibTorch's default)
-  std::string device = "cpu";         // cpu | cuda
-  bool progress = true;               // progress lines on stderr
+  std::string calib;              // Pose2Sim/anipose TOML giving a detector input's image size
+  std::string sequence;           // sequence name of a detector input (default: from its folder)
+  std::string camera;             // camera whose 2D is lifted (its frame is the output's); may be
+                                  // empty when the capture has one camera, or for detector input
+  std::vector<std::string> seqs;  // sequences; empty: every sequence with keypoints of `camera`
+  std::string out_dir;            // PRED_DIR
+  std::string config_toml;        // written as out_dir/infer_config.toml with the predictions (empty: none)
+  int64_t batch = 1024;           // windows per forward pass
+  int threads = 0;                // CPU threads (0: LibTorch's default)
+  std::string device = "cpu";     // cpu | cuda
+  bool progress = true;           // progress lines on stderr
   void Check() const;
 };
 
 struct InferSequenceResult {
   std::string name;
   int64_t frames = 0;
-  int64_t frames_without_2d = 0;      // written as NaN
-  std::string path;                   // PRED_DIR/<seq>.npy
+  int64_t frames_without_2d = 0;  // written as NaN
+  std::string path;               // PRED_DIR/<seq>.npy
 };
 
 struct InferResult {
-  std::string capture;                // the capture that was read (PRED_DIR/capture for detector input)
-  std::string camera;                 // the camera that was lifted
+  std::string capture;  // the capture that was read (PRED_DIR/capture for detector input)
+  std::string camera;   // the camera that was lifted
   std::vector<InferSequenceResult> sequences;
   int64_t frames = 0;
-  double seconds = 0;                 // wall time of the forward passes
+  double seconds = 0;  // wall time of the forward passes
   double frames_per_s = 0;
   Json ToJson() const;
   std::string BriefReport() const;

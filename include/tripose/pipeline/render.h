@@ -31,49 +31,49 @@
 namespace tripose {
 
 // Bone colours (B, G, R) of the skeleton drawings, shared with the tests.
-constexpr std::array<uint8_t, 3> kRenderLeftBgr = {255, 140, 0};    // left limbs: blue
-constexpr std::array<uint8_t, 3> kRenderRightBgr = {0, 70, 255};    // right limbs: red-orange
-constexpr std::array<uint8_t, 3> kRenderCenterBgr = {60, 200, 60};  // spine and head: green
-constexpr std::array<uint8_t, 3> kRenderGtBgr = {200, 200, 200};    // ground truth: light grey
+constexpr std::array<uint8_t, 3> kRenderLeftBgr = {255, 140, 0};       // left limbs: blue
+constexpr std::array<uint8_t, 3> kRenderRightBgr = {0, 70, 255};       // right limbs: red-orange
+constexpr std::array<uint8_t, 3> kRenderCenterBgr = {60, 200, 60};     // spine and head: green
+constexpr std::array<uint8_t, 3> kRenderGtBgr = {200, 200, 200};       // ground truth: light grey
 constexpr std::array<uint8_t, 3> kRenderBackgroundBgr = {32, 32, 32};  // 3D panel background
 
 struct RenderOptions {
   // 3D inputs
-  std::string pose3d;              // (F,17,3) .npy in metres (TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy)
+  std::string pose3d;               // (F,17,3) .npy in metres (TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy)
   std::string pose3d_label = "3D";  // panel title
-  std::string up = "z";            // up axis of --pose3d and --cameras: z | y | -y | auto
-  std::string gt3d;                // optional (F,17,3) .npy ground truth (e.g. CAPTURE/<seq>/gt_world.npy)
+  std::string up = "z";             // up axis of --pose3d and --cameras: z | y | -y | auto
+  std::string gt3d;                 // optional (F,17,3) .npy ground truth (e.g. CAPTURE/<seq>/gt_world.npy)
   std::string gt3d_label = "ground truth";
-  std::string gt_up;               // up axis of --gt3d (empty: the same as --up)
-  std::string cameras;             // optional CAMERAS.json drawn with --pose3d (same frame)
+  std::string gt_up;    // up axis of --gt3d (empty: the same as --up)
+  std::string cameras;  // optional CAMERAS.json drawn with --pose3d (same frame)
   // 2D inputs
-  std::string capture;             // capture directory for the 2D panel
-  std::string seq;                 // its sequence (empty: the first)
-  std::string camera;              // its camera (empty: the first)
-  std::string kp2d;                // or an (F,17,3) keypoint .npy (x px, y px, confidence)
-  std::string video;               // optional video whose frames go under the 2D keypoints
-  double min_confidence = 0.05;    // a 2D joint below this confidence is not drawn
+  std::string capture;           // capture directory for the 2D panel
+  std::string seq;               // its sequence (empty: the first)
+  std::string camera;            // its camera (empty: the first)
+  std::string kp2d;              // or an (F,17,3) keypoint .npy (x px, y px, confidence)
+  std::string video;             // optional video whose frames go under the 2D keypoints
+  double min_confidence = 0.05;  // a 2D joint below this confidence is not drawn
   // outputs
-  std::string out;                 // video: .mp4 ('mp4v') or .avi (MJPG); empty: none
-  std::string stills_dir;          // PNG stills here (frame_<n>.png); empty: none
+  std::string out;                    // video: .mp4 ('mp4v') or .avi (MJPG); empty: none
+  std::string stills_dir;             // PNG stills here (frame_<n>.png); empty: none
   std::vector<int64_t> still_frames;  // frames for the stills (empty: first, middle, last)
-  std::string html;                // self-contained HTML viewer; empty: none
+  std::string html;                   // self-contained HTML viewer; empty: none
   std::string html_title = "TriPose viewer";
   // frames and look
-  double fps = 0;                  // video frame rate; 0: the capture's fps, else 50
-  int panel_height = 480;          // pixels
-  int64_t max_frames = 0;          // 0: every frame
-  int stride = 1;                  // render every stride-th frame
-  double azimuth_deg = -60;        // view azimuth about the up axis, degrees
-  double elevation_deg = 20;       // view elevation above the floor, degrees
+  double fps = 0;             // video frame rate; 0: the capture's fps, else 50
+  int panel_height = 480;     // pixels
+  int64_t max_frames = 0;     // 0: every frame
+  int stride = 1;             // render every stride-th frame
+  double azimuth_deg = -60;   // view azimuth about the up axis, degrees
+  double elevation_deg = 20;  // view elevation above the floor, degrees
   void Check() const;
 };
 
 struct RenderResult {
-  int64_t frames_in = 0;           // frames available in the inputs (the shortest)
-  int64_t frames_rendered = 0;     // video frames written
-  std::string video_path;          // the video as written (may be the .avi fallback), empty when none
-  std::string video_codec;         // "mp4v" or "MJPG"
+  int64_t frames_in = 0;        // frames available in the inputs (the shortest)
+  int64_t frames_rendered = 0;  // video frames written
+  std::string video_path;       // the video as written (may be the .avi fallback), empty when none
+  std::string video_codec;      // "mp4v" or "MJPG"
   std::vector<std::string> still_paths;
   std::string html_path;
   int frame_width = 0, frame_height = 0;  // video frame size, pixels

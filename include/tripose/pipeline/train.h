@@ -42,22 +42,22 @@
 namespace tripose {
 
 struct TrainCommandOptions {
-  std::string capture;                      // CAPTURE directory (capture.json)
-  std::string triangulation;                // TRIANG_DIR; empty: triangulate first (modes that need it)
-  std::string cameras;                      // CAMERAS.json; empty: TRIANG_DIR/cameras.json
-  std::vector<std::string> train_seqs;      // training sequences (non-empty)
-  std::vector<std::string> val_seqs;        // validation sequences (may be empty)
-  std::vector<std::string> train_cameras;   // cameras giving training samples; empty: every camera
-  std::vector<std::string> unpaired_seqs;   // up3d: sequences whose ground truth is the unpaired motion
-  std::vector<std::string> unpaired_motion; // up3d: mocap files (BVH, ASF/AMC, .npy) of unpaired motion
+  std::string capture;                           // CAPTURE directory (capture.json)
+  std::string triangulation;                     // TRIANG_DIR; empty: triangulate first (modes that need it)
+  std::string cameras;                           // CAMERAS.json; empty: TRIANG_DIR/cameras.json
+  std::vector<std::string> train_seqs;           // training sequences (non-empty)
+  std::vector<std::string> val_seqs;             // validation sequences (may be empty)
+  std::vector<std::string> train_cameras;        // cameras giving training samples; empty: every camera
+  std::vector<std::string> unpaired_seqs;        // up3d: sequences whose ground truth is the unpaired motion
+  std::vector<std::string> unpaired_motion;      // up3d: mocap files (BVH, ASF/AMC, .npy) of unpaired motion
   std::string triangulation_method = "default";  // when triangulating first: default | paper
-  int min_view_joints = 8;                  // 2D joints for a view to enter L_R
-  TrainOptions train;                       // mode, model, epochs, batch, lr, seed, threads, out_dir, ...
-  bool handle_signals = true;               // install SIGINT/SIGTERM -> checkpoint and stop
-  std::string config_toml;                  // written as MODEL_DIR/train_config.toml at the start (empty: none)
-  DistributedEnv dist;                      // this process's rank in a data-parallel group (default: alone)
-  CommunicatorOptions comm;                 // backend, timeout and gradient bucket size when dist.parallel()
-  TrainHooks hooks;                         // callbacks for callers in this process (the demo's time budget)
+  int min_view_joints = 8;                       // 2D joints for a view to enter L_R
+  TrainOptions train;                            // mode, model, epochs, batch, lr, seed, threads, out_dir, ...
+  bool handle_signals = true;                    // install SIGINT/SIGTERM -> checkpoint and stop
+  std::string config_toml;                       // written as MODEL_DIR/train_config.toml at the start (empty: none)
+  DistributedEnv dist;                           // this process's rank in a data-parallel group (default: alone)
+  CommunicatorOptions comm;                      // backend, timeout and gradient bucket size when dist.parallel()
+  TrainHooks hooks;                              // callbacks for callers in this process (the demo's time budget)
   void Check() const;
 };
 

@@ -49,36 +49,36 @@
 namespace tripose {
 
 struct TriangulateOptions {
-  std::string capture_dir;        // capture directory (capture.json)
-  std::string cameras_path;       // CAMERAS.json; empty: self-calibrate first
-  std::string out_dir;            // TRIANG_DIR; empty: do not write files (results in memory only)
-  std::string config_toml;        // written as out_dir/triangulate_config.toml with the result (empty: none)
-  SelfCalibrationOptions calib;   // method, calibration settings and threads (calib.method also picks
-                                  // the per-frame triangulation)
+  std::string capture_dir;                // capture directory (capture.json)
+  std::string cameras_path;               // CAMERAS.json; empty: self-calibrate first
+  std::string out_dir;                    // TRIANG_DIR; empty: do not write files (results in memory only)
+  std::string config_toml;                // written as out_dir/triangulate_config.toml with the result (empty: none)
+  SelfCalibrationOptions calib;           // method, calibration settings and threads (calib.method also picks
+                                          // the per-frame triangulation)
   RigTriangulationOptions triangulation;  // DLT / refinement / view RANSAC settings
-  bool per_frame = false;         // moving cameras: estimate the rig in every frame (default method;
-                                  // no --cameras; only camera 0's pose3d_cam is written)
+  bool per_frame = false;                 // moving cameras: estimate the rig in every frame (default method;
+                                          // no --cameras; only camera 0's pose3d_cam is written)
   bool write_camera_frames = true;        // also write <camera>.pose3d_cam.npy
-  bool progress = true;           // progress lines on stderr
-  int shard_index = 0;            // this process's shard of the sequences, [0, shard_count)
-  int shard_count = 1;            // > 1: triangulate only this shard's sequences (needs cameras_path or
-                                  // per_frame, and out_dir)
-  void Check() const;             // throws Error on a bad value
+  bool progress = true;                   // progress lines on stderr
+  int shard_index = 0;                    // this process's shard of the sequences, [0, shard_count)
+  int shard_count = 1;                    // > 1: triangulate only this shard's sequences (needs cameras_path or
+                                          // per_frame, and out_dir)
+  void Check() const;                     // throws Error on a bad value
 };
 
 struct TriangulatedSequence {
   std::string name;
-  JointArray pose3d_world;                 // (F,17,3) metres, NaN where missing
-  JointArray quality_px;                   // (F,17,1) reprojection px, NaN where missing
-  JointArray views_used;                   // (F,17,1) number of views used, 0 where missing
-  RigTriangulationStats stats;             // coverage, histogram, reprojection stats
+  JointArray pose3d_world;      // (F,17,3) metres, NaN where missing
+  JointArray quality_px;        // (F,17,1) reprojection px, NaN where missing
+  JointArray views_used;        // (F,17,1) number of views used, 0 where missing
+  RigTriangulationStats stats;  // coverage, histogram, reprojection stats
 };
 
 struct TriangulateResult {
-  std::vector<Camera> cameras;             // the rig used (calibrated or read), world = camera 0
+  std::vector<Camera> cameras;                  // the rig used (calibrated or read), world = camera 0
   std::vector<TriangulatedSequence> sequences;  // in capture order
-  Json report;                             // the content of triangulation.json
-  bool calibrated = false;                 // true when the rig was self-calibrated here
+  Json report;                                  // the content of triangulation.json
+  bool calibrated = false;                      // true when the rig was self-calibrated here
 };
 
 // With shard_count > 1, result.sequences and result.report hold this

@@ -37,11 +37,11 @@ struct ViewerSequence {
 
 struct ViewerInput {
   std::string title = "TriPose viewer";
-  double fps = 50;                         // playback frames/s
-  std::vector<ViewerSequence> sequences;   // drawn side by side, each on its own floor patch
-  std::vector<CameraGlyph> cameras;        // in the frame of sequences[0]
+  double fps = 50;                               // playback frames/s
+  std::vector<ViewerSequence> sequences;         // drawn side by side, each on its own floor patch
+  std::vector<CameraGlyph> cameras;              // in the frame of sequences[0]
   double azimuth_deg = -60, elevation_deg = 20;  // initial view
-  bool autoplay = true;                    // start playing when opened
+  bool autoplay = true;                          // start playing when opened
 };
 
 // The HTML text. Throws when three.js was not vendored at build time (the

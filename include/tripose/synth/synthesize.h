@@ -38,17 +38,17 @@
 namespace tripose {
 
 struct SynthesizeOptions {
-  double fps = 50.0;                  // output frame rate (Hz); 0 keeps the motion's own
-  int max_frames = 0;                 // frames kept after resampling (0 = all)
-  bool center_in_rig = true;          // move the mean pelvis (x, y) under the rig's focus point
-  double noise_px = 0.0;              // Gaussian sigma per coordinate (px)
-  double outlier_fraction = 0.0;      // share of in-view, non-occluded observations made outliers [0, 1]
-  double outlier_swap_share = 0.5;    // share of outliers that are swap-style [0, 1]
-  double dropout_fraction = 0.0;      // expected share of observations inside occlusion runs [0, 0.9]
-  double dropout_min_s = 0.1;         // shortest occlusion run (s)
-  double dropout_max_s = 1.0;         // longest occlusion run (s)
-  double dropout_missing_share = 0.5; // share of runs that are missing rather than degraded [0, 1]
-  uint64_t seed = 1;                  // random seed
+  double fps = 50.0;                   // output frame rate (Hz); 0 keeps the motion's own
+  int max_frames = 0;                  // frames kept after resampling (0 = all)
+  bool center_in_rig = true;           // move the mean pelvis (x, y) under the rig's focus point
+  double noise_px = 0.0;               // Gaussian sigma per coordinate (px)
+  double outlier_fraction = 0.0;       // share of in-view, non-occluded observations made outliers [0, 1]
+  double outlier_swap_share = 0.5;     // share of outliers that are swap-style [0, 1]
+  double dropout_fraction = 0.0;       // expected share of observations inside occlusion runs [0, 0.9]
+  double dropout_min_s = 0.1;          // shortest occlusion run (s)
+  double dropout_max_s = 1.0;          // longest occlusion run (s)
+  double dropout_missing_share = 0.5;  // share of runs that are missing rather than degraded [0, 1]
+  uint64_t seed = 1;                   // random seed
   void Check() const;
 };
 
@@ -71,10 +71,10 @@ struct SynthStats {
 
 struct SynthSequence {
   std::string name;
-  std::string source;                // where the motion came from
-  double fps = 0;                    // of poses3d_world and the keypoints
-  JointArray poses3d_world;          // (F,17,3) metres, world Z up, as placed in the rig
-  std::vector<JointArray> kp2d_px;   // per camera (F,17,3): x px, y px, confidence
+  std::string source;               // where the motion came from
+  double fps = 0;                   // of poses3d_world and the keypoints
+  JointArray poses3d_world;         // (F,17,3) metres, world Z up, as placed in the rig
+  std::vector<JointArray> kp2d_px;  // per camera (F,17,3): x px, y px, confidence
   SynthStats stats;
 };
 

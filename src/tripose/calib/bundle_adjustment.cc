@@ -28,8 +28,8 @@ void BundleAdjustmentOptions::Check() const {
 
 std::string BundleAdjustmentSummary::BriefReport() const {
   std::ostringstream os;
-  os << "bundle adjustment " << (success ? "converged" : "did not converge") << " (" << termination << "): "
-     << iterations << " iterations, cost " << initial_cost << " -> " << final_cost << ", " << num_residuals
+  os << "bundle adjustment " << (success ? "converged" : "did not converge") << " (" << termination
+     << "): " << iterations << " iterations, cost " << initial_cost << " -> " << final_cost << ", " << num_residuals
      << " observations, " << num_points << " points, Huber " << loss_px << " px, " << seconds << " s (Jacobians "
      << jacobian_seconds << " s, linear solver " << linear_solver_seconds << " s)";
   return os.str();

@@ -27,8 +27,7 @@ int PolynomialRealRoots(const double* c_in, int deg, double* roots) {
   return RealPolynomialRoots(c_in, deg, roots);
 }
 
-FastOptimalTriangulator::FastOptimalTriangulator(const Eigen::Matrix3d& R, const Eigen::Vector3d& t)
-    : R_(R), t_(t) {
+FastOptimalTriangulator::FastOptimalTriangulator(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) : R_(R), t_(t) {
   Eigen::Matrix3d tx;
   tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
   E_ = tx * R;

@@ -7,8 +7,7 @@
 namespace tripose {
 
 std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& cameras,
-                                                   const std::vector<MultiViewSequence>& sequences,
-                                                   InputStats* stats) {
+                                                   const std::vector<MultiViewSequence>& sequences, InputStats* stats) {
   const int C = static_cast<int>(cameras.size());
   TRIPOSE_CHECK(C >= 1, "calibration input: no cameras");
   InputStats local;
@@ -18,9 +17,9 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
   std::vector<NormalizedSequence> out;
   out.reserve(sequences.size());
   for (const MultiViewSequence& seq : sequences) {
-    TRIPOSE_CHECK(static_cast<int>(seq.kp2d_px.size()) == C,
-                  "sequence '" << seq.name << "': has keypoints for " << seq.kp2d_px.size() << " cameras, expected "
-                               << C);
+    TRIPOSE_CHECK(static_cast<int>(seq.kp2d_px.size()) == C, "sequence '" << seq.name << "': has keypoints for "
+                                                                          << seq.kp2d_px.size() << " cameras, expected "
+                                                                          << C);
     const int64_t F = seq.frames();
     for (int c = 0; c < C; ++c) {
       const JointArray& a = seq.kp2d_px[c];
@@ -28,8 +27,8 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
                     "sequence '" << seq.name << "' camera '" << cameras[c].name << "': keypoints must be (F,"
                                  << kNumJoints << ",3), got (" << a.frames << "," << a.joints << "," << a.channels
                                  << ")");
-      TRIPOSE_CHECK(a.frames == F, "sequence '" << seq.name << "' camera '" << cameras[c].name << "': has "
-                                                << a.frames << " frames, camera '" << cameras[0].name << "' has " << F);
+      TRIPOSE_CHECK(a.frames == F, "sequence '" << seq.name << "' camera '" << cameras[c].name << "': has " << a.frames
+                                                << " frames, camera '" << cameras[0].name << "' has " << F);
       TRIPOSE_CHECK(static_cast<int64_t>(a.data.size()) == a.frames * a.joints * a.channels,
                     "sequence '" << seq.name << "' camera '" << cameras[c].name << "': data size does not match shape");
     }

@@ -483,8 +483,8 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
     why << "only " << inliers << " of " << n << " keypoints agree with one epipolar geometry (need "
         << options.min_inliers << ")";
   } else if (r.collinearity_ratio < options.min_spread_ratio) {
-    why << "the keypoints seen by both cameras are nearly collinear (spread ratio " << r.collinearity_ratio
-        << " < " << options.min_spread_ratio << "): the relative pose is not determined";
+    why << "the keypoints seen by both cameras are nearly collinear (spread ratio " << r.collinearity_ratio << " < "
+        << options.min_spread_ratio << "): the relative pose is not determined";
   } else if (r.spread_ratio < options.min_spread_ratio) {
     why << "the keypoints seen by both cameras are nearly planar (spread ratio " << r.spread_ratio << " < "
         << options.min_spread_ratio << "): the relative pose is not determined";

@@ -89,7 +89,12 @@ void BM_PaperMethodTriposeThreads(benchmark::State& state) {
   }
   state.SetItemsProcessed(frames);
 }
-BENCHMARK(BM_PaperMethodTriposeThreads)->Arg(1)->Arg(2)->ArgName("threads")->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PaperMethodTriposeThreads)
+    ->Arg(1)
+    ->Arg(2)
+    ->ArgName("threads")
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 
 // OpenCV's per-frame path on the same normalised points: findFundamentalMat
 // (FM_RANSAC, 3/(f1+f2), 0.999) + recoverPose + correctMatches +

@@ -26,9 +26,9 @@ void PaperOptions::Check() const {
                 "PaperOptions.ransac_max_iterations: expected >= 1, got " << ransac_max_iterations);
   TRIPOSE_CHECK(min_inliers >= 8 && min_inliers <= kNumJoints,
                 "PaperOptions.min_inliers: expected 8.." << kNumJoints << ", got " << min_inliers);
-  TRIPOSE_CHECK(bone_lengths_m.empty() || bone_lengths_m.size() == H36mBones().size(),
-                "PaperOptions.bone_lengths_m: expected " << H36mBones().size() << " values, got "
-                                                         << bone_lengths_m.size());
+  TRIPOSE_CHECK(
+      bone_lengths_m.empty() || bone_lengths_m.size() == H36mBones().size(),
+      "PaperOptions.bone_lengths_m: expected " << H36mBones().size() << " values, got " << bone_lengths_m.size());
 }
 
 namespace {
@@ -92,9 +92,8 @@ inline bool InFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Ei
 
 }  // namespace
 
-bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const int* joint_ids, int n,
-                    double threshold, const PaperOptions& options, const std::vector<double>& prior, uint64_t seed,
-                    PaperPair* pair) {
+bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const int* joint_ids, int n, double threshold,
+                    const PaperOptions& options, const std::vector<double>& prior, uint64_t seed, PaperPair* pair) {
   pair->valid = false;
   pair->num_inliers = 0;
   pair->iterations = 0;
@@ -227,7 +226,8 @@ void PaperFrameSolver::Solve(const NormalizedObs* frame, uint64_t frame_seed, Pa
       p.cam_a = a;
       p.cam_b = b;
       const double threshold = options_.ransac_threshold_px / (focal_px_[a] + focal_px_[b]);
-      const uint64_t seed = options_.seed ^ (frame_seed * 0x9E3779B97F4A7C15ull) ^ (static_cast<uint64_t>(a * C + b) << 48);
+      const uint64_t seed =
+          options_.seed ^ (frame_seed * 0x9E3779B97F4A7C15ull) ^ (static_cast<uint64_t>(a * C + b) << 48);
       SolvePaperPair(xa, xb, ids, n, threshold, options_, prior_, seed, &p);
       if (p.valid && out->reference_camera < 0) out->reference_camera = a;
     }
@@ -329,8 +329,8 @@ std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras,
 RigTriangulation PaperTriangulation(const std::vector<Camera>& rig, const std::vector<PaperFrame>& frames,
                                     const NormalizedSequence& sequence) {
   const int C = sequence.num_cameras;
-  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C, "PaperTriangulation: the rig has " << rig.size()
-                                                                                      << " cameras, the sequence " << C);
+  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C,
+                "PaperTriangulation: the rig has " << rig.size() << " cameras, the sequence " << C);
   TRIPOSE_CHECK(static_cast<int64_t>(frames.size()) == sequence.frames,
                 "PaperTriangulation: " << frames.size() << " frame results for " << sequence.frames << " frames");
   RigTriangulation out;

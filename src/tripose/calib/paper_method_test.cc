@@ -125,8 +125,8 @@ TEST(PaperMethod, AgreesWithOpenCvOnNoisyPairs) {
     return v[v.size() / 2];
   };
   const double ours_med = median(ours), cv_med = median(cv);
-  EXPECT_LT(ours_med, 1.35 * cv_med + 0.2) << "ours " << ours_med << " deg, OpenCV " << cv_med
-                                           << " deg (medians) over " << valid << " frames";
+  EXPECT_LT(ours_med, 1.35 * cv_med + 0.2)
+      << "ours " << ours_med << " deg, OpenCV " << cv_med << " deg (medians) over " << valid << " frames";
   EXPECT_LT(ours_med, 15.0);  // a wrong (R, t) choice is tens of degrees off
   std::printf("[ median rotation error over %d frames: ours %.3f deg, OpenCV %.3f deg ]\n", valid, ours_med, cv_med);
 }

@@ -57,7 +57,8 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
     bool complete = true;
     for (int j = 0; j < kNumJoints; ++j) {
       const size_t idx = static_cast<size_t>(f) * kNumJoints + j;
-      const bool ok = std::isfinite(pose3d(f, j, 0)) && std::isfinite(pose3d(f, j, 1)) && std::isfinite(pose3d(f, j, 2));
+      const bool ok =
+          std::isfinite(pose3d(f, j, 0)) && std::isfinite(pose3d(f, j, 1)) && std::isfinite(pose3d(f, j, 2));
       if (!ok) {
         complete = false;
         continue;
@@ -93,9 +94,8 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
                                     const RigTriangulationOptions& options) {
   options.Check();
   const int C = seq.num_cameras;
-  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C, "triangulation: the rig has " << rig.size()
-                                                                               << " cameras, sequence '" << seq.name
-                                                                               << "' has " << C);
+  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C,
+                "triangulation: the rig has " << rig.size() << " cameras, sequence '" << seq.name << "' has " << C);
   TRIPOSE_CHECK(C <= 32, "triangulation: at most 32 cameras are supported, got " << C);
   const int64_t F = seq.frames;
   const float nanf = std::numeric_limits<float>::quiet_NaN();

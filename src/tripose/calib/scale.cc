@@ -10,14 +10,14 @@
 namespace tripose {
 
 void ScaleOptions::Check() const {
-  TRIPOSE_CHECK(bone_lengths_m.empty() || bone_lengths_m.size() == H36mBones().size(),
-                "ScaleOptions.bone_lengths_m: expected " << H36mBones().size() << " bone lengths, got "
-                                                         << bone_lengths_m.size());
+  TRIPOSE_CHECK(
+      bone_lengths_m.empty() || bone_lengths_m.size() == H36mBones().size(),
+      "ScaleOptions.bone_lengths_m: expected " << H36mBones().size() << " bone lengths, got " << bone_lengths_m.size());
   for (double b : bone_lengths_m)
     TRIPOSE_CHECK(std::isfinite(b) && b > 0, "ScaleOptions.bone_lengths_m: bone lengths must be positive, got " << b);
-  TRIPOSE_CHECK(min_bones_per_frame >= 1 && min_bones_per_frame <= static_cast<int>(H36mBones().size()),
-                "ScaleOptions.min_bones_per_frame: expected 1.." << H36mBones().size() << ", got "
-                                                                 << min_bones_per_frame);
+  TRIPOSE_CHECK(
+      min_bones_per_frame >= 1 && min_bones_per_frame <= static_cast<int>(H36mBones().size()),
+      "ScaleOptions.min_bones_per_frame: expected 1.." << H36mBones().size() << ", got " << min_bones_per_frame);
 }
 
 const std::vector<double>& ScaleOptions::Prior() const {

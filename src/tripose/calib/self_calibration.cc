@@ -36,9 +36,9 @@ void SelfCalibrationOptions::Check() const {
                 "SelfCalibrationOptions.ba_rounds: expected 1..10, got " << ba_rounds);
   TRIPOSE_CHECK(std::isfinite(outlier_px) && outlier_px >= 0,
                 "SelfCalibrationOptions.outlier_px: expected >= 0 (0: automatic), got " << outlier_px);
-  TRIPOSE_CHECK(min_observations_per_camera >= 1,
-                "SelfCalibrationOptions.min_observations_per_camera: expected >= 1, got "
-                    << min_observations_per_camera);
+  TRIPOSE_CHECK(
+      min_observations_per_camera >= 1,
+      "SelfCalibrationOptions.min_observations_per_camera: expected >= 1, got " << min_observations_per_camera);
   TRIPOSE_CHECK(threads >= 1, "SelfCalibrationOptions.threads: expected >= 1, got " << threads);
 }
 
@@ -75,8 +75,8 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
   int64_t frames_two_views = 0, frames = 0;
   const double min_conf = std::max(o.pooling.min_confidence, 1e-9);
   for (const NormalizedSequence& s : seqs) {
-    TRIPOSE_CHECK(s.num_cameras == C, "calibration: sequence '" << s.name << "' has " << s.num_cameras
-                                                                << " cameras, expected " << C);
+    TRIPOSE_CHECK(s.num_cameras == C,
+                  "calibration: sequence '" << s.name << "' has " << s.num_cameras << " cameras, expected " << C);
     frames += s.frames;
     for (int64_t f = 0; f < s.frames; ++f) {
       int views = 0;
@@ -92,10 +92,11 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
   TRIPOSE_CHECK(frames > 0, "calibration: the capture's sequences have no frames");
   for (int c = 0; c < C; ++c)
     TRIPOSE_CHECK(usable[c] >= o.min_observations_per_camera,
-                  "calibration: camera '" << cams[c].name << "' "
-                                          << (usable[c] == 0 ? "never sees the person: " : "has too few keypoints to calibrate: ")
-                                          << usable[c] << " keypoints with confidence >= " << min_conf << " in "
-                                          << frames << " frames (need " << o.min_observations_per_camera << ")");
+                  "calibration: camera '"
+                      << cams[c].name << "' "
+                      << (usable[c] == 0 ? "never sees the person: " : "has too few keypoints to calibrate: ")
+                      << usable[c] << " keypoints with confidence >= " << min_conf << " in " << frames
+                      << " frames (need " << o.min_observations_per_camera << ")");
   // The same camera listed twice (or one camera's keypoints copied under
   // another name): every shared observation has the same normalised
   // coordinates, the pair has no baseline and any E fits it.
@@ -116,9 +117,10 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
                                              << "' have the same keypoints in " << same << " of " << shared
                                              << " shared observations (the same camera listed twice?): remove one");
     }
-  TRIPOSE_CHECK(frames_two_views > 0, "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
-                                      "keypoints with confidence >= "
-                                          << min_conf << ")");
+  TRIPOSE_CHECK(frames_two_views > 0,
+                "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
+                "keypoints with confidence >= "
+                    << min_conf << ")");
 }
 
 // Frames for BA and the rig initialisation: frames with >= 2 usable views,
@@ -274,8 +276,8 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
   t0 = Clock::now();
 
   // 2. One rig.
-  const std::vector<std::vector<int64_t>> frames = SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence),
-                                                                o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
+  const std::vector<std::vector<int64_t>> frames =
+      SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence), o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
   for (const auto& f : frames) r.ba_frames += static_cast<int64_t>(f.size());
   RigInitResult init;
   try {
@@ -307,7 +309,8 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
       BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
                    &problem, &tracks, &dropped);
       problem.gauge_camera = init.gauge_camera;
-      TRIPOSE_CHECK(!problem.observations.empty(), "calibration: no keypoint could be triangulated with the initial rig");
+      TRIPOSE_CHECK(!problem.observations.empty(),
+                    "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
       bo.threads = o.threads;
       r.ba = BundleAdjust(bo, &problem);
@@ -416,11 +419,12 @@ SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, cons
        << " frames, rotation spread " << a.rotation_spread_deg << " deg";
     Log(o, os.str());
   }
-  TRIPOSE_CHECK(total_valid > 0, "calibration (paper method): no frame has two views that pass the view filter (mean "
-                                 "confidence >= "
-                                     << o.paper.view_filter.min_mean_confidence << ", every joint >= "
-                                     << o.paper.view_filter.min_joint_confidence
-                                     << ") and give a relative pose; try --method default or --no-view-filter");
+  TRIPOSE_CHECK(total_valid > 0,
+                "calibration (paper method): no frame has two views that pass the view filter (mean "
+                "confidence >= "
+                    << o.paper.view_filter.min_mean_confidence
+                    << ", every joint >= " << o.paper.view_filter.min_joint_confidence
+                    << ") and give a relative pose; try --method default or --no-view-filter");
   std::vector<Eigen::Matrix3d> R;
   std::string error;
   TRIPOSE_CHECK(AverageRotations(C, as_pairs, o.rig_init.rotation_averaging_iterations, &R, &r.tree_parent, &error),
@@ -463,7 +467,7 @@ SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrins
   const auto t0 = Clock::now();
   CheckUsable(intrinsics, seqs, options);
   SelfCalibrationResult r = options.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, options)
-                                                                         : CalibrateDefault(intrinsics, seqs, options);
+                                                                        : CalibrateDefault(intrinsics, seqs, options);
   if (input) r.input = *input;
   for (const Camera& c : r.cameras)
     TRIPOSE_CHECK(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(),
@@ -472,7 +476,8 @@ SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrins
   return r;
 }
 
-SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics, const std::vector<MultiViewSequence>& sequences,
+SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
+                                    const std::vector<MultiViewSequence>& sequences,
                                     const SelfCalibrationOptions& options) {
   options.Check();
   const auto t0 = Clock::now();
@@ -492,12 +497,9 @@ Json SelfCalibrationResult::Summary() const {
   Json timing_j = Json::object();
   for (const auto& [k, v] : timing) timing_j[k] = v;
   j["timing_s"] = timing_j;
-  j["input"] = {{"observations", input.observations},
-                {"present", input.present},
-                {"non_finite", input.non_finite},
-                {"clamped_confidence", input.clamped_confidence},
-                {"outside_image", input.outside_image},
-                {"present_per_camera", input.present_per_camera}};
+  j["input"] = {{"observations", input.observations},   {"present", input.present},
+                {"non_finite", input.non_finite},       {"clamped_confidence", input.clamped_confidence},
+                {"outside_image", input.outside_image}, {"present_per_camera", input.present_per_camera}};
   j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}};
   Json per_cam = Json::object();
   for (size_t c = 0; c < cameras.size() && c < camera_reproj_median_px.size(); ++c)

@@ -191,7 +191,8 @@ void FlattenScene(SyntheticScene* scene, bool line) {
   for (int64_t f = 0; f < scene->pose3d_world.frames; ++f)
     for (int j = 0; j < kNumJoints; ++j) {
       const double u = 0.1 * j - 0.8 + 0.01 * (f % 7), v = 0.05 * ((j * 7 + f) % 11);
-      const Eigen::Vector3d X = line ? Eigen::Vector3d(u, 0.5 * u, 1.0 + 0.3 * u) : Eigen::Vector3d(u, v, 1.0 + 0.5 * u);
+      const Eigen::Vector3d X =
+          line ? Eigen::Vector3d(u, 0.5 * u, 1.0 + 0.3 * u) : Eigen::Vector3d(u, v, 1.0 + 0.5 * u);
       for (size_t c = 0; c < scene->cameras.size(); ++c) {
         const Eigen::Vector2d px = scene->cameras[c].Project(X);
         scene->sequence.kp2d_px[c](f, j, 0) = static_cast<float>(px.x());

@@ -11,8 +11,8 @@
 namespace tripose {
 
 void SyntheticSceneOptions::Check() const {
-  TRIPOSE_CHECK(num_cameras >= 1 && num_cameras <= 32, "SyntheticSceneOptions.num_cameras: expected 1..32, got "
-                                                           << num_cameras);
+  TRIPOSE_CHECK(num_cameras >= 1 && num_cameras <= 32,
+                "SyntheticSceneOptions.num_cameras: expected 1..32, got " << num_cameras);
   TRIPOSE_CHECK(ring_radius_m > 0 && focal_px > 0 && width > 0 && height > 0 && frames >= 1 && fps > 0,
                 "SyntheticSceneOptions: radius, focal, image size, frames and fps must be positive");
   TRIPOSE_CHECK(noise_px >= 0 && outlier_fraction >= 0 && outlier_fraction <= 1,

@@ -8,10 +8,11 @@ namespace tripose {
 namespace {
 
 int RunBench(int argc, char** argv) {
-  CLI::App app{"Benchmarks. `tripose bench lifter` times a lifter's training steps and inference batches on random "
-               "inputs and prints one JSON line {\"train_samples_per_s\":..., \"infer_samples_per_s\":..., ...} "
-               "(scripts/bench_lifter.sh compares it with the same network in PyTorch).",
-               "bench"};
+  CLI::App app{
+      "Benchmarks. `tripose bench lifter` times a lifter's training steps and inference batches on random "
+      "inputs and prints one JSON line {\"train_samples_per_s\":..., \"infer_samples_per_s\":..., ...} "
+      "(scripts/bench_lifter.sh compares it with the same network in PyTorch).",
+      "bench"};
   app.require_subcommand(1);
   BenchLifterOptions o;
   CLI::App* lifter = app.add_subcommand("lifter", "training and inference throughput of a lifter (random inputs)");

@@ -8,11 +8,12 @@ namespace tripose {
 namespace {
 
 int RunCalibrate(int argc, char** argv) {
-  CLI::App app{"Self-calibrate a static camera rig from the capture's 2D keypoints, confidences and intrinsics "
-               "(never its ground truth). Writes a tripose-cameras file: world = camera 0, R cam_from_world, t in "
-               "metres (scale from a bone-length prior), and a summary (reprojection px median/p90, inliers and "
-               "rotation per pair, bundle adjustment, timing).",
-               "calibrate"};
+  CLI::App app{
+      "Self-calibrate a static camera rig from the capture's 2D keypoints, confidences and intrinsics "
+      "(never its ground truth). Writes a tripose-cameras file: world = camera 0, R cam_from_world, t in "
+      "metres (scale from a bone-length prior), and a summary (reprojection px median/p90, inliers and "
+      "rotation per pair, bundle adjustment, timing).",
+      "calibrate"};
   CalibrateOptions o;
   CalibrationFlags f;
   bool quiet = false;

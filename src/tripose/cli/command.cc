@@ -23,8 +23,10 @@ std::string ConfigPathFromArgs(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--") break;
-    if (a == "--config" && i + 1 < argc) path = argv[++i];
-    else if (a.rfind("--config=", 0) == 0) path = a.substr(9);
+    if (a == "--config" && i + 1 < argc)
+      path = argv[++i];
+    else if (a.rfind("--config=", 0) == 0)
+      path = a.substr(9);
   }
   return path;
 }
@@ -50,11 +52,16 @@ void ValidateConfigFile(const CLI::App& app, const std::string& path) {
       std::string type = o->get_type_name();
       const size_t cut = type.find_first_of(": ");
       if (cut != std::string::npos) type = type.substr(0, cut);
-      if (type == "INT") k.kind = ConfigKey::Kind::kInteger;
-      else if (type == "UINT") k.kind = ConfigKey::Kind::kUnsigned;
-      else if (type == "FLOAT" || type == "NUMBER") k.kind = ConfigKey::Kind::kReal;
-      else if (type == "BOOLEAN") k.kind = ConfigKey::Kind::kSwitch;
-      else k.kind = ConfigKey::Kind::kText;
+      if (type == "INT")
+        k.kind = ConfigKey::Kind::kInteger;
+      else if (type == "UINT")
+        k.kind = ConfigKey::Kind::kUnsigned;
+      else if (type == "FLOAT" || type == "NUMBER")
+        k.kind = ConfigKey::Kind::kReal;
+      else if (type == "BOOLEAN")
+        k.kind = ConfigKey::Kind::kSwitch;
+      else
+        k.kind = ConfigKey::Kind::kText;
     }
     for (const std::string& n : o->get_lnames()) {
       if (n == "help" || n == "config") continue;
@@ -70,9 +77,10 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
   // A file-size limit (ulimit -f) must make a write fail with EFBIG and a
   // message, not kill the process with SIGXFSZ.
   std::signal(SIGXFSZ, SIG_IGN);
-  app.set_config("--config", "", "read flags from a TOML file (keys are the long flag names without '--'; flags "
-                                 "given on the command line win; an unknown key or a value of the wrong type is an "
-                                 "error)");
+  app.set_config("--config", "",
+                 "read flags from a TOML file (keys are the long flag names without '--'; flags "
+                 "given on the command line win; an unknown key or a value of the wrong type is an "
+                 "error)");
   app.get_formatter()->column_width(34);
   const std::string config = ConfigPathFromArgs(argc, argv);
   if (!config.empty()) {
@@ -92,8 +100,8 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
     if (!IsOutFlag(o) || o->count() == 0) continue;
     for (const std::string& r : o->results())
       if (r.empty()) {
-        std::cerr << "tripose " << app.get_name() << ": error: " << o->get_name()
-                  << " must not be empty (give a path)" << std::endl;
+        std::cerr << "tripose " << app.get_name() << ": error: " << o->get_name() << " must not be empty (give a path)"
+                  << std::endl;
         return 2;
       }
   }

@@ -7,10 +7,11 @@ namespace tripose {
 namespace {
 
 int RunDemo(int argc, char** argv) {
-  CLI::App app{"Run the whole method on built-in data (no files needed): synthesise a 4-camera capture of a "
-               "procedural motion, self-calibrate, triangulate, train a small GRUA lifter in mv mode, infer on a "
-               "held-out take from one camera, and score it. Each step prints its figures.",
-               "demo"};
+  CLI::App app{
+      "Run the whole method on built-in data (no files needed): synthesise a 4-camera capture of a "
+      "procedural motion, self-calibrate, triangulate, train a small GRUA lifter in mv mode, infer on a "
+      "held-out take from one camera, and score it. Each step prints its figures.",
+      "demo"};
   DemoOptions o;
   app.add_option("--out", o.out_dir, "output directory")->capture_default_str();
   app.add_flag("--quick", o.quick, "smoke test: 4 s takes, a 32-wide model, 1 short epoch (about a minute)");

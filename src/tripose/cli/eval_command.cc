@@ -10,10 +10,11 @@ namespace tripose {
 namespace {
 
 int RunEval(int argc, char** argv) {
-  CLI::App app{"Score predicted 3D poses (a lifter's PRED_DIR of <seq>.npy, or a TRIANG_DIR of "
-               "<seq>/pose3d_world.npy) against a capture's ground truth: MPJPE, N-MPJPE and P-MPJPE in mm "
-               "on root-relative poses, per sequence and overall.",
-               "eval"};
+  CLI::App app{
+      "Score predicted 3D poses (a lifter's PRED_DIR of <seq>.npy, or a TRIANG_DIR of "
+      "<seq>/pose3d_world.npy) against a capture's ground truth: MPJPE, N-MPJPE and P-MPJPE in mm "
+      "on root-relative poses, per sequence and overall.",
+      "eval"};
   EvalOptions o;
   std::string seqs;
   app.add_option("--pred", o.pred, "prediction directory (PRED_DIR or TRIANG_DIR)")->required();

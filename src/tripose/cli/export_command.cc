@@ -9,11 +9,12 @@ namespace tripose {
 namespace {
 
 int RunExport(int argc, char** argv) {
-  CLI::App app{"Export a 3D pose sequence ((F,17,3) .npy, metres) to CSV, JSON, TRC (OpenSim/Pose2Sim, Y up) or BVH, "
-               "and a CAMERAS.json to a Pose2Sim calibration TOML. The format follows each --out extension. "
-               "Examples: tripose export TRIANG/walk/pose3d_world.npy --up -y --fps 50 --out walk.trc --out walk.bvh; "
-               "tripose export --cameras CAMERAS.json --out Calib.toml",
-               "export"};
+  CLI::App app{
+      "Export a 3D pose sequence ((F,17,3) .npy, metres) to CSV, JSON, TRC (OpenSim/Pose2Sim, Y up) or BVH, "
+      "and a CAMERAS.json to a Pose2Sim calibration TOML. The format follows each --out extension. "
+      "Examples: tripose export TRIANG/walk/pose3d_world.npy --up -y --fps 50 --out walk.trc --out walk.bvh; "
+      "tripose export --cameras CAMERAS.json --out Calib.toml",
+      "export"};
   ExportOptions o;
   app.add_option("poses", o.poses, "(F,17,3) .npy of 3D poses in metres (NaN = missing)");
   app.add_option("--out,-o", o.outs, "output file, repeatable: .csv .json .trc .bvh .toml")->required();

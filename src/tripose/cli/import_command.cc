@@ -10,11 +10,12 @@
 namespace tripose {
 
 int RunImport(int argc, char** argv) {
-  CLI::App app{"Import 2D detector output into a capture: OpenPose JSON folders (BODY_25 / BODY_25B), AlphaPose "
-               "results (COCO-17 / HALPE-26) or COCO-style keypoint results, one input per camera, mapped to the "
-               "H36M-17 skeleton (docs/skeletons.md). Intrinsics come from a Pose2Sim/anipose TOML (--calib), or "
-               "from --image-size with --focal or --fov. See docs/import.md.",
-               "import"};
+  CLI::App app{
+      "Import 2D detector output into a capture: OpenPose JSON folders (BODY_25 / BODY_25B), AlphaPose "
+      "results (COCO-17 / HALPE-26) or COCO-style keypoint results, one input per camera, mapped to the "
+      "H36M-17 skeleton (docs/skeletons.md). Intrinsics come from a Pose2Sim/anipose TOML (--calib), or "
+      "from --image-size with --focal or --fov. See docs/import.md.",
+      "import"};
   ImportOptions o;
   std::string image_size, camera_names;
   app.add_option("detector", o.detector, "openpose | alphapose | coco")
@@ -25,8 +26,9 @@ int RunImport(int argc, char** argv) {
                  "in the order of the calibration's cameras")
       ->required();
   app.add_option("--out", o.out, "capture directory to write")->required();
-  app.add_option("--calib", o.calib, "Pose2Sim/anipose calibration TOML (intrinsics; extrinsics go to "
-                                     "reference_cameras.json)");
+  app.add_option("--calib", o.calib,
+                 "Pose2Sim/anipose calibration TOML (intrinsics; extrinsics go to "
+                 "reference_cameras.json)");
   app.add_option("--calib-metres-per-unit", o.calib_metres_per_unit,
                  "metres per translation unit of the TOML (Pose2Sim: 1; anipose in mm: 0.001)")
       ->capture_default_str();
@@ -41,7 +43,8 @@ int RunImport(int argc, char** argv) {
   app.add_option("--camera-names", camera_names,
                  "comma-separated camera names (default: the calibration's names, else the input names)");
   app.add_option("--image-size", image_size, "WxH in pixels, required without --calib");
-  app.add_option("--focal", o.focal_px, "focal length in pixels without --calib (0: from --fov)")->capture_default_str();
+  app.add_option("--focal", o.focal_px, "focal length in pixels without --calib (0: from --fov)")
+      ->capture_default_str();
   app.add_option("--fov", o.fov_deg,
                  "horizontal field of view in degrees without --calib (0: 60 unless --focal is given)")
       ->capture_default_str();

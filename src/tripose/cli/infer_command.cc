@@ -12,12 +12,13 @@
 namespace tripose {
 
 int RunInferCommand(int argc, char** argv) {
-  CLI::App app{"Lift one camera's 2D keypoints to 3D with a trained model, whole sequences (edge padded): "
-               "writes PRED_DIR/<seq>.npy, float32 (F,17,3), root-relative metres in the camera frame. The 2D comes "
-               "from a capture (--capture, or --input CAPTURE), or straight from one camera's detector output "
-               "(--input OPENPOSE_DIR or an AlphaPose / COCO results JSON), imported into PRED_DIR/capture first "
-               "as `tripose import` would.",
-               "infer"};
+  CLI::App app{
+      "Lift one camera's 2D keypoints to 3D with a trained model, whole sequences (edge padded): "
+      "writes PRED_DIR/<seq>.npy, float32 (F,17,3), root-relative metres in the camera frame. The 2D comes "
+      "from a capture (--capture, or --input CAPTURE), or straight from one camera's detector output "
+      "(--input OPENPOSE_DIR or an AlphaPose / COCO results JSON), imported into PRED_DIR/capture first "
+      "as `tripose import` would.",
+      "infer"};
   InferOptions o;
   std::string seqs, image_size;
   bool quiet = false;
@@ -57,7 +58,6 @@ int RunInferCommand(int argc, char** argv) {
     if (!quiet) std::cerr << "infer: " << r.BriefReport() << "\n";
   });
 }
-
 
 }  // namespace tripose
 

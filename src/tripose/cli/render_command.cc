@@ -9,13 +9,14 @@ namespace tripose {
 namespace {
 
 int RunRender(int argc, char** argv) {
-  CLI::App app{"Render 2D keypoints (over a video when given) and 3D skeletons side by side (a triangulation or "
-               "prediction, its ground truth, the camera rig) to an MP4/AVI video and PNG stills, and/or write a "
-               "self-contained HTML viewer (three.js inlined). Examples: "
-               "tripose render --pose3d TRIANG/walk/pose3d_world.npy --up -y --cameras CAMERAS.json "
-               "--gt3d CAPTURE/walk/gt_world.npy --gt-up z --out walk.mp4 --stills stills --html walk.html; "
-               "tripose render --capture CAPTURE --seq trial --camera cam01 --video cam01.mp4 --out cam01.mp4",
-               "render"};
+  CLI::App app{
+      "Render 2D keypoints (over a video when given) and 3D skeletons side by side (a triangulation or "
+      "prediction, its ground truth, the camera rig) to an MP4/AVI video and PNG stills, and/or write a "
+      "self-contained HTML viewer (three.js inlined). Examples: "
+      "tripose render --pose3d TRIANG/walk/pose3d_world.npy --up -y --cameras CAMERAS.json "
+      "--gt3d CAPTURE/walk/gt_world.npy --gt-up z --out walk.mp4 --stills stills --html walk.html; "
+      "tripose render --capture CAPTURE --seq trial --camera cam01 --video cam01.mp4 --out cam01.mp4",
+      "render"};
   RenderOptions o;
   app.add_option("--pose3d", o.pose3d, "(F,17,3) .npy of 3D poses in metres (a triangulation or prediction)");
   app.add_option("--pose3d-label", o.pose3d_label, "title of its panel")->capture_default_str();
@@ -48,7 +49,8 @@ int RunRender(int argc, char** argv) {
   app.add_option("--elevation", o.elevation_deg, "view elevation, degrees")->capture_default_str();
   return RunCommand(app, argc, argv, [&] {
     RenderResult r = RunRenderImpl(o);
-    const std::string first = !o.out.empty() ? r.video_path : (!o.html.empty() ? o.html : JoinPath(o.stills_dir, "render"));
+    const std::string first =
+        !o.out.empty() ? r.video_path : (!o.html.empty() ? o.html : JoinPath(o.stills_dir, "render"));
     WriteFileAtomic(first + ".config.toml", ResolvedConfig(app));
     std::cout << r.BriefReport();
   });

@@ -23,11 +23,12 @@ void ParseSize(const std::string& s, int* w, int* h) {
 }
 
 int RunSynth(int argc, char** argv) {
-  CLI::App app{"Synthesize a capture with ground truth: 3D motion (BVH, ASF/AMC, an (F,17,3) .npy in metres Z up, "
-               "or the built-in procedural motion) placed in a virtual rig (the Human3.6M rig of a subject, or N "
-               "cameras on a ring), projected with distortion, with Gaussian pixel noise, outliers and "
-               "occlusion-like dropouts. See docs/mocap.md and docs/synth.md.",
-               "synth"};
+  CLI::App app{
+      "Synthesize a capture with ground truth: 3D motion (BVH, ASF/AMC, an (F,17,3) .npy in metres Z up, "
+      "or the built-in procedural motion) placed in a virtual rig (the Human3.6M rig of a subject, or N "
+      "cameras on a ring), projected with distortion, with Gaussian pixel noise, outliers and "
+      "occlusion-like dropouts. See docs/mocap.md and docs/synth.md.",
+      "synth"};
   SynthOptions o;
   std::string builtin, image_size = "1000x1000";
   bool no_center = false;

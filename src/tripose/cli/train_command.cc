@@ -16,11 +16,12 @@
 namespace tripose {
 
 int RunTrainCommand(int argc, char** argv) {
-  CLI::App app{"Train a 2D-to-3D lifter (GRUA, VideoPose3D TCN or single-frame) on a capture: supervised, "
-               "weakly supervised by multi-view triangulation and re-projection (mv*), or unpaired (up3d). "
-               "Writes MODEL_DIR/{options.json, last.pt, best.pt, metrics.jsonl}; Ctrl-C saves a checkpoint "
-               "that --resume continues exactly.",
-               "train"};
+  CLI::App app{
+      "Train a 2D-to-3D lifter (GRUA, VideoPose3D TCN or single-frame) on a capture: supervised, "
+      "weakly supervised by multi-view triangulation and re-projection (mv*), or unpaired (up3d). "
+      "Writes MODEL_DIR/{options.json, last.pt, best.pt, metrics.jsonl}; Ctrl-C saves a checkpoint "
+      "that --resume continues exactly.",
+      "train"};
   TrainCommandOptions o;
   TrainOptions& t = o.train;
   std::string train_seqs, val_seqs, train_cams, unpaired_seqs, unpaired_motion, progress = "auto";
@@ -32,8 +33,7 @@ int RunTrainCommand(int argc, char** argv) {
   app.add_option("--train-seqs", train_seqs, "comma-separated training sequences")->required();
   app.add_option("--val-seqs", val_seqs, "comma-separated validation sequences (scored every epoch)");
   app.add_option("--train-cameras", train_cams, "comma-separated cameras giving training samples (default: all)");
-  app.add_option("--mode", t.mode, "supervised | mv-triang | mv-reproj | mv | mv+camnet | up3d")
-      ->capture_default_str();
+  app.add_option("--mode", t.mode, "supervised | mv-triang | mv-reproj | mv | mv+camnet | up3d")->capture_default_str();
   app.add_option("--model", t.model.kind, "lifter: gru (GRUA) | tcn (VideoPose3D) | single (GRUA, one frame)")
       ->capture_default_str();
   app.add_option("--window", t.model.window, "frames per window (odd; tcn: a power of 3; single: 1)")
@@ -73,8 +73,7 @@ int RunTrainCommand(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--min-view-joints", o.min_view_joints, "2D joints a view needs in a frame to enter L_R")
       ->capture_default_str();
-  app.add_option("--triangulation-method", o.triangulation_method,
-                 "when triangulating first: default | paper")
+  app.add_option("--triangulation-method", o.triangulation_method, "when triangulating first: default | paper")
       ->capture_default_str();
   app.add_option("--max-steps", t.max_steps_per_epoch, "steps per epoch at most (0: a full pass)")
       ->capture_default_str();
@@ -122,22 +121,14 @@ int RunTrainCommand(int argc, char** argv) {
       return;
     }
     if (launched)
-      TRIPOSE_CHECK(o.dist.world_size == nproc, "train: launched as " << o.dist.BriefReport() << " but --nproc "
-                                                                      << nproc);
+      TRIPOSE_CHECK(o.dist.world_size == nproc,
+                    "train: launched as " << o.dist.BriefReport() << " but --nproc " << nproc);
     o.train_seqs = SplitComma(train_seqs);
     o.val_seqs = SplitComma(val_seqs);
     o.train_cameras = SplitComma(train_cams);
     o.unpaired_seqs = SplitComma(unpaired_seqs);
     o.unpaired_motion = SplitComma(unpaired_motion);
-    static const std::map<std::string, ProgressOptions::Style> styles = {
-        {"auto", ProgressOptions::Style::kAuto},
-        {"terminal", ProgressOptions::Style::kTerminal},
-        {"lines", ProgressOptions::Style::kLines},
-        {"silent", ProgressOptions::Style::kSilent}};
-    auto it = styles.find(progress);
-    TRIPOSE_CHECK(it != styles.end(), "train: --progress must be auto, terminal, lines or silent, got '" << progress
-                                                                                                       << "'");
-    t.progress.style = it->second;
+    t.progress.style = ParseProgressStyle(progress, "train --progress");
     o.config_toml = ResolvedConfig(app);
     const TrainResult r = RunTrainImpl(o);
     interrupted = r.interrupted;
@@ -147,7 +138,6 @@ int RunTrainCommand(int argc, char** argv) {
   // 130 = 128 + SIGINT, the usual status of a run stopped by Ctrl-C.
   return rc == 0 && interrupted ? 130 : rc;
 }
-
 
 }  // namespace tripose
 

@@ -10,12 +10,13 @@ namespace tripose {
 namespace {
 
 int RunTriangulate(int argc, char** argv) {
-  CLI::App app{"Triangulate every frame's 3D pose from the capture's 2D keypoints. With --cameras the rig is read; "
-               "without, it is self-calibrated first (same flags as `tripose calibrate`, written to "
-               "TRIANG_DIR/cameras.json). Writes TRIANG_DIR/triangulation.json and per sequence pose3d_world.npy "
-               "(F,17,3 metres, NaN where missing), <camera>.pose3d_cam.npy, quality.npy (F,17 reprojection px) and "
-               "views_used.npy (F,17).",
-               "triangulate"};
+  CLI::App app{
+      "Triangulate every frame's 3D pose from the capture's 2D keypoints. With --cameras the rig is read; "
+      "without, it is self-calibrated first (same flags as `tripose calibrate`, written to "
+      "TRIANG_DIR/cameras.json). Writes TRIANG_DIR/triangulation.json and per sequence pose3d_world.npy "
+      "(F,17,3 metres, NaN where missing), <camera>.pose3d_cam.npy, quality.npy (F,17 reprojection px) and "
+      "views_used.npy (F,17).",
+      "triangulate"};
   TriangulateOptions o;
   CalibrationFlags f;
   bool quiet = false, no_refine = false, no_view_ransac = false, no_camera_frames = false;

@@ -27,8 +27,7 @@ const char* Env(const char* name) {
 int EnvInt(const char* name, long lo, long hi) {
   long v = 0;
   TRIPOSE_CHECK(ParseInt(Env(name), &v) && v >= lo && v <= hi,
-                "environment: " << name << "='" << Env(name) << "' must be an integer in [" << lo << ", " << hi
-                                << "]");
+                "environment: " << name << "='" << Env(name) << "' must be an integer in [" << lo << ", " << hi << "]");
   return static_cast<int>(v);
 }
 

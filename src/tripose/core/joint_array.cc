@@ -9,10 +9,10 @@ JointArray ReadJointArray(const std::string& path, int channels) {
   NpyArray a = ReadNpy(path);
   TRIPOSE_CHECK(a.shape.size() == 3 && a.shape[1] == kNumJoints && a.shape[2] == channels,
                 path << ": expected an array of shape (F," << kNumJoints << "," << channels << "), got rank "
-                     << a.shape.size() << (a.shape.size() == 3 ? " (" + std::to_string(a.shape[0]) + "," +
-                                                                      std::to_string(a.shape[1]) + "," +
-                                                                      std::to_string(a.shape[2]) + ")"
-                                                                : std::string()));
+                     << a.shape.size()
+                     << (a.shape.size() == 3 ? " (" + std::to_string(a.shape[0]) + "," + std::to_string(a.shape[1]) +
+                                                   "," + std::to_string(a.shape[2]) + ")"
+                                             : std::string()));
   JointArray out;
   out.frames = a.shape[0];
   out.joints = kNumJoints;

@@ -98,10 +98,12 @@ NpyArray ParseNpyImpl(const std::string& bytes, const std::string& name, bool he
   } else if (descr == "<f8") {
     a.dtype = DType::kFloat64;
   } else {
-    TRIPOSE_FAIL(name << ": unsupported dtype '" << descr << "' (expected little-endian float32 '<f4' or float64 '<f8')");
+    TRIPOSE_FAIL(name << ": unsupported dtype '" << descr
+                      << "' (expected little-endian float32 '<f4' or float64 '<f8')");
   }
   const std::string fortran = HeaderValue(header, "fortran_order", name);
-  TRIPOSE_CHECK(fortran == "False", name << ": Fortran-ordered arrays are not supported (fortran_order=" << fortran << ")");
+  TRIPOSE_CHECK(fortran == "False",
+                name << ": Fortran-ordered arrays are not supported (fortran_order=" << fortran << ")");
 
   std::string shape = HeaderValue(header, "shape", name);
   // shape is "(a, b, c)" or "(a,)" or "()".
@@ -132,9 +134,8 @@ NpyArray ParseNpyImpl(const std::string& bytes, const std::string& name, bool he
   *header_end = data_start;
   *data_bytes = need;
   if (header_only) return a;
-  TRIPOSE_CHECK(bytes.size() - data_start >= need,
-                name << ": truncated .npy data (shape needs " << need << " bytes, file has "
-                     << bytes.size() - data_start << ")");
+  TRIPOSE_CHECK(bytes.size() - data_start >= need, name << ": truncated .npy data (shape needs " << need
+                                                        << " bytes, file has " << bytes.size() - data_start << ")");
   TRIPOSE_CHECK(bytes.size() - data_start == need,
                 name << ": .npy file has " << (bytes.size() - data_start - need) << " trailing bytes after the data");
   if (a.dtype == DType::kFloat32) {
@@ -157,7 +158,8 @@ NpyArray ReadNpy(const std::string& path) {
   size_t header_end = 0, data_bytes = 0;
   ParseNpyImpl(head, path, true, &header_end, &data_bytes);
   const int64_t need = static_cast<int64_t>(header_end + data_bytes);
-  TRIPOSE_CHECK(file_size == need, path << ": the .npy header announces " << data_bytes << " bytes of data but the file has "
+  TRIPOSE_CHECK(file_size == need, path << ": the .npy header announces " << data_bytes
+                                        << " bytes of data but the file has "
                                         << file_size - static_cast<int64_t>(header_end)
                                         << (file_size < need ? " (truncated)" : " (trailing bytes)"));
   return ParseNpy(ReadFile(path), path);
@@ -174,8 +176,8 @@ std::string SerializeNpy(const NpyArray& a) {
     if (i + 1 < a.shape.size()) shape += " ";
   }
   shape += ")";
-  std::string header = std::string("{'descr': '") + (f32 ? "<f4" : "<f8") +
-                       "', 'fortran_order': False, 'shape': " + shape + ", }";
+  std::string header =
+      std::string("{'descr': '") + (f32 ? "<f4" : "<f8") + "', 'fortran_order': False, 'shape': " + shape + ", }";
   // Pad so that the data starts on a 64-byte boundary; header ends with '\n'.
   size_t prefix = 10;
   size_t total = prefix + header.size() + 1;

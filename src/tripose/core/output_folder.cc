@@ -61,7 +61,8 @@ FolderLock::FolderLock(const std::string& dir, const std::string& command, Mode 
   lock_path_ = (p.parent_path() / ("." + p.filename().string() + ".lock")).string();
   for (int attempt = 0; attempt < 16; ++attempt) {
     const int fd = ::open(lock_path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    TRIPOSE_CHECK(fd >= 0, lock_path_ << ": cannot create the lock file of " << d << " (" << std::strerror(errno) << ")");
+    TRIPOSE_CHECK(fd >= 0,
+                  lock_path_ << ": cannot create the lock file of " << d << " (" << std::strerror(errno) << ")");
     if (::flock(fd, (mode == Mode::kExclusive ? LOCK_EX : LOCK_SH) | LOCK_NB) != 0) {
       const int e = errno;
       const std::string holder = Holder(fd);
@@ -73,7 +74,8 @@ FolderLock::FolderLock(const std::string& dir, const std::string& command, Mode 
     }
     // A holder that finished unlinks the file; a lock on an unlinked file
     // protects nothing, so check that the path is still this file.
-    struct stat a {}, b {};
+    struct stat a {
+    }, b{};
     if (::fstat(fd, &a) == 0 && ::stat(lock_path_.c_str(), &b) == 0 && a.st_ino == b.st_ino && a.st_dev == b.st_dev) {
       fd_ = fd;
       break;
@@ -105,8 +107,7 @@ int64_t RemoveStaleTempFiles(const std::string& dir) {
   for (auto it = fs::recursive_directory_iterator(dir, fs::directory_options::skip_permission_denied, ec);
        !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
     std::error_code e2;
-    if (it->is_regular_file(e2) && IsAtomicTempName(it->path().filename().string()) && fs::remove(it->path(), e2))
-      ++n;
+    if (it->is_regular_file(e2) && IsAtomicTempName(it->path().filename().string()) && fs::remove(it->path(), e2)) ++n;
   }
   return n;
 }

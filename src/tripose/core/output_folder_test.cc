@@ -126,9 +126,9 @@ TEST(FolderLock, ASecondWriterGetsAnErrorAtOnce) {
   {
     FolderLock held(out, "train");
     const std::string e = ErrorOf([&] { FolderLock again(out, "train"); });
-    EXPECT_NE(e.find("model: another process is writing this folder (tripose train, pid " +
-                     std::to_string(::getpid()) + ")"),
-              std::string::npos)
+    EXPECT_NE(
+        e.find("model: another process is writing this folder (tripose train, pid " + std::to_string(::getpid()) + ")"),
+        std::string::npos)
         << e;
     EXPECT_NE(ErrorOf([&] { StagedFolder s(out, "triangulate", "x"); }).find("another process"), std::string::npos);
     // Another process is refused as well.

@@ -13,10 +13,11 @@
 namespace tripose {
 
 void ProgressOptions::Check() const {
-  TRIPOSE_CHECK(percent_step > 0 && percent_step <= 100, "ProgressOptions: percent_step must be in (0, 100], got "
-                                                             << percent_step);
+  TRIPOSE_CHECK(percent_step > 0 && percent_step <= 100,
+                "ProgressOptions: percent_step must be in (0, 100], got " << percent_step);
   TRIPOSE_CHECK(redraw_seconds >= 0, "ProgressOptions: redraw_seconds must be >= 0, got " << redraw_seconds);
-  TRIPOSE_CHECK(bar_width >= 0 && bar_width <= 200, "ProgressOptions: bar_width must be in [0, 200], got " << bar_width);
+  TRIPOSE_CHECK(bar_width >= 0 && bar_width <= 200,
+                "ProgressOptions: bar_width must be in [0, 200], got " << bar_width);
 }
 
 std::string FormatDuration(double s) {
@@ -24,7 +25,8 @@ std::string FormatDuration(double s) {
   const int64_t t = static_cast<int64_t>(std::llround(s));
   char buf[32];
   if (t >= 3600)
-    std::snprintf(buf, sizeof buf, "%lldh%02lldm", static_cast<long long>(t / 3600), static_cast<long long>((t / 60) % 60));
+    std::snprintf(buf, sizeof buf, "%lldh%02lldm", static_cast<long long>(t / 3600),
+                  static_cast<long long>((t / 60) % 60));
   else if (t >= 60)
     std::snprintf(buf, sizeof buf, "%lldm%02llds", static_cast<long long>(t / 60), static_cast<long long>(t % 60));
   else
@@ -39,7 +41,7 @@ ProgressBar::ProgressBar(std::string label, int64_t total, ProgressOptions optio
   style_ = options_.style;
   if (style_ == ProgressOptions::Style::kAuto)
     style_ = (os_ == &std::cerr && ::isatty(STDERR_FILENO)) ? ProgressOptions::Style::kTerminal
-                                                           : ProgressOptions::Style::kLines;
+                                                            : ProgressOptions::Style::kLines;
   start_ = std::chrono::steady_clock::now();
   last_draw_ = start_ - std::chrono::hours(1);
   next_line_done_ = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(total_ * options_.percent_step / 100.0)));
@@ -77,8 +79,10 @@ std::string ProgressBar::Render(const std::string& suffix) const {
   char rate[32];
   std::snprintf(rate, sizeof rate, "%.1f/s", el > 0 ? done_ / el : 0.0);
   ss << pct << "  " << done_ << "/" << total_ << "  " << rate;
-  if (done_ < total_) ss << "  ETA " << FormatDuration(EtaSeconds());
-  else ss << "  " << FormatDuration(el);
+  if (done_ < total_)
+    ss << "  ETA " << FormatDuration(EtaSeconds());
+  else
+    ss << "  " << FormatDuration(el);
   if (!suffix.empty()) ss << "  " << suffix;
   return ss.str();
 }
@@ -104,7 +108,8 @@ void ProgressBar::Update(int64_t done, const std::string& suffix) {
       if (done_ < next_line_done_ || done_ >= total_) return;  // the 100% line is Finish()'s
       *os_ << Render(suffix) << '\n' << std::flush;
       ++writes_;
-      const int64_t step = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(total_ * options_.percent_step / 100.0)));
+      const int64_t step =
+          std::max<int64_t>(1, static_cast<int64_t>(std::ceil(total_ * options_.percent_step / 100.0)));
       while (next_line_done_ <= done_) next_line_done_ += step;
       return;
     }
@@ -116,9 +121,33 @@ void ProgressBar::Finish(const std::string& suffix) {
   finished_ = true;
   if (style_ == ProgressOptions::Style::kSilent) return;
   const std::string& s = suffix.empty() ? suffix_ : suffix;
-  if (style_ == ProgressOptions::Style::kTerminal) *os_ << '\r' << Render(s) << "\033[K\n" << std::flush;
-  else *os_ << Render(s) << '\n' << std::flush;
+  if (style_ == ProgressOptions::Style::kTerminal)
+    *os_ << '\r' << Render(s) << "\033[K\n" << std::flush;
+  else
+    *os_ << Render(s) << '\n' << std::flush;
   ++writes_;
+}
+
+std::string ProgressStyleName(ProgressOptions::Style s) {
+  switch (s) {
+    case ProgressOptions::Style::kAuto:
+      return "auto";
+    case ProgressOptions::Style::kTerminal:
+      return "terminal";
+    case ProgressOptions::Style::kLines:
+      return "lines";
+    case ProgressOptions::Style::kSilent:
+      return "silent";
+  }
+  return "auto";
+}
+
+ProgressOptions::Style ParseProgressStyle(const std::string& s, const std::string& where) {
+  if (s == "auto") return ProgressOptions::Style::kAuto;
+  if (s == "terminal") return ProgressOptions::Style::kTerminal;
+  if (s == "lines") return ProgressOptions::Style::kLines;
+  if (s == "silent") return ProgressOptions::Style::kSilent;
+  TRIPOSE_FAIL(where << ": progress style must be auto, terminal, lines or silent, got '" << s << "'");
 }
 
 }  // namespace tripose

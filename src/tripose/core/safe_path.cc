@@ -14,11 +14,10 @@ namespace fs = std::filesystem;
 std::string UnsafeNameReason(const std::string& name) {
   if (name.empty()) return "empty";
   if (name == "." || name == "..") return "'.' and '..' are not names";
-  if (name.size() > kMaxNameLength)
-    return "longer than " + std::to_string(kMaxNameLength) + " characters";
+  if (name.size() > kMaxNameLength) return "longer than " + std::to_string(kMaxNameLength) + " characters";
   for (unsigned char c : name) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
-                    c == '_' || c == '-';
+    const bool ok =
+        (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
     if (ok) continue;
     if (c == '/') return "contains '/'";
     if (c == '\\') return "contains '\\'";
@@ -36,9 +35,8 @@ void CheckSafeName(const std::string& name, const std::string& where, const std:
   std::string shown = name.substr(0, 64);
   for (char& c : shown)
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
-  TRIPOSE_FAIL(where << ": " << what << " '" << shown << (name.size() > 64 ? "..." : "")
-                     << "' is not a safe name (" << why
-                     << "); names may use letters, digits, '.', '_' and '-' (at most " << kMaxNameLength
+  TRIPOSE_FAIL(where << ": " << what << " '" << shown << (name.size() > 64 ? "..." : "") << "' is not a safe name ("
+                     << why << "); names may use letters, digits, '.', '_' and '-' (at most " << kMaxNameLength
                      << " characters)");
 }
 
@@ -46,8 +44,8 @@ std::string MakeSafeName(const std::string& name, const std::string& fallback) {
   std::string out = name.substr(0, kMaxNameLength);
   for (char& c : out) {
     const unsigned char u = static_cast<unsigned char>(c);
-    const bool ok = (u >= 'a' && u <= 'z') || (u >= 'A' && u <= 'Z') || (u >= '0' && u <= '9') || u == '.' ||
-                    u == '_' || u == '-';
+    const bool ok =
+        (u >= 'a' && u <= 'z') || (u >= 'A' && u <= 'Z') || (u >= '0' && u <= '9') || u == '.' || u == '_' || u == '-';
     if (!ok) c = '_';
   }
   return IsSafeName(out) ? out : fallback;
@@ -87,12 +85,13 @@ std::string ResolveInputInside(const std::string& root, const std::string& rel, 
   const fs::path real_root = fs::canonical(root.empty() ? "." : root, ec);
   TRIPOSE_CHECK(!ec, root << ": cannot resolve the folder (" << ec.message() << ")");
   const fs::path real = fs::canonical(joined, ec);
-  TRIPOSE_CHECK(!ec, joined << ": cannot open (" << ec.message() << ")" << " (" << where << ")");
+  TRIPOSE_CHECK(!ec, joined << ": cannot open (" << ec.message() << ")"
+                            << " (" << where << ")");
   const std::string rr = real_root.string(), rp = real.string();
-  const bool inside = rp.size() > rr.size() && rp.compare(0, rr.size(), rr) == 0 &&
-                      (rr.back() == '/' || rp[rr.size()] == '/');
-  TRIPOSE_CHECK(inside, joined << ": resolves to " << rp << ", outside " << rr << " (a symlink leading out of the folder; "
-                               << where << ")");
+  const bool inside =
+      rp.size() > rr.size() && rp.compare(0, rr.size(), rr) == 0 && (rr.back() == '/' || rp[rr.size()] == '/');
+  TRIPOSE_CHECK(inside, joined << ": resolves to " << rp << ", outside " << rr
+                               << " (a symlink leading out of the folder; " << where << ")");
   struct stat st {};
   TRIPOSE_CHECK(::stat(rp.c_str(), &st) == 0, joined << ": cannot stat (" << where << ")");
   TRIPOSE_CHECK(S_ISREG(st.st_mode), joined << ": not a regular file (" << where << ")");

@@ -51,8 +51,7 @@ TEST(InputPaths, RelativeAndInsideTheFolder) {
   EXPECT_EQ(ErrorOf([] { CheckRelativeInputPath("./s/../s/a.npy", "f"); }), "");
   EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("/s/a.npy", "f"); }).find("absolute"), std::string::npos);
   EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("../a.npy", "f"); }).find("leaves the folder"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("s/../../a.npy", "f"); }).find("leaves the folder"),
-            std::string::npos);
+  EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("s/../../a.npy", "f"); }).find("leaves the folder"), std::string::npos);
   EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("", "f"); }).find("empty"), std::string::npos);
   EXPECT_NE(ErrorOf([] { CheckRelativeInputPath("s/..", "f"); }).find("the folder itself"), std::string::npos);
 }
@@ -82,8 +81,7 @@ TEST(ReadFile, RefusesFifosDevicesAndDirectoriesAndBoundsTheSize) {
   const std::string fifo = JoinPath(dir, "pipe.json");
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   EXPECT_NE(ErrorOf([&] { ReadFile(fifo); }).find("not a regular file (a FIFO)"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { ReadFile("/dev/zero"); }).find("not a regular file (a character device)"),
-            std::string::npos);
+  EXPECT_NE(ErrorOf([] { ReadFile("/dev/zero"); }).find("not a regular file (a character device)"), std::string::npos);
   EXPECT_NE(ErrorOf([&] { ReadFile(dir); }).find("not a regular file (a directory)"), std::string::npos);
   WriteFileAtomic(JoinPath(dir, "ten"), "0123456789");
   EXPECT_EQ(ReadFile(JoinPath(dir, "ten")), "0123456789");

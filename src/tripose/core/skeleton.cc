@@ -7,7 +7,7 @@ namespace tripose {
 
 const std::array<const char*, kNumJoints>& H36mJointNames() {
   static const std::array<const char*, kNumJoints> names = {
-      "Hip", "RHip", "RKnee", "RFoot", "LHip", "LKnee", "LFoot", "Spine", "Thorax",
+      "Hip",  "RHip", "RKnee",     "RFoot",  "LHip",   "LKnee",     "LFoot",  "Spine", "Thorax",
       "Neck", "Head", "LShoulder", "LElbow", "LWrist", "RShoulder", "RElbow", "RWrist"};
   return names;
 }
@@ -27,9 +27,9 @@ const std::vector<std::pair<int, int>>& H36mBones() {
 }
 
 const std::vector<std::pair<int, int>>& H36mLeftRightPairs() {
-  static const std::vector<std::pair<int, int>> pairs = {
-      {kLHip, kRHip}, {kLKnee, kRKnee}, {kLFoot, kRFoot},
-      {kLShoulder, kRShoulder}, {kLElbow, kRElbow}, {kLWrist, kRWrist}};
+  static const std::vector<std::pair<int, int>> pairs = {{kLHip, kRHip},     {kLKnee, kRKnee},
+                                                         {kLFoot, kRFoot},   {kLShoulder, kRShoulder},
+                                                         {kLElbow, kRElbow}, {kLWrist, kRWrist}};
   return pairs;
 }
 

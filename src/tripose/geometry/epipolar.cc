@@ -28,8 +28,8 @@ inline Eigen::Matrix<double, 9, 1> EpipolarRow(double u1, double v1, double u2, 
   return a;
 }
 
-inline Eigen::Matrix3d Denormalize(const Eigen::Matrix<double, 9, 1>& f, double s1, const Eigen::Vector2d& c1, double s2,
-                                   const Eigen::Vector2d& c2) {
+inline Eigen::Matrix3d Denormalize(const Eigen::Matrix<double, 9, 1>& f, double s1, const Eigen::Vector2d& c1,
+                                   double s2, const Eigen::Vector2d& c2) {
   Eigen::Matrix3d Fn;
   Fn << f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8);
   Eigen::Matrix3d T1, T2;
@@ -91,8 +91,8 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
       const int i = idx ? idx[k] : k;
       const double wi = w ? w[i] : 1.0;
       if (wi == 0) continue;
-      At.col(col++) = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
-                                       s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
+      At.col(col++) = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()), s2 * (x2[i].x() - c2.x()),
+                                       s2 * (x2[i].y() - c2.y()));
     }
     Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 9, 8>> qr(At);
     const auto& R = qr.matrixQR();
@@ -104,9 +104,8 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
       const int i = idx ? idx[k] : k;
       const double wi = w ? w[i] : 1.0;
       if (wi == 0) continue;
-      const Eigen::Matrix<double, 9, 1> a =
-          wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()), s2 * (x2[i].x() - c2.x()),
-                           s2 * (x2[i].y() - c2.y()));
+      const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
+                                                             s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
       M.selfadjointView<Eigen::Lower>().rankUpdate(a);
     }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig;
@@ -150,9 +149,9 @@ void CheckSizes(const std::vector<Eigen::Vector2d>& x1, const std::vector<Eigen:
                 const std::vector<double>* weights, const char* who) {
   TRIPOSE_CHECK(x1.size() == x2.size(),
                 who << ": x1 and x2 must have the same size, got " << x1.size() << " and " << x2.size());
-  TRIPOSE_CHECK(weights == nullptr || weights->size() == x1.size(),
-                who << ": weights must have one entry per correspondence (" << x1.size() << "), got "
-                    << weights->size());
+  TRIPOSE_CHECK(
+      weights == nullptr || weights->size() == x1.size(),
+      who << ": weights must have one entry per correspondence (" << x1.size() << "), got " << weights->size());
   TRIPOSE_CHECK(x1.size() < static_cast<size_t>(std::numeric_limits<int>::max()),
                 who << ": too many correspondences (" << x1.size() << ")");
 }
@@ -346,8 +345,8 @@ FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1
   CheckSizes(x1, x2, weights, "FundamentalRansac");
   FundamentalRansacResult result;
   options.Check();
-  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()),
-                        false, options.threshold);
+  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), false,
+                        options.threshold);
   Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
   result.stats = Ransac(est, options, &F);
   if (result.stats.success) result.F = F;
@@ -412,7 +411,6 @@ void DecomposeEssential(const Eigen::Matrix3d& E, Eigen::Matrix3d R[4], Eigen::V
   R[2] = Rb, t[2] = u3;
   R[3] = Rb, t[3] = -u3;
 }
-
 
 bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen::Vector2d>& x1,
                               const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
@@ -498,9 +496,9 @@ RelativePoseRefineSummary RefineRelativePose(const std::vector<Eigen::Vector2d>&
                                              const std::vector<double>* weights) {
   options.Check();
   CheckSizes(x1, x2, weights, "RefineRelativePose");
-  TRIPOSE_CHECK(mask == nullptr || mask->size() == x1.size(),
-                "RefineRelativePose: mask must have one entry per correspondence (" << x1.size() << "), got "
-                                                                                    << mask->size());
+  TRIPOSE_CHECK(
+      mask == nullptr || mask->size() == x1.size(),
+      "RefineRelativePose: mask must have one entry per correspondence (" << x1.size() << "), got " << mask->size());
   RelativePoseRefineSummary summary;
   std::vector<int> idx;
   idx.reserve(x1.size());

@@ -55,7 +55,8 @@ void BM_EightPoint(benchmark::State& state) {
     benchmark::DoNotOptimize(EightPointFundamental(d.n1, d.n2, &F));
     benchmark::DoNotOptimize(F);
   }
-  state.counters["calls_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["calls_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_EightPoint)->Arg(8)->Arg(17)->Arg(1000);
 
@@ -70,7 +71,8 @@ void BM_FundamentalRansacFrame(benchmark::State& state) {
     ok += r.stats.success;
     benchmark::DoNotOptimize(r.F);
   }
-  state.counters["calls_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["calls_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["success"] = static_cast<double>(ok) / state.iterations();
 }
 BENCHMARK(BM_FundamentalRansacFrame);
@@ -78,13 +80,15 @@ BENCHMARK(BM_FundamentalRansacFrame);
 void BM_OpenCvFindFundamentalMat(benchmark::State& state) {
   const PairData d = MakePair(17, 0.0, 0.0, 2);
   std::vector<cv::Point2d> p1, p2;
-  for (size_t i = 0; i < d.n1.size(); ++i) p1.emplace_back(d.n1[i].x(), d.n1[i].y()), p2.emplace_back(d.n2[i].x(), d.n2[i].y());
+  for (size_t i = 0; i < d.n1.size(); ++i)
+    p1.emplace_back(d.n1[i].x(), d.n1[i].y()), p2.emplace_back(d.n2[i].x(), d.n2[i].y());
   const double th = 3.0 / (d.c1.MeanFocal() + d.c2.MeanFocal());
   for (auto _ : state) {
     cv::Mat F = cv::findFundamentalMat(p1, p2, cv::FM_RANSAC, th, 0.999);
     benchmark::DoNotOptimize(F.data);
   }
-  state.counters["calls_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["calls_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_OpenCvFindFundamentalMat);
 

@@ -90,10 +90,10 @@ bool FramePose(const JointArray& a, int64_t f, Pose17* out) {
 PoseErrorSummary ScorePoses(const JointArray& pred, const JointArray& gt) {
   TRIPOSE_CHECK(pred.joints == kNumJoints && pred.channels == 3 && gt.joints == kNumJoints && gt.channels == 3,
                 "ScorePoses: expected (F," << kNumJoints << ",3) poses, got (" << pred.frames << "," << pred.joints
-                                           << "," << pred.channels << ") and (" << gt.frames << "," << gt.joints
-                                           << "," << gt.channels << ")");
-  TRIPOSE_CHECK(pred.frames == gt.frames, "ScorePoses: prediction has " << pred.frames << " frames, ground truth "
-                                                                        << gt.frames);
+                                           << "," << pred.channels << ") and (" << gt.frames << "," << gt.joints << ","
+                                           << gt.channels << ")");
+  TRIPOSE_CHECK(pred.frames == gt.frames,
+                "ScorePoses: prediction has " << pred.frames << " frames, ground truth " << gt.frames);
   TRIPOSE_CHECK(static_cast<int64_t>(pred.data.size()) == pred.frames * kNumJoints * 3 &&
                     static_cast<int64_t>(gt.data.size()) == gt.frames * kNumJoints * 3,
                 "ScorePoses: JointArray data size does not match its shape");

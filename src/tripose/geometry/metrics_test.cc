@@ -14,10 +14,10 @@ namespace {
 
 // A plausible standing pose in metres (H36M order), pelvis at (0.5, 2, 0.95).
 Pose17 StandingPose() {
-  const double j[17][3] = {{0, 0, 0.95},       {-0.13, 0, 0.93},   {-0.14, 0.02, 0.5},  {-0.15, 0.03, 0.07},
-                           {0.13, 0, 0.93},    {0.14, -0.01, 0.5}, {0.16, 0.0, 0.07},   {0.0, 0.02, 1.18},
-                           {0.0, 0.03, 1.43},  {0.0, 0.0, 1.52},   {0.01, -0.02, 1.65}, {0.17, 0.03, 1.40},
-                           {0.32, 0.08, 1.18}, {0.40, 0.05, 0.95}, {-0.17, 0.03, 1.40}, {-0.29, -0.1, 1.2},
+  const double j[17][3] = {{0, 0, 0.95},        {-0.13, 0, 0.93},   {-0.14, 0.02, 0.5},  {-0.15, 0.03, 0.07},
+                           {0.13, 0, 0.93},     {0.14, -0.01, 0.5}, {0.16, 0.0, 0.07},   {0.0, 0.02, 1.18},
+                           {0.0, 0.03, 1.43},   {0.0, 0.0, 1.52},   {0.01, -0.02, 1.65}, {0.17, 0.03, 1.40},
+                           {0.32, 0.08, 1.18},  {0.40, 0.05, 0.95}, {-0.17, 0.03, 1.40}, {-0.29, -0.1, 1.2},
                            {-0.31, -0.25, 1.05}};
   Pose17 p;
   for (int k = 0; k < 17; ++k) p.col(k) = Eigen::Vector3d(j[k][0] + 0.5, j[k][1] + 2.0, j[k][2]);
@@ -74,8 +74,8 @@ TEST(Metrics, PMpjpeIsZeroForASimilarityTransform) {
     EXPECT_NEAR(s_est, 1.0 / s, 1e-12);
     EXPECT_LT(RotationErrorDeg(R_est, R.transpose()), 1e-9);
   }
-  const PoseErrorSummary sum = ScorePoses(ToArray({((0.7 * testing_scene::RandomRotation(&rng)) * gt).eval()}),
-                                          ToArray({gt}));
+  const PoseErrorSummary sum =
+      ScorePoses(ToArray({((0.7 * testing_scene::RandomRotation(&rng)) * gt).eval()}), ToArray({gt}));
   EXPECT_LT(sum.p_mpjpe_mm, 1e-3);  // float32 round-off only
 }
 

@@ -86,8 +86,8 @@ inline double Middle(double lo, double hi) {
 // p(e) + p''(e)/2 (x - e)^2 (Newton from there would divide by p' = 0);
 // otherwise the bisection point. Then Newton steps while they stay inside
 // the shrinking bracket and at least halve the step; bisection otherwise.
-double SolveBracketed(const double* c, int n, double lo, double hi, double flo, double fhi, bool lo_crit,
-                      bool hi_crit, double unit, double rel_tol) {
+double SolveBracketed(const double* c, int n, double lo, double hi, double flo, double fhi, bool lo_crit, bool hi_crit,
+                      double unit, double rel_tol) {
   double x = Middle(lo, hi);
   const bool from_lo = lo_crit && (!hi_crit || std::abs(flo) < std::abs(fhi));
   if (from_lo || hi_crit) {
@@ -105,8 +105,10 @@ double SolveBracketed(const double* c, int n, double lo, double hi, double flo, 
     double v, d;
     Horner2(c, n, x, &v, &d);
     if (v == 0.0) return x;
-    if ((v < 0) == (flo < 0)) lo = x;
-    else hi = x;
+    if ((v < 0) == (flo < 0))
+      lo = x;
+    else
+      hi = x;
     const double tol = rel_tol * std::abs(x) + 1e-15 * unit;
     if (d != 0.0 && std::abs(v) <= tol * std::abs(d)) {  // converged: one last Newton step
       const double last = x - v / d;

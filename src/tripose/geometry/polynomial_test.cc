@@ -154,8 +154,8 @@ TEST(Polynomial, RealRootsOnRandomCoefficients) {
 TEST(Polynomial, RealRootsKnownCases) {
   double r[6];
   // Two real roots among complex ones, badly scaled: the Hartley-Sturm shape.
-  const std::vector<Cx> hs = {Cx(-9.34e-4), Cx(1351.29), Cx(1e-8, 1.1234), Cx(1e-8, -1.1234), Cx(-1e-8, 1.1234),
-                              Cx(-1e-8, -1.1234)};
+  const std::vector<Cx> hs = {Cx(-9.34e-4),      Cx(1351.29),       Cx(1e-8, 1.1234),
+                              Cx(1e-8, -1.1234), Cx(-1e-8, 1.1234), Cx(-1e-8, -1.1234)};
   ASSERT_EQ(RealPolynomialRoots(FromRoots(hs, 0.3).data(), 6, r), 2);
   EXPECT_NEAR(r[0], -9.34e-4, 1e-15);
   EXPECT_NEAR(r[1], 1351.29, 1e-9);

@@ -11,15 +11,15 @@ namespace tripose {
 void RansacOptions::Check() const {
   TRIPOSE_CHECK(std::isfinite(threshold) && threshold > 0,
                 "RansacOptions.threshold: expected a positive finite value, got " << threshold);
-  TRIPOSE_CHECK(confidence > 0 && confidence < 1, "RansacOptions.confidence: expected a value in (0, 1), got "
-                                                      << confidence);
+  TRIPOSE_CHECK(confidence > 0 && confidence < 1,
+                "RansacOptions.confidence: expected a value in (0, 1), got " << confidence);
   TRIPOSE_CHECK(min_iterations >= 0, "RansacOptions.min_iterations: expected >= 0, got " << min_iterations);
   TRIPOSE_CHECK(std::isfinite(lo_threshold_multiplier) && lo_threshold_multiplier >= 1,
                 "RansacOptions.lo_threshold_multiplier: expected >= 1, got " << lo_threshold_multiplier);
   TRIPOSE_CHECK(lo_iterations >= 1, "RansacOptions.lo_iterations: expected >= 1, got " << lo_iterations);
   TRIPOSE_CHECK(max_iterations >= 1 && max_iterations >= min_iterations,
-                "RansacOptions.max_iterations: expected >= 1 and >= min_iterations (" << min_iterations
-                                                                                       << "), got " << max_iterations);
+                "RansacOptions.max_iterations: expected >= 1 and >= min_iterations (" << min_iterations << "), got "
+                                                                                      << max_iterations);
 }
 
 int64_t RansacRequiredIterations(double inlier_ratio, int sample_size, double confidence) {

@@ -115,8 +115,8 @@ bool HartleySturm::Correct(const Eigen::Vector2d& x1, const Eigen::Vector2d& x2,
   while (deg > 0 && !(std::abs(g[deg]) > 1e-14 * gmax)) --deg;
   if (deg >= 1) {
     double roots[kMaxCompanionDegree], imag[kMaxCompanionDegree];
-    const int nr = method_ == RootMethod::kCompanion ? PolynomialRoots(g, deg, roots, imag)
-                                                     : RealPolynomialRoots(g, deg, roots);
+    const int nr =
+        method_ == RootMethod::kCompanion ? PolynomialRoots(g, deg, roots, imag) : RealPolynomialRoots(g, deg, roots);
     for (int i = 0; i < nr; ++i) {
       const double ct = cost(roots[i]);  // companion: real part of every root
       if (ct < best_cost) {
@@ -231,8 +231,7 @@ Eigen::Vector3d TriangulateOptimal(const Eigen::Matrix3d& R, const Eigen::Vector
 namespace {
 
 // Accumulates one view's two DLT rows into the 4x4 normal matrix (lower part).
-inline bool AddDltView(const Eigen::Matrix<double, 3, 4>& P, const Eigen::Vector2d& x, double w,
-                       Eigen::Matrix4d* M) {
+inline bool AddDltView(const Eigen::Matrix<double, 3, 4>& P, const Eigen::Vector2d& x, double w, Eigen::Matrix4d* M) {
   if (!(w > 0) || !std::isfinite(w) || !Finite2(x)) return false;
   const Eigen::RowVector4d r0 = x.x() * P.row(2) - P.row(0);
   const Eigen::RowVector4d r1 = x.y() * P.row(2) - P.row(1);
@@ -327,8 +326,8 @@ namespace {
 constexpr int kMaxViews = 32;
 
 struct ViewSet {
-  int n = 0;                                    // usable views
-  int index[kMaxViews];                         // original observation index
+  int n = 0;             // usable views
+  int index[kMaxViews];  // original observation index
   const ViewObservation* obs[kMaxViews];
 };
 
@@ -436,8 +435,7 @@ TriangulatedPoint TriangulateMultiView(const std::vector<ViewObservation>& views
   ViewSet set;
   for (int i = 0; i < static_cast<int>(views.size()); ++i) {
     const ViewObservation& v = views[i];
-    if (!(v.weight > 0) || !std::isfinite(v.weight) || !Finite2(v.x) || !v.P.allFinite() ||
-        !std::isfinite(v.focal_px))
+    if (!(v.weight > 0) || !std::isfinite(v.weight) || !Finite2(v.x) || !v.P.allFinite() || !std::isfinite(v.focal_px))
       continue;
     set.index[set.n] = i;
     set.obs[set.n] = &v;

@@ -159,8 +159,8 @@ cv::Mat ToCv(const Eigen::Matrix<double, 3, 4>& P) {
 
 // Per frame 2 x 17 matrices of the two-view data set (BM_DltFrames/2's).
 struct CvFrames {
-  std::vector<cv::Mat> x1, x2;    // 2x17 CV_64F (triangulatePoints)
-  std::vector<cv::Mat> c1, c2;    // 1x17 CV_64FC2 (correctMatches)
+  std::vector<cv::Mat> x1, x2;  // 2x17 CV_64F (triangulatePoints)
+  std::vector<cv::Mat> c1, c2;  // 1x17 CV_64FC2 (correctMatches)
 };
 const CvFrames& GetCvFrames() {
   static CvFrames cf;

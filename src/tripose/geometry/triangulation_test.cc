@@ -65,7 +65,8 @@ Eigen::Vector3d Dehom(const cv::Mat& X4, int i) {
 }
 cv::Mat ToCvPoints(const std::vector<Eigen::Vector2d>& x, double scale = 1.0) {
   cv::Mat m(1, static_cast<int>(x.size()), CV_64FC2);
-  for (size_t i = 0; i < x.size(); ++i) m.at<cv::Vec2d>(0, static_cast<int>(i)) = cv::Vec2d(scale * x[i].x(), scale * x[i].y());
+  for (size_t i = 0; i < x.size(); ++i)
+    m.at<cv::Vec2d>(0, static_cast<int>(i)) = cv::Vec2d(scale * x[i].x(), scale * x[i].y());
   return m;
 }
 
@@ -126,7 +127,7 @@ TEST(HartleySturm, MatchesOpenCvCorrectMatchesAndTriangulatePoints) {
       // Pixels.
       ASSERT_TRUE(hs_px.Correct(x1[i], x2[i], &o1, &o2));
       EXPECT_LT(SampsonErrorSq(p.F, o1, o2), 1e-16);  // epipolar-consistent
-      Eigen::Vector2d q1, q2;  // the companion-matrix root finder gives the same
+      Eigen::Vector2d q1, q2;                         // the companion-matrix root finder gives the same
       ASSERT_TRUE(hs_px_companion.Correct(x1[i], x2[i], &q1, &q2));
       worst_methods = std::max({worst_methods, (q1 - o1).norm(), (q2 - o2).norm()});
       worst_px = std::max({worst_px, (o1 - At(c1px, i)).norm(), (o2 - At(c2px, i)).norm()});
@@ -146,9 +147,11 @@ TEST(HartleySturm, MatchesOpenCvCorrectMatchesAndTriangulatePoints) {
   EXPECT_LT(worst_px, 1e-6) << "corrected points, pixels";
   EXPECT_LT(worst_rel, 1e-6) << "3D, relative (pixel F)";
   EXPECT_LT(worst_methods, 1e-8) << "isolation vs companion roots, pixels";
-  std::printf("Hartley-Sturm vs OpenCV over %d points: normalised %.3g px (focal-scaled), 3D %.3g rel; pixels %.3g px, "
-              "3D %.3g rel; root methods %.3g px; raw-pixel cv::correctMatches differs by > 1e-6 px on %d points (never better)\n",
-              compared, worst_norm_px, worst_norm_rel, worst_px, worst_rel, worst_methods, raw_disagree);
+  std::printf(
+      "Hartley-Sturm vs OpenCV over %d points: normalised %.3g px (focal-scaled), 3D %.3g rel; pixels %.3g px, "
+      "3D %.3g rel; root methods %.3g px; raw-pixel cv::correctMatches differs by > 1e-6 px on %d points (never "
+      "better)\n",
+      compared, worst_norm_px, worst_norm_rel, worst_px, worst_rel, worst_methods, raw_disagree);
 }
 
 TEST(HartleySturm, IsOptimalAndExactWithoutNoise) {
@@ -273,11 +276,11 @@ TEST(TriangulateDLT, DegenerateInput) {
   const Eigen::Vector3d X(0.1, 0.2, 1.0);
   auto views = Observe(rig, X, 0.0, &rng);
   Eigen::Vector3d out(7, 7, 7);
-  EXPECT_FALSE(TriangulateDLT(views.data(), 1, &out));          // one view
+  EXPECT_FALSE(TriangulateDLT(views.data(), 1, &out));  // one view
   EXPECT_FALSE(TriangulateDLT(std::vector<ViewObservation>{}, &out));
   auto nan = views;
   for (size_t i = 1; i < nan.size(); ++i) nan[i].x.x() = std::nan("");
-  EXPECT_FALSE(TriangulateDLT(nan, &out));                      // one finite view left
+  EXPECT_FALSE(TriangulateDLT(nan, &out));  // one finite view left
   // The same camera twice, the same ray: any point on the ray fits.
   std::vector<ViewObservation> same = {views[0], views[0]};
   EXPECT_FALSE(TriangulateDLT(same, &out));
@@ -433,8 +436,8 @@ TEST(TriangulateMultiView, ManyViewsAndMaskUsesOriginalIndices) {
   const auto rig = RingRig(8);
   const Eigen::Vector3d X(0.3, 0.1, 0.7);
   auto views = Observe(rig, X, 0.5, &rng);
-  views[1].weight = 0;                     // unusable
-  views[5].x += Eigen::Vector2d(0.1, 0);   // ~115 px off: an outlier
+  views[1].weight = 0;                    // unusable
+  views[5].x += Eigen::Vector2d(0.1, 0);  // ~115 px off: an outlier
   const TriangulatedPoint r = TriangulateMultiView(views, TriangulationOptions());
   ASSERT_TRUE(r.valid);
   EXPECT_EQ(r.views_used_mask, 0xFFu & ~(1u << 1) & ~(1u << 5));

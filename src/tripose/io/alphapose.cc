@@ -6,8 +6,8 @@ namespace tripose {
 
 KeypointTrack ReadAlphaPose(const std::string& path, const KeypointResultsOptions& options) {
   options.Check();
-  ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path,
-                                         {KeypointFormat::kCoco17, KeypointFormat::kHalpe26}, options.format);
+  ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path, {KeypointFormat::kCoco17, KeypointFormat::kHalpe26},
+                                         options.format);
   return SelectMainPerson(r.frames, r.format, options.select, path);
 }
 

@@ -107,9 +107,9 @@ TEST(AlphaPose, MalformedFilesGiveOneLineErrorsNamingTheFile) {
   k17 += "]";
   ExpectOneLineError(R"([{"image_id":"0.jpg","keypoints":)" + k17 + R"(},{"image_id":1,"keypoints":)" + k17 + "}]",
                      "mixed id types");
-  ExpectOneLineError(R"([{"image_id":"a.jpg","keypoints":)" + k17 + R"(},{"image_id":"b.jpg","keypoints":)" + k17 +
-                         "}]",
-                     "ids without frame numbers");
+  ExpectOneLineError(
+      R"([{"image_id":"a.jpg","keypoints":)" + k17 + R"(},{"image_id":"b.jpg","keypoints":)" + k17 + "}]",
+      "ids without frame numbers");
   ExpectOneLineError(R"([{"image_id":"0.jpg","keypoints":"x"}])", "keypoints a string");
   ExpectOneLineError(R"([{"image_id":"0.jpg","keypoints":)" + k17 + R"(,"score":"high"}])", "score a string");
   fs::remove_all(fs::path(TempFile("x")).parent_path());

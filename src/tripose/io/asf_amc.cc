@@ -67,20 +67,29 @@ double Number(const std::string& file, const Line& l, size_t k, const char* what
 }
 
 Eigen::Vector3d Vec3(const std::string& file, const Line& l, size_t first, const char* what) {
-  if (l.words.size() < first + 3) FailLine(file, l.number, std::string("'") + l.words[0] + "' needs 3 numbers (" + what + ")");
+  if (l.words.size() < first + 3)
+    FailLine(file, l.number, std::string("'") + l.words[0] + "' needs 3 numbers (" + what + ")");
   return {Number(file, l, first, what), Number(file, l, first + 1, what), Number(file, l, first + 2, what)};
 }
 
 bool ParseDof(const std::string& w, AsfDof* d) {
   const std::string s = ToLower(w);
-  if (s == "tx") *d = AsfDof::kTx;
-  else if (s == "ty") *d = AsfDof::kTy;
-  else if (s == "tz") *d = AsfDof::kTz;
-  else if (s == "rx") *d = AsfDof::kRx;
-  else if (s == "ry") *d = AsfDof::kRy;
-  else if (s == "rz") *d = AsfDof::kRz;
-  else if (s == "l") *d = AsfDof::kL;
-  else return false;
+  if (s == "tx")
+    *d = AsfDof::kTx;
+  else if (s == "ty")
+    *d = AsfDof::kTy;
+  else if (s == "tz")
+    *d = AsfDof::kTz;
+  else if (s == "rx")
+    *d = AsfDof::kRx;
+  else if (s == "ry")
+    *d = AsfDof::kRy;
+  else if (s == "rz")
+    *d = AsfDof::kRz;
+  else if (s == "l")
+    *d = AsfDof::kL;
+  else
+    return false;
   return true;
 }
 
@@ -92,8 +101,9 @@ bool ValidAxisOrder(const std::string& s) {
 }
 
 Eigen::Matrix3d AxisRotation(char axis, double rad) {
-  const Eigen::Vector3d a = axis == 'X' ? Eigen::Vector3d::UnitX()
-                            : axis == 'Y' ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d a = axis == 'X'   ? Eigen::Vector3d::UnitX()
+                            : axis == 'Y' ? Eigen::Vector3d::UnitY()
+                                          : Eigen::Vector3d::UnitZ();
   return Eigen::AngleAxisd(rad, a).toRotationMatrix();
 }
 
@@ -118,8 +128,10 @@ std::vector<double> LimitNumbers(const std::string& file, const Line& l, size_t 
     if (w.empty()) continue;
     double v = 0;
     const std::string lw = ToLower(w);
-    if (lw == "inf" || lw == "+inf") v = HUGE_VAL;
-    else if (lw == "-inf") v = -HUGE_VAL;
+    if (lw == "inf" || lw == "+inf")
+      v = HUGE_VAL;
+    else if (lw == "-inf")
+      v = -HUGE_VAL;
     else if (!ParseFiniteDouble(w, &v))
       FailLine(file, l.number, "expected a limit number, got '" + l.words[k] + "'");
     out.push_back(v);
@@ -144,7 +156,10 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
   std::vector<AsfBone> bones;  // file order
   std::vector<int> bone_lines;
   // hierarchy as (parent name, child name, line)
-  struct Edge { std::string parent, child; int line; };
+  struct Edge {
+    std::string parent, child;
+    int line;
+  };
   std::vector<Edge> edges;
   size_t i = 0;
   while (i < lines.size()) {
@@ -169,9 +184,12 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
         } else if (k == "angle") {
           if (u.words.size() < 2) FailLine(file, u.number, "units angle needs 'deg' or 'rad'");
           const std::string a = ToLower(u.words[1]);
-          if (a == "deg" || a == "degrees") s.degrees = true;
-          else if (a == "rad" || a == "radians") s.degrees = false;
-          else FailLine(file, u.number, "units angle must be 'deg' or 'rad', got '" + u.words[1] + "'");
+          if (a == "deg" || a == "degrees")
+            s.degrees = true;
+          else if (a == "rad" || a == "radians")
+            s.degrees = false;
+          else
+            FailLine(file, u.number, "units angle must be 'deg' or 'rad', got '" + u.words[1] + "'");
         } else if (k == "mass") {
           Number(file, u, 1, "the mass multiplier");
         } else {
@@ -208,7 +226,8 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
       have_bonedata = true;
       while (i < lines.size() && lines[i].words[0][0] != ':') {
         const Line& b = lines[i++];
-        if (ToLower(b.words[0]) != "begin") FailLine(file, b.number, "expected 'begin' of a bone, got '" + b.words[0] + "'");
+        if (ToLower(b.words[0]) != "begin")
+          FailLine(file, b.number, "expected 'begin' of a bone, got '" + b.words[0] + "'");
         if (bones.size() >= static_cast<size_t>(kMaxBones)) FailLine(file, b.number, "too many bones");
         AsfBone bone;
         bool have_name = false, have_dir = false, have_len = false, closed = false;
@@ -264,8 +283,9 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
               ++i;
             }
             if (static_cast<int>(limit_values.size()) != 2 * limits_expected)
-              FailLine(file, e.number, "bone '" + bone.name + "' has " + std::to_string(limits_expected) +
-                                           " dofs but " + std::to_string(limit_values.size()) + " limit numbers");
+              FailLine(file, e.number,
+                       "bone '" + bone.name + "' has " + std::to_string(limits_expected) + " dofs but " +
+                           std::to_string(limit_values.size()) + " limit numbers");
             for (int d = 0; d < limits_expected; ++d)
               bone.limits.emplace_back(limit_values[2 * d], limit_values[2 * d + 1]);
           } else if (k == "bodymass" || k == "cofmass") {
@@ -274,8 +294,9 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
             FailLine(file, e.number, "unknown bone entry '" + e.words[0] + "'");
           }
         }
-        if (!closed) FailLine(file, i < lines.size() ? lines[i].number : b.number,
-                              "bone block opened here is not closed by 'end'");
+        if (!closed)
+          FailLine(file, i < lines.size() ? lines[i].number : b.number,
+                   "bone block opened here is not closed by 'end'");
         if (!have_name) FailLine(file, b.number, "bone without a name");
         if (!have_dir || !have_len) FailLine(file, b.number, "bone '" + bone.name + "' needs direction and length");
         for (AsfDof d : bone.dofs)
@@ -293,8 +314,14 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
       while (i < lines.size() && lines[i].words[0][0] != ':') {
         const Line& h = lines[i++];
         const std::string k = ToLower(h.words[0]);
-        if (k == "begin") { open = true; continue; }
-        if (k == "end") { closed = true; break; }
+        if (k == "begin") {
+          open = true;
+          continue;
+        }
+        if (k == "end") {
+          closed = true;
+          break;
+        }
         if (!open) FailLine(file, h.number, "expected 'begin' in :hierarchy");
         if (h.words.size() < 2) FailLine(file, h.number, "hierarchy line needs a parent and at least one child");
         for (size_t w = 1; w < h.words.size(); ++w) edges.push_back({h.words[0], h.words[w], h.number});
@@ -341,7 +368,8 @@ AsfSkeleton ParseAsf(const std::string& text, const std::string& file) {
     frontier = std::move(next);
   }
   for (size_t b = 0; b < bones.size(); ++b)
-    if (new_index[b] < 0) FailLine(file, bone_lines[b], "bone '" + bones[b].name + "' is not connected to the root in :hierarchy");
+    if (new_index[b] < 0)
+      FailLine(file, bone_lines[b], "bone '" + bones[b].name + "' is not connected to the root in :hierarchy");
   for (int b : order) {
     AsfBone bone = bones[b];
     bone.parent = parent[b] < 0 ? -1 : new_index[parent[b]];
@@ -364,8 +392,10 @@ AmcMotion ParseAmc(const std::string& text, const std::string& file, const AsfSk
   size_t i = 0;
   while (i < lines.size() && lines[i].words[0][0] == ':') {
     const std::string k = ToLower(lines[i].words[0]);
-    if (k == ":degrees") m.degrees = true;
-    else if (k == ":radians") m.degrees = false;
+    if (k == ":degrees")
+      m.degrees = true;
+    else if (k == ":radians")
+      m.degrees = false;
     ++i;
   }
   if (i >= lines.size()) FailLine(file, lines.empty() ? 1 : lines.back().number, "no frames in AMC file");
@@ -375,11 +405,14 @@ AmcMotion ParseAmc(const std::string& text, const std::string& file, const AsfSk
   double first_number = 1;
   auto close_frame = [&](int line_for_error) {
     if (m.frames == 0) return;
-    if (!root_seen) FailLine(file, line_for_error, "frame " + std::to_string(m.frames) + " (line " + std::to_string(frame_line) + ") has no 'root' line");
+    if (!root_seen)
+      FailLine(file, line_for_error,
+               "frame " + std::to_string(m.frames) + " (line " + std::to_string(frame_line) + ") has no 'root' line");
     for (size_t b = 0; b < skel.bones.size(); ++b)
       if (!skel.bones[b].dofs.empty() && !seen[b])
-        FailLine(file, line_for_error, "frame " + std::to_string(m.frames) + " (line " + std::to_string(frame_line) +
-                                           ") has no values for bone '" + skel.bones[b].name + "' (truncated file?)");
+        FailLine(file, line_for_error,
+                 "frame " + std::to_string(m.frames) + " (line " + std::to_string(frame_line) +
+                     ") has no values for bone '" + skel.bones[b].name + "' (truncated file?)");
   };
   for (; i < lines.size(); ++i) {
     const Line& l = lines[i];
@@ -389,8 +422,9 @@ AmcMotion ParseAmc(const std::string& text, const std::string& file, const AsfSk
       // Frame numbers are consecutive; CMU starts at 1, other exporters at 0.
       if (num != std::floor(num) || num < 0 || num > 1e12 ||
           (m.frames > 0 && num != first_number + static_cast<double>(m.frames)))
-        FailLine(file, l.number, "expected frame number " + std::to_string(static_cast<int64_t>(first_number) + m.frames) +
-                                     ", got '" + l.words[0] + "'");
+        FailLine(file, l.number,
+                 "expected frame number " + std::to_string(static_cast<int64_t>(first_number) + m.frames) + ", got '" +
+                     l.words[0] + "'");
       if (m.frames == 0) first_number = num;
       ++m.frames;
       frame_line = l.number;
@@ -412,7 +446,8 @@ AmcMotion ParseAmc(const std::string& text, const std::string& file, const AsfSk
       dst = m.root_values.data() + (m.frames - 1) * root_n;
     } else {
       auto it = index.find(name);
-      if (it == index.end()) FailLine(file, l.number, "unknown bone '" + name + "' (not in the ASF skeleton " + skel.source + ")");
+      if (it == index.end())
+        FailLine(file, l.number, "unknown bone '" + name + "' (not in the ASF skeleton " + skel.source + ")");
       const int b = it->second;
       if (seen[b]) FailLine(file, l.number, "bone '" + name + "' given twice in frame " + std::to_string(m.frames));
       seen[b] = 1;
@@ -420,7 +455,8 @@ AmcMotion ParseAmc(const std::string& text, const std::string& file, const AsfSk
       dst = m.bone_values[b].data() + (m.frames - 1) * n;
     }
     if (l.words.size() != n + 1)
-      FailLine(file, l.number, "'" + name + "' needs " + std::to_string(n) + " values, got " + std::to_string(l.words.size() - 1));
+      FailLine(file, l.number,
+               "'" + name + "' needs " + std::to_string(n) + " values, got " + std::to_string(l.words.size() - 1));
     for (size_t k = 0; k < n; ++k) dst[k] = Number(file, l, k + 1, "a dof value");
   }
   close_frame(lines.back().number);
@@ -440,13 +476,29 @@ void AsfForwardKinematics(const AsfSkeleton& s, const AmcMotion& m, int64_t f, A
   const double* rv = m.root_values.data() + f * s.root_order.size();
   for (size_t k = 0; k < s.root_order.size(); ++k) {
     switch (s.root_order[k]) {
-      case AsfDof::kTx: root_t.x() += rv[k]; break;
-      case AsfDof::kTy: root_t.y() += rv[k]; break;
-      case AsfDof::kTz: root_t.z() += rv[k]; break;
-      case AsfDof::kRx: root_r.x() = rv[k] * ang; root_rot_order += 'X'; break;
-      case AsfDof::kRy: root_r.y() = rv[k] * ang; root_rot_order += 'Y'; break;
-      case AsfDof::kRz: root_r.z() = rv[k] * ang; root_rot_order += 'Z'; break;
-      case AsfDof::kL: break;
+      case AsfDof::kTx:
+        root_t.x() += rv[k];
+        break;
+      case AsfDof::kTy:
+        root_t.y() += rv[k];
+        break;
+      case AsfDof::kTz:
+        root_t.z() += rv[k];
+        break;
+      case AsfDof::kRx:
+        root_r.x() = rv[k] * ang;
+        root_rot_order += 'X';
+        break;
+      case AsfDof::kRy:
+        root_r.y() = rv[k] * ang;
+        root_rot_order += 'Y';
+        break;
+      case AsfDof::kRz:
+        root_r.z() = rv[k] * ang;
+        root_rot_order += 'Z';
+        break;
+      case AsfDof::kL:
+        break;
     }
   }
   auto euler = [](const std::string& order, const Eigen::Vector3d& a) {

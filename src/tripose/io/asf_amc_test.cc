@@ -131,8 +131,7 @@ TEST(AsfAmc, CmuBoneLengthsAreJointDistances) {
     if (std::string(subject) == "01") {
       const int lfemur = s.BoneIndex("lfemur");
       AsfForwardKinematics(s, m, 100, &p);
-      EXPECT_NEAR((p.bone_end[lfemur] - p.bone_start[lfemur]).norm() * s.metres_per_unit, 7.1578 * 0.0254 / 0.45,
-                  1e-9);
+      EXPECT_NEAR((p.bone_end[lfemur] - p.bone_start[lfemur]).norm() * s.metres_per_unit, 7.1578 * 0.0254 / 0.45, 1e-9);
       EXPECT_EQ(m.frames, 2751);
     }
   }
@@ -199,8 +198,10 @@ TEST(AsfAmc, MalformedAmcThrowsWithFileAndLine) {
   ExpectAmcError(":FULLY-SPECIFIED\n", 1, "no frames");
   // Numbering may start at 0 (some exporters); it must stay consecutive.
   const AsfSkeleton s = ParseAsf(kSmallAsf, "t.asf");
-  EXPECT_EQ(ParseAmc(Replace(Replace(ok, "2\nroot", "1\nroot"), "1\nroot 1 2 3 0 0 0", "0\nroot 1 2 3 0 0 0"),
-                     "t.amc", s).frames, 2);
+  EXPECT_EQ(
+      ParseAmc(Replace(Replace(ok, "2\nroot", "1\nroot"), "1\nroot 1 2 3 0 0 0", "0\nroot 1 2 3 0 0 0"), "t.amc", s)
+          .frames,
+      2);
   ExpectAmcError(Replace(ok, "1\nroot 1 2 3 0 0 0", "0\nroot 1 2 3 0 0 0"), 7, "expected frame number 1");
 }
 

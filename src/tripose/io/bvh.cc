@@ -19,19 +19,27 @@ constexpr int kMaxBvhDepth = 1000;
 
 bool ParseChannel(const std::string& word, BvhChannel* c) {
   const std::string w = ToLower(word);
-  if (w == "xposition") *c = BvhChannel::kXposition;
-  else if (w == "yposition") *c = BvhChannel::kYposition;
-  else if (w == "zposition") *c = BvhChannel::kZposition;
-  else if (w == "xrotation") *c = BvhChannel::kXrotation;
-  else if (w == "yrotation") *c = BvhChannel::kYrotation;
-  else if (w == "zrotation") *c = BvhChannel::kZrotation;
-  else return false;
+  if (w == "xposition")
+    *c = BvhChannel::kXposition;
+  else if (w == "yposition")
+    *c = BvhChannel::kYposition;
+  else if (w == "zposition")
+    *c = BvhChannel::kZposition;
+  else if (w == "xrotation")
+    *c = BvhChannel::kXrotation;
+  else if (w == "yrotation")
+    *c = BvhChannel::kYrotation;
+  else if (w == "zrotation")
+    *c = BvhChannel::kZrotation;
+  else
+    return false;
   return true;
 }
 
 Eigen::Matrix3d AxisRotation(char axis, double deg) {
-  const Eigen::Vector3d a = axis == 'X' ? Eigen::Vector3d::UnitX()
-                            : axis == 'Y' ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d a = axis == 'X'   ? Eigen::Vector3d::UnitX()
+                            : axis == 'Y' ? Eigen::Vector3d::UnitY()
+                                          : Eigen::Vector3d::UnitZ();
   return Eigen::AngleAxisd(deg * kDegToRad, a).toRotationMatrix();
 }
 
@@ -47,8 +55,7 @@ class BvhParser {
     if (tok_.Peek() != "ROOT") tok_.Fail("expected 'ROOT', got '" + tok_.Peek() + "'");
     tok_.Next("ROOT");
     ParseJoint(&m, -1, 0);
-    while (tok_.Peek() == "ROOT")
-      tok_.Fail("a second ROOT is not supported (one skeleton per file)");
+    while (tok_.Peek() == "ROOT") tok_.Fail("a second ROOT is not supported (one skeleton per file)");
     if (tok_.Peek() != "MOTION") tok_.Fail("expected 'MOTION' after the hierarchy, got '" + tok_.Peek() + "'");
     tok_.Next("MOTION");
     // "Frames:" may be glued ("Frames:") or split ("Frames" ":").
@@ -63,8 +70,8 @@ class BvhParser {
     m.frame_time_s = tok_.NextNumber("the frame time in seconds");
     if (!(m.frame_time_s >= kMinFrameTimeS && m.frame_time_s <= kMaxFrameTimeS)) {
       std::ostringstream os;
-      os << "frame time must be positive and between " << kMinFrameTimeS << " and " << kMaxFrameTimeS << " s (10 kHz to 0.1 Hz), got "
-         << m.frame_time_s;
+      os << "frame time must be positive and between " << kMinFrameTimeS << " and " << kMaxFrameTimeS
+         << " s (10 kHz to 0.1 Hz), got " << m.frame_time_s;
       tok_.FailAt(time_line, os.str());
     }
     if (m.num_channels == 0) tok_.Fail("the hierarchy declares no channels");
@@ -210,12 +217,24 @@ void BvhForwardKinematics(const BvhMotion& m, int64_t f, std::vector<Eigen::Vect
     for (size_t c = 0; c < b.channels.size(); ++c) {
       const double x = v[b.first_channel + c];
       switch (b.channels[c]) {
-        case BvhChannel::kXposition: t.x() += x; break;
-        case BvhChannel::kYposition: t.y() += x; break;
-        case BvhChannel::kZposition: t.z() += x; break;
-        case BvhChannel::kXrotation: r = r * AxisRotation('X', x); break;
-        case BvhChannel::kYrotation: r = r * AxisRotation('Y', x); break;
-        case BvhChannel::kZrotation: r = r * AxisRotation('Z', x); break;
+        case BvhChannel::kXposition:
+          t.x() += x;
+          break;
+        case BvhChannel::kYposition:
+          t.y() += x;
+          break;
+        case BvhChannel::kZposition:
+          t.z() += x;
+          break;
+        case BvhChannel::kXrotation:
+          r = r * AxisRotation('X', x);
+          break;
+        case BvhChannel::kYrotation:
+          r = r * AxisRotation('Y', x);
+          break;
+        case BvhChannel::kZrotation:
+          r = r * AxisRotation('Z', x);
+          break;
       }
     }
     if (b.parent < 0) {

@@ -67,8 +67,8 @@ TEST(Bvh, ForwardKinematicsMatchesHandComputation) {
   // are X Y Z in that order, so its local rotation is Rx(30) Ry(45) Rz(60).
   BvhForwardKinematics(m, 1, &p, &r);
   const Eigen::Matrix3d r_root = Rot(Eigen::Vector3d::UnitZ(), 90);
-  const Eigen::Matrix3d r_knee = Rot(Eigen::Vector3d::UnitX(), 30) * Rot(Eigen::Vector3d::UnitY(), 45) *
-                                 Rot(Eigen::Vector3d::UnitZ(), 60);
+  const Eigen::Matrix3d r_knee =
+      Rot(Eigen::Vector3d::UnitX(), 30) * Rot(Eigen::Vector3d::UnitY(), 45) * Rot(Eigen::Vector3d::UnitZ(), 60);
   const Eigen::Vector3d root(10, 20, 30);
   const Eigen::Vector3d knee = root + r_root * Eigen::Vector3d(0, -4, 3);
   const Eigen::Vector3d end = knee + r_root * r_knee * Eigen::Vector3d(1, 2, 2);
@@ -84,8 +84,8 @@ TEST(Bvh, ForwardKinematicsMatchesHandComputation) {
 TEST(Bvh, EulerHelperComposesInListedOrder) {
   const double a[3] = {10, -20, 35};
   const Eigen::Matrix3d zyx = EulerDegreesToMatrix("ZYX", a);
-  const Eigen::Matrix3d ref = Rot(Eigen::Vector3d::UnitZ(), 10) * Rot(Eigen::Vector3d::UnitY(), -20) *
-                              Rot(Eigen::Vector3d::UnitX(), 35);
+  const Eigen::Matrix3d ref =
+      Rot(Eigen::Vector3d::UnitZ(), 10) * Rot(Eigen::Vector3d::UnitY(), -20) * Rot(Eigen::Vector3d::UnitX(), 35);
   EXPECT_NEAR((zyx - ref).norm(), 0, 1e-12);
 }
 

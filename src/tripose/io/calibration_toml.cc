@@ -99,8 +99,7 @@ Camera ParseCamera(const std::string& key, const toml::value& t, const std::stri
   c.width = static_cast<int>(size[0]);
   c.height = static_cast<int>(size[1]);
   c.K = Matrix3(Require(t, "matrix", where), where, "field 'matrix' must be a 3x3 list of numbers");
-  TRIPOSE_CHECK(c.K(0, 0) > 0 && c.K(1, 1) > 0 && c.K(1, 0) == 0 && c.K(2, 0) == 0 && c.K(2, 1) == 0 &&
-                    c.K(2, 2) == 1,
+  TRIPOSE_CHECK(c.K(0, 0) > 0 && c.K(1, 1) > 0 && c.K(1, 0) == 0 && c.K(2, 0) == 0 && c.K(2, 1) == 0 && c.K(2, 2) == 1,
                 where << ": field 'matrix' must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0");
   if (const toml::value* d = Find(t, "distortions")) {
     const std::vector<double> dist = Numbers(*d, -1, where, "field 'distortions' must be a list of numbers");
@@ -114,11 +113,12 @@ Camera ParseCamera(const std::string& key, const toml::value& t, const std::stri
   }
   const toml::value& rot = Require(t, "rotation", where);
   if (rot.is_array() && rot.as_array().size() == 3 && rot.as_array()[0].is_array()) {
-    c.cam_from_world_R = Matrix3(rot, where, "field 'rotation' must be a Rodrigues vector [rx, ry, rz] or a 3x3 matrix");
+    c.cam_from_world_R =
+        Matrix3(rot, where, "field 'rotation' must be a Rodrigues vector [rx, ry, rz] or a 3x3 matrix");
     const Eigen::Matrix3d should_be_identity = c.cam_from_world_R * c.cam_from_world_R.transpose();
-    TRIPOSE_CHECK((should_be_identity - Eigen::Matrix3d::Identity()).norm() < 1e-6 &&
-                      c.cam_from_world_R.determinant() > 0,
-                  where << ": field 'rotation' is a 3x3 matrix but not a rotation");
+    TRIPOSE_CHECK(
+        (should_be_identity - Eigen::Matrix3d::Identity()).norm() < 1e-6 && c.cam_from_world_R.determinant() > 0,
+        where << ": field 'rotation' is a 3x3 matrix but not a rotation");
   } else {
     const std::vector<double> r =
         Numbers(rot, 3, where, "field 'rotation' must be a Rodrigues vector [rx, ry, rz] (radians)");
@@ -235,9 +235,9 @@ std::string CalibrationTomlToString(const TomlCalibration& calib) {
   std::set<std::string> names;
   std::ostringstream os;
   for (const Camera& c : calib.cameras) {
-    TRIPOSE_CHECK(!c.name.empty() && c.name != "metadata" && names.insert(c.name).second,
-                  "calibration TOML: camera names must be unique, non-empty and not 'metadata' (got '" << c.name
-                                                                                                       << "')");
+    TRIPOSE_CHECK(
+        !c.name.empty() && c.name != "metadata" && names.insert(c.name).second,
+        "calibration TOML: camera names must be unique, non-empty and not 'metadata' (got '" << c.name << "')");
     const Eigen::Matrix3d& K = c.K;
     const Eigen::Vector3d r = RodriguesFromRotation(c.cam_from_world_R);
     const Eigen::Vector3d& t = c.cam_from_world_t;

@@ -78,8 +78,8 @@ TEST(CalibrationToml, SizeIsWidthHeightAsTheVideosShow) {
   const TomlCalibration c = ReadCalibrationToml(kDemoToml);
   int checked = 0;
   for (int i = 0; i < 4; ++i) {
-    const std::string video = kDemo + "/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial/videos/cam0" +
-                              std::to_string(i + 1) + ".mp4";
+    const std::string video =
+        kDemo + "/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial/videos/cam0" + std::to_string(i + 1) + ".mp4";
     cv::VideoCapture v(video);
     if (!v.isOpened()) continue;
     const int w = static_cast<int>(v.get(cv::CAP_PROP_FRAME_WIDTH));
@@ -154,7 +154,8 @@ TEST(CalibrationToml, RoundTripIsExact) {
   // The demo file survives a write/read cycle.
   if (fs::exists(kDemoToml)) {
     const TomlCalibration demo = ReadCalibrationToml(kDemoToml);
-    const std::string path = (fs::temp_directory_path() / ("tripose_calib_" + std::to_string(::getpid()) + ".toml")).string();
+    const std::string path =
+        (fs::temp_directory_path() / ("tripose_calib_" + std::to_string(::getpid()) + ".toml")).string();
     WriteCalibrationToml(path, demo.cameras);
     const TomlCalibration again = ReadCalibrationToml(path);
     for (size_t i = 0; i < demo.cameras.size(); ++i) {
@@ -205,8 +206,9 @@ TEST(CalibrationToml, MalformedFilesGiveOneLineErrorsNamingTheFile) {
   // line end can leave a valid file; these do not).
   for (size_t cut : {size_t{0}, size_t{150}, size_t{200}, size_t{260}, good.size() / 2})
     ExpectOneLineError(good.substr(0, cut), "truncated at " + std::to_string(cut));
-  const std::string cam = "[c]\nsize = [640, 480]\nmatrix = [[500, 0, 320], [0, 500, 240], [0, 0, 1]]\n"
-                          "distortions = [0, 0, 0, 0]\nrotation = [0, 0, 0]\ntranslation = [0, 0, 1]\n";
+  const std::string cam =
+      "[c]\nsize = [640, 480]\nmatrix = [[500, 0, 320], [0, 500, 240], [0, 0, 1]]\n"
+      "distortions = [0, 0, 0, 0]\nrotation = [0, 0, 0]\ntranslation = [0, 0, 1]\n";
   auto replace = [&](const std::string& from, const std::string& to) {
     std::string s = cam;
     s.replace(s.find(from), from.size(), to);
@@ -247,10 +249,11 @@ TEST(CalibrationToml, InvalidUtf8IsAnErrorNotAnOverread) {
     EXPECT_EQ(std::string(e.what()), "crash.toml: invalid TOML (line 1: byte 2 is not valid UTF-8)");
   }
   // Valid UTF-8 in a name still reads.
-  const std::string ok = "[cam_01]\nname = \"cam\xc3\xa9\"\nsize = [ 640.0, 480.0]\n"
-                         "matrix = [ [ 500.0, 0.0, 320.0], [ 0.0, 500.0, 240.0], [ 0.0, 0.0, 1.0]]\n"
-                         "distortions = [ 0.0, 0.0, 0.0, 0.0]\nrotation = [ 0.0, 0.0, 0.0]\n"
-                         "translation = [ 0.0, 0.0, 0.0]\n";
+  const std::string ok =
+      "[cam_01]\nname = \"cam\xc3\xa9\"\nsize = [ 640.0, 480.0]\n"
+      "matrix = [ [ 500.0, 0.0, 320.0], [ 0.0, 500.0, 240.0], [ 0.0, 0.0, 1.0]]\n"
+      "distortions = [ 0.0, 0.0, 0.0, 0.0]\nrotation = [ 0.0, 0.0, 0.0]\n"
+      "translation = [ 0.0, 0.0, 0.0]\n";
   EXPECT_EQ(ParseCalibrationToml(ok, "ok.toml").cameras.at(0).name, "cam\xc3\xa9");
 }
 

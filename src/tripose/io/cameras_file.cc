@@ -29,9 +29,9 @@ RigFile ReadCamerasFile(const std::string& path) {
     Camera c = CameraIntrinsicsFromJson(cams[i], w);
     TRIPOSE_CHECK(names.insert(c.name).second, path << ": duplicated camera name '" << c.name << "'");
     const Eigen::Matrix3d should_be_identity = c.cam_from_world_R * c.cam_from_world_R.transpose();
-    TRIPOSE_CHECK((should_be_identity - Eigen::Matrix3d::Identity()).norm() < 1e-4 &&
-                      c.cam_from_world_R.determinant() > 0,
-                  w << ": R is not a rotation matrix");
+    TRIPOSE_CHECK(
+        (should_be_identity - Eigen::Matrix3d::Identity()).norm() < 1e-4 && c.cam_from_world_R.determinant() > 0,
+        w << ": R is not a rotation matrix");
     rig.cameras.push_back(c);
   }
   return rig;

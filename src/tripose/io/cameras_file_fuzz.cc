@@ -14,8 +14,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const RigFile again = ReadCamerasFile(back);  // must not throw
     if (again.cameras.size() != rig.cameras.size()) std::abort();
     for (size_t i = 0; i < rig.cameras.size(); ++i)
-      if (again.cameras[i].name != rig.cameras[i].name || again.cameras[i].width != rig.cameras[i].width)
-        std::abort();
+      if (again.cameras[i].name != rig.cameras[i].name || again.cameras[i].width != rig.cameras[i].width) std::abort();
   });
   return 0;
 }

@@ -14,8 +14,8 @@ namespace tripose {
 namespace {
 
 std::string TempFile(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("tripose_cameras_" + name + "_" + std::to_string(::getpid()) +
-                                                    ".json"))
+  return (std::filesystem::temp_directory_path() /
+          ("tripose_cameras_" + name + "_" + std::to_string(::getpid()) + ".json"))
       .string();
 }
 
@@ -66,10 +66,13 @@ TEST(CamerasFile, HostileValuesGiveErrors) {
   };
   // "world": 1 and "scale_source": [] were nlohmann::type_error escaping the reader.
   EXPECT_NE(error_with([](Json* j) { (*j)["world"] = 1; }).find("field 'world' must be a string"), std::string::npos);
-  EXPECT_NE(error_with([](Json* j) { (*j)["scale_source"] = Json::array(); }).find("field 'scale_source' must be a string"),
-            std::string::npos);
+  EXPECT_NE(
+      error_with([](Json* j) { (*j)["scale_source"] = Json::array(); }).find("field 'scale_source' must be a string"),
+      std::string::npos);
   // image_size -3e10: float->int overflow before the positivity check.
-  EXPECT_NE(error_with([](Json* j) { (*j)["cameras"][1]["image_size"] = {-3e10, 480}; }).find("image_size"),
+  EXPECT_NE(error_with([](Json* j) {
+              (*j)["cameras"][1]["image_size"] = {-3e10, 480};
+            }).find("image_size"),
             std::string::npos);
   // Duplicated names and non-rotations.
   EXPECT_NE(error_with([](Json* j) { (*j)["cameras"][1]["name"] = "a"; }).find("duplicated camera name 'a'"),

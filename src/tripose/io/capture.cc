@@ -109,7 +109,7 @@ JointArray Capture::LoadKeypoints(int s, int c) const {
                      "capture.json sequence '" + seq.name + "' keypoints of camera '" + cameras[c].name + "'");
   JointArray a = ReadJointArray(path, 3);
   TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
-                                              << seq.name << "' has " << seq.frames);
+                                             << seq.name << "' has " << seq.frames);
   // Normalise the missing-joint convention: a non-finite coordinate or
   // confidence makes the joint missing (NaN, NaN, 0); confidences clamp to [0,1].
   for (int64_t f = 0; f < a.frames; ++f)
@@ -235,8 +235,8 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
   j["sequences"] = Json::array();
   for (size_t s = 0; s < cap.sequences.size(); ++s) {
     CaptureSequence& seq = cap.sequences[s];
-    TRIPOSE_CHECK(keypoints[s].size() == cap.cameras.size(), "WriteCapture: sequence '" << seq.name
-                                                                << "' needs one keypoint array per camera");
+    TRIPOSE_CHECK(keypoints[s].size() == cap.cameras.size(),
+                  "WriteCapture: sequence '" << seq.name << "' needs one keypoint array per camera");
     Json sj;
     sj["name"] = seq.name;
     sj["frames"] = seq.frames;
@@ -244,8 +244,8 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
     for (size_t c = 0; c < cap.cameras.size(); ++c) {
       const JointArray& a = keypoints[s][c];
       TRIPOSE_CHECK(a.frames == seq.frames, "WriteCapture: sequence '" << seq.name << "' camera '"
-                                            << cap.cameras[c].name << "' has " << a.frames << " frames, expected "
-                                            << seq.frames);
+                                                                       << cap.cameras[c].name << "' has " << a.frames
+                                                                       << " frames, expected " << seq.frames);
       const std::string rel = seq.name + "/" + cap.cameras[c].name + ".npy";
       WriteJointArray(OutputPath(dir, {seq.name, cap.cameras[c].name + ".npy"}), a);
       sj["keypoints"][cap.cameras[c].name] = rel;

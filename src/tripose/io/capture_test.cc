@@ -150,10 +150,13 @@ TEST(CaptureReader, HostileValuesGiveErrors) {
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
   auto error_with = [&](const std::function<void(Json*)>& edit) { return ErrorAfterEdit(dir, good, edit); };
   // image_size 1e20: was a float->int conversion overflow (UBSan).
-  EXPECT_NE(error_with([](Json* j) { (*j)["cameras"][0]["image_size"] = {1e20, 480}; })
-                .find("cameras[0] camera 'a': image_size must be two positive whole numbers of pixels below 1e6"),
+  EXPECT_NE(error_with([](Json* j) {
+              (*j)["cameras"][0]["image_size"] = {1e20, 480};
+            }).find("cameras[0] camera 'a': image_size must be two positive whole numbers of pixels below 1e6"),
             std::string::npos);
-  EXPECT_NE(error_with([](Json* j) { (*j)["cameras"][1]["image_size"] = {640.5, 480}; }).find("image_size"),
+  EXPECT_NE(error_with([](Json* j) {
+              (*j)["cameras"][1]["image_size"] = {640.5, 480};
+            }).find("image_size"),
             std::string::npos);
   // "skeleton": 5 was nlohmann::type_error escaping the reader.
   EXPECT_NE(error_with([](Json* j) { (*j)["skeleton"] = 5; }).find("field 'skeleton' must be a string"),
@@ -176,7 +179,8 @@ TEST(CaptureIntegrity, UnsafeCameraAndSequenceNamesAreRefusedWhenRead) {
   const std::string dir = TwoCameraCapture("names", 2);
   const Json good = ReadJsonFile(JoinPath(dir, "capture.json"));
   auto error_with = [&](const std::function<void(Json*)>& edit) { return ErrorAfterEdit(dir, good, edit, false); };
-  for (const std::string& bad : std::vector<std::string>{"../../../x", "/abs", "", "a/b", "..", ".", std::string(200, 'n'), "a b", "x\\y"}) {
+  for (const std::string& bad :
+       std::vector<std::string>{"../../../x", "/abs", "", "a/b", "..", ".", std::string(200, 'n'), "a b", "x\\y"}) {
     const std::string cam = error_with([&](Json* j) {
       (*j)["cameras"][0]["name"] = bad;
       Json kp = (*j)["sequences"][0]["keypoints"];

@@ -35,8 +35,8 @@ void KeypointResultsOptions::Check() const {
   select.Check();
 }
 
-ParsedResults ParseKeypointResults(const Json& doc, const std::string& name,
-                                   const std::vector<KeypointFormat>& allowed, const std::string& format) {
+ParsedResults ParseKeypointResults(const Json& doc, const std::string& name, const std::vector<KeypointFormat>& allowed,
+                                   const std::string& format) {
   const Json* list = &doc;
   if (doc.is_object()) {
     TRIPOSE_CHECK(doc.contains("annotations"),
@@ -84,7 +84,8 @@ ParsedResults ParseKeypointResults(const Json& doc, const std::string& name,
     for (size_t v = 0; v < kps.size(); ++v) {
       TRIPOSE_CHECK(kps[v].is_number(), w << ": keypoints[" << v << "] is not a number");
       const double x = kps[v].get<double>();
-      TRIPOSE_CHECK(std::isfinite(x) && std::abs(x) < 1e9, w << ": keypoints[" << v << "] is not a finite number below 1e9");
+      TRIPOSE_CHECK(std::isfinite(x) && std::abs(x) < 1e9,
+                    w << ": keypoints[" << v << "] is not a finite number below 1e9");
       d.kp[v] = static_cast<float>(x);
     }
     if (e.contains("score")) {

@@ -92,8 +92,8 @@ void ValidateConfigToml(const std::string& text, const std::string& name, const 
       TRIPOSE_CHECK(!value.is_table(), name << ": [" << key << "]: sections are not used; write the flags as "
                                             << "top-level keys (" << hint << ")");
       const std::string near = NearestName(key, names);
-      TRIPOSE_FAIL(name << ": unknown key '" << key << "'"
-                        << (near.empty() ? "" : " (did you mean '" + near + "'?)") << "; " << hint);
+      TRIPOSE_FAIL(name << ": unknown key '" << key << "'" << (near.empty() ? "" : " (did you mean '" + near + "'?)")
+                        << "; " << hint);
     }
     const ConfigKey& k = *it->second;
     std::string expected;

@@ -13,9 +13,9 @@ namespace {
 using K = ConfigKey::Kind;
 
 const std::vector<ConfigKey>& Keys() {
-  static const std::vector<ConfigKey> keys = {{"min-confidence", K::kReal, false}, {"threads", K::kInteger, false},
-                                              {"seed", K::kUnsigned, false},       {"quiet", K::kSwitch, false},
-                                              {"out", K::kText, false},            {"seqs", K::kText, true}};
+  static const std::vector<ConfigKey> keys = {
+      {"min-confidence", K::kReal, false}, {"threads", K::kInteger, false}, {"seed", K::kUnsigned, false},
+      {"quiet", K::kSwitch, false},        {"out", K::kText, false},        {"seqs", K::kText, true}};
   return keys;
 }
 

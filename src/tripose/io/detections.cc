@@ -13,8 +13,8 @@
 namespace tripose {
 
 void PersonSelectOptions::Check() const {
-  TRIPOSE_CHECK(std::isfinite(continuity) && continuity >= 0, "person selection: continuity must be >= 0, got "
-                                                                  << continuity);
+  TRIPOSE_CHECK(std::isfinite(continuity) && continuity >= 0,
+                "person selection: continuity must be >= 0, got " << continuity);
   TRIPOSE_CHECK(max_gap >= 0, "person selection: max_gap must be >= 0 frames, got " << max_gap);
   TRIPOSE_CHECK(std::isfinite(min_confidence) && min_confidence >= 0 && min_confidence < 1,
                 "person selection: min_confidence must be in [0, 1), got " << min_confidence);
@@ -84,10 +84,9 @@ KeypointTrack SelectMainPerson(const std::vector<DetectionFrame>& frames, Keypoi
     int candidates = 0;
     for (size_t p = 0; p < frame.people.size(); ++p) {
       const std::vector<float>& kp = frame.people[p].kp;
-      TRIPOSE_CHECK(static_cast<int>(kp.size()) == 3 * k, source << ": frame " << frame.frame_number << " person "
-                                                                  << p << " has " << kp.size() / 3
-                                                                  << " keypoints, " << KeypointFormatName(format)
-                                                                  << " has " << k);
+      TRIPOSE_CHECK(static_cast<int>(kp.size()) == 3 * k, source << ": frame " << frame.frame_number << " person " << p
+                                                                 << " has " << kp.size() / 3 << " keypoints, "
+                                                                 << KeypointFormatName(format) << " has " << k);
       const Box box = PersonBox(kp, options.min_confidence);
       if (!box.valid) continue;
       ++candidates;

@@ -12,8 +12,7 @@ namespace tripose {
 namespace {
 
 TEST(FrameNumbers, PicksTheVaryingDigitGroup) {
-  EXPECT_EQ(FrameNumbersFromNames({"cam01.0000", "cam01.0007", "cam01.0010"}, "d"),
-            (std::vector<int64_t>{0, 7, 10}));
+  EXPECT_EQ(FrameNumbersFromNames({"cam01.0000", "cam01.0007", "cam01.0010"}, "d"), (std::vector<int64_t>{0, 7, 10}));
   EXPECT_EQ(FrameNumbersFromNames({"cam2_000000000012_keypoints", "cam2_000000000003_keypoints"}, "d"),
             (std::vector<int64_t>{12, 3}));
   // The varying group is not the last one.
@@ -26,8 +25,8 @@ TEST(FrameNumbers, PicksTheVaryingDigitGroup) {
 
 TEST(FrameNumbers, RejectsAmbiguousNamesWithOneLine) {
   for (const std::vector<std::string>& names :
-       {std::vector<std::string>{"a1", "b1"}, std::vector<std::string>{"x", "y"},
-        std::vector<std::string>{"1", "01"}, std::vector<std::string>{"f1", "f12345678901234567"}}) {
+       {std::vector<std::string>{"a1", "b1"}, std::vector<std::string>{"x", "y"}, std::vector<std::string>{"1", "01"},
+        std::vector<std::string>{"f1", "f12345678901234567"}}) {
     try {
       FrameNumbersFromNames(names, "/data/cam1");
       ADD_FAILURE() << "no error for " << names[0] << ", " << names[1];

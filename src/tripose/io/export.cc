@@ -32,9 +32,9 @@ Vec3 JointAt(const JointArray& a, int64_t f, int j) {
 bool IsFinite(const Vec3& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
 
 void CheckPoses(const JointArray& pose3d, const char* what) {
-  TRIPOSE_CHECK(pose3d.joints == kNumJoints && pose3d.channels == 3,
-                what << ": poses must be (F," << kNumJoints << ",3), got (F," << pose3d.joints << ","
-                     << pose3d.channels << ")");
+  TRIPOSE_CHECK(pose3d.joints == kNumJoints && pose3d.channels == 3, what << ": poses must be (F," << kNumJoints
+                                                                          << ",3), got (F," << pose3d.joints << ","
+                                                                          << pose3d.channels << ")");
   TRIPOSE_CHECK(static_cast<int64_t>(pose3d.data.size()) == pose3d.frames * pose3d.joints * pose3d.channels,
                 what << ": pose data size does not match its shape");
   TRIPOSE_CHECK(pose3d.frames > 0, what << ": the pose sequence has no frames");
@@ -104,11 +104,28 @@ bool BuildBodyFrame(const Vec3& origin, const Vec3& primary, const Vec3& left, c
 // T-pose direction of the bone ending at `child` (for bones whose parent has one child).
 Vec3 TPoseDirection(int child) {
   switch (child) {
-    case kRKnee: case kRFoot: case kLKnee: case kLFoot: return Vec3(0, -1, 0);
-    case kThorax: case kHead: case kSpine: case kNeck: return Vec3(0, 1, 0);
-    case kLElbow: case kLWrist: case kLShoulder: case kLHip: return Vec3(1, 0, 0);
-    case kRElbow: case kRWrist: case kRShoulder: case kRHip: return Vec3(-1, 0, 0);
-    default: return Vec3(0, 1, 0);
+    case kRKnee:
+    case kRFoot:
+    case kLKnee:
+    case kLFoot:
+      return Vec3(0, -1, 0);
+    case kThorax:
+    case kHead:
+    case kSpine:
+    case kNeck:
+      return Vec3(0, 1, 0);
+    case kLElbow:
+    case kLWrist:
+    case kLShoulder:
+    case kLHip:
+      return Vec3(1, 0, 0);
+    case kRElbow:
+    case kRWrist:
+    case kRShoulder:
+    case kRHip:
+      return Vec3(-1, 0, 0);
+    default:
+      return Vec3(0, 1, 0);
   }
 }
 
@@ -176,10 +193,14 @@ UpAxis ParseUpAxis(const std::string& s, const std::string& where) {
 
 std::string UpAxisName(UpAxis up) {
   switch (up) {
-    case UpAxis::kZ: return "z";
-    case UpAxis::kY: return "y";
-    case UpAxis::kNegY: return "-y";
-    case UpAxis::kAuto: return "auto";
+    case UpAxis::kZ:
+      return "z";
+    case UpAxis::kY:
+      return "y";
+    case UpAxis::kNegY:
+      return "-y";
+    case UpAxis::kAuto:
+      return "auto";
   }
   return "?";
 }
@@ -187,10 +208,17 @@ std::string UpAxisName(UpAxis up) {
 Eigen::Matrix3d YUpFromInput(UpAxis up) {
   Mat3 R;
   switch (up) {
-    case UpAxis::kZ: R << 0, 1, 0, 0, 0, 1, 1, 0, 0; break;     // (X,Y,Z) = (y,z,x)
-    case UpAxis::kNegY: R << 1, 0, 0, 0, -1, 0, 0, 0, -1; break; // (x,-y,-z)
-    case UpAxis::kY: R.setIdentity(); break;
-    case UpAxis::kAuto: TRIPOSE_FAIL("up axis 'auto' is estimated from the poses (YUpFromPoses)");
+    case UpAxis::kZ:
+      R << 0, 1, 0, 0, 0, 1, 1, 0, 0;
+      break;  // (X,Y,Z) = (y,z,x)
+    case UpAxis::kNegY:
+      R << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+      break;  // (x,-y,-z)
+    case UpAxis::kY:
+      R.setIdentity();
+      break;
+    case UpAxis::kAuto:
+      TRIPOSE_FAIL("up axis 'auto' is estimated from the poses (YUpFromPoses)");
   }
   return R;
 }
@@ -198,10 +226,17 @@ Eigen::Matrix3d YUpFromInput(UpAxis up) {
 Eigen::Matrix3d ZUpFromInput(UpAxis up) {
   Mat3 R;
   switch (up) {
-    case UpAxis::kZ: R.setIdentity(); break;
-    case UpAxis::kY: R << 0, 0, 1, 1, 0, 0, 0, 1, 0; break;     // (x,y,z) -> (z,x,y)
-    case UpAxis::kNegY: R << 1, 0, 0, 0, 0, 1, 0, -1, 0; break; // (x,y,z) -> (x,z,-y)
-    case UpAxis::kAuto: TRIPOSE_FAIL("up axis 'auto' is estimated from the poses (ZUpFromPoses)");
+    case UpAxis::kZ:
+      R.setIdentity();
+      break;
+    case UpAxis::kY:
+      R << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+      break;  // (x,y,z) -> (z,x,y)
+    case UpAxis::kNegY:
+      R << 1, 0, 0, 0, 0, 1, 0, -1, 0;
+      break;  // (x,y,z) -> (x,z,-y)
+    case UpAxis::kAuto:
+      TRIPOSE_FAIL("up axis 'auto' is estimated from the poses (ZUpFromPoses)");
   }
   return R;
 }
@@ -305,8 +340,10 @@ Json PosesToJson(const JointArray& pose3d, double fps, const std::string& frame)
     Json fr = Json::array();
     for (int k = 0; k < kNumJoints; ++k) {
       const Vec3 p = JointAt(pose3d, f, k);
-      if (IsFinite(p)) fr.push_back({round6(p.x()), round6(p.y()), round6(p.z())});
-      else fr.push_back(nullptr);
+      if (IsFinite(p))
+        fr.push_back({round6(p.x()), round6(p.y()), round6(p.z())});
+      else
+        fr.push_back(nullptr);
     }
     poses.push_back(std::move(fr));
   }
@@ -329,8 +366,9 @@ std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& o) {
   const Mat3 A = YUpFromPoses(o.input_up, pose3d);
   const auto& names = H36mJointNames();
   // The rate as written: integers without decimals, else 6 significant decimals.
-  const std::string rate = (std::abs(o.fps - std::round(o.fps)) < 1e-9) ? std::to_string(static_cast<int64_t>(std::round(o.fps)))
-                                                                      : FixedN(o.fps, 6);
+  const std::string rate = (std::abs(o.fps - std::round(o.fps)) < 1e-9)
+                               ? std::to_string(static_cast<int64_t>(std::round(o.fps)))
+                               : FixedN(o.fps, 6);
   std::ostringstream os;
   os << "PathFileType\t4\t(X/Y/Z)\t" << o.file_name << '\n';
   os << "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n";
@@ -379,7 +417,8 @@ std::string BvhExportSummary::BriefReport() const {
       worst_rms = fk_error_rms_m[j];
       worst = j;
     }
-  os << ", worst RMS " << FixedN(worst_rms * 1000, 2) << " mm (" << H36mJointNames()[worst] << ")\n  FK RMS per joint (mm):";
+  os << ", worst RMS " << FixedN(worst_rms * 1000, 2) << " mm (" << H36mJointNames()[worst]
+     << ")\n  FK RMS per joint (mm):";
   for (int j = 1; j < kNumJoints; ++j) os << ' ' << H36mJointNames()[j] << ' ' << FixedN(fk_error_rms_m[j] * 1000, 1);
   return os.str();
 }
@@ -421,13 +460,16 @@ BvhExport PosesToBvh(const JointArray& pose3d_in, const BvhExportOptions& o) {
       std::vector<double> comp[3];
       for (int64_t f = 0; f < F; ++f) {
         Mat3 Fr;
-        if (!IsFinite(P[f][c]) || !BuildBodyFrame(P[f][bf->joint], P[f][bf->primary], P[f][bf->left], P[f][bf->right], &Fr))
+        if (!IsFinite(P[f][c]) ||
+            !BuildBodyFrame(P[f][bf->joint], P[f][bf->primary], P[f][bf->left], P[f][bf->right], &Fr))
           continue;
         const Vec3 local = Fr.transpose() * (P[f][c] - P[f][p]);
         for (int k = 0; k < 3; ++k) comp[k].push_back(local[k]);
       }
-      if (!comp[0].empty()) offset[c] = Vec3(Median(comp[0]), Median(comp[1]), Median(comp[2]));
-      else offset[c] = TPoseDirection(c) * mean_len[c - 1];
+      if (!comp[0].empty())
+        offset[c] = Vec3(Median(comp[0]), Median(comp[1]), Median(comp[2]));
+      else
+        offset[c] = TPoseDirection(c) * mean_len[c - 1];
     } else {
       std::vector<double> len;
       for (int64_t f = 0; f < F; ++f)
@@ -478,7 +520,7 @@ BvhExport PosesToBvh(const JointArray& pose3d_in, const BvhExportOptions& o) {
           seen.push_back(v);
         }
         const bool spread = seen.size() >= 3 || (seen.size() == 2 && seen[0].cross(seen[1]).norm() >
-                                                                      1e-3 * seen[0].norm() * seen[1].norm());
+                                                                         1e-3 * seen[0].norm() * seen[1].norm());
         if (parent_ok && spread) {
           Eigen::JacobiSVD<Mat3> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
           Mat3 D = Mat3::Identity();
@@ -566,17 +608,23 @@ BvhExport PosesToBvh(const JointArray& pose3d_in, const BvhExportOptions& o) {
   // ---- text
   const double k = o.units_per_metre;
   std::ostringstream os;
-  auto vec = [&](const Vec3& v) { return FixedN(v.x() * k, 6) + " " + FixedN(v.y() * k, 6) + " " + FixedN(v.z() * k, 6); };
+  auto vec = [&](const Vec3& v) {
+    return FixedN(v.x() * k, 6) + " " + FixedN(v.y() * k, 6) + " " + FixedN(v.z() * k, 6);
+  };
   os << "HIERARCHY\n";
   // Recursive writer over the H36M tree (children in index order = channel order).
   std::function<void(int, int)> write_joint = [&](int j, int depth) {
     const std::string ind(depth, '\t');
-    if (j == kHip) os << "ROOT " << names[j] << '\n';
-    else os << ind << "JOINT " << names[j] << '\n';
+    if (j == kHip)
+      os << "ROOT " << names[j] << '\n';
+    else
+      os << ind << "JOINT " << names[j] << '\n';
     os << ind << "{\n";
     os << ind << "\tOFFSET " << vec(offset[j]) << '\n';
-    if (j == kHip) os << ind << "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n";
-    else os << ind << "\tCHANNELS 3 Zrotation Xrotation Yrotation\n";
+    if (j == kHip)
+      os << ind << "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n";
+    else
+      os << ind << "\tCHANNELS 3 Zrotation Xrotation Yrotation\n";
     if (children[j].empty()) {
       os << ind << "\tEnd Site\n" << ind << "\t{\n";
       os << ind << "\t\tOFFSET " << vec(offset[j] * o.end_site_fraction) << '\n';

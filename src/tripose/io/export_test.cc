@@ -108,8 +108,10 @@ Trc ParseTrc(const std::string& text) {
     std::vector<Eigen::Vector3d> pts;
     for (size_t m = 0; m < n; ++m) {
       const std::string &x = row[2 + 3 * m], &y = row[3 + 3 * m], &z = row[4 + 3 * m];
-      if (x.empty() || y.empty() || z.empty()) pts.emplace_back(NAN, NAN, NAN);
-      else pts.emplace_back(std::stod(x), std::stod(y), std::stod(z));
+      if (x.empty() || y.empty() || z.empty())
+        pts.emplace_back(NAN, NAN, NAN);
+      else
+        pts.emplace_back(std::stod(x), std::stod(y), std::stod(z));
     }
     trc.xyz.push_back(pts);
   }
@@ -128,7 +130,8 @@ TEST(TrcExport, HeaderAndAxesFollowPose2SimAndOpenSim) {
   const std::string text = PosesToTrc(poses, o);
   const std::vector<std::string> L = Lines(text);
   EXPECT_EQ(L[0], "PathFileType\t4\t(X/Y/Z)\twalk.trc");
-  EXPECT_EQ(L[1], "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames");
+  EXPECT_EQ(L[1],
+            "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames");
   EXPECT_EQ(L[2], "30\t30\t30\t17\tm\t30\t0\t30");
   EXPECT_EQ(L[3].substr(0, 16), "Frame#\tTime\tHip\t");
   EXPECT_EQ(L[4].substr(0, 10), "\t\tX1\tY1\tZ1");
@@ -185,8 +188,7 @@ TEST(TrcExport, CameraFrameInputIsTurnedYUp) {
 TEST(TrcExport, AutoUpLevelsATiltedWorld) {
   // A Z-up motion seen in a tilted frame (like a camera-0 world).
   const JointArray poses = MakeExportTestMotion(80, 50);
-  const Eigen::Matrix3d tilt =
-      Eigen::AngleAxisd(1.9, Eigen::Vector3d(1, 0.3, -0.2).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(1.9, Eigen::Vector3d(1, 0.3, -0.2).normalized()).toRotationMatrix();
   const JointArray tilted = RotatePoses(poses, tilt);
   Eigen::Vector3d mean_up = Eigen::Vector3d::Zero();  // in the Z-up frame
   for (int64_t f = 0; f < poses.frames; ++f)
@@ -300,7 +302,8 @@ std::map<std::string, Eigen::Vector3d> BvhFk(const BvhMotion& b, int64_t f) {
 }
 
 // Max FK error (metres) over finite joints, comparing with `poses` turned Y up.
-double MaxFkError(const BvhMotion& b, const JointArray& poses, double units_per_metre, std::array<double, 17>* per_joint_rms) {
+double MaxFkError(const BvhMotion& b, const JointArray& poses, double units_per_metre,
+                  std::array<double, 17>* per_joint_rms) {
   const Eigen::Matrix3d A = YUpFromInput(UpAxis::kZ);
   double max_err = 0;
   std::array<double, 17> sq{};
@@ -355,8 +358,8 @@ TEST(BvhExport, NoisyInputKeepsDeterminedBoneDirectionsExact) {
   // Bones whose direction a rotation fully determines: the bone of every
   // joint with one child (Hip and Thorax have three, fit in least squares).
   const std::vector<std::pair<int, int>> determined = {
-      {kRHip, kRKnee}, {kRKnee, kRFoot}, {kLHip, kLKnee}, {kLKnee, kLFoot}, {kSpine, kThorax}, {kNeck, kHead},
-      {kLShoulder, kLElbow}, {kLElbow, kLWrist}, {kRShoulder, kRElbow}, {kRElbow, kRWrist}};
+      {kRHip, kRKnee}, {kRKnee, kRFoot},      {kLHip, kLKnee},    {kLKnee, kLFoot},      {kSpine, kThorax},
+      {kNeck, kHead},  {kLShoulder, kLElbow}, {kLElbow, kLWrist}, {kRShoulder, kRElbow}, {kRElbow, kRWrist}};
   double max_angle_deg = 0;
   for (int64_t f = 0; f < poses.frames; ++f) {
     const auto fk = BvhFk(b, f);
@@ -384,9 +387,10 @@ TEST(BvhExport, NoisyInputKeepsDeterminedBoneDirectionsExact) {
   for (auto [p, c] : determined) EXPECT_LT(rms_obs[c], 0.010) << H36mJointNames()[c];
   EXPECT_LT(worst_obs, 0.015);
   EXPECT_NEAR(worst_obs, *std::max_element(out.summary.fk_error_rms_m.begin(), out.summary.fk_error_rms_m.end()), 1e-4);
-  std::printf("[bvh] noise 5 mm: determined bones max angle %.2g deg; joint RMS worst %.2f mm vs truth (max %.2f), "
-              "%.2f mm vs observations (max %.2f)\n[bvh] RMS vs observations per joint (mm):",
-              max_angle_deg, worst_truth * 1000, max_truth * 1000, worst_obs * 1000, max_obs * 1000);
+  std::printf(
+      "[bvh] noise 5 mm: determined bones max angle %.2g deg; joint RMS worst %.2f mm vs truth (max %.2f), "
+      "%.2f mm vs observations (max %.2f)\n[bvh] RMS vs observations per joint (mm):",
+      max_angle_deg, worst_truth * 1000, max_truth * 1000, worst_obs * 1000, max_obs * 1000);
   for (int j = 0; j < kNumJoints; ++j) std::printf(" %s %.1f", H36mJointNames()[j], rms_obs[j] * 1000);
   std::printf("\n");
 }

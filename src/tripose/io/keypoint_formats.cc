@@ -22,17 +22,17 @@ constexpr double kHeadFromEars = 0.82;
 constexpr double kHeadFromNose = 0.36;
 
 const std::vector<std::string>& Coco17Names() {
-  static const std::vector<std::string> n = {"Nose",      "LEye",      "REye",   "LEar",   "REar",   "LShoulder",
-                                             "RShoulder", "LElbow",    "RElbow", "LWrist", "RWrist", "LHip",
-                                             "RHip",      "LKnee",     "RKnee",  "LAnkle", "RAnkle"};
+  static const std::vector<std::string> n = {"Nose",      "LEye",   "REye",   "LEar",   "REar",   "LShoulder",
+                                             "RShoulder", "LElbow", "RElbow", "LWrist", "RWrist", "LHip",
+                                             "RHip",      "LKnee",  "RKnee",  "LAnkle", "RAnkle"};
   return n;
 }
 
 const std::vector<std::string>& Body25Names() {
   static const std::vector<std::string> n = {
-      "Nose",  "Neck",   "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow",  "LWrist", "MidHip",
-      "RHip",  "RKnee",  "RAnkle",    "LHip",   "LKnee",  "LAnkle",    "REye",    "LEye",   "REar",
-      "LEar",  "LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"};
+      "Nose", "Neck",    "RShoulder", "RElbow", "RWrist",  "LShoulder", "LElbow", "LWrist", "MidHip",
+      "RHip", "RKnee",   "RAnkle",    "LHip",   "LKnee",   "LAnkle",    "REye",   "LEye",   "REar",
+      "LEar", "LBigToe", "LSmallToe", "LHeel",  "RBigToe", "RSmallToe", "RHeel"};
   return n;
 }
 
@@ -152,10 +152,14 @@ struct Point {
 
 const char* KeypointFormatName(KeypointFormat f) {
   switch (f) {
-    case KeypointFormat::kCoco17: return "coco17";
-    case KeypointFormat::kBody25: return "body25";
-    case KeypointFormat::kBody25B: return "body25b";
-    case KeypointFormat::kHalpe26: return "halpe26";
+    case KeypointFormat::kCoco17:
+      return "coco17";
+    case KeypointFormat::kBody25:
+      return "body25";
+    case KeypointFormat::kBody25B:
+      return "body25b";
+    case KeypointFormat::kHalpe26:
+      return "halpe26";
   }
   return "?";
 }
@@ -175,10 +179,14 @@ int KeypointCount(KeypointFormat f) { return static_cast<int>(KeypointNames(f).s
 
 const std::vector<std::string>& KeypointNames(KeypointFormat f) {
   switch (f) {
-    case KeypointFormat::kCoco17: return Coco17Names();
-    case KeypointFormat::kBody25: return Body25Names();
-    case KeypointFormat::kBody25B: return Body25BNames();
-    case KeypointFormat::kHalpe26: return Halpe26Names();
+    case KeypointFormat::kCoco17:
+      return Coco17Names();
+    case KeypointFormat::kBody25:
+      return Body25Names();
+    case KeypointFormat::kBody25B:
+      return Body25BNames();
+    case KeypointFormat::kHalpe26:
+      return Halpe26Names();
   }
   return Coco17Names();
 }
@@ -198,9 +206,9 @@ const std::array<JointRule, kNumJoints>& H36mRules(KeypointFormat f) {
 }
 
 const std::array<int, kNumJoints>& H36mEvaluationOrder() {
-  static const std::array<int, kNumJoints> order = {kRHip,      kRKnee,    kRFoot,      kLHip,   kLKnee,  kLFoot,
-                                                     kNeck,      kLShoulder, kLElbow,    kLWrist, kRShoulder, kRElbow,
-                                                     kRWrist,    kHip,      kThorax,     kSpine,  kHead};
+  static const std::array<int, kNumJoints> order = {kRHip,   kRKnee,     kRFoot,  kLHip,   kLKnee,     kLFoot,
+                                                    kNeck,   kLShoulder, kLElbow, kLWrist, kRShoulder, kRElbow,
+                                                    kRWrist, kHip,       kThorax, kSpine,  kHead};
   return order;
 }
 
@@ -277,9 +285,9 @@ void MapToH36m(KeypointFormat f, const float* kp, float* out, float min_confiden
 }
 
 std::vector<float> MapToH36m(KeypointFormat f, const std::vector<float>& kp, float min_confidence) {
-  TRIPOSE_CHECK(static_cast<int>(kp.size()) == 3 * KeypointCount(f),
-                "MapToH36m: " << KeypointFormatName(f) << " needs " << 3 * KeypointCount(f) << " numbers, got "
-                              << kp.size());
+  TRIPOSE_CHECK(static_cast<int>(kp.size()) == 3 * KeypointCount(f), "MapToH36m: " << KeypointFormatName(f) << " needs "
+                                                                                   << 3 * KeypointCount(f)
+                                                                                   << " numbers, got " << kp.size());
   std::vector<float> out(3 * kNumJoints);
   MapToH36m(f, kp.data(), out.data(), min_confidence);
   return out;

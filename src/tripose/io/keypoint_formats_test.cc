@@ -55,13 +55,13 @@ TEST(KeypointFormats, CountsAndIndependentIndexFacts) {
   EXPECT_EQ(KeypointCount(KeypointFormat::kBody25), 25);
   EXPECT_EQ(KeypointCount(KeypointFormat::kBody25B), 25);
   EXPECT_EQ(KeypointCount(KeypointFormat::kHalpe26), 26);
-  const std::map<std::string, int> body25 = {{"Neck", 1}, {"MidHip", 8}, {"RKnee", 10}, {"LAnkle", 14},
-                                             {"REye", 15}, {"LEar", 18}, {"LHeel", 21}, {"RHeel", 24}};
+  const std::map<std::string, int> body25 = {{"Neck", 1},  {"MidHip", 8}, {"RKnee", 10}, {"LAnkle", 14},
+                                             {"REye", 15}, {"LEar", 18},  {"LHeel", 21}, {"RHeel", 24}};
   for (const auto& [n, i] : body25) EXPECT_EQ(KeypointIndex(KeypointFormat::kBody25, n), i) << n;
-  const std::map<std::string, int> body25b = {{"LEye", 1},      {"RShoulder", 6}, {"LWrist", 9},  {"RAnkle", 16},
+  const std::map<std::string, int> body25b = {{"LEye", 1},       {"RShoulder", 6}, {"LWrist", 9},   {"RAnkle", 16},
                                               {"UpperNeck", 17}, {"HeadTop", 18},  {"LBigToe", 19}, {"RHeel", 24}};
   for (const auto& [n, i] : body25b) EXPECT_EQ(KeypointIndex(KeypointFormat::kBody25B, n), i) << n;
-  const std::map<std::string, int> halpe = {{"Head", 17},    {"Neck", 18},      {"Hip", 19},  {"LBigToe", 20},
+  const std::map<std::string, int> halpe = {{"Head", 17},    {"Neck", 18},      {"Hip", 19},   {"LBigToe", 20},
                                             {"RBigToe", 21}, {"RSmallToe", 23}, {"LHeel", 24}, {"RHeel", 25}};
   for (const auto& [n, i] : halpe) EXPECT_EQ(KeypointIndex(KeypointFormat::kHalpe26, n), i) << n;
   EXPECT_EQ(KeypointIndex(KeypointFormat::kCoco17, "RAnkle"), 16);
@@ -74,8 +74,8 @@ TEST(KeypointFormats, NamesParse) {
   EXPECT_EQ(KeypointFormatFromName("body25"), KeypointFormat::kBody25);
   EXPECT_EQ(KeypointFormatFromName("COCO"), KeypointFormat::kCoco17);
   EXPECT_EQ(KeypointFormatFromName("halpe_26"), KeypointFormat::kHalpe26);
-  for (KeypointFormat f : {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B,
-                           KeypointFormat::kHalpe26})
+  for (KeypointFormat f :
+       {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B, KeypointFormat::kHalpe26})
     EXPECT_EQ(KeypointFormatFromName(KeypointFormatName(f)), f);
   EXPECT_THROW(KeypointFormatFromName("body_135", "x.json"), Error);
 }
@@ -89,8 +89,8 @@ TEST(KeypointFormats, EvaluationOrderCoversEveryJointOnceAndPrecedesUses) {
     EXPECT_EQ(position[j], -1) << "joint twice";
     position[j] = i;
   }
-  for (KeypointFormat f : {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B,
-                           KeypointFormat::kHalpe26})
+  for (KeypointFormat f :
+       {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B, KeypointFormat::kHalpe26})
     for (int j = 0; j < kNumJoints; ++j) {
       EXPECT_FALSE(H36mRules(f)[j].alternatives.empty()) << KeypointFormatName(f) << " " << j;
       for (const JointAlternative& a : H36mRules(f)[j].alternatives)

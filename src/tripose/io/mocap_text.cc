@@ -110,8 +110,8 @@ double MocapTokens::NextNumber(const char* what) {
 int64_t MocapTokens::NextInt(const char* what) {
   if (AtEnd()) Fail(std::string("unexpected end of file, expected ") + what);
   const std::string& s = tokens_[pos_].text;
-  bool ok = !s.empty() && s.size() < 19 &&
-            std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
+  bool ok =
+      !s.empty() && s.size() < 19 && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
   if (!ok) Fail(std::string("expected ") + what + " (a non-negative integer), got '" + s + "'");
   ++pos_;
   return std::stoll(s);

@@ -33,12 +33,12 @@ class MocapTokens {
   bool AtEnd() const { return pos_ >= tokens_.size(); }
   // The line of the current token (the last line of the file at the end).
   int Line() const;
-  const std::string& Peek() const;  // "" at the end
-  std::string Next(const char* what);          // throws at the end, naming `what`
-  void Expect(const std::string& word);        // case-sensitive
+  const std::string& Peek() const;                       // "" at the end
+  std::string Next(const char* what);                    // throws at the end, naming `what`
+  void Expect(const std::string& word);                  // case-sensitive
   bool ExpectedCaseless(const std::string& word) const;  // Peek() equals word, ignoring case
-  double NextNumber(const char* what);         // finite double, else throws
-  int64_t NextInt(const char* what);           // integer >= 0
+  double NextNumber(const char* what);                   // finite double, else throws
+  int64_t NextInt(const char* what);                     // integer >= 0
   size_t Position() const { return pos_; }
   // Throws Error("<name>:<line>: <message>").
   [[noreturn]] void Fail(const std::string& message) const;

@@ -146,8 +146,8 @@ double SnapFps(double fps) {
 }
 
 void TrimFrames(int64_t total, const MotionLoadOptions& o, const std::string& path, int64_t* first, int64_t* count) {
-  TRIPOSE_CHECK(o.skip_frames < total, path << ": skip_frames " << o.skip_frames << " leaves no frames (the file has "
-                                            << total << ")");
+  TRIPOSE_CHECK(o.skip_frames < total,
+                path << ": skip_frames " << o.skip_frames << " leaves no frames (the file has " << total << ")");
   *first = o.skip_frames;
   *count = total - o.skip_frames;
   if (o.max_frames > 0 && *count > o.max_frames) *count = o.max_frames;
@@ -325,8 +325,10 @@ void MotionLoadOptions::Check() const {
 
 Eigen::Matrix3d WorldFromSource(char up_axis) {
   Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
-  if (up_axis == 'Y' || up_axis == 'y') r << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // +90 deg about X
-  else TRIPOSE_CHECK(up_axis == 'Z' || up_axis == 'z', "up axis must be 'Y' or 'Z', got '" << up_axis << "'");
+  if (up_axis == 'Y' || up_axis == 'y')
+    r << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // +90 deg about X
+  else
+    TRIPOSE_CHECK(up_axis == 'Z' || up_axis == 'z', "up axis must be 'Y' or 'Z', got '" << up_axis << "'");
   return r;
 }
 
@@ -443,14 +445,16 @@ JointMap ReadJointMap(const std::string& path) {
   TRIPOSE_CHECK(m.metres_per_unit > 0 && std::isfinite(m.metres_per_unit),
                 path << ": 'units_m' (metres per source unit) must be positive");
   const std::string up = j.contains("up") ? RequireString(j, "up", path) : std::string("Y");
-  TRIPOSE_CHECK(up == "Y" || up == "Z" || up == "y" || up == "z", path << ": 'up' must be \"Y\" or \"Z\", got '" << up << "'");
+  TRIPOSE_CHECK(up == "Y" || up == "Z" || up == "y" || up == "z",
+                path << ": 'up' must be \"Y\" or \"Z\", got '" << up << "'");
   m.up_axis = static_cast<char>(std::toupper(static_cast<unsigned char>(up[0])));
   const Json& joints = RequireField(j, "joints", path);
   TRIPOSE_CHECK(joints.is_object(), path << ": 'joints' maps H36M joint names to source joints");
   std::array<bool, kNumJoints> given{};
   for (auto it = joints.begin(); it != joints.end(); ++it) {
     const int h = H36mJointIndex(it.key());
-    TRIPOSE_CHECK(h >= 0, path << ": joints: '" << it.key() << "' is not an H36M joint name (Hip, RHip, RKnee, RFoot, "
+    TRIPOSE_CHECK(h >= 0, path << ": joints: '" << it.key()
+                               << "' is not an H36M joint name (Hip, RHip, RKnee, RFoot, "
                                   "LHip, LKnee, LFoot, Spine, Thorax, Neck, Head, LShoulder, LElbow, LWrist, "
                                   "RShoulder, RElbow, RWrist)");
     const std::string where = path + ": joints." + it.key();
@@ -477,9 +481,9 @@ JointMap ReadJointMap(const std::string& path) {
   if (!given[kHip]) m.joints[kHip] = Derived({kLHip, kRHip});
   if (!given[kSpine]) m.joints[kSpine] = Derived({kHip, kThorax});
   for (int h = 0; h < kNumJoints; ++h)
-    TRIPOSE_CHECK(given[h] || h == kHip || h == kSpine,
-                  path << ": joints: H36M joint '" << H36mJointNames()[h] << "' is not mapped (only Hip and Spine have "
-                                                                             "defaults)");
+    TRIPOSE_CHECK(given[h] || h == kHip || h == kSpine, path << ": joints: H36M joint '" << H36mJointNames()[h]
+                                                             << "' is not mapped (only Hip and Spine have "
+                                                                "defaults)");
   RecipeOrder(m, path);  // checks cycles now, with the file's name
   return m;
 }

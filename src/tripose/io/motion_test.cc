@@ -27,9 +27,7 @@ std::string TempDir(const std::string& name) {
   return d;
 }
 
-Eigen::Vector3d P(const JointArray& a, int64_t f, int j) {
-  return {a(f, j, 0), a(f, j, 1), a(f, j, 2)};
-}
+Eigen::Vector3d P(const JointArray& a, int64_t f, int j) { return {a(f, j, 0), a(f, j, 1), a(f, j, 2)}; }
 
 double Quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
@@ -71,7 +69,8 @@ TEST(Motion, Cmu0101AsfAmcAndBvhAgreeOnTheLegs) {
   for (int64_t f = 1; f < 500; ++f)
     for (int j : legs)
       misaligned = std::max(misaligned, ((P(a.poses3d_world, f, j) - P(a.poses3d_world, f, kHip)) -
-                                         (P(c.poses3d_world, f, j) - P(c.poses3d_world, f, kHip))).norm());
+                                         (P(c.poses3d_world, f, j) - P(c.poses3d_world, f, kHip)))
+                                            .norm());
   EXPECT_GT(misaligned, 1e-3);
 }
 
@@ -85,10 +84,16 @@ struct ClipCase {
 // feet near the floor (5th percentile of the lower ankle's height 0-0.2 m),
 // rigid bones constant (std < 0.1 mm), thigh and shank 0.3-0.6 m.
 TEST(Motion, SharedFilesArePlausibleHumans) {
-  const ClipCase cases[] = {{"asf_amc/01_01.amc", 0}, {"asf_amc/09_12.amc", 0}, {"bvh/01_01_mb.bvh", 1},
-                            {"bvh/131_01.bvh", 0},    {"bvh/131_02.bvh", 0},    {"bvh/131_03.bvh", 0},
-                            {"bvh_retargeted/001_08.bvh", 0}, {"bvh_retargeted/002_01.bvh", 0},
-                            {"bvh_retargeted/002_03.bvh", 0}, {"bvh_retargeted/002_04.bvh", 0},
+  const ClipCase cases[] = {{"asf_amc/01_01.amc", 0},
+                            {"asf_amc/09_12.amc", 0},
+                            {"bvh/01_01_mb.bvh", 1},
+                            {"bvh/131_01.bvh", 0},
+                            {"bvh/131_02.bvh", 0},
+                            {"bvh/131_03.bvh", 0},
+                            {"bvh_retargeted/001_08.bvh", 0},
+                            {"bvh_retargeted/002_01.bvh", 0},
+                            {"bvh_retargeted/002_03.bvh", 0},
+                            {"bvh_retargeted/002_04.bvh", 0},
                             {"bvh_retargeted/005_02.bvh", 0}};
   if (!PathExists(kCmu)) GTEST_SKIP() << "shared data absent: " << kCmu;
   for (const ClipCase& c : cases) {
@@ -113,7 +118,7 @@ TEST(Motion, SharedFilesArePlausibleHumans) {
     // Bones between directly mapped joints are rigid in the source skeleton.
     for (auto [p, ch] : H36mBones()) {
       if (p == kHip || ch == kSpine || p == kSpine) continue;  // derived joints
-      if (p == kThorax) continue;  // thorax to neck / shoulders spans several source joints
+      if (p == kThorax) continue;                              // thorax to neck / shoulders spans several source joints
       double s = 0, s2 = 0;
       for (int64_t f = 0; f < a.frames; ++f) {
         const double l = (P(a, f, p) - P(a, f, ch)).norm();
@@ -202,10 +207,10 @@ TEST(Motion, UserJointMap) {
   m["format"] = "tripose-joint-map";
   m["units_m"] = 0.0254 / 0.45;
   m["up"] = "Y";
-  m["joints"] = {{"RHip", "RightUpLeg"},   {"RKnee", "RightLeg"},      {"RFoot", "RightFoot"},
-                 {"LHip", "LeftUpLeg"},    {"LKnee", "LeftLeg"},       {"LFoot", "LeftFoot"},
-                 {"Thorax", "Neck"},       {"Neck", "Head"},           {"Head", "Head.end"},
-                 {"LShoulder", "LeftArm"}, {"LElbow", "LeftForeArm"},  {"LWrist", "LeftHand"},
+  m["joints"] = {{"RHip", "RightUpLeg"},    {"RKnee", "RightLeg"},      {"RFoot", "RightFoot"},
+                 {"LHip", "LeftUpLeg"},     {"LKnee", "LeftLeg"},       {"LFoot", "LeftFoot"},
+                 {"Thorax", "Neck"},        {"Neck", "Head"},           {"Head", "Head.end"},
+                 {"LShoulder", "LeftArm"},  {"LElbow", "LeftForeArm"},  {"LWrist", "LeftHand"},
                  {"RShoulder", "RightArm"}, {"RElbow", "RightForeArm"}, {"RWrist", "RightHand"}};
   WriteJsonFile(dir + "/same.json", m);
   MotionLoadOptions o;

@@ -25,8 +25,8 @@ const std::string kTrial = std::string(TRIPOSE_SHARED_DIR) +
                            "/data/pose2sim/S00_Demo_Session/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial";
 
 std::string TempDir(const std::string& name) {
-  const std::string d = (fs::temp_directory_path() / ("tripose_openpose_" + std::to_string(::getpid()) + "_" + name))
-                            .string();
+  const std::string d =
+      (fs::temp_directory_path() / ("tripose_openpose_" + std::to_string(::getpid()) + "_" + name)).string();
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -63,10 +63,10 @@ TEST(OpenPose, Body25FixtureAutoDetectedAndMapped) {
   // LAnkle 14, Nose 0, LShoulder 5, LElbow 6, LWrist 7, RShoulder 2, RElbow 3,
   // RWrist 4; pelvis = MidHip 8, thorax = Neck 1.
   const auto kp0 = RawPerson(dir + "/walk_000000000000_keypoints.json", 0);
-  const std::vector<std::pair<int, int>> direct = {{kRHip, 9},  {kRKnee, 10},    {kRFoot, 11},    {kLHip, 12},
-                                                   {kLKnee, 13}, {kLFoot, 14},    {kNeck, 0},      {kLShoulder, 5},
-                                                   {kLElbow, 6}, {kLWrist, 7},    {kRShoulder, 2}, {kRElbow, 3},
-                                                   {kRWrist, 4}, {kHip, 8},       {kThorax, 1}};
+  const std::vector<std::pair<int, int>> direct = {{kRHip, 9},   {kRKnee, 10}, {kRFoot, 11},    {kLHip, 12},
+                                                   {kLKnee, 13}, {kLFoot, 14}, {kNeck, 0},      {kLShoulder, 5},
+                                                   {kLElbow, 6}, {kLWrist, 7}, {kRShoulder, 2}, {kRElbow, 3},
+                                                   {kRWrist, 4}, {kHip, 8},    {kThorax, 1}};
   for (auto [joint, index] : direct) ExpectFrom(t.kp2d_px, 0, joint, kp0, index);
   EXPECT_FLOAT_EQ(t.kp2d_px(0, kSpine, 0), 0.5f * (kp0[3 * 8] + kp0[3 * 1]));
   // Anatomy of the synthetic figure (y down): head above nose above thorax.
@@ -100,8 +100,8 @@ TEST(OpenPose, Body25BFixtureSortedByNumberWithHeadTop) {
   ASSERT_EQ(t.kp2d_px.frames, 3);
   const auto kp0 = RawPerson(dir + "/cam01.8.json", 0);
   // BODY_25B: COCO order for the body, HeadTop 18.
-  const std::vector<std::pair<int, int>> direct = {{kRHip, 12}, {kRKnee, 14}, {kRFoot, 16}, {kLHip, 11},
-                                                   {kLKnee, 13}, {kLFoot, 15}, {kNeck, 0},   {kLShoulder, 5},
+  const std::vector<std::pair<int, int>> direct = {{kRHip, 12},   {kRKnee, 14}, {kRFoot, 16}, {kLHip, 11},
+                                                   {kLKnee, 13},  {kLFoot, 15}, {kNeck, 0},   {kLShoulder, 5},
                                                    {kRWrist, 10}, {kHead, 18}};
   for (auto [joint, index] : direct) ExpectFrom(t.kp2d_px, 0, joint, kp0, index);
   EXPECT_FLOAT_EQ(t.kp2d_px(0, kThorax, 1), 0.5f * (kp0[3 * 5 + 1] + kp0[3 * 6 + 1]));  // not UpperNeck (17)
@@ -246,8 +246,7 @@ TEST(OpenPose, Pose2SimDemoIsBody25BAndAnatomicallySane) {
       ++complete;
       // (The nose is not always above the shoulders: the subject leans forward.)
       if (y(kHead) < y(kNeck) && y(kHead) < y(kThorax) && y(kNeck) < y(kHip) && y(kThorax) < y(kHip) &&
-          y(kHip) < y(kLKnee) &&
-          y(kHip) < y(kRKnee) && y(kLKnee) < y(kLFoot) && y(kRKnee) < y(kRFoot))
+          y(kHip) < y(kLKnee) && y(kHip) < y(kRKnee) && y(kLKnee) < y(kLFoot) && y(kRKnee) < y(kRFoot))
         ++ordered;
     }
     EXPECT_GT(complete, 50);
@@ -298,8 +297,8 @@ TEST(OpenPose, HeadEstimateAgreesWithBody25BHeadTopOnTheDemo) {
   std::sort(rel.begin(), rel.end());
   const double median = rel[rel.size() / 2];
   EXPECT_LT(median, 0.15) << "median head-top error relative to thorax-head " << median;
-  std::printf("head estimate on the demo: %zu people, median error %.3f, p90 %.3f of thorax-head length\n",
-              rel.size(), median, rel[rel.size() * 9 / 10]);
+  std::printf("head estimate on the demo: %zu people, median error %.3f, p90 %.3f of thorax-head length\n", rel.size(),
+              median, rel[rel.size() * 9 / 10]);
 }
 
 TEST(OpenPose, FormatsAgreeOnTheSamePerson) {
@@ -325,10 +324,14 @@ TEST(OpenPose, FormatsAgreeOnTheSamePerson) {
     std::vector<float> kp;
     for (const std::string& n : KeypointNames(f)) {
       std::vector<float> v;
-      if (n == "Neck") v = mid("LShoulder", "RShoulder");
-      else if (n == "MidHip" || n == "Hip") v = mid("LHip", "RHip");
-      else if (n == "Head") v = get("HeadTop");
-      else v = get(n);
+      if (n == "Neck")
+        v = mid("LShoulder", "RShoulder");
+      else if (n == "MidHip" || n == "Hip")
+        v = mid("LHip", "RHip");
+      else if (n == "Head")
+        v = get("HeadTop");
+      else
+        v = get(n);
       kp.insert(kp.end(), v.begin(), v.end());
     }
     return MapToH36m(f, kp);

@@ -67,9 +67,9 @@ torch::Tensor CamNetImpl::AxisAngle(torch::Tensor x) {
                   "CamNet: expected input (B, T, " << options_.num_joints() << ", 4), got " << x.sizes());
     x = x.reshape({x.size(0), x.size(1), in});
   }
-  TRIPOSE_CHECK(x.dim() == 3 && x.size(2) == in,
-                "CamNet: expected input (B, T, " << options_.num_joints() << ", 4) or (B, T, " << in
-                                                 << "), got " << x.sizes());
+  TRIPOSE_CHECK(x.dim() == 3 && x.size(2) == in, "CamNet: expected input (B, T, "
+                                                     << options_.num_joints() << ", 4) or (B, T, " << in << "), got "
+                                                     << x.sizes());
   return body->forward(x).view({x.size(0), 3});
 }
 

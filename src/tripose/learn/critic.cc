@@ -13,8 +13,8 @@ void CriticOptions::Check() const {
 CriticImpl::CriticImpl(const CriticOptions& options) : options_(options) {
   options_.Check();
   gru = register_module("gru", torch::nn::GRU(torch::nn::GRUOptions(3 * options_.num_joints(), options_.hidden())
-                                                   .num_layers(options_.gru_layers())
-                                                   .batch_first(true)));
+                                                  .num_layers(options_.gru_layers())
+                                                  .batch_first(true)));
   out = register_module("out", torch::nn::Linear(options_.hidden(), 1));
 }
 
@@ -26,8 +26,8 @@ torch::Tensor CriticImpl::forward(torch::Tensor poses) {
     poses = poses.reshape({poses.size(0), poses.size(1), in});
   }
   TRIPOSE_CHECK(poses.dim() == 3 && poses.size(2) == in && poses.size(1) >= 1,
-                "Critic: expected poses (B, T, " << options_.num_joints() << ", 3) or (B, T, " << in
-                                                 << "), got " << poses.sizes());
+                "Critic: expected poses (B, T, " << options_.num_joints() << ", 3) or (B, T, " << in << "), got "
+                                                 << poses.sizes());
   torch::Tensor h_n = std::get<1>(gru->forward(poses));  // (layers, B, hidden)
   return out->forward(h_n[options_.gru_layers() - 1]).squeeze(1);
 }

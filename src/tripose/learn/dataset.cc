@@ -30,9 +30,12 @@ bool Finite3(const float* p) { return std::isfinite(p[0]) && std::isfinite(p[1])
 
 std::string SamplerName(SampleFilter f) {
   switch (f) {
-    case SampleFilter::kVisible2d: return "visible-2d";
-    case SampleFilter::kValidTarget: return "valid-triangulation";
-    case SampleFilter::kValidGroundTruth: return "valid-ground-truth";
+    case SampleFilter::kVisible2d:
+      return "visible-2d";
+    case SampleFilter::kValidTarget:
+      return "valid-triangulation";
+    case SampleFilter::kValidGroundTruth:
+      return "valid-ground-truth";
   }
   return "?";
 }
@@ -59,7 +62,8 @@ void WindowDatasetOptions::Check() const {
 
 void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector<float>* xy, std::vector<float>* mask) {
   TRIPOSE_CHECK(kp.joints == J && kp.channels == 3, "NormalizeKeypoints: expected (F,17,3) keypoints");
-  TRIPOSE_CHECK(width > 0 && height > 0, "NormalizeKeypoints: image size must be positive, got " << width << "x" << height);
+  TRIPOSE_CHECK(width > 0 && height > 0,
+                "NormalizeKeypoints: image size must be positive, got " << width << "x" << height);
   xy->assign(static_cast<size_t>(kp.frames * J * 2), 0.f);
   mask->assign(static_cast<size_t>(kp.frames * J), 0.f);
   const double sx = 2.0 / width, oy = static_cast<double>(height) / width;
@@ -78,7 +82,8 @@ void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector
 torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window) {
   TRIPOSE_CHECK(frames >= 1 && static_cast<int64_t>(xy.size()) == frames * J * 2,
                 "MakeWindows: xy must hold frames*17*2 values");
-  TRIPOSE_CHECK(0 <= begin && begin <= end && end <= frames, "MakeWindows: bad frame range [" << begin << ", " << end << ")");
+  TRIPOSE_CHECK(0 <= begin && begin <= end && end <= frames,
+                "MakeWindows: bad frame range [" << begin << ", " << end << ")");
   TRIPOSE_CHECK(window >= 1 && window % 2 == 1, "MakeWindows: window must be odd, got " << window);
   const int64_t h = window / 2;
   torch::Tensor out = torch::empty({end - begin, window, J, 2}, torch::kFloat32);
@@ -130,8 +135,8 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
     for (int c = 0; c < V; ++c) {
       const std::string& name = capture_.cameras[c].name;
       auto it = std::find_if(rig.cameras.begin(), rig.cameras.end(), [&](const Camera& k) { return k.name == name; });
-      TRIPOSE_CHECK(it != rig.cameras.end(), options_.cameras_file << ": has no camera '" << name
-                                                                   << "' of capture " << options_.capture_dir);
+      TRIPOSE_CHECK(it != rig.cameras.end(),
+                    options_.cameras_file << ": has no camera '" << name << "' of capture " << options_.capture_dir);
       rotations_[c] = it->cam_from_world_R;
     }
     has_rotations_ = true;
@@ -157,7 +162,8 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
     const JointArray* gt_world = nullptr;
     if (options_.load_ground_truth) {
       auto it = gt.poses3d_world.find(name);
-      TRIPOSE_CHECK(it != gt.poses3d_world.end(), cap_json << ": ground_truth has no poses for sequence '" << name << "'");
+      TRIPOSE_CHECK(it != gt.poses3d_world.end(),
+                    cap_json << ": ground_truth has no poses for sequence '" << name << "'");
       gt_world = &it->second;
     }
     for (int c = 0; c < V; ++c) {
@@ -182,7 +188,8 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
       }
       if (gt_world) {
         auto cit = gt.cameras.find(cam.name);
-        TRIPOSE_CHECK(cit != gt.cameras.end(), cap_json << ": ground_truth has no extrinsics for camera '" << cam.name << "'");
+        TRIPOSE_CHECK(cit != gt.cameras.end(),
+                      cap_json << ": ground_truth has no extrinsics for camera '" << cam.name << "'");
         JointArray in_cam = *gt_world;
         for (int64_t f = 0; f < F; ++f)
           for (int j = 0; j < J; ++j) {
@@ -210,21 +217,23 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
         bool keep = n2d >= options_.min_visible_joints;
         if (options_.filter == SampleFilter::kValidTarget) keep = keep && ntri >= options_.min_valid_joints;
         if (options_.filter == SampleFilter::kValidGroundTruth) keep = keep && ngt == J;
-        if (keep) samples_.push_back({static_cast<int32_t>(s), static_cast<int32_t>(c), f});
-        else ++dropped_;
+        if (keep)
+          samples_.push_back({static_cast<int32_t>(s), static_cast<int32_t>(c), f});
+        else
+          ++dropped_;
       }
     }
-  TRIPOSE_CHECK(!samples_.empty(), "dataset: no usable samples in capture " << options_.capture_dir
-                                       << " for the sequences asked for (filter " << SamplerName(options_.filter)
-                                       << ", " << dropped_ << " frames dropped)");
+  TRIPOSE_CHECK(!samples_.empty(), "dataset: no usable samples in capture "
+                                       << options_.capture_dir << " for the sequences asked for (filter "
+                                       << SamplerName(options_.filter) << ", " << dropped_ << " frames dropped)");
 }
 
 std::string WindowDataset::BriefReport() const {
   std::ostringstream ss;
   ss << size() << " samples from " << options_.sequences.size() << " sequence(s), " << num_views()
      << " camera(s), window " << options_.window << ", filter " << SamplerName(options_.filter) << " (" << dropped_
-     << " dropped)" << (has_triangulation() ? ", triangulated targets" : "") << (has_rotations() ? ", rig rotations" : "")
-     << (has_ground_truth() ? ", ground truth" : "");
+     << " dropped)" << (has_triangulation() ? ", triangulated targets" : "")
+     << (has_rotations() ? ", rig rotations" : "") << (has_ground_truth() ? ", ground truth" : "");
   return ss.str();
 }
 
@@ -290,7 +299,8 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
     const Eigen::Matrix3d& Ri = rotations_[r.camera];
     for (int w = 0; w < V; ++w) {
       const View& o = view(r.sequence, w);
-      const Eigen::Matrix3d Rij = (w == r.camera) ? Eigen::Matrix3d::Identity() : Eigen::Matrix3d(rotations_[w] * Ri.transpose());
+      const Eigen::Matrix3d Rij =
+          (w == r.camera) ? Eigen::Matrix3d::Identity() : Eigen::Matrix3d(rotations_[w] * Ri.transpose());
       float* R = rot + ((n * V + w) * 9);
       for (int a = 0; a < 3; ++a)
         for (int c = 0; c < 3; ++c) R[a * 3 + c] = static_cast<float>(Rij(a, c));
@@ -436,8 +446,8 @@ torch::Tensor UnpairedPoses::Sample(int64_t count, int64_t length, SplitMix64* r
   std::vector<size_t> usable;
   for (size_t i = 0; i < runs_.size(); ++i)
     if (static_cast<int64_t>(runs_[i].size()) / (J * 3) >= length) usable.push_back(i);
-  TRIPOSE_CHECK(!usable.empty(), "unpaired poses: no run of " << length << " consecutive complete poses ("
-                                                              << frames() << " poses in " << runs_.size() << " runs)");
+  TRIPOSE_CHECK(!usable.empty(), "unpaired poses: no run of " << length << " consecutive complete poses (" << frames()
+                                                              << " poses in " << runs_.size() << " runs)");
   // Choose a run with probability proportional to its number of start frames.
   std::vector<int64_t> cum;
   int64_t total = 0;
@@ -454,7 +464,8 @@ torch::Tensor UnpairedPoses::Sample(int64_t count, int64_t length, SplitMix64* r
     const int64_t start = pick - (u == 0 ? 0 : cum[u - 1]);
     const std::vector<float>& run = runs_[usable[u]];
     const double yaw = 2 * M_PI * rng->Uniform01();
-    const double pitch = (options.pitch_min_deg + (options.pitch_max_deg - options.pitch_min_deg) * rng->Uniform01()) * d2r;
+    const double pitch =
+        (options.pitch_min_deg + (options.pitch_max_deg - options.pitch_min_deg) * rng->Uniform01()) * d2r;
     const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), -std::sin(pitch));
     const Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
     const Eigen::Vector3d down = forward.cross(right);

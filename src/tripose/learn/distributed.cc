@@ -41,8 +41,8 @@ void CommunicatorOptions::Check() const {
   TRIPOSE_CHECK(backend == "auto" || backend == "gloo" || backend == "nccl",
                 "distributed: backend must be auto, gloo or nccl, got '" << backend << "'");
   TRIPOSE_CHECK(timeout_s > 0 && std::isfinite(timeout_s), "distributed: timeout must be positive, got " << timeout_s);
-  TRIPOSE_CHECK(bucket_mb > 0 && std::isfinite(bucket_mb), "distributed: bucket size must be positive, got "
-                                                               << bucket_mb << " MiB");
+  TRIPOSE_CHECK(bucket_mb > 0 && std::isfinite(bucket_mb),
+                "distributed: bucket size must be positive, got " << bucket_mb << " MiB");
 }
 
 #ifdef TRIPOSE_HAVE_C10D
@@ -54,9 +54,7 @@ struct Communicator::Impl {
 
 namespace {
 
-bool IsLoopback(const std::string& addr) {
-  return addr == "localhost" || addr.rfind("127.", 0) == 0 || addr == "::1";
-}
+bool IsLoopback(const std::string& addr) { return addr == "localhost" || addr.rfind("127.", 0) == 0 || addr == "::1"; }
 
 void WaitAll(std::vector<c10::intrusive_ptr<c10d::Work>>& works) {
   for (auto& w : works) w->wait();
@@ -157,7 +155,8 @@ torch::Tensor Communicator::AllgatherRows(const torch::Tensor& local) {
   TRIPOSE_CHECK(local.dim() >= 1, "distributed: AllgatherRows needs a tensor with a row dimension");
   try {
     // Row counts first, then equal-sized padded blocks.
-    torch::Tensor n = torch::tensor({local.size(0)}, torch::TensorOptions().dtype(torch::kInt64).device(local.device()));
+    torch::Tensor n =
+        torch::tensor({local.size(0)}, torch::TensorOptions().dtype(torch::kInt64).device(local.device()));
     std::vector<std::vector<at::Tensor>> counts(1);
     for (int r = 0; r < size_; ++r) counts[0].push_back(torch::empty_like(n));
     std::vector<at::Tensor> in{n};
@@ -231,8 +230,9 @@ std::unique_ptr<Communicator> Communicator::Create(const DistributedEnv& env, co
                                                    const torch::Device&) {
   env.Check();
   options.Check();
-  TRIPOSE_FAIL("distributed: this build has no c10d process groups (LibTorch without distributed support, or "
-               "the Gloo headers are missing: install libgloo-dev and reconfigure); run with one process");
+  TRIPOSE_FAIL(
+      "distributed: this build has no c10d process groups (LibTorch without distributed support, or "
+      "the Gloo headers are missing: install libgloo-dev and reconfigure); run with one process");
 }
 Communicator::~Communicator() = default;
 void Communicator::AllreduceSum(std::vector<torch::Tensor>&) {}
@@ -243,8 +243,7 @@ void Communicator::RunAgreed(const std::string&, const std::function<void()>& fn
 
 #endif  // TRIPOSE_HAVE_C10D
 
-GradientBuckets::GradientBuckets(std::vector<torch::Tensor> params, int64_t bucket_bytes)
-    : params_(std::move(params)) {
+GradientBuckets::GradientBuckets(std::vector<torch::Tensor> params, int64_t bucket_bytes) : params_(std::move(params)) {
   TRIPOSE_CHECK(bucket_bytes > 0, "distributed: bucket size must be positive, got " << bucket_bytes << " bytes");
   int64_t bytes = 0;
   for (size_t i = 0; i < params_.size(); ++i) {

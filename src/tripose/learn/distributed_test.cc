@@ -31,7 +31,8 @@ int FreePort() {
 
 TEST(GradientBuckets, PacksParametersInOrderUpToTheBucketSize) {
   // float32: 100, 100, 1000 and 10 elements = 400, 400, 4000 and 40 bytes.
-  std::vector<torch::Tensor> p = {torch::zeros({100}), torch::zeros({10, 10}), torch::zeros({1000}), torch::zeros({10})};
+  std::vector<torch::Tensor> p = {torch::zeros({100}), torch::zeros({10, 10}), torch::zeros({1000}),
+                                  torch::zeros({10})};
   GradientBuckets b(p, 1000);
   ASSERT_EQ(b.num_buckets(), 3);
   EXPECT_EQ(b.buckets()[0], (std::vector<size_t>{0, 1}));

@@ -74,14 +74,14 @@ LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Te
                 "ReprojectionLoss: expected R_i_to_v (" << B << ", " << V << ", 3, 3), got "
                                                         << (R_i_to_v.defined() ? R_i_to_v.sizes() : at::IntArrayRef{}));
   TRIPOSE_CHECK(view_mask.defined() && view_mask.dim() == 2 && view_mask.size(0) == B && view_mask.size(1) == V,
-                "ReprojectionLoss: expected view_mask (" << B << ", " << V << "), got "
-                                                         << (view_mask.defined() ? view_mask.sizes() : at::IntArrayRef{}));
+                "ReprojectionLoss: expected view_mask ("
+                    << B << ", " << V << "), got " << (view_mask.defined() ? view_mask.sizes() : at::IntArrayRef{}));
   auto opts = p.options();
   torch::Tensor c;
   if (joint_conf.defined()) {
-    TRIPOSE_CHECK(joint_conf.dim() == 3 && joint_conf.size(0) == B && joint_conf.size(1) == V && joint_conf.size(2) == J,
-                  "ReprojectionLoss: expected joint_conf (" << B << ", " << V << ", " << J << "), got "
-                                                            << joint_conf.sizes());
+    TRIPOSE_CHECK(
+        joint_conf.dim() == 3 && joint_conf.size(0) == B && joint_conf.size(1) == V && joint_conf.size(2) == J,
+        "ReprojectionLoss: expected joint_conf (" << B << ", " << V << ", " << J << "), got " << joint_conf.sizes());
     c = joint_conf.to(opts).clamp_min(0.0);
   } else {
     c = torch::ones({B, V, J}, opts);
@@ -97,9 +97,9 @@ LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Te
   torch::Tensor cw = c.unsqueeze(-1);  // (B, V, J, 1)
   torch::Tensor nq = (cw * qc * qc).sum({2, 3}, /*keepdim=*/true).clamp_min(1e-12).sqrt();
   torch::Tensor nu = (cw * uc * uc).sum({2, 3}, /*keepdim=*/true).clamp_min(1e-12).sqrt();
-  torch::Tensor e = Norm(qc / nq - uc / nu);                         // (B, V, J)
-  torch::Tensor csum = c.sum(2);                                     // (B, V)
-  torch::Tensor e_bv = (c * e).sum(2) / csum.clamp_min(1e-12);       // (B, V)
+  torch::Tensor e = Norm(qc / nq - uc / nu);                    // (B, V, J)
+  torch::Tensor csum = c.sum(2);                                // (B, V)
+  torch::Tensor e_bv = (c * e).sum(2) / csum.clamp_min(1e-12);  // (B, V)
   torch::Tensor w = ((view_mask.to(opts) > 0) & (csum > 0) & (c.select(2, 0) > 0)).to(opts);
   torch::Tensor samples = (w.sum(1) > 0).to(opts).sum();
   return {(w * e_bv).sum(), samples, 1.0};

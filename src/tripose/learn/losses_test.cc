@@ -68,9 +68,9 @@ Rig MakeRig() {
   const double pitch[3] = {0.15, -0.1, 0.25};
   const double dist[3] = {4.0, 5.0, 4.5};
   for (int v = 0; v < 3; ++v) {
-    Eigen::Matrix3d R = (Eigen::AngleAxisd(pitch[v], Eigen::Vector3d::UnitX()) *
-                         Eigen::AngleAxisd(yaw[v], Eigen::Vector3d::UnitY()))
-                            .toRotationMatrix();
+    Eigen::Matrix3d R =
+        (Eigen::AngleAxisd(pitch[v], Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(yaw[v], Eigen::Vector3d::UnitY()))
+            .toRotationMatrix();
     rig.R.push_back(R);
     rig.t.push_back(Eigen::Vector3d(0.1 * v, -0.2, dist[v]));
   }
@@ -134,8 +134,8 @@ TEST(ReprojectionLoss, ZeroForTruePoseWithWeakPerspective) {
     const double loss = ReprojectionLoss(c.pose_cam_i, c.kp2d, c.R, c.view_mask).item<double>();
     EXPECT_LT(loss, 1e-6) << "view " << i;
     // float too
-    const double lf = ReprojectionLoss(c.pose_cam_i.to(torch::kFloat), c.kp2d.to(torch::kFloat),
-                                       c.R.to(torch::kFloat), c.view_mask.to(torch::kFloat))
+    const double lf = ReprojectionLoss(c.pose_cam_i.to(torch::kFloat), c.kp2d.to(torch::kFloat), c.R.to(torch::kFloat),
+                                       c.view_mask.to(torch::kFloat))
                           .item<double>();
     EXPECT_LT(lf, 1e-5) << "view " << i;
   }
@@ -261,9 +261,11 @@ TEST(LossGradients, MatchFiniteDifferences) {
   EXPECT_LT(WorstGradientError(through_rotation, w0), 1e-7);
 
   torch::Tensor d = torch::randn({5}, torch::kDouble);
-  EXPECT_LT(WorstGradientError([&](const torch::Tensor& f) { return WganCriticLoss(d, f); }, torch::randn({4}, torch::kDouble)),
+  EXPECT_LT(WorstGradientError([&](const torch::Tensor& f) { return WganCriticLoss(d, f); },
+                               torch::randn({4}, torch::kDouble)),
             1e-8);
-  EXPECT_LT(WorstGradientError([&](const torch::Tensor& f) { return WganGeneratorLoss(f); }, torch::randn({4}, torch::kDouble)),
+  EXPECT_LT(WorstGradientError([&](const torch::Tensor& f) { return WganGeneratorLoss(f); },
+                               torch::randn({4}, torch::kDouble)),
             1e-8);
   // Gradient at the exact optimum is finite (zero-length differences).
   torch::Tensor at_opt = target.clone().requires_grad_(true);
@@ -312,7 +314,8 @@ TEST(Metrics, MpjpeNmpjpePmpjpe) {
     for (int k = 0; k < 17; ++k)
       for (int d = 0; d < 3; ++d) src(d, k) = noisy[b][k][d].item<double>(), dst(d, k) = t[b][k][d].item<double>();
     Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
-    Eigen::Matrix<double, 3, Eigen::Dynamic> aligned = (T.topLeftCorner<3, 3>() * src).colwise() + T.topRightCorner<3, 1>();
+    Eigen::Matrix<double, 3, Eigen::Dynamic> aligned =
+        (T.topLeftCorner<3, 3>() * src).colwise() + T.topRightCorner<3, 1>();
     const double ref = (aligned - dst).colwise().norm().mean();
     EXPECT_NEAR(per[b].item<double>(), ref, 1e-9) << "sample " << b;
   }

@@ -17,8 +17,7 @@ void GruLifterOptions::Check() const {
   TRIPOSE_CHECK(fc_width() >= 1, "GruLifterOptions.fc_width: expected >= 1, got " << fc_width());
   TRIPOSE_CHECK(num_blocks() >= 0, "GruLifterOptions.num_blocks: expected >= 0, got " << num_blocks());
   TRIPOSE_CHECK(num_joints() >= 1, "GruLifterOptions.num_joints: expected >= 1, got " << num_joints());
-  TRIPOSE_CHECK(input_channels() >= 1,
-                "GruLifterOptions.input_channels: expected >= 1, got " << input_channels());
+  TRIPOSE_CHECK(input_channels() >= 1, "GruLifterOptions.input_channels: expected >= 1, got " << input_channels());
   TRIPOSE_CHECK(window() >= 1, "GruLifterOptions.window: expected >= 1, got " << window());
 }
 
@@ -27,11 +26,9 @@ void TcnLifterOptions::Check() const {
   for (int64_t w : filter_widths())
     TRIPOSE_CHECK(w >= 1 && w % 2 == 1, "TcnLifterOptions.filter_widths: expected odd widths >= 1, got " << w);
   TRIPOSE_CHECK(channels() >= 1, "TcnLifterOptions.channels: expected >= 1, got " << channels());
-  TRIPOSE_CHECK(dropout() >= 0.0 && dropout() < 1.0,
-                "TcnLifterOptions.dropout: expected in [0, 1), got " << dropout());
+  TRIPOSE_CHECK(dropout() >= 0.0 && dropout() < 1.0, "TcnLifterOptions.dropout: expected in [0, 1), got " << dropout());
   TRIPOSE_CHECK(num_joints() >= 1, "TcnLifterOptions.num_joints: expected >= 1, got " << num_joints());
-  TRIPOSE_CHECK(input_channels() >= 1,
-                "TcnLifterOptions.input_channels: expected >= 1, got " << input_channels());
+  TRIPOSE_CHECK(input_channels() >= 1, "TcnLifterOptions.input_channels: expected >= 1, got " << input_channels());
 }
 
 int64_t CountParameters(const torch::nn::Module& module) {
@@ -45,9 +42,9 @@ int64_t CountParameters(const torch::nn::Module& module) {
 GruLifterImpl::GruLifterImpl(const GruLifterOptions& options) : options_(options) {
   options_.Check();
   const int64_t in = options_.num_joints() * options_.input_channels();
-  gru = register_module("gru", torch::nn::GRU(torch::nn::GRUOptions(in, options_.hidden())
-                                                   .num_layers(options_.gru_layers())
-                                                   .batch_first(true)));
+  gru = register_module(
+      "gru",
+      torch::nn::GRU(torch::nn::GRUOptions(in, options_.hidden()).num_layers(options_.gru_layers()).batch_first(true)));
   fc_in = register_module("fc_in", torch::nn::Linear(2 * options_.hidden(), options_.fc_width()));
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int64_t i = 0; i < 2 * options_.num_blocks(); ++i)
@@ -65,9 +62,8 @@ torch::Tensor FlattenWindow(const torch::Tensor& x, int64_t joints, int64_t chan
                   who << ": expected input (B, T, " << joints << ", " << channels << "), got " << x.sizes());
     return x.reshape({x.size(0), x.size(1), in});
   }
-  TRIPOSE_CHECK(x.dim() == 3 && x.size(2) == in,
-                who << ": expected input (B, T, " << joints << ", " << channels << ") or (B, T, " << in
-                    << "), got " << x.sizes());
+  TRIPOSE_CHECK(x.dim() == 3 && x.size(2) == in, who << ": expected input (B, T, " << joints << ", " << channels
+                                                     << ") or (B, T, " << in << "), got " << x.sizes());
   return x;
 }
 
@@ -264,7 +260,7 @@ struct GruLayerFunction : public torch::autograd::Function<GruLayerFunction> {
     // Weight gradients over all steps at once.
     torch::Tensor h_prev_all = torch::cat({h0.unsqueeze(0), out.narrow(0, 0, T - 1)}, 0).view({T * B, H});
     torch::Tensor dGI2 = dGI.view({T * B, 3 * H}), dGH2 = dGH.view({T * B, 3 * H});
-    torch::Tensor d_w_hh = SplitMatmul(h_prev_all.t(), dGH2).t().contiguous();  // (3H, H)
+    torch::Tensor d_w_hh = SplitMatmul(h_prev_all.t(), dGH2).t().contiguous();              // (3H, H)
     torch::Tensor d_w_ih = SplitMatmul(x.reshape({T * B, in}).t(), dGI2).t().contiguous();  // (3H, in)
     torch::Tensor d_b_ih = dGI2.sum(0), d_b_hh = dGH2.sum(0);
     torch::Tensor d_x;
@@ -284,8 +280,8 @@ torch::Tensor GruLifterImpl::PooledFused(const torch::Tensor& x_btc) {
 
   if (torch::GradMode::is_enabled()) {  // training: autograd through GruLayerFunction
     for (int64_t l = 0; l < L; ++l)
-      layer_in = GruLayerFunction::apply(layer_in, weights[4 * l], weights[4 * l + 1], weights[4 * l + 2],
-                                         weights[4 * l + 3]);
+      layer_in =
+          GruLayerFunction::apply(layer_in, weights[4 * l], weights[4 * l + 1], weights[4 * l + 2], weights[4 * l + 3]);
     return torch::cat({std::get<0>(layer_in.max(0)), layer_in.mean(0)}, 1);
   }
 
@@ -301,7 +297,8 @@ torch::Tensor GruLifterImpl::PooledFused(const torch::Tensor& x_btc) {
     const torch::Tensor &b_ih = weights[4 * l + 2], &b_hh = weights[4 * l + 3];
     const bool top = (l == L - 1);
     const int64_t in = layer_in.size(2);
-    torch::Tensor gi = SplitLinear(layer_in.view({T * B, in}), w_ih, InputBias(b_ih, b_hh, H), false).view({T, B, 3 * H});
+    torch::Tensor gi =
+        SplitLinear(layer_in.view({T * B, in}), w_ih, InputBias(b_ih, b_hh, H), false).view({T, B, 3 * H});
     torch::Tensor out = top ? torch::Tensor() : torch::empty({T, B, H}, opts);
     torch::Tensor h_prev = torch::zeros({B, H}, opts);
     torch::Tensor h_next = torch::empty({B, H}, opts);
@@ -381,15 +378,14 @@ TcnLifterImpl::TcnLifterImpl(const TcnLifterOptions& options) : options_(options
 torch::Tensor TcnLifterImpl::ForwardSequence(torch::Tensor x) {
   x = FlattenWindow(x, options_.num_joints(), options_.input_channels(), "TcnLifter");
   const int64_t B = x.size(0), T = x.size(1);
-  TRIPOSE_CHECK(T >= receptive_field_,
-                "TcnLifter: expected at least " << receptive_field_ << " frames, got " << T);
+  TRIPOSE_CHECK(T >= receptive_field_, "TcnLifter: expected at least " << receptive_field_ << " frames, got " << T);
   x = x.permute({0, 2, 1});  // (B, C_in, T)
   x = drop->forward(torch::relu(expand_bn->forward(expand_conv->forward(x))));
   for (size_t k = 0; k < pads_.size(); ++k) {
     const int64_t pad = pads_[k];
     torch::Tensor res = x.narrow(2, pad, x.size(2) - 2 * pad);
-    x = drop->forward(torch::relu(bns[2 * k]->as<torch::nn::BatchNorm1d>()->forward(
-        convs[2 * k]->as<torch::nn::Conv1d>()->forward(x))));
+    x = drop->forward(torch::relu(
+        bns[2 * k]->as<torch::nn::BatchNorm1d>()->forward(convs[2 * k]->as<torch::nn::Conv1d>()->forward(x))));
     x = res + drop->forward(torch::relu(bns[2 * k + 1]->as<torch::nn::BatchNorm1d>()->forward(
                   convs[2 * k + 1]->as<torch::nn::Conv1d>()->forward(x))));
   }

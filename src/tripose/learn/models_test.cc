@@ -243,8 +243,8 @@ TEST(AxisAngleToMatrix, OrthonormalAndMatchesRodrigues) {
   EXPECT_LT((at::linalg_det(R) - 1.0).abs().max().item<double>(), 1e-12);
   for (int b = 0; b < 64; ++b) {
     Eigen::Vector3d v(w[b][0].item<double>(), w[b][1].item<double>(), w[b][2].item<double>());
-    Eigen::Matrix3d ref = v.norm() > 0 ? Eigen::AngleAxisd(v.norm(), v.normalized()).toRotationMatrix()
-                                       : Eigen::Matrix3d::Identity();
+    Eigen::Matrix3d ref =
+        v.norm() > 0 ? Eigen::AngleAxisd(v.norm(), v.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
     EXPECT_LT((ToEigen(R[b]) - ref).cwiseAbs().maxCoeff(), 1e-12) << "b " << b;
   }
   // float works too
@@ -255,7 +255,7 @@ TEST(AxisAngleToMatrix, OrthonormalAndMatchesRodrigues) {
 TEST(AxisAngleToMatrix, GradientMatchesFiniteDifferences) {
   torch::manual_seed(7);
   torch::Tensor w0 = torch::randn({4, 3}, torch::kDouble) * 0.8;
-  w0[0] = torch::zeros({3}, torch::kDouble);               // gradient at the identity
+  w0[0] = torch::zeros({3}, torch::kDouble);                   // gradient at the identity
   w0[1] = torch::tensor({3e-4, 1e-4, -2e-4}, torch::kDouble);  // inside the series branch
   torch::Tensor coeff = torch::randn({4, 3, 3}, torch::kDouble);
   torch::Tensor w = w0.clone().requires_grad_(true);
@@ -268,9 +268,9 @@ TEST(AxisAngleToMatrix, GradientMatchesFiniteDifferences) {
       torch::Tensor wp = w0.clone(), wm = w0.clone();
       wp[b][k] += h;
       wm[b][k] -= h;
-      const double fd =
-          ((AxisAngleToMatrix(wp) * coeff).sum().item<double>() - (AxisAngleToMatrix(wm) * coeff).sum().item<double>()) /
-          (2 * h);
+      const double fd = ((AxisAngleToMatrix(wp) * coeff).sum().item<double>() -
+                         (AxisAngleToMatrix(wm) * coeff).sum().item<double>()) /
+                        (2 * h);
       worst = std::max(worst, std::abs(fd - g[b][k].item<double>()));
     }
   EXPECT_LT(worst, 1e-7);

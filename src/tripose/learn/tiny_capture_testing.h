@@ -30,9 +30,9 @@ struct TinyCaptureSpec {
   std::vector<std::string> sequences = {"s0", "s1", "s2"};
   std::vector<int64_t> frames = {40, 40, 30};
   int cameras = 3;
-  double noise_px = 0.5;        // 2D noise, pixels
-  double tri_noise_m = 0.005;   // triangulation noise, metres
-  double missing = 0.02;        // fraction of missing 2D joints
+  double noise_px = 0.5;       // 2D noise, pixels
+  double tri_noise_m = 0.005;  // triangulation noise, metres
+  double missing = 0.02;       // fraction of missing 2D joints
   unsigned seed = 7;
   bool with_ground_truth = true;  // write the capture's ground_truth block
 };
@@ -158,7 +158,8 @@ inline TinyCapturePaths WriteTinyCapture(const std::string& root, const TinyCapt
           kp(f, j, 0) = miss ? NAN : static_cast<float>(px.x() + spec.noise_px * n01(rng));
           kp(f, j, 1) = miss ? NAN : static_cast<float>(px.y() + spec.noise_px * n01(rng));
           kp(f, j, 2) = miss ? 0.f : 0.9f;
-          const Eigen::Vector3d q = cam.WorldToCam(Eigen::Vector3d(tri_world(f, j, 0), tri_world(f, j, 1), tri_world(f, j, 2)));
+          const Eigen::Vector3d q =
+              cam.WorldToCam(Eigen::Vector3d(tri_world(f, j, 0), tri_world(f, j, 1), tri_world(f, j, 2)));
           for (int k = 0; k < 3; ++k) tri_cam(f, j, k) = static_cast<float>(q[k]);
         }
       per_cam.push_back(kp);

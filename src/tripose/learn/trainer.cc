@@ -31,37 +31,21 @@ constexpr const char* kCheckpointFormat = "tripose-checkpoint";
 constexpr int kCheckpointVersion = 2;  // 2: the framed file (checkpoint container below)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-std::atomic<bool> g_stop{false};
+std::atomic<bool> g_stop_signal{false};
 std::atomic<int> g_signals{0};
 
 void OnStopSignal(int sig) {
-  g_stop.store(true);
+  g_stop_signal.store(true);
   if (g_signals.fetch_add(1) >= 1) ::signal(sig, SIG_DFL);
-}
-
-std::string ProgressStyleName(ProgressOptions::Style s) {
-  switch (s) {
-    case ProgressOptions::Style::kAuto: return "auto";
-    case ProgressOptions::Style::kTerminal: return "terminal";
-    case ProgressOptions::Style::kLines: return "lines";
-    case ProgressOptions::Style::kSilent: return "silent";
-  }
-  return "auto";
-}
-
-ProgressOptions::Style ParseProgressStyle(const std::string& s, const std::string& where) {
-  if (s == "auto") return ProgressOptions::Style::kAuto;
-  if (s == "terminal") return ProgressOptions::Style::kTerminal;
-  if (s == "lines") return ProgressOptions::Style::kLines;
-  if (s == "silent") return ProgressOptions::Style::kSilent;
-  TRIPOSE_FAIL(where << ": progress style must be auto, terminal, lines or silent, got '" << s << "'");
 }
 
 // The options whose change makes a resumed run a different run.
 const std::vector<std::string>& ResumeInvariantKeys() {
-  static const std::vector<std::string> keys = {
-      "mode", "model", "batch", "lr", "lr_decay", "seed", "weights", "n_critic", "critic_lr", "critic_clip",
-      "critic_hidden", "critic_window", "unpaired", "camnet_hidden", "max_steps_per_epoch"};
+  static const std::vector<std::string> keys = {"mode",        "model",         "batch",
+                                                "lr",          "lr_decay",      "seed",
+                                                "weights",     "n_critic",      "critic_lr",
+                                                "critic_clip", "critic_hidden", "critic_window",
+                                                "unpaired",    "camnet_hidden", "max_steps_per_epoch"};
   return keys;
 }
 
@@ -201,9 +185,9 @@ std::string UnframeCheckpoint(const std::string& bytes, const std::string& path)
   TRIPOSE_CHECK(bytes.size() >= kCheckpointHeader,
                 path << ": not a complete tripose checkpoint (" << bytes.size() << " bytes, shorter than its header)");
   const uint64_t size = GetU64(&bytes[8]);
-  TRIPOSE_CHECK(size == bytes.size() - kCheckpointHeader,
-                path << ": not a complete tripose checkpoint (" << bytes.size() - kCheckpointHeader << " of " << size
-                     << " payload bytes: truncated or overwritten)");
+  TRIPOSE_CHECK(size == bytes.size() - kCheckpointHeader, path << ": not a complete tripose checkpoint ("
+                                                               << bytes.size() - kCheckpointHeader << " of " << size
+                                                               << " payload bytes: truncated or overwritten)");
   TRIPOSE_CHECK(GetU64(&bytes[16]) == Fnv1a64(bytes.data() + kCheckpointHeader, size),
                 path << ": not a complete tripose checkpoint (checksum mismatch: the file is corrupt)");
   return bytes.substr(kCheckpointHeader);
@@ -238,22 +222,23 @@ void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, Ch
   const std::string bytes = UnframeCheckpoint(ReadFile(path), path);
   c10::IValue meta_value;
   bool has_meta = false;
-  AsCheckpointError(path, "not a complete tripose checkpoint (truncated or corrupt, " + std::to_string(bytes.size()) +
-                              " bytes)",
-                    [&] {
-                      std::istringstream is(bytes);
-                      ar->load_from(is, device);
-                      has_meta = ar->try_read("meta", meta_value) && meta_value.isString();
-                    });
+  AsCheckpointError(
+      path, "not a complete tripose checkpoint (truncated or corrupt, " + std::to_string(bytes.size()) + " bytes)",
+      [&] {
+        std::istringstream is(bytes);
+        ar->load_from(is, device);
+        has_meta = ar->try_read("meta", meta_value) && meta_value.isString();
+      });
   TRIPOSE_CHECK(has_meta, path << ": not a tripose checkpoint (no 'meta' record)");
   const Json meta = ParseJson(meta_value.toStringRef(), path + " meta");
   TRIPOSE_CHECK(meta.is_object(), path << ": not a tripose checkpoint (its 'meta' record is not a JSON object)");
   const std::string format =
       meta.contains("format") && meta["format"].is_string() ? meta["format"].get<std::string>() : std::string();
   TRIPOSE_CHECK(format == kCheckpointFormat, path << ": not a tripose checkpoint (format '" << format << "')");
-  TRIPOSE_CHECK(meta.contains("version") && meta["version"].is_number_integer() &&
-                    meta["version"].get<int64_t>() == kCheckpointVersion,
-                path << ": unsupported checkpoint version " << (meta.contains("version") ? meta["version"].dump() : "(none)"));
+  TRIPOSE_CHECK(
+      meta.contains("version") && meta["version"].is_number_integer() &&
+          meta["version"].get<int64_t>() == kCheckpointVersion,
+      path << ": unsupported checkpoint version " << (meta.contains("version") ? meta["version"].dump() : "(none)"));
   info->path = path;
   // Counts must be non-negative integers; a meta record of the wrong shape is
   // an Error, never a JSON library exception.
@@ -328,12 +313,18 @@ struct MetricsLog {
 
 std::string TrainModeName(TrainMode m) {
   switch (m) {
-    case TrainMode::kSupervised: return "supervised";
-    case TrainMode::kMvTriang: return "mv-triang";
-    case TrainMode::kMvReproj: return "mv-reproj";
-    case TrainMode::kMv: return "mv";
-    case TrainMode::kMvCamnet: return "mv+camnet";
-    case TrainMode::kUp3d: return "up3d";
+    case TrainMode::kSupervised:
+      return "supervised";
+    case TrainMode::kMvTriang:
+      return "mv-triang";
+    case TrainMode::kMvReproj:
+      return "mv-reproj";
+    case TrainMode::kMv:
+      return "mv";
+    case TrainMode::kMvCamnet:
+      return "mv+camnet";
+    case TrainMode::kUp3d:
+      return "up3d";
   }
   return "?";
 }
@@ -342,13 +333,16 @@ TrainMode ParseTrainMode(const std::string& name) {
   for (TrainMode m : {TrainMode::kSupervised, TrainMode::kMvTriang, TrainMode::kMvReproj, TrainMode::kMv,
                       TrainMode::kMvCamnet, TrainMode::kUp3d})
     if (TrainModeName(m) == name) return m;
-  TRIPOSE_FAIL("train: unknown mode '" << name << "' (expected supervised, mv-triang, mv-reproj, mv, mv+camnet or up3d)");
+  TRIPOSE_FAIL("train: unknown mode '" << name
+                                       << "' (expected supervised, mv-triang, mv-reproj, mv, mv+camnet or up3d)");
 }
 
 bool ModeUsesTriangulation(TrainMode m) {
   return m == TrainMode::kMvTriang || m == TrainMode::kMv || m == TrainMode::kMvCamnet;
 }
-bool ModeUsesRotations(TrainMode m) { return m == TrainMode::kMvReproj || m == TrainMode::kMv || m == TrainMode::kMvCamnet; }
+bool ModeUsesRotations(TrainMode m) {
+  return m == TrainMode::kMvReproj || m == TrainMode::kMv || m == TrainMode::kMvCamnet;
+}
 bool ModeUsesGroundTruth(TrainMode m) { return m == TrainMode::kSupervised; }
 
 void TrainOptions::Check() const {
@@ -370,7 +364,8 @@ void TrainOptions::Check() const {
   TRIPOSE_CHECK(critic_lr > 0, "train: critic_lr must be positive, got " << critic_lr);
   TRIPOSE_CHECK(critic_clip > 0, "train: critic_clip must be positive, got " << critic_clip);
   TRIPOSE_CHECK(critic_hidden >= 1, "train: critic_hidden must be >= 1, got " << critic_hidden);
-  TRIPOSE_CHECK(critic_window >= 1 && critic_window % 2 == 1, "train: critic_window must be odd, got " << critic_window);
+  TRIPOSE_CHECK(critic_window >= 1 && critic_window % 2 == 1,
+                "train: critic_window must be odd, got " << critic_window);
   unpaired.Check();
   TRIPOSE_CHECK(camnet_hidden >= 0, "train: camnet_hidden must be >= 0, got " << camnet_hidden);
   TRIPOSE_CHECK(max_steps_per_epoch >= 0, "train: max_steps_per_epoch must be >= 0");
@@ -384,8 +379,11 @@ void TrainOptions::Check() const {
 Json TrainOptions::ToJson() const {
   Json j;
   j["mode"] = mode;
-  j["model"] = {{"kind", model.kind}, {"window", model.window}, {"hidden", model.hidden},
-                {"num_blocks", model.num_blocks}, {"dropout", model.dropout}};
+  j["model"] = {{"kind", model.kind},
+                {"window", model.window},
+                {"hidden", model.hidden},
+                {"num_blocks", model.num_blocks},
+                {"dropout", model.dropout}};
   j["epochs"] = epochs;
   j["batch"] = batch;
   j["lr"] = lr;
@@ -473,14 +471,13 @@ std::string TrainResult::BriefReport() const {
   return ss.str();
 }
 
-void RequestTrainingStop() { g_stop.store(true); }
-bool TrainingStopRequested() { return g_stop.load(); }
-void ClearTrainingStop() {
-  g_stop.store(false);
+bool StopSignalReceived() { return g_stop_signal.load(); }
+void ClearStopSignal() {
+  g_stop_signal.store(false);
   g_signals.store(0);
 }
 
-void InstallTrainingStopSignalHandlers() {
+void InstallStopSignalHandlers() {
   struct sigaction sa = {};
   sa.sa_handler = OnStopSignal;
   sigemptyset(&sa.sa_mask);
@@ -546,8 +543,8 @@ LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which) 
   } else {
     path = which;
   }
-  TRIPOSE_CHECK(PathExists(path), model_dir << ": no checkpoint (" << path
-                                            << " is missing; was `tripose train --out " << model_dir << "` run?)");
+  TRIPOSE_CHECK(PathExists(path), model_dir << ": no checkpoint (" << path << " is missing; was `tripose train --out "
+                                            << model_dir << "` run?)");
   torch::serialize::InputArchive ar;
   LoadedLifter out;
   LoadArchive(path, &ar, &out.checkpoint);
@@ -576,7 +573,7 @@ class Trainer {
   double Step(const std::vector<int64_t>& indices, Json* terms);
   struct StepTerm {
     const char* name;
-    double weight;   // in the loss; 0: a logged statistic only
+    double weight;  // in the loss; 0: a logged statistic only
     LossParts parts;
   };
   std::vector<StepTerm> Losses(const std::vector<int64_t>& indices);
@@ -585,7 +582,7 @@ class Trainer {
   void Agreed(const std::string& what, const std::function<void()>& fn);
   std::vector<torch::Tensor> TrainedParameters() const;
   void SyncFromRankZero(bool parameters);
-  bool StopNow() const { return world_ > 1 ? stop_agreed_ : TrainingStopRequested(); }
+  bool StopNow() const { return world_ > 1 ? stop_agreed_ : stop_requested_; }
   bool main_rank() const { return rank_ == 0; }
   void SaveCheckpoint(bool best, TrainResult* r);
   int64_t StepsPerEpoch() const;
@@ -602,31 +599,34 @@ class Trainer {
   Communicator* comm_ = nullptr;
   int rank_ = 0, world_ = 1;
   std::unique_ptr<GradientBuckets> buckets_;
-  bool stop_agreed_ = false;  // data parallel: some rank asked to stop (reduced with the last step)
+  bool stop_requested_ = false;  // this rank's on_step callback said kStop
+  bool stop_agreed_ = false;     // data parallel: some rank asked to stop (reduced with the last step)
 };
 
 void Trainer::CheckInputs() const {
   TRIPOSE_CHECK(in_.train != nullptr, "train: no training data");
   if (world_ > 1) {
-    TRIPOSE_CHECK(mode_ != TrainMode::kUp3d, "train --mode up3d: data-parallel training is not supported (the "
-                                             "critic steps run on one process); use one process");
+    TRIPOSE_CHECK(mode_ != TrainMode::kUp3d,
+                  "train --mode up3d: data-parallel training is not supported (the "
+                  "critic steps run on one process); use one process");
     TRIPOSE_CHECK(o_.model.kind != "tcn" || o_.batch / world_ >= 2,
                   "train --model tcn: batch norm needs >= 2 samples per process: batch " << o_.batch << " over "
-                                                                                        << world_ << " processes");
+                                                                                         << world_ << " processes");
   }
   const WindowDataset& d = *in_.train;
   const std::string m = "train --mode " + o_.mode;
   const int64_t want = o_.model.kind == "single" ? 1 : o_.model.window;
-  TRIPOSE_CHECK(d.window() == want, m << ": the training windows have " << d.window() << " frames, the model needs "
-                                      << want);
+  TRIPOSE_CHECK(d.window() == want,
+                m << ": the training windows have " << d.window() << " frames, the model needs " << want);
   if (in_.val)
-    TRIPOSE_CHECK(in_.val->window() == want, m << ": the validation windows have " << in_.val->window()
-                                               << " frames, the model needs " << want);
+    TRIPOSE_CHECK(in_.val->window() == want,
+                  m << ": the validation windows have " << in_.val->window() << " frames, the model needs " << want);
   if (ModeUsesTriangulation(mode_))
     TRIPOSE_CHECK(d.has_triangulation(), m << ": needs triangulated targets (--triangulation TRIANG_DIR)");
   if (ModeUsesRotations(mode_))
     TRIPOSE_CHECK(d.has_rotations(), m << ": needs the calibrated rig's rotations (--cameras CAMERAS.json)");
-  if (ModeUsesGroundTruth(mode_)) TRIPOSE_CHECK(d.has_ground_truth(), m << ": needs the capture's ground truth");
+  if (ModeUsesGroundTruth(mode_))
+    TRIPOSE_CHECK(d.has_ground_truth(), m << ": needs the capture's ground truth");
   else
     TRIPOSE_CHECK(!d.has_ground_truth(), m << ": the training data must not load ground truth (only supervised does)");
   if (mode_ == TrainMode::kMvCamnet)
@@ -674,8 +674,7 @@ int64_t Trainer::StepsPerEpoch() const {
   // A last batch of one sample is dropped (batch norm needs two).
   if (steps > 1 && n % o_.batch == 1) --steps;
   // Data parallel: the same for a last batch whose smallest shard is one sample.
-  if (world_ > 1 && o_.model.kind == "tcn" && steps > 1 && n % o_.batch != 0 && (n % o_.batch) / world_ < 2)
-    --steps;
+  if (world_ > 1 && o_.model.kind == "tcn" && steps > 1 && n % o_.batch != 0 && (n % o_.batch) / world_ < 2) --steps;
   if (o_.max_steps_per_epoch > 0) steps = std::min(steps, o_.max_steps_per_epoch);
   return std::max<int64_t>(steps, 1);
 }
@@ -723,15 +722,22 @@ void Trainer::Resume(TrainResult* r) {
 std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
   // The terms of each mode, zero: what a rank with an empty shard contributes.
   auto zero = [] { return torch::zeros({}, torch::kFloat32); };
-  auto term = [&](const char* name, double w, double min_count) { return StepTerm{name, w, {zero(), zero(), min_count}}; };
+  auto term = [&](const char* name, double w, double min_count) {
+    return StepTerm{name, w, {zero(), zero(), min_count}};
+  };
   switch (mode_) {
-    case TrainMode::kSupervised: return {term("mpjpe", o_.weights.triang, 1e-12)};
-    case TrainMode::kMvTriang: return {term("l_t", o_.weights.triang, 1e-12)};
-    case TrainMode::kMvReproj: return {term("l_r", o_.weights.reproj, 1.0)};
-    case TrainMode::kMv: return {term("l_t", o_.weights.triang, 1e-12), term("l_r", o_.weights.reproj, 1.0)};
+    case TrainMode::kSupervised:
+      return {term("mpjpe", o_.weights.triang, 1e-12)};
+    case TrainMode::kMvTriang:
+      return {term("l_t", o_.weights.triang, 1e-12)};
+    case TrainMode::kMvReproj:
+      return {term("l_r", o_.weights.reproj, 1.0)};
+    case TrainMode::kMv:
+      return {term("l_t", o_.weights.triang, 1e-12), term("l_r", o_.weights.reproj, 1.0)};
     case TrainMode::kMvCamnet:
       return {term("l_t", o_.weights.triang, 1e-12), term("l_r", o_.weights.reproj, 1.0), term("camnet_deg", 0, 1.0)};
-    case TrainMode::kUp3d: break;
+    case TrainMode::kUp3d:
+      break;
   }
   TRIPOSE_FAIL("train --mode " << o_.mode << ": no data-parallel terms");
 }
@@ -753,15 +759,15 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
       break;
     case TrainMode::kMvReproj:
-      t.push_back({"l_r", o_.weights.reproj,
-                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present),
-                                         dev(b.views_mask))});
+      t.push_back(
+          {"l_r", o_.weights.reproj,
+           ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask))});
       break;
     case TrainMode::kMv:
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
-      t.push_back({"l_r", o_.weights.reproj,
-                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present),
-                                         dev(b.views_mask))});
+      t.push_back(
+          {"l_r", o_.weights.reproj,
+           ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask))});
       break;
     case TrainMode::kMvCamnet: {
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
@@ -788,7 +794,7 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
     case TrainMode::kUp3d: {
       const int64_t B = b.size(), h = d.window() / 2;
       torch::Tensor idx = dev(b.view_index).view({B, 1});
-      torch::Tensor own2d = dev(b.kp2d).select(1, h).unsqueeze(1);        // (B,1,17,2)
+      torch::Tensor own2d = dev(b.kp2d).select(1, h).unsqueeze(1);          // (B,1,17,2)
       torch::Tensor own_mask = dev(b.kp2d_mask).select(1, h).unsqueeze(1);  // (B,1,17)
       torch::Tensor own_present = dev(b.view_present).gather(1, idx);       // (B,1)
       torch::Tensor eye = torch::eye(3, pred.options()).expand({B, 1, 3, 3});
@@ -839,7 +845,7 @@ double Trainer::Step(const std::vector<int64_t>& batch, Json* terms) {
       stats[k] = t[k].parts.count.item<double>();
       stats[K + k] = t[k].parts.sum.item<double>();
     }
-    stats[2 * K] = TrainingStopRequested() ? 1.0 : 0.0;
+    stats[2 * K] = stop_requested_ ? 1.0 : 0.0;
     if (comm_->backend() == "nccl") stats = stats.to(device_);
     std::vector<torch::Tensor> v{stats};
     comm_->AllreduceSum(v);
@@ -893,8 +899,8 @@ PoseErrorSummary Trainer::Validate() {
     for (int64_t k = s; k < e; ++k) idx.push_back(k);
     chunks.push_back(nets_.lifter->forward(v.Windows(idx).to(device_)).to(torch::kFloat32));
   }
-  torch::Tensor local = chunks.empty() ? torch::zeros({0, J, 3}, torch::TensorOptions().device(device_))
-                                       : torch::cat(chunks, 0);
+  torch::Tensor local =
+      chunks.empty() ? torch::zeros({0, J, 3}, torch::TensorOptions().device(device_)) : torch::cat(chunks, 0);
   if (world_ > 1) {
     if (comm_->backend() != "nccl") local = local.to(torch::kCPU);
     local = comm_->AllgatherRows(local.contiguous());
@@ -973,8 +979,8 @@ TrainResult Trainer::Run() {
   });
   if (world_ > 1) {
     SyncFromRankZero(/*parameters=*/true);
-    buckets_ = std::make_unique<GradientBuckets>(
-        TrainedParameters(), static_cast<int64_t>(comm_->options().bucket_mb * 1024 * 1024));
+    buckets_ = std::make_unique<GradientBuckets>(TrainedParameters(),
+                                                 static_cast<int64_t>(comm_->options().bucket_mb * 1024 * 1024));
   }
   if (main_rank()) {
     Json resolved;
@@ -1013,7 +1019,6 @@ TrainResult Trainer::Run() {
     for (; st_.step_in_epoch < steps; ++st_.step_in_epoch) {
       if (StopNow()) {
         bar.Finish("stopped");
-        ClearTrainingStop();  // the request is consumed
         SaveCheckpoint(false, &r);
         r.interrupted = true;
         r.epochs_completed = st_.epoch;
@@ -1032,12 +1037,16 @@ TrainResult Trainer::Run() {
       st_.epoch_loss_sum += loss;
       ++st_.epoch_loss_n;
       if (st_.global_step % o_.log_every == 0)
-        log_.Add({{"kind", "step"}, {"epoch", st_.epoch + 1}, {"step", st_.global_step}, {"loss", loss},
-                  {"terms", terms}, {"lr", lr}});
+        log_.Add({{"kind", "step"},
+                  {"epoch", st_.epoch + 1},
+                  {"step", st_.global_step},
+                  {"loss", loss},
+                  {"terms", terms},
+                  {"lr", lr}});
       char suffix[64];
       std::snprintf(suffix, sizeof suffix, "loss %.5g", loss);
       bar.Update(st_.step_in_epoch + 1, suffix);
-      if (hooks_.on_step) hooks_.on_step(st_.global_step, loss);
+      if (hooks_.on_step && hooks_.on_step(st_.global_step, loss) == TrainCallbackReturn::kStop) stop_requested_ = true;
       if (o_.checkpoint_every > 0 && st_.global_step % o_.checkpoint_every == 0 && st_.step_in_epoch + 1 < steps) {
         ++st_.step_in_epoch;  // the position after this step
         SaveCheckpoint(false, &r);
@@ -1064,9 +1073,13 @@ TrainResult Trainer::Run() {
     else
       std::snprintf(suffix, sizeof suffix, "loss %.5g", rec.train_loss);
     bar.Finish(suffix);
-    Json line = {{"kind", "epoch"}, {"epoch", rec.epoch}, {"step", rec.global_step}, {"lr", lr},
+    Json line = {{"kind", "epoch"},
+                 {"epoch", rec.epoch},
+                 {"step", rec.global_step},
+                 {"lr", lr},
                  {"train_loss", std::isfinite(rec.train_loss) ? Json(rec.train_loss) : Json(nullptr)},
-                 {"best", rec.best}, {"seconds", rec.seconds}};
+                 {"best", rec.best},
+                 {"seconds", rec.seconds}};
     if (in_.val) line["val"] = SummaryToJson(rec.val, r.val_reference);
     log_.Add(line);
     // Position: this epoch done.

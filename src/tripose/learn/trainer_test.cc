@@ -149,9 +149,11 @@ TEST_F(TrainerTest, ReprojectionOfTheTrueposeIsSmallWithTheRigRotations) {
   std::vector<int64_t> idx;
   for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
   WindowBatch b = d.Batch(idx);
-  const double good = ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v, b.view_present, b.views_mask).item<double>();
+  const double good =
+      ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v, b.view_present, b.views_mask).item<double>();
   const double wrong =
-      ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v.transpose(2, 3), b.view_present, b.views_mask).item<double>();
+      ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v.transpose(2, 3), b.view_present, b.views_mask)
+          .item<double>();
   EXPECT_LT(good, 0.25 * wrong) << "good " << good << " wrong " << wrong;
   EXPECT_LT(good / 3.0, 0.05);  // per view, unit-normalised poses
 }
@@ -280,12 +282,11 @@ TEST_F(TrainerTest, StopFlagMidEpochWritesALoadableCheckpointAndResumesExactly) 
   a.out_dir = JoinPath(root_, "tcn_split");
   TrainHooks hooks;
   hooks.on_step = [](int64_t step, double) {
-    if (step == 4) RequestTrainingStop();
+    return step == 4 ? TrainCallbackReturn::kStop : TrainCallbackReturn::kContinue;
   };
   TrainResult stopped = Train(a, in, hooks);
   EXPECT_TRUE(stopped.interrupted);
   EXPECT_EQ(stopped.global_step, 4);
-  EXPECT_FALSE(TrainingStopRequested());  // consumed
   const CheckpointInfo info = ReadCheckpointInfo(JoinPath(a.out_dir, "last.pt"));
   EXPECT_EQ(info.global_step, 4);
   EXPECT_EQ(info.epoch, 0);
@@ -445,8 +446,8 @@ TEST_F(TrainerTest, CorruptedCheckpointsAreRefusedWithAnError) {
       EXPECT_NE(std::string(e.what()).find("a bare LibTorch archive"), std::string::npos) << e.what();
     }
   }
-  std::vector<std::pair<std::string, std::string>> bad_metas = {
-      {"[1, 2]", "is not a JSON object"}, {"{\"format\": 7}", "format ''"}};
+  std::vector<std::pair<std::string, std::string>> bad_metas = {{"[1, 2]", "is not a JSON object"},
+                                                                {"{\"format\": 7}", "format ''"}};
   for (const char* key : {"epoch", "global_step", "step_in_epoch"}) {
     Json m = real_meta;
     m[key] = "three";

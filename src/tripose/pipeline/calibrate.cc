@@ -42,7 +42,8 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   const Capture capture = ReadCapture(options.capture_dir);
   const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   SelfCalibrationOptions co = options.calib;
-  if (options.progress && !co.log) co.log = [](const std::string& line) { std::cerr << "[calibrate] " << line << "\n"; };
+  if (options.progress && !co.log)
+    co.log = [](const std::string& line) { std::cerr << "[calibrate] " << line << "\n"; };
   if (options.progress) {
     int64_t frames = 0;
     for (const auto& s : seqs) frames += s.frames();

@@ -97,8 +97,8 @@ TEST(CalibrateCommand, CommandLine) {
   SyntheticScene scene;
   const std::string cap = WriteSyntheticCapture("cli", so, &scene);
   const std::string out = JoinPath(cap, "cams.json");
-  const std::string cmd = std::string(TRIPOSE_BINARY_DIR) + "/tripose calibrate " + cap + " --out " + out +
-                          " --quiet --threads 1";
+  const std::string cmd =
+      std::string(TRIPOSE_BINARY_DIR) + "/tripose calibrate " + cap + " --out " + out + " --quiet --threads 1";
   if (!PathExists(std::string(TRIPOSE_BINARY_DIR) + "/tripose")) GTEST_SKIP() << "tripose binary not built";
   EXPECT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_LT(MaxPairError(ReadCamerasFile(out).cameras, scene.cameras), 0.05);
@@ -107,10 +107,10 @@ TEST(CalibrateCommand, CommandLine) {
                          " --method magic 2>/dev/null")
                             .c_str()),
             0);
-  EXPECT_NE(std::system((std::string(TRIPOSE_BINARY_DIR) + "/tripose calibrate /nonexistent --out " + out +
-                         " 2>/dev/null")
-                            .c_str()),
-            0);
+  EXPECT_NE(
+      std::system(
+          (std::string(TRIPOSE_BINARY_DIR) + "/tripose calibrate /nonexistent --out " + out + " 2>/dev/null").c_str()),
+      0);
   std::filesystem::remove_all(cap);
 }
 
@@ -181,11 +181,11 @@ TEST(CalibrateRobustness, NanAndInfKeypointsAreMissingObservations) {
     EditKeypoints(cap, c.name, [&](JointArray* a) {
       for (int64_t f = 0; f < a->frames; ++f) {
         const int j = static_cast<int>(f % kNumJoints);
-        if (f % 3 == 0) (*a)(f, j, 0) = nan;                       // NaN x, confidence kept
-        if (f % 4 == 0) (*a)(f, (j + 5) % kNumJoints, 1) = inf;    // +inf y
-        if (f % 5 == 0) (*a)(f, (j + 9) % kNumJoints, 0) = -inf;   // -inf x
-        if (f % 6 == 0) (*a)(f, (j + 3) % kNumJoints, 2) = inf;    // +inf confidence
-        if (f % 7 == 0) (*a)(f, (j + 7) % kNumJoints, 2) = nan;    // NaN confidence
+        if (f % 3 == 0) (*a)(f, j, 0) = nan;                      // NaN x, confidence kept
+        if (f % 4 == 0) (*a)(f, (j + 5) % kNumJoints, 1) = inf;   // +inf y
+        if (f % 5 == 0) (*a)(f, (j + 9) % kNumJoints, 0) = -inf;  // -inf x
+        if (f % 6 == 0) (*a)(f, (j + 3) % kNumJoints, 2) = inf;   // +inf confidence
+        if (f % 7 == 0) (*a)(f, (j + 7) % kNumJoints, 2) = nan;   // NaN confidence
       }
     });
   CalibrateOptions o;

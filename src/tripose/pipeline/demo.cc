@@ -33,7 +33,8 @@ void DemoOptions::Check() const {
   TRIPOSE_CHECK(hidden >= 8, "demo: --hidden must be >= 8");
   TRIPOSE_CHECK(epochs >= 1 && steps_per_epoch >= 1, "demo: --epochs and --steps must be >= 1");
   TRIPOSE_CHECK(take_seconds >= 1, "demo: --take-seconds must be >= 1");
-  TRIPOSE_CHECK(train_minutes > 0 && train_minutes <= 24 * 60, "demo: --train-minutes must be in (0, 1440], got " << train_minutes);
+  TRIPOSE_CHECK(train_minutes > 0 && train_minutes <= 24 * 60,
+                "demo: --train-minutes must be in (0, 1440], got " << train_minutes);
 }
 
 namespace {
@@ -60,9 +61,14 @@ Json RunDemoImpl(const DemoOptions& in) {
   FolderLock lock(o.out_dir, "demo");  // one demo per output folder at a time
   MakeDirs(o.out_dir);
   Json summary;
-  summary["options"] = {{"quick", o.quick},       {"threads", o.threads}, {"seed", o.seed},
-                        {"noise_px", o.noise_px}, {"outliers", o.outliers}, {"hidden", o.hidden},
-                        {"epochs", o.epochs},     {"steps_per_epoch", o.steps_per_epoch},
+  summary["options"] = {{"quick", o.quick},
+                        {"threads", o.threads},
+                        {"seed", o.seed},
+                        {"noise_px", o.noise_px},
+                        {"outliers", o.outliers},
+                        {"hidden", o.hidden},
+                        {"epochs", o.epochs},
+                        {"steps_per_epoch", o.steps_per_epoch},
                         {"train_minutes", o.train_minutes}};
 
   // 1. synth ------------------------------------------------------------------
@@ -115,11 +121,11 @@ Json RunDemoImpl(const DemoOptions& in) {
     frames += s.poses3d_world.frames;
     stats.Add(s.stats);
   }
-  std::cout << "  " << seqs.size() << " takes (" << frames << " frames at 50 fps) x " << rig.size()
-            << " cameras -> " << capture_dir << "\n  " << stats.BriefReport() << "\n  (" << std::fixed
-            << std::setprecision(1) << Since(t) << " s)" << std::endl;
-  summary["synth"] = {{"capture", capture_dir}, {"takes", seqs.size()}, {"frames", frames},
-                      {"cameras", rig.size()},   {"noise_px", o.noise_px}, {"outliers", o.outliers}};
+  std::cout << "  " << seqs.size() << " takes (" << frames << " frames at 50 fps) x " << rig.size() << " cameras -> "
+            << capture_dir << "\n  " << stats.BriefReport() << "\n  (" << std::fixed << std::setprecision(1) << Since(t)
+            << " s)" << std::endl;
+  summary["synth"] = {{"capture", capture_dir}, {"takes", seqs.size()},   {"frames", frames},
+                      {"cameras", rig.size()},  {"noise_px", o.noise_px}, {"outliers", o.outliers}};
 
   // 2. calibrate --------------------------------------------------------------
   Step(2, "calibrate: self-calibration from the 2D keypoints alone");
@@ -140,10 +146,9 @@ Json RunDemoImpl(const DemoOptions& in) {
   std::sort(rot_err.begin(), rot_err.end());
   const double rot_med = 0.5 * (rot_err[(rot_err.size() - 1) / 2] + rot_err[rot_err.size() / 2]);
   std::cout << std::setprecision(3) << "  relative rotation error over " << rot_err.size() << " pairs: median "
-            << rot_med << " deg, max " << rot_err.back() << " deg\n  reprojection: median "
-            << cr.calib.reproj_median_px << " px, p90 " << cr.calib.reproj_p90_px << " px\n  scale: "
-            << cr.rig.scale_source << "\n  -> " << co.out_path << std::setprecision(1) << " (" << Since(t) << " s)"
-            << std::endl;
+            << rot_med << " deg, max " << rot_err.back() << " deg\n  reprojection: median " << cr.calib.reproj_median_px
+            << " px, p90 " << cr.calib.reproj_p90_px << " px\n  scale: " << cr.rig.scale_source << "\n  -> "
+            << co.out_path << std::setprecision(1) << " (" << Since(t) << " s)" << std::endl;
   summary["calibrate"] = {{"cameras", co.out_path},
                           {"rotation_error_median_deg", rot_med},
                           {"rotation_error_max_deg", rot_err.back()},
@@ -211,29 +216,25 @@ Json RunDemoImpl(const DemoOptions& in) {
       const auto train_start = std::chrono::steady_clock::now();
       bool fired = false;
       tr.hooks.on_step = [&](int64_t, double) {
-        if (!fired && std::chrono::steady_clock::now() - train_start >= budget) {
-          fired = true;
-          RequestTrainingStop();
-        }
+        if (fired || std::chrono::steady_clock::now() - train_start < budget) return TrainCallbackReturn::kContinue;
+        fired = true;
+        return TrainCallbackReturn::kStop;
       };
-      try {
-        res = RunTrainImpl(tr);
-      } catch (...) {
-        ClearTrainingStop();
-        throw;
-      }
-      ClearTrainingStop();  // a request after the last step
+      res = RunTrainImpl(tr);
       if (fired && res.interrupted)
         std::cout << "  the training budget (" << std::defaultfloat << std::setprecision(3) << o.train_minutes
                   << " min) was spent: stopped after " << res.global_step << " step(s) (--train-minutes sets it)"
                   << std::endl;
     }
-    std::cout << "  " << res.BriefReport() << "\n  -> " << tr.train.out_dir << " (" << Since(t) << " s)"
-              << std::endl;
-    summary["train"] = {{"model_dir", tr.train.out_dir},   {"mode", "mv"},
-                        {"hidden", o.hidden},              {"epochs", res.epochs_completed},
-                        {"steps", res.global_step},        {"best_val_mpjpe_mm", res.best_val_mpjpe_mm},
-                        {"stopped_by_time_budget", res.interrupted}, {"train_minutes", o.train_minutes},
+    std::cout << "  " << res.BriefReport() << "\n  -> " << tr.train.out_dir << " (" << Since(t) << " s)" << std::endl;
+    summary["train"] = {{"model_dir", tr.train.out_dir},
+                        {"mode", "mv"},
+                        {"hidden", o.hidden},
+                        {"epochs", res.epochs_completed},
+                        {"steps", res.global_step},
+                        {"best_val_mpjpe_mm", res.best_val_mpjpe_mm},
+                        {"stopped_by_time_budget", res.interrupted},
+                        {"train_minutes", o.train_minutes},
                         {"seconds", Since(t)}};
 
     // 5. infer ----------------------------------------------------------------
@@ -273,8 +274,7 @@ Json RunDemoImpl(const DemoOptions& in) {
   const std::string summary_path = JoinPath(o.out_dir, "demo_summary.json");
   WriteJsonFile(summary_path, summary);
   std::cout << "\nDone in " << std::setprecision(0) << Since(t_all) << " s. Outputs in " << o.out_dir
-            << "/: capture/, cameras.json, triangulation/, model/, pred/, eval_*.json, demo_summary.json"
-            << std::endl;
+            << "/: capture/, cameras.json, triangulation/, model/, pred/, eval_*.json, demo_summary.json" << std::endl;
   return summary;
 }
 

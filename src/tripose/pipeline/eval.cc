@@ -95,8 +95,8 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
     } else {
       continue;
     }
-    TRIPOSE_CHECK(pred.frames == ref.frames, s.source << ": has " << pred.frames << " frames, ground truth has "
-                                                      << ref.frames);
+    TRIPOSE_CHECK(pred.frames == ref.frames,
+                  s.source << ": has " << pred.frames << " frames, ground truth has " << ref.frames);
     s.errors = ScorePoses(pred, ref);
     s.frames_total = pred.frames;
     s.coverage = Coverage(pred);
@@ -176,12 +176,12 @@ Json EvalResult::ToJson() const {
 std::string EvalResult::Table() const {
   std::ostringstream os;
   os << std::fixed << std::setprecision(1);
-  os << std::left << std::setw(24) << "sequence" << std::right << std::setw(10) << "MPJPE" << std::setw(10)
-     << "N-MPJPE" << std::setw(10) << "P-MPJPE" << std::setw(9) << "frames" << std::setw(10) << "coverage" << "\n";
+  os << std::left << std::setw(24) << "sequence" << std::right << std::setw(10) << "MPJPE" << std::setw(10) << "N-MPJPE"
+     << std::setw(10) << "P-MPJPE" << std::setw(9) << "frames" << std::setw(10) << "coverage"
+     << "\n";
   auto row = [&](const std::string& n, const PoseErrorSummary& e, double cov) {
-    os << std::left << std::setw(24) << n << std::right << std::setw(10) << e.mpjpe_mm << std::setw(10)
-       << e.n_mpjpe_mm << std::setw(10) << e.p_mpjpe_mm << std::setw(9) << e.frames << std::setw(9)
-       << cov * 100 << "%\n";
+    os << std::left << std::setw(24) << n << std::right << std::setw(10) << e.mpjpe_mm << std::setw(10) << e.n_mpjpe_mm
+       << std::setw(10) << e.p_mpjpe_mm << std::setw(9) << e.frames << std::setw(9) << cov * 100 << "%\n";
   };
   for (const auto& s : sequences) row(s.name, s.errors, s.coverage);
   row("overall", overall, coverage);

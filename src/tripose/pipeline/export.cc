@@ -23,7 +23,6 @@ std::string Lower(std::string s) {
   return s;
 }
 
-
 }  // namespace
 
 std::string ExportFormatOf(const std::string& path, const std::string& forced) {

@@ -105,7 +105,6 @@ TEST(ExportCommand, ClearErrors) {
   EXPECT_THROW(RunExportImpl(o), Error);  // /tmp/none.npy does not exist
 }
 
-
 // ----------------------------------------------------------------- TOML, read back with toml11 directly
 
 // The Pose2Sim calibration TOML read as Pose2Sim reads it: every table but
@@ -127,8 +126,8 @@ std::map<std::string, Camera> CamerasFromPose2SimToml(const toml::value& v) {
     for (size_t k = 0; k < d.size() && k < 5; ++k) c.dist[k] = d[k];
     const auto r = toml::find<std::vector<double>>(table, "rotation");
     const Eigen::Vector3d rv(r.at(0), r.at(1), r.at(2));
-    c.cam_from_world_R = rv.norm() > 0 ? Eigen::AngleAxisd(rv.norm(), rv.normalized()).toRotationMatrix()
-                                       : Eigen::Matrix3d::Identity();
+    c.cam_from_world_R =
+        rv.norm() > 0 ? Eigen::AngleAxisd(rv.norm(), rv.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
     const auto t = toml::find<std::vector<double>>(table, "translation");
     c.cam_from_world_t = Eigen::Vector3d(t.at(0), t.at(1), t.at(2));
     EXPECT_FALSE(toml::find<bool>(table, "fisheye"));
@@ -172,7 +171,8 @@ TEST(ExportCommand, TomlHoldsTheRig) {
 }
 
 TEST(ExportCommand, TomlHasThePose2SimDemoLayout) {
-  const std::string path = std::string(TRIPOSE_SHARED_DIR) + "/data/pose2sim/S00_Demo_Session/S00_Calibration/Calib_qualisys.toml";
+  const std::string path =
+      std::string(TRIPOSE_SHARED_DIR) + "/data/pose2sim/S00_Demo_Session/S00_Calibration/Calib_qualisys.toml";
   if (!PathExists(path)) GTEST_SKIP() << "shared data absent: " << path;
   // Their cameras through our CAMERAS.json and `export`: the same tables, the
   // same keys per table, the same numbers.

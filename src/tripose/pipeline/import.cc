@@ -30,7 +30,6 @@ namespace fs = std::filesystem;
 
 constexpr int64_t kMaxFrames = 10000000;
 
-
 std::string ParentDir(const std::string& path) {
   fs::path p(path);
   while (!p.empty() && p.filename().empty()) p = p.parent_path();
@@ -84,8 +83,9 @@ std::string Fixed(double x, int digits) {
 void ImportOptions::Check() const {
   TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco",
                 "import: the detector must be openpose, alphapose or coco, got '" << detector << "'");
-  TRIPOSE_CHECK(!inputs.empty(), "import: give one input per camera (a folder of JSON for openpose, a results file "
-                                 "for alphapose/coco)");
+  TRIPOSE_CHECK(!inputs.empty(),
+                "import: give one input per camera (a folder of JSON for openpose, a results file "
+                "for alphapose/coco)");
   TRIPOSE_CHECK(!out.empty(), "import: --out CAPTURE is required");
   TRIPOSE_CHECK(std::isfinite(calib_metres_per_unit) && calib_metres_per_unit > 0,
                 "import: --calib-metres-per-unit must be positive, got " << calib_metres_per_unit);
@@ -101,11 +101,13 @@ void ImportOptions::Check() const {
                 "import: --fov must be in (0, 180) degrees, got " << fov_deg);
   TRIPOSE_CHECK(!(focal_px > 0 && fov_deg > 0), "import: give --focal or --fov, not both");
   if (calib.empty()) {
-    TRIPOSE_CHECK(image_width > 0, "import: without --calib, --image-size WxH is required (detector JSON has no "
-                                   "image size)");
+    TRIPOSE_CHECK(image_width > 0,
+                  "import: without --calib, --image-size WxH is required (detector JSON has no "
+                  "image size)");
   } else {
-    TRIPOSE_CHECK(focal_px == 0 && fov_deg == 0, "import: --focal/--fov cannot be combined with --calib (the "
-                                                 "calibration gives K)");
+    TRIPOSE_CHECK(focal_px == 0 && fov_deg == 0,
+                  "import: --focal/--fov cannot be combined with --calib (the "
+                  "calibration gives K)");
   }
   if (detector == "openpose")
     TRIPOSE_CHECK(format == "auto" || format == "body25" || format == "body25b",
@@ -139,8 +141,9 @@ double FindPose2SimFrameRate(const std::string& dir, int levels, std::string* so
           const toml::value& project = data.at("project");
           if (project.is_table() && project.contains("frame_rate")) {
             const toml::value& fr = project.at("frame_rate");
-            const double v = fr.is_integer() ? static_cast<double>(fr.as_integer())
-                                             : fr.is_floating() ? fr.as_floating() : 0.0;
+            const double v = fr.is_integer()    ? static_cast<double>(fr.as_integer())
+                             : fr.is_floating() ? fr.as_floating()
+                                                : 0.0;
             if (v > 0 && std::isfinite(v)) {
               if (source) *source = config.string();
               return v;
@@ -218,8 +221,8 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   TomlCalibration calib;
   if (!o.calib.empty()) {
     calib = ReadCalibrationToml(o.calib, o.calib_metres_per_unit);
-    TRIPOSE_CHECK(calib.cameras.size() == n, o.calib << ": has " << calib.cameras.size() << " cameras but "
-                                                     << n << " inputs were given (matched in order)");
+    TRIPOSE_CHECK(calib.cameras.size() == n, o.calib << ": has " << calib.cameras.size() << " cameras but " << n
+                                                     << " inputs were given (matched in order)");
     cameras = calib.cameras;
     summary.intrinsics_source = o.calib;
     if (o.image_width > 0)

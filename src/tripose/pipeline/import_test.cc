@@ -155,10 +155,10 @@ TEST(Import, Pose2SimBalancingTrialToCapture) {
   for (Camera& c : wrong) c.cam_from_world_R.transposeInPlace();
   const std::vector<double> err_wrong = reprojection(wrong, nullptr);
   const double med_wrong = err_wrong[err_wrong.size() / 2];
-  std::printf("reprojection with the TOML cameras: %zu residuals, median %.2f px, p90 %.2f px (per camera %.1f %.1f "
-              "%.1f %.1f); with R transposed: median %.1f px\n",
-              err.size(), med, p90, median(per_cam[0]), median(per_cam[1]), median(per_cam[2]), median(per_cam[3]),
-              med_wrong);
+  std::printf(
+      "reprojection with the TOML cameras: %zu residuals, median %.2f px, p90 %.2f px (per camera %.1f %.1f "
+      "%.1f %.1f); with R transposed: median %.1f px\n",
+      err.size(), med, p90, median(per_cam[0]), median(per_cam[1]), median(per_cam[2]), median(per_cam[3]), med_wrong);
   // Pose2Sim's own triangulation (pose-3d/*_0-100.trc) reprojects onto these
   // 2D keypoints with per-camera medians of about 12, 7, 20 and 8 px: the demo
   // calibration is not tighter than that, and an unweighted 4-view DLT spreads
@@ -201,10 +201,10 @@ TEST(Import, NoCalibrationFovIntrinsicsAndFolderNames) {
   EXPECT_EQ(cap.sequences[0].frames, 11);
   const JointArray a = cap.LoadKeypoints(0, 0), b = cap.LoadKeypoints(0, 1);
   EXPECT_GT(a(0, kRKnee, 2), 0.f);
-  EXPECT_EQ(a(2, kRKnee, 2), 0.f);   // the empty frame
-  EXPECT_EQ(a(5, kRKnee, 2), 0.f);   // padding
-  EXPECT_EQ(b(7, kRKnee, 2), 0.f);   // before its first file
-  EXPECT_GT(b(8, kRKnee, 2), 0.f);   // cam01.8.json
+  EXPECT_EQ(a(2, kRKnee, 2), 0.f);  // the empty frame
+  EXPECT_EQ(a(5, kRKnee, 2), 0.f);  // padding
+  EXPECT_EQ(b(7, kRKnee, 2), 0.f);  // before its first file
+  EXPECT_GT(b(8, kRKnee, 2), 0.f);  // cam01.8.json
   EXPECT_GT(b(9, kRKnee, 2), 0.f);
   EXPECT_EQ(b(10, kRKnee, 2), 0.f);  // Pose2Sim's {} person
   EXPECT_EQ(s.cameras[0].format, "body25");

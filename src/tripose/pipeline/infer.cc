@@ -31,10 +31,10 @@ void InferOptions::Check() const {
   TRIPOSE_CHECK(!model_dir.empty(), "infer: --model MODEL_DIR is required");
   TRIPOSE_CHECK(!capture.empty() || !input.empty(), "infer: --capture CAPTURE or --input INPUT is required");
   TRIPOSE_CHECK(capture.empty() || input.empty(), "infer: give --capture or --input, not both");
-  TRIPOSE_CHECK(input_format == "auto" || input_format == "capture" || input_format == "openpose" ||
-                    input_format == "alphapose" || input_format == "coco",
-                "infer: --input-format must be auto, capture, openpose, alphapose or coco, got '" << input_format
-                                                                                                << "'");
+  TRIPOSE_CHECK(
+      input_format == "auto" || input_format == "capture" || input_format == "openpose" ||
+          input_format == "alphapose" || input_format == "coco",
+      "infer: --input-format must be auto, capture, openpose, alphapose or coco, got '" << input_format << "'");
   TRIPOSE_CHECK(input_format == "auto" || !input.empty(), "infer: --input-format needs --input");
   TRIPOSE_CHECK(image_width >= 0 && image_height >= 0 && (image_width > 0) == (image_height > 0),
                 "infer: --image-size must be WxH with both positive");
@@ -93,10 +93,10 @@ void ImportDetectorInput(const std::string& format, const std::string& write_dir
     o->camera = MakeSafeName(cam->name, "cam1");
     im.camera_names = {o->camera};
   } else {
-    TRIPOSE_CHECK(o->image_width > 0,
-                  "infer: --input " << o->input << " is " << format
-                                    << " output, which has no image size: give --image-size WxH (the 2D is "
-                                       "normalised by the image width) or --calib TOML");
+    TRIPOSE_CHECK(o->image_width > 0, "infer: --input "
+                                          << o->input << " is " << format
+                                          << " output, which has no image size: give --image-size WxH (the 2D is "
+                                             "normalised by the image width) or --calib TOML");
     im.image_width = o->image_width;
     im.image_height = o->image_height;
     im.fov_deg = kImportDefaultFovDeg;  // the focal length does not enter the lifter's input
@@ -119,8 +119,8 @@ Json InferResult::ToJson() const {
   j["frames_per_s"] = frames_per_s;
   j["sequences"] = Json::array();
   for (const auto& s : sequences)
-    j["sequences"].push_back({{"name", s.name}, {"frames", s.frames}, {"frames_without_2d", s.frames_without_2d},
-                              {"path", s.path}});
+    j["sequences"].push_back(
+        {{"name", s.name}, {"frames", s.frames}, {"frames_without_2d", s.frames_without_2d}, {"path", s.path}});
   return j;
 }
 
@@ -148,8 +148,9 @@ InferResult RunInferImpl(const InferOptions& options) {
       o.capture = o.input;
       capture_reported = o.capture;
     } else {
-      TRIPOSE_CHECK(o.seqs.empty(), "infer: --seqs is for a capture; detector input is one sequence (--sequence "
-                                    "names it)");
+      TRIPOSE_CHECK(o.seqs.empty(),
+                    "infer: --seqs is for a capture; detector input is one sequence (--sequence "
+                    "names it)");
       ImportDetectorInput(input_format, out_dir, &o);
       capture_reported = JoinPath(o.out_dir, "capture");
     }
@@ -181,15 +182,15 @@ InferResult RunInferImpl(const InferOptions& options) {
   if (o.seqs.empty()) {
     for (size_t s = 0; s < cap.sequences.size(); ++s)
       if (cap.sequences[s].keypoint_files.count(o.camera)) seqs.push_back(static_cast<int>(s));
-    TRIPOSE_CHECK(!seqs.empty(), JoinPath(o.capture, "capture.json") << ": no sequence has keypoints of camera '"
-                                                                     << o.camera << "'");
+    TRIPOSE_CHECK(!seqs.empty(), JoinPath(o.capture, "capture.json")
+                                     << ": no sequence has keypoints of camera '" << o.camera << "'");
   } else {
     for (const auto& name : o.seqs) {
       const int s = cap.SequenceIndex(name);
       TRIPOSE_CHECK(s >= 0, JoinPath(o.capture, "capture.json") << ": no sequence '" << name << "'");
       TRIPOSE_CHECK(cap.sequences[s].keypoint_files.count(o.camera),
-                    JoinPath(o.capture, "capture.json") << ": sequence '" << name << "' has no keypoints of camera '"
-                                                        << o.camera << "'");
+                    JoinPath(o.capture, "capture.json")
+                        << ": sequence '" << name << "' has no keypoints of camera '" << o.camera << "'");
       seqs.push_back(s);
     }
   }

@@ -32,8 +32,8 @@ void OnLauncherSignal(int) { g_signals_to_forward.fetch_add(1); }
 struct Worker {
   int rank = 0;
   pid_t pid = -1;
-  int fd = -1;                  // read end of its stderr pipe (ranks > 0), -1 when closed
-  std::string partial;          // an unfinished stderr line
+  int fd = -1;                   // read end of its stderr pipe (ranks > 0), -1 when closed
+  std::string partial;           // an unfinished stderr line
   std::deque<std::string> last;  // its last stderr lines
   bool running = true;
   int status = 0;
@@ -115,8 +115,8 @@ LaunchResult LaunchWorkers(const std::vector<std::string>& argv, const LaunchOpt
   result.master_port = o.master_port > 0 ? o.master_port : FreeTcpPort(o.master_addr);
 
   // The environment of the workers: ours without the variables we set.
-  static const std::set<std::string> ours = {"RANK", "WORLD_SIZE", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT",
-                                             "TRIPOSE_LAUNCHED"};
+  static const std::set<std::string> ours = {"RANK",        "WORLD_SIZE",  "LOCAL_RANK",
+                                             "MASTER_ADDR", "MASTER_PORT", "TRIPOSE_LAUNCHED"};
   std::vector<std::string> base;
   for (char** e = environ; e && *e; ++e) {
     const std::string kv = *e;
@@ -239,8 +239,7 @@ LaunchResult LaunchWorkers(const std::vector<std::string>& argv, const LaunchOpt
                          (reason.empty() ? "" : ": " + reason);
         for (const auto& other : workers)
           if (other.running) Signal(other, SIGTERM);
-        deadline =
-            std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(o.grace_s * 1000));
+        deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(o.grace_s * 1000));
       }
     }
     if (std::chrono::steady_clock::now() > deadline) {

@@ -31,12 +31,12 @@ struct LaunchOptions {
 };
 
 struct LaunchResult {
-  int exit_code = 0;           // 0: every worker exited 0; 130: every worker stopped by a forwarded signal
-                               // (exit 130); else 1
-  int failed_rank = -1;        // the first worker that failed, -1 if none
-  std::string failure;         // "<name>: rank r failed (exit status s): <its last stderr line>"
-  std::vector<int> statuses;   // per rank: the exit status, or 128 + signal when killed
-  int master_port = 0;         // the port used
+  int exit_code = 0;          // 0: every worker exited 0; 130: every worker stopped by a forwarded signal
+                              // (exit 130); else 1
+  int failed_rank = -1;       // the first worker that failed, -1 if none
+  std::string failure;        // "<name>: rank r failed (exit status s): <its last stderr line>"
+  std::vector<int> statuses;  // per rank: the exit status, or 128 + signal when killed
+  int master_port = 0;        // the port used
 };
 
 // Runs argv (argv[0]: the executable path) nproc times and waits for all.

@@ -53,10 +53,11 @@ TEST(Launch, AFailingWorkerFailsTheRunWithItsMessageAndStopsTheOthers) {
   o.grace_s = 2;
   o.name = "train --nproc 3";
   const auto t0 = std::chrono::steady_clock::now();
-  const LaunchResult r = LaunchWorkers(
-      {"/bin/sh", "-c", "if [ \"$RANK\" = 2 ]; then echo 'tripose train: error: rank two broke' >&2; exit 3; fi; "
-                        "exec sleep 30"},
-      o);
+  const LaunchResult r =
+      LaunchWorkers({"/bin/sh", "-c",
+                     "if [ \"$RANK\" = 2 ]; then echo 'tripose train: error: rank two broke' >&2; exit 3; fi; "
+                     "exec sleep 30"},
+                    o);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.failed_rank, 2);
@@ -76,11 +77,12 @@ TEST(Launch, SurvivorsIgnoringSigtermAreKilledAfterTheGrace) {
   // the SIGTERM never reaches a shell that has not ignored it yet.
   const std::string marker = "/tmp/tripose_launch_test_trap_" + std::to_string(::getpid());
   std::remove(marker.c_str());
-  const LaunchResult r = LaunchWorkers(
-      {"/bin/sh", "-c",
-       "if [ \"$RANK\" = 1 ]; then while [ ! -e " + marker + " ]; do sleep 0.01; done; exit 1; fi; "
-       "trap '' TERM; touch " + marker + "; sleep 20 & wait; sleep 20"},
-      o);
+  const LaunchResult r = LaunchWorkers({"/bin/sh", "-c",
+                                        "if [ \"$RANK\" = 1 ]; then while [ ! -e " + marker +
+                                            " ]; do sleep 0.01; done; exit 1; fi; "
+                                            "trap '' TERM; touch " +
+                                            marker + "; sleep 20 & wait; sleep 20"},
+                                       o);
   std::remove(marker.c_str());
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.failed_rank, 1);

@@ -36,9 +36,22 @@ cv::Scalar Bgr(const std::array<uint8_t, 3>& c) { return cv::Scalar(c[0], c[1], 
 
 cv::Scalar BoneColour(int child) {
   switch (child) {
-    case kLHip: case kLKnee: case kLFoot: case kLShoulder: case kLElbow: case kLWrist: return Bgr(kRenderLeftBgr);
-    case kRHip: case kRKnee: case kRFoot: case kRShoulder: case kRElbow: case kRWrist: return Bgr(kRenderRightBgr);
-    default: return Bgr(kRenderCenterBgr);
+    case kLHip:
+    case kLKnee:
+    case kLFoot:
+    case kLShoulder:
+    case kLElbow:
+    case kLWrist:
+      return Bgr(kRenderLeftBgr);
+    case kRHip:
+    case kRKnee:
+    case kRFoot:
+    case kRShoulder:
+    case kRElbow:
+    case kRWrist:
+      return Bgr(kRenderRightBgr);
+    default:
+      return Bgr(kRenderCenterBgr);
   }
 }
 
@@ -112,7 +125,8 @@ class View3d {
     for (double y = y0; y <= y1 + 1e-9; y += step) Line(img, {x0, y, floor_z_}, {x1, y, floor_z_}, c, 1);
   }
 
-  void Line(cv::Mat& img, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const cv::Scalar& c, int thickness) const {
+  void Line(cv::Mat& img, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const cv::Scalar& c,
+            int thickness) const {
     cv::Point2f pa, pb;
     if (!Project(a, &pa, nullptr) || !Project(b, &pb, nullptr)) return;
     cv::line(img, pa, pb, c, thickness, cv::LINE_AA);
@@ -167,8 +181,8 @@ class View3d {
 
 struct Panel3d {
   std::string label;
-  JointArray pose;                  // display frame (Z up)
-  std::vector<CameraGlyph> cameras; // display frame
+  JointArray pose;                   // display frame (Z up)
+  std::vector<CameraGlyph> cameras;  // display frame
   std::unique_ptr<View3d> view;
 };
 
@@ -208,11 +222,11 @@ void Title(cv::Mat& img, const std::string& text, int line) {
 
 struct Panel2d {
   std::string label;
-  JointArray kp2d;             // (F,17,3) x px, y px, confidence
+  JointArray kp2d;  // (F,17,3) x px, y px, confidence
   int image_width = 0, image_height = 0;
   std::unique_ptr<cv::VideoCapture> video;
-  int64_t video_frames = -1;   // -1: unknown
-  int64_t video_pos = 0;       // index of the next frame the capture returns
+  int64_t video_frames = -1;  // -1: unknown
+  int64_t video_pos = 0;      // index of the next frame the capture returns
 };
 
 void Draw2d(cv::Mat& panel, const Panel2d& p, int64_t f, double min_conf, const cv::Mat* background) {
@@ -255,10 +269,12 @@ void RenderOptions::Check() const {
   TRIPOSE_CHECK(capture.empty() || kp2d.empty(), "render: give --capture or --kp2d, not both");
   TRIPOSE_CHECK(video.empty() || !capture.empty() || !kp2d.empty(),
                 "render: --video draws 2D keypoints over its frames; give --capture (or --kp2d) too");
-  TRIPOSE_CHECK(cameras.empty() || !pose3d.empty(), "render: --cameras is drawn with --pose3d (same frame); give --pose3d");
+  TRIPOSE_CHECK(cameras.empty() || !pose3d.empty(),
+                "render: --cameras is drawn with --pose3d (same frame); give --pose3d");
   ParseUpAxis(up, "render: --up");
   if (!gt_up.empty()) ParseUpAxis(gt_up, "render: --gt-up");
-  TRIPOSE_CHECK(panel_height >= 64 && panel_height <= 4096, "render: --height must be in [64, 4096], got " << panel_height);
+  TRIPOSE_CHECK(panel_height >= 64 && panel_height <= 4096,
+                "render: --height must be in [64, 4096], got " << panel_height);
   TRIPOSE_CHECK(stride >= 1, "render: --stride must be >= 1, got " << stride);
   TRIPOSE_CHECK(max_frames >= 0, "render: --max-frames must be >= 0");
   TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "render: --fps must be >= 0");
@@ -266,7 +282,8 @@ void RenderOptions::Check() const {
   TRIPOSE_CHECK(elevation_deg > -89 && elevation_deg < 89, "render: --elevation must be in (-89, 89) degrees");
   if (!out.empty()) {
     const std::string ext = Extension(out);
-    TRIPOSE_CHECK(ext != ".gif", out << ": GIF output is not available (OpenCV 4.6 has no GIF writer); use .mp4 or .avi");
+    TRIPOSE_CHECK(ext != ".gif",
+                  out << ": GIF output is not available (OpenCV 4.6 has no GIF writer); use .mp4 or .avi");
     TRIPOSE_CHECK(ext == ".mp4" || ext == ".avi", out << ": the video must be .mp4 or .avi, got '" << ext << "'");
   }
   for (int64_t f : still_frames) TRIPOSE_CHECK(f >= 0, "render: --still-frames must be >= 0, got " << f);

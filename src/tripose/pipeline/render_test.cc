@@ -127,7 +127,8 @@ TEST(Render, VideoAndStillsOfPredictionGroundTruthAndRig) {
   EXPECT_GT(StdDev(f5), 3.0);
 
   ASSERT_EQ(r.still_paths.size(), 3u);
-  const cv::Mat still = cv::imread(r.still_paths[0], cv::IMREAD_COLOR);  // frame 0 (frame 10 of the prediction is missing)
+  const cv::Mat still =
+      cv::imread(r.still_paths[0], cv::IMREAD_COLOR);  // frame 0 (frame 10 of the prediction is missing)
   ASSERT_FALSE(still.empty());
   EXPECT_GT(StdDev(still), 3.0);
   const cv::Mat left_panel = still(cv::Rect(0, 0, 480, 360)), right_panel = still(cv::Rect(480, 0, 480, 360));

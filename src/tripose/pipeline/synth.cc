@@ -27,7 +27,8 @@ void SynthOptions::Check() const {
   TRIPOSE_CHECK(!out.empty(), "synth: --out CAPTURE is required");
   TRIPOSE_CHECK(builtin_seconds > 0 && builtin_seconds <= 3600,
                 "synth: --builtin-seconds must be in (0, 3600], got " << builtin_seconds);
-  TRIPOSE_CHECK(builtin_fps > 0 && builtin_fps <= 1000, "synth: --builtin-fps must be in (0, 1000], got " << builtin_fps);
+  TRIPOSE_CHECK(builtin_fps > 0 && builtin_fps <= 1000,
+                "synth: --builtin-fps must be in (0, 1000], got " << builtin_fps);
   const auto& actions = ProceduralActions();
   auto check_action = [&](const std::string& a) {
     std::string known;
@@ -50,8 +51,8 @@ std::string SynthSummary::BriefReport() const {
   int64_t frames = 0;
   for (const SynthSequence& s : sequences) frames += s.poses3d_world.frames;
   os << "synth: " << sequences.size() << " sequence" << (sequences.size() == 1 ? "" : "s") << ", " << frames
-     << " frames at " << (sequences.empty() ? 0.0 : sequences.front().fps) << " fps, " << rig.size()
-     << " cameras -> " << out << "\n";
+     << " frames at " << (sequences.empty() ? 0.0 : sequences.front().fps) << " fps, " << rig.size() << " cameras -> "
+     << out << "\n";
   for (const SynthSequence& s : sequences)
     os << "  " << std::left << std::setw(20) << s.name << std::right << " " << std::setw(6) << s.poses3d_world.frames
        << " frames  " << s.source << "\n";
@@ -78,8 +79,10 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
     clips.push_back(MakeProceduralMotion(p));
   };
   for (const std::string& m : o.motions) {
-    if (IsBuiltin(m)) add_builtin(m.substr(kBuiltinPrefix.size()));
-    else clips.push_back(LoadMotion(m, o.load));
+    if (IsBuiltin(m))
+      add_builtin(m.substr(kBuiltinPrefix.size()));
+    else
+      clips.push_back(LoadMotion(m, o.load));
   }
   for (const std::string& a : o.builtin) add_builtin(a);
   // Unique, file-name-safe sequence names: a repeated stem gets "_2", "_3".

@@ -58,7 +58,8 @@ TEST(SynthCommand, BuiltinMotionsOnTheH36mRig) {
   const JointArray& j = gt.poses3d_world.at("builtin_jog");
   auto thigh = [](const JointArray& a) {
     return Eigen::Vector3d(a(0, kLHip, 0) - a(0, kLKnee, 0), a(0, kLHip, 1) - a(0, kLKnee, 1),
-                           a(0, kLHip, 2) - a(0, kLKnee, 2)).norm();
+                           a(0, kLHip, 2) - a(0, kLKnee, 2))
+        .norm();
   };
   EXPECT_NE(thigh(w), thigh(j));
 }

@@ -63,12 +63,13 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
     lock = std::make_unique<FolderLock>(o.train.out_dir, "train");
     MakeDirs(o.train.out_dir);
     const int64_t stale = RemoveStaleTempFiles(o.train.out_dir);
-    if (stale > 0) std::cerr << "train: removed " << stale << " temp file(s) of an interrupted run in " << o.train.out_dir << "\n";
+    if (stale > 0)
+      std::cerr << "train: removed " << stale << " temp file(s) of an interrupted run in " << o.train.out_dir << "\n";
     if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(o.train.out_dir, "train_config.toml"), o.config_toml);
   }
   if (o.handle_signals) {
-    ClearTrainingStop();
-    InstallTrainingStopSignalHandlers();
+    ClearStopSignal();
+    InstallStopSignalHandlers();
   }
   const TrainMode mode = ParseTrainMode(o.train.mode);
   const bool needs_triang = ModeUsesTriangulation(mode);
@@ -84,8 +85,8 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
                                                       "with one process");
     // One GPU per process on a machine: cuda -> cuda:LOCAL_RANK.
     if (train_options.device == "cuda") train_options.device = "cuda:" + std::to_string(o.dist.local_rank);
-    const torch::Device device = train_options.device == "cpu" ? torch::Device(torch::kCPU)
-                                                               : torch::Device(train_options.device);
+    const torch::Device device =
+        train_options.device == "cpu" ? torch::Device(torch::kCPU) : torch::Device(train_options.device);
     comm = Communicator::Create(o.dist, o.comm, device);
   }
   const bool main_rank = o.dist.rank == 0;
@@ -169,8 +170,9 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
       v.filter = SampleFilter::kValidGroundTruth;
       val_reference = "ground_truth";
     } else {
-      TRIPOSE_CHECK(!triang.empty(), "train: the capture has no ground truth, so validation scores against a "
-                                     "triangulation: give --triangulation TRIANG_DIR");
+      TRIPOSE_CHECK(!triang.empty(),
+                    "train: the capture has no ground truth, so validation scores against a "
+                    "triangulation: give --triangulation TRIANG_DIR");
       v.triangulation_dir = triang;
       v.filter = SampleFilter::kValidTarget;
       v.min_valid_joints = kNumJoints;
@@ -208,7 +210,16 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   if (comm)
     log << "train: data parallel over " << comm->size() << " processes (" << comm->backend() << ", global batch "
         << o.train.batch << ", about " << o.train.batch / comm->size() << " per process)\n";
-  TrainResult r = Train(train_options, in, o.hooks);
+  // The caller's callback, and SIGINT/SIGTERM when this run handles them:
+  // either stops the run after the current step.
+  TrainHooks hooks = o.hooks;
+  hooks.on_step = [user = o.hooks.on_step, signals = o.handle_signals](int64_t step, double loss) {
+    TrainCallbackReturn ret = user ? user(step, loss) : TrainCallbackReturn::kContinue;
+    if (signals && StopSignalReceived()) ret = TrainCallbackReturn::kStop;
+    return ret;
+  };
+  TrainResult r = Train(train_options, in, hooks);
+  if (o.handle_signals) ClearStopSignal();
   log << "train: " << r.BriefReport() << "\n";
   return r;
 }

@@ -49,11 +49,22 @@ class TrainParallelTest : public ::testing::Test {
   // pairs) replacing or adding flags (an empty value drops the flag); returns
   // the exit status, stderr in *err.
   int Train(const std::string& out, const std::vector<std::string>& extra, std::string* err) const {
-    std::vector<std::pair<std::string, std::string>> flags = {
-        {"--capture", paths_.capture}, {"--triangulation", paths_.triangulation}, {"--train-seqs", "s0,s1"},
-        {"--val-seqs", "s2"}, {"--mode", "mv"}, {"--model", "gru"}, {"--window", "9"}, {"--hidden", "32"},
-        {"--blocks", "1"}, {"--epochs", "2"}, {"--batch", "32"}, {"--seed", "4"}, {"--threads", "1"},
-        {"--log-every", "1"}, {"--progress", "silent"}, {"--out", JoinPath(root_, out)}};
+    std::vector<std::pair<std::string, std::string>> flags = {{"--capture", paths_.capture},
+                                                              {"--triangulation", paths_.triangulation},
+                                                              {"--train-seqs", "s0,s1"},
+                                                              {"--val-seqs", "s2"},
+                                                              {"--mode", "mv"},
+                                                              {"--model", "gru"},
+                                                              {"--window", "9"},
+                                                              {"--hidden", "32"},
+                                                              {"--blocks", "1"},
+                                                              {"--epochs", "2"},
+                                                              {"--batch", "32"},
+                                                              {"--seed", "4"},
+                                                              {"--threads", "1"},
+                                                              {"--log-every", "1"},
+                                                              {"--progress", "silent"},
+                                                              {"--out", JoinPath(root_, out)}};
     for (size_t i = 0; i + 1 < extra.size(); i += 2) {
       auto it = std::find_if(flags.begin(), flags.end(), [&](const auto& f) { return f.first == extra[i]; });
       if (it != flags.end())
@@ -171,8 +182,8 @@ TEST_F(TrainParallelTest, UnevenShardsAndThreeProcessesMatchOneProcess) {
       EXPECT_NEAR(s1[k]["loss"].get<double>(), sn[k]["loss"].get<double>(), 1e-5) << n << " processes, step " << k;
     const double d = MaxAbsDiff(Params("uneven_np1"), Params(dir));
     EXPECT_LE(d, 1e-5) << n << " processes";
-    std::cout << "[measured] " << n << " processes, batch 25, " << s1.size() << " steps: max parameter difference "
-              << d << "\n";
+    std::cout << "[measured] " << n << " processes, batch 25, " << s1.size() << " steps: max parameter difference " << d
+              << "\n";
   }
 }
 
@@ -181,8 +192,7 @@ TEST_F(TrainParallelTest, AWorkerErrorFailsTheRunWithItsMessage) {
   std::string err;
   const int rc = Train("tcn_bad", {"--nproc", "2", "--model", "tcn", "--batch", "3"}, &err);
   EXPECT_EQ(rc, 1) << err;
-  EXPECT_NE(err.find("batch norm needs >= 2 samples per process: batch 3 over 2 processes"), std::string::npos)
-      << err;
+  EXPECT_NE(err.find("batch norm needs >= 2 samples per process: batch 3 over 2 processes"), std::string::npos) << err;
   EXPECT_NE(err.find("train --nproc 2: rank "), std::string::npos) << err;
   EXPECT_FALSE(PathExists(JoinPath(JoinPath(root_, "tcn_bad"), "last.pt")));
 }

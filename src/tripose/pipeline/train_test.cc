@@ -198,8 +198,8 @@ TEST_F(TrainCommandTest, InferTakesDetectorOutputDirectly) {
 
   // AlphaPose and COCO results files, told apart automatically; --sequence
   // and --camera name the outputs.
-  for (const auto& [file, format] : {std::pair<std::string, std::string>{"alphapose_coco17.json", "alphapose"},
-                                     {"coco_results.json", "coco"}}) {
+  for (const auto& [file, format] :
+       {std::pair<std::string, std::string>{"alphapose_coco17.json", "alphapose"}, {"coco_results.json", "coco"}}) {
     InferOptions ia = io;
     ia.input = JoinPath(fixtures, file);
     ia.sequence = "take";
@@ -260,12 +260,12 @@ TEST_F(TrainCommandTest, InferTakesDetectorOutputDirectly) {
   expect_error(bad, "name one with --camera");
 
   // The command-line form.
-  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640x480",
-                                    "--out", JoinPath(root_, "pred_cli"), "--quiet"}),
+  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640x480", "--out",
+                                    JoinPath(root_, "pred_cli"), "--quiet"}),
             0);
   EXPECT_TRUE(PathExists(JoinPath(root_, "pred_cli/capture/capture.json")));
-  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640",
-                                    "--out", JoinPath(root_, "pred_cli2"), "--quiet"}),
+  EXPECT_EQ(RunRegistered("infer", {"--model", o.train.out_dir, "--input", openpose, "--image-size", "640", "--out",
+                                    JoinPath(root_, "pred_cli2"), "--quiet"}),
             1);
 }
 
@@ -331,20 +331,58 @@ TEST_F(TrainCommandTest, OptionChecks) {
 
 TEST_F(TrainCommandTest, CommandLineContract) {
   const std::string out = JoinPath(root_, "model_cli");
-  const int rc = RunRegistered(
-      "train", {"--capture", paths_.capture, "--triangulation", paths_.triangulation, "--train-seqs", "s0,s1",
-                "--val-seqs", "s2", "--mode", "mv", "--model", "gru", "--window", "9", "--hidden", "32", "--epochs",
-                "1", "--seed", "1", "--threads", "1", "--out", out, "--batch", "64", "--lr", "1e-3", "--device", "cpu",
-                "--progress", "lines"});
+  const int rc = RunRegistered("train", {"--capture",
+                                         paths_.capture,
+                                         "--triangulation",
+                                         paths_.triangulation,
+                                         "--train-seqs",
+                                         "s0,s1",
+                                         "--val-seqs",
+                                         "s2",
+                                         "--mode",
+                                         "mv",
+                                         "--model",
+                                         "gru",
+                                         "--window",
+                                         "9",
+                                         "--hidden",
+                                         "32",
+                                         "--epochs",
+                                         "1",
+                                         "--seed",
+                                         "1",
+                                         "--threads",
+                                         "1",
+                                         "--out",
+                                         out,
+                                         "--batch",
+                                         "64",
+                                         "--lr",
+                                         "1e-3",
+                                         "--device",
+                                         "cpu",
+                                         "--progress",
+                                         "lines"});
   ASSERT_EQ(rc, 0);
   const Json opts = ReadJsonFile(JoinPath(out, "options.json"));
   EXPECT_EQ(opts["train"]["model"]["hidden"], 32);
   EXPECT_EQ(opts["train"]["batch"], 64);
   // --resume with more epochs continues the run.
-  EXPECT_EQ(RunRegistered("train", {"--capture", paths_.capture, "--triangulation", paths_.triangulation,
-                                    "--train-seqs", "s0,s1", "--val-seqs", "s2", "--mode", "mv", "--model", "gru",
-                                    "--window", "9", "--hidden", "32", "--epochs", "2", "--seed", "1", "--threads",
-                                    "1", "--out", out, "--batch", "64", "--resume", "--progress", "silent"}),
+  EXPECT_EQ(RunRegistered("train", {"--capture",       paths_.capture,
+                                    "--triangulation", paths_.triangulation,
+                                    "--train-seqs",    "s0,s1",
+                                    "--val-seqs",      "s2",
+                                    "--mode",          "mv",
+                                    "--model",         "gru",
+                                    "--window",        "9",
+                                    "--hidden",        "32",
+                                    "--epochs",        "2",
+                                    "--seed",          "1",
+                                    "--threads",       "1",
+                                    "--out",           out,
+                                    "--batch",         "64",
+                                    "--resume",        "--progress",
+                                    "silent"}),
             0);
   EXPECT_EQ(ReadCheckpointInfo(JoinPath(out, "last.pt")).epoch, 2);
   // Bad input is an error exit, not a crash.
@@ -378,10 +416,34 @@ TEST_F(TrainCommandTest, SigintSavesACheckpointAndExitsCleanly) {
   const std::string exe = JoinPath(TRIPOSE_BINARY_DIR, "tripose");
   if (!PathExists(exe)) GTEST_SKIP() << "the tripose binary is not built: " << exe;
   const std::string out = JoinPath(root_, "model_sigint");
-  std::vector<std::string> args = {exe, "train", "--capture", paths_.capture, "--triangulation", paths_.triangulation,
-                                   "--train-seqs", "s0,s1", "--mode", "mv", "--window", "9", "--hidden", "32", "--blocks", "1",
-                                   "--epochs", "100000", "--batch", "16", "--threads", "1", "--seed", "2",
-                                   "--progress", "silent", "--out", out};
+  std::vector<std::string> args = {exe,
+                                   "train",
+                                   "--capture",
+                                   paths_.capture,
+                                   "--triangulation",
+                                   paths_.triangulation,
+                                   "--train-seqs",
+                                   "s0,s1",
+                                   "--mode",
+                                   "mv",
+                                   "--window",
+                                   "9",
+                                   "--hidden",
+                                   "32",
+                                   "--blocks",
+                                   "1",
+                                   "--epochs",
+                                   "100000",
+                                   "--batch",
+                                   "16",
+                                   "--threads",
+                                   "1",
+                                   "--seed",
+                                   "2",
+                                   "--progress",
+                                   "silent",
+                                   "--out",
+                                   out};
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {

@@ -75,8 +75,8 @@ bool MergeTriangulationShards(const std::string& out_dir, int count) {
   };
   const Json run = common(reports[0]);
   for (const Json& r : reports)
-    if (common(r) != run || !r.contains("shard") || r["shard"].value("sequence_order", Json()) !=
-                                                         reports[0]["shard"].value("sequence_order", Json()))
+    if (common(r) != run || !r.contains("shard") ||
+        r["shard"].value("sequence_order", Json()) != reports[0]["shard"].value("sequence_order", Json()))
       return false;  // a shard report of another run (stale): leave it to a rerun of that shard
   std::map<std::string, Json> by_name;
   int64_t frames = 0, complete = 0;
@@ -162,7 +162,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   TriangulateResult result;
   SelfCalibrationOptions co = options.calib;
-  if (options.progress && !co.log) co.log = [](const std::string& line) { std::cerr << "[triangulate] " << line << "\n"; };
+  if (options.progress && !co.log)
+    co.log = [](const std::string& line) { std::cerr << "[triangulate] " << line << "\n"; };
   RigTriangulationOptions to = options.triangulation;
   to.threads = std::max(to.threads, co.threads);
   Json calibration_summary;
@@ -179,8 +180,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     world = rig.world;
   } else {
     if (options.progress)
-      std::cerr << "[triangulate] no --cameras: self-calibrating (method " << CalibrationMethodName(co.method)
-                << ")\n";
+      std::cerr << "[triangulate] no --cameras: self-calibrating (method " << CalibrationMethodName(co.method) << ")\n";
     const SelfCalibrationResult cal = SelfCalibrate(capture.cameras, seqs, co);
     result.cameras = cal.cameras;
     result.calibrated = true;
@@ -312,8 +312,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     if (!options.config_toml.empty())
       WriteFileAtomic(JoinPath(out_dir, "triangulate_config.toml"), options.config_toml);
   } else if (staged) {
-    if (staged->stale_removed() > 0)
-      rep["stale_removed"] = staged->stale_removed();
+    if (staged->stale_removed() > 0) rep["stale_removed"] = staged->stale_removed();
     if (!options.config_toml.empty())
       WriteFileAtomic(JoinPath(out_dir, "triangulate_config.toml"), options.config_toml);
     WriteJsonFile(JoinPath(out_dir, "triangulation.json"), rep);
@@ -325,8 +324,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     std::cerr << "[triangulate] done in " << rep["seconds"].get<double>() << " s";
     if (!options.out_dir.empty()) std::cerr << ", wrote " << options.out_dir;
     if (options.shard_count > 1)
-      std::cerr << " (shard " << options.shard_index << "/" << options.shard_count << ", "
-                << result.sequences.size() << " sequence(s)"
+      std::cerr << " (shard " << options.shard_index << "/" << options.shard_count << ", " << result.sequences.size()
+                << " sequence(s)"
                 << (rep["merged"].get<bool>() ? ", merged triangulation.json" : ", other shards pending") << ")";
     std::cerr << "\n";
   }

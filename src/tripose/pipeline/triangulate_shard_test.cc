@@ -74,8 +74,8 @@ TEST_F(TriangulateShardTest, TwoShardsWriteWhatOneProcessWrites) {
 
   // Every file of every sequence is the same, byte for byte.
   for (const char* seq : {"a", "b", "c", "d", "e"})
-    for (const std::string f : {"pose3d_world.npy", "quality.npy", "views_used.npy", "cam0.pose3d_cam.npy",
-                                "cam2.pose3d_cam.npy"}) {
+    for (const std::string f :
+         {"pose3d_world.npy", "quality.npy", "views_used.npy", "cam0.pose3d_cam.npy", "cam2.pose3d_cam.npy"}) {
       const std::string a = JoinPath(JoinPath(root_, "one"), std::string(seq) + "/" + f);
       const std::string b = JoinPath(dir, std::string(seq) + "/" + f);
       ASSERT_TRUE(PathExists(b)) << b;

@@ -379,7 +379,8 @@ TEST(TriangulateIntegrity, AStoppedReRunLeavesTheOldCompleteResult) {
   const std::string old_b = ReadFile(JoinPath(out, "b_long/pose3d_world.npy"));
   // 64 KiB: a_short's files (2 KB) fit, b_long's pose3d_world.npy (408 KB) does not.
   const std::string log = JoinPath(cap, "stopped.log");
-  const int rc = std::system(("bash -c 'ulimit -f 64; exec " + base + JoinPath(cap, "other.json") + "' 2>" + log).c_str());
+  const int rc =
+      std::system(("bash -c 'ulimit -f 64; exec " + base + JoinPath(cap, "other.json") + "' 2>" + log).c_str());
   ASSERT_TRUE(WIFEXITED(rc));
   EXPECT_EQ(WEXITSTATUS(rc), 1);  // a clean error, not SIGXFSZ
   const std::string msg = ReadFile(log);

@@ -28,9 +28,22 @@ std::string HexColour(const std::array<uint8_t, 3>& bgr) {
 // Side of the bone ending at joint j: "l", "r" or "c".
 const char* SideOf(int j) {
   switch (j) {
-    case kLHip: case kLKnee: case kLFoot: case kLShoulder: case kLElbow: case kLWrist: return "l";
-    case kRHip: case kRKnee: case kRFoot: case kRShoulder: case kRElbow: case kRWrist: return "r";
-    default: return "c";
+    case kLHip:
+    case kLKnee:
+    case kLFoot:
+    case kLShoulder:
+    case kLElbow:
+    case kLWrist:
+      return "l";
+    case kRHip:
+    case kRKnee:
+    case kRFoot:
+    case kRShoulder:
+    case kRElbow:
+    case kRWrist:
+      return "r";
+    default:
+      return "c";
   }
 }
 
@@ -67,11 +80,20 @@ std::string HtmlEscape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -376,9 +398,12 @@ std::string BuildViewerHtml(const ViewerInput& in) {
     d["parents"].push_back(H36mParents()[j]);
     d["side"].push_back(SideOf(j));
   }
-  d["colors"] = {{"left", HexColour(kRenderLeftBgr)},        {"right", HexColour(kRenderRightBgr)},
-                 {"center", HexColour(kRenderCenterBgr)},    {"background", HexColour(kRenderBackgroundBgr)},
-                 {"grid", "#555555"},                        {"camera", "#c080d0"}};
+  d["colors"] = {{"left", HexColour(kRenderLeftBgr)},
+                 {"right", HexColour(kRenderRightBgr)},
+                 {"center", HexColour(kRenderCenterBgr)},
+                 {"background", HexColour(kRenderBackgroundBgr)},
+                 {"grid", "#555555"},
+                 {"camera", "#c080d0"}};
   Eigen::Vector3d lo(1e9, 1e9, 0), hi(-1e9, -1e9, 1.0);
   auto grow = [&](const Eigen::Vector3d& p) {
     lo = lo.cwiseMin(p);
@@ -424,8 +449,8 @@ std::string BuildViewerHtml(const ViewerInput& in) {
       grow(Eigen::Vector3d(l[0], l[1], l[2]) + s);
     }
     const Eigen::Vector3d ctr = c.center + s;
-    d["cameras"].push_back({{"name", c.name}, {"center", {Round4(ctr.x()), Round4(ctr.y()), Round4(ctr.z() + 0.1)}},
-                            {"lines", lines}});
+    d["cameras"].push_back(
+        {{"name", c.name}, {"center", {Round4(ctr.x()), Round4(ctr.y()), Round4(ctr.z() + 0.1)}}, {"lines", lines}});
   }
   if (lo.x() > hi.x()) lo = hi = Eigen::Vector3d(0, 0, 1);
   const double extent = std::max(1.0, (hi - lo).head<2>().maxCoeff());
@@ -448,19 +473,21 @@ std::string BuildViewerHtml(const ViewerInput& in) {
   html += HtmlEscape(in.title);
   html += "</title>\n<meta name=\"generator\" content=\"tripose render --html; three.js ";
   html += HtmlEscape(VendoredThreeJsVersion());
-  html += " inlined\">\n<style>\n"
-          "html,body{margin:0;height:100%;overflow:hidden;background:" +
-          HexColour(kRenderBackgroundBgr) +
-          ";color:#ddd;font:13px sans-serif}\n"
-          "canvas{display:block}\n"
-          "#title{position:absolute;left:10px;top:8px;pointer-events:none}\n"
-          "#ui{position:absolute;left:0;right:0;bottom:0;display:flex;gap:10px;align-items:center;"
-          "padding:6px 10px;background:rgba(0,0,0,0.45)}\n"
-          "#slider{flex:1}\n"
-          "</style>\n</head>\n<body>\n<div id=\"title\">";
+  html +=
+      " inlined\">\n<style>\n"
+      "html,body{margin:0;height:100%;overflow:hidden;background:" +
+      HexColour(kRenderBackgroundBgr) +
+      ";color:#ddd;font:13px sans-serif}\n"
+      "canvas{display:block}\n"
+      "#title{position:absolute;left:10px;top:8px;pointer-events:none}\n"
+      "#ui{position:absolute;left:0;right:0;bottom:0;display:flex;gap:10px;align-items:center;"
+      "padding:6px 10px;background:rgba(0,0,0,0.45)}\n"
+      "#slider{flex:1}\n"
+      "</style>\n</head>\n<body>\n<div id=\"title\">";
   html += HtmlEscape(in.title);
-  html += "</div>\n<div id=\"ui\"><button id=\"play\">Pause</button><input id=\"slider\" type=\"range\" min=\"0\" "
-          "value=\"0\" step=\"1\"><span id=\"label\"></span></div>\n";
+  html +=
+      "</div>\n<div id=\"ui\"><button id=\"play\">Pause</button><input id=\"slider\" type=\"range\" min=\"0\" "
+      "value=\"0\" step=\"1\"><span id=\"label\"></span></div>\n";
   html += "<script id=\"tripose-data\" type=\"application/json\">";
   html += ScriptSafe(d.dump());
   html += "</script>\n<script>\n";

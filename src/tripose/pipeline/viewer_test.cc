@@ -61,7 +61,8 @@ RenderOptions ViewerOptions(const std::string& dir) {
 }
 
 TEST(Viewer, FailsClearlyWithoutVendoredThreeJs) {
-  if (ViewerAvailable()) GTEST_SKIP() << "three.js is vendored in this build (the failure path needs a build without it)";
+  if (ViewerAvailable())
+    GTEST_SKIP() << "three.js is vendored in this build (the failure path needs a build without it)";
   const std::string dir = TempDir();
   try {
     RunRenderImpl(ViewerOptions(dir));
@@ -125,12 +126,13 @@ TEST(Viewer, DrawsInHeadlessChromium) {
   RunRenderImpl(o);
 
   const std::string shot = dir + "/shot.png", dom = dir + "/dom.html";
-  const std::string flags = " --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader --disable-quic"
-                            " --no-first-run --disable-background-networking --disable-component-update --disable-sync"
-                            " --hide-scrollbars --window-size=800,600 --virtual-time-budget=2000";
+  const std::string flags =
+      " --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader --disable-quic"
+      " --no-first-run --disable-background-networking --disable-component-update --disable-sync"
+      " --hide-scrollbars --window-size=800,600 --virtual-time-budget=2000";
   const std::string url = " file://" + o.html;
-  const std::string cmd1 = "timeout 120 " + chromium + flags + " --user-data-dir=" + dir + "/profile1 --screenshot=" +
-                           shot + url + " >" + dir + "/chromium1.log 2>&1";
+  const std::string cmd1 = "timeout 120 " + chromium + flags + " --user-data-dir=" + dir +
+                           "/profile1 --screenshot=" + shot + url + " >" + dir + "/chromium1.log 2>&1";
   ASSERT_EQ(std::system(cmd1.c_str()), 0) << cmd1 << "\n" << ReadFile(dir + "/chromium1.log");
   // On failure, the page's own verdict helps: it marks <body data-state="drawn">
   // after its first frame, or shows <pre id="tripose-error">.

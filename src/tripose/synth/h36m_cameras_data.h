@@ -11,12 +11,12 @@
 namespace tripose {
 
 struct H36mIntrinsicsData {
-  const char* id;                  // camera id, e.g. "54138969"
-  std::array<double, 2> focal;     // fx, fy (pixels)
-  std::array<double, 2> center;    // cx, cy (pixels)
-  std::array<double, 3> radial;    // k1, k2, k3
+  const char* id;                    // camera id, e.g. "54138969"
+  std::array<double, 2> focal;       // fx, fy (pixels)
+  std::array<double, 2> center;      // cx, cy (pixels)
+  std::array<double, 3> radial;      // k1, k2, k3
   std::array<double, 2> tangential;  // t0, t1 in VideoPose3D's order (not OpenCV's p1, p2)
-  int width, height;               // pixels
+  int width, height;                 // pixels
 };
 
 struct H36mExtrinsicsData {

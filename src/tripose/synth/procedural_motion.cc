@@ -17,7 +17,7 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr double kTwoPi = 2.0 * M_PI;
-constexpr double kGravity = 9.81;  // m/s^2
+constexpr double kGravity = 9.81;           // m/s^2
 constexpr double kReferenceStature = 1.72;  // m, taken for the H36M mean bone lengths
 constexpr int kLeft = 0, kRight = 1;
 
@@ -149,19 +149,19 @@ PoseParams Standing(const Style& st) {
 // Walking, jogging and turning in place share the gait cycle: phase x in
 // [0,1) per stride, heel strike of the left leg at x = 0 (hip most flexed).
 struct GaitShape {
-  double speed;          // m/s
-  double stride_hz;      // strides per second
-  double hip_amp;        // rad
-  double hip_bias;       // rad
-  double knee_stance;    // rad, loading bump
-  double knee_swing;     // rad, swing peak
-  double knee_base;      // rad
-  double arm_amp;        // rad
-  double elbow_base;     // rad
-  double lean;           // rad
-  double flight;         // m, peak of the two flight bumps per stride (jog)
-  double yaw_rate;       // rad/s
-  double yaw_flip_s;     // s, reverse the turn direction every this (0 = never)
+  double speed;        // m/s
+  double stride_hz;    // strides per second
+  double hip_amp;      // rad
+  double hip_bias;     // rad
+  double knee_stance;  // rad, loading bump
+  double knee_swing;   // rad, swing peak
+  double knee_base;    // rad
+  double arm_amp;      // rad
+  double elbow_base;   // rad
+  double lean;         // rad
+  double flight;       // m, peak of the two flight bumps per stride (jog)
+  double yaw_rate;     // rad/s
+  double yaw_flip_s;   // s, reverse the turn direction every this (0 = never)
 };
 
 class Gait : public Action {
@@ -418,8 +418,7 @@ void PoseToJoints(const Body& b, const PoseParams& p, double heading, const Eige
   const int hip_of[2] = {kLHip, kRHip}, knee_of[2] = {kLKnee, kRKnee}, foot_of[2] = {kLFoot, kRFoot};
   for (int s = 0; s < 2; ++s) {
     const double side = s == kLeft ? 1 : -1;
-    const Eigen::Vector3d thigh =
-        Rotate(side * fp, p.hip_abd[s], Rotate(-lp, p.hip_flex[s], -up));
+    const Eigen::Vector3d thigh = Rotate(side * fp, p.hip_abd[s], Rotate(-lp, p.hip_flex[s], -up));
     const Eigen::Vector3d hinge = Rotate(side * fp, p.hip_abd[s], lp);
     const Eigen::Vector3d shank = Rotate(hinge, p.knee[s], thigh);
     j[knee_of[s]] = j[hip_of[s]] + b.thigh * thigh;
@@ -435,7 +434,8 @@ void PoseToJoints(const Body& b, const PoseParams& p, double heading, const Eige
   const Eigen::Matrix3d r_low = trunk_rot(0.5), r_up = trunk_rot(1.0);
   j[kSpine] = r_low * (up * b.spine);
   j[kThorax] = j[kSpine] + r_up * (up * b.thorax);
-  const Eigen::Matrix3d r_neck = r_up * Eigen::Matrix3d(Eigen::AngleAxisd(p.neck + 20 * kDeg, Eigen::Vector3d::UnitY()));
+  const Eigen::Matrix3d r_neck =
+      r_up * Eigen::Matrix3d(Eigen::AngleAxisd(p.neck + 20 * kDeg, Eigen::Vector3d::UnitY()));
   const Eigen::Matrix3d r_head = r_up * Eigen::Matrix3d(Eigen::AngleAxisd(p.neck - 8 * kDeg, Eigen::Vector3d::UnitY()));
   j[kNeck] = j[kThorax] + r_neck * (up * b.neck);
   j[kHead] = j[kNeck] + r_head * (up * b.head);
@@ -473,8 +473,8 @@ void ProceduralMotionOptions::Check() const {
   for (const auto& s : a) known += (known.empty() ? "" : ", ") + s;
   TRIPOSE_CHECK(std::find(a.begin(), a.end(), action) != a.end(),
                 "procedural motion: unknown action '" << action << "' (known: " << known << ")");
-  TRIPOSE_CHECK(duration_s > 0 && duration_s <= 3600, "procedural motion: duration must be in (0, 3600] s, got "
-                                                          << duration_s);
+  TRIPOSE_CHECK(duration_s > 0 && duration_s <= 3600,
+                "procedural motion: duration must be in (0, 3600] s, got " << duration_s);
   TRIPOSE_CHECK(fps > 0 && fps <= 1000, "procedural motion: fps must be in (0, 1000], got " << fps);
   TRIPOSE_CHECK(stature_m == 0 || (stature_m >= 1.0 && stature_m <= 2.3),
                 "procedural motion: stature must be 0 (random) or 1.0-2.3 m, got " << stature_m);

@@ -129,8 +129,8 @@ TEST(Rig, H36mProjectionMatchesTheH36mFormula) {
       for (int i = 0; i < 4000 && kept < 300; ++i) {
         // Points 2-7 m in front of the camera, anywhere in its field of view.
         const Eigen::Vector3d in_cam(u(rng) * 0.45, u(rng) * 0.45, 1.0);
-        const Eigen::Vector3d xw = rig[c].cam_from_world_R.transpose() *
-                                   (in_cam * (4.5 + 2.5 * u(rng)) - rig[c].cam_from_world_t);
+        const Eigen::Vector3d xw =
+            rig[c].cam_from_world_R.transpose() * (in_cam * (4.5 + 2.5 * u(rng)) - rig[c].cam_from_world_t);
         double depth = 0;
         const Eigen::Vector2d ref = H36mProject(raw[c], xw, &depth);
         if (depth <= 0 || ref.x() < 0 || ref.y() < 0 || ref.x() > rig[c].width || ref.y() > rig[c].height) continue;
@@ -148,9 +148,10 @@ TEST(Rig, H36mProjectionMatchesTheH36mFormula) {
       EXPECT_GE(kept, 300);
     }
   }
-  std::printf("H36M formula vs rig (OpenCV model): max %.4f px (%.4f px within 300 px of the principal point), "
-              "mean %.4f px over %d points; swapped tangential order max %.4f px; radial only max %.2e px\n",
-              worst, worst_central, sum / n, n, worst_swapped, worst_no_tangential);
+  std::printf(
+      "H36M formula vs rig (OpenCV model): max %.4f px (%.4f px within 300 px of the principal point), "
+      "mean %.4f px over %d points; swapped tangential order max %.4f px; radial only max %.2e px\n",
+      worst, worst_central, sum / n, n, worst_swapped, worst_no_tangential);
   EXPECT_LT(sum / n, 0.3);
   EXPECT_LT(worst_central, 0.3);
   EXPECT_LT(worst, 1.5);
@@ -182,7 +183,7 @@ TEST(Rig, RingGeometry) {
     const Eigen::Vector2d uv = c.Project({0, 0, 1.0});
     EXPECT_NEAR(uv.x(), 640, 1e-9);
     EXPECT_NEAR(uv.y(), 360, 1e-9);
-    EXPECT_LT(c.Project({0, 0, 1.8}).y(), 360);  // higher in the world, higher in the image
+    EXPECT_LT(c.Project({0, 0, 1.8}).y(), 360);            // higher in the world, higher in the image
     EXPECT_NEAR(c.cam_from_world_R.row(0).z(), 0, 1e-12);  // no roll
     EXPECT_NEAR(c.cam_from_world_R.determinant(), 1, 1e-12);
   }

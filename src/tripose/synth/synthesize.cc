@@ -42,12 +42,12 @@ void SynthesizeOptions::Check() const {
                 "synth: fps must be in [0, " << kMaxFps << "] Hz (0 keeps the motion's rate), got " << fps);
   TRIPOSE_CHECK(max_frames >= 0, "synth: max_frames must be >= 0, got " << max_frames);
   TRIPOSE_CHECK(noise_px >= 0 && std::isfinite(noise_px), "synth: noise must be >= 0 px, got " << noise_px);
-  TRIPOSE_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1, "synth: outlier fraction must be in [0,1], got "
-                                                                     << outlier_fraction);
+  TRIPOSE_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1,
+                "synth: outlier fraction must be in [0,1], got " << outlier_fraction);
   TRIPOSE_CHECK(outlier_swap_share >= 0 && outlier_swap_share <= 1,
                 "synth: outlier swap share must be in [0,1], got " << outlier_swap_share);
-  TRIPOSE_CHECK(dropout_fraction >= 0 && dropout_fraction <= 0.9, "synth: dropout fraction must be in [0,0.9], got "
-                                                                       << dropout_fraction);
+  TRIPOSE_CHECK(dropout_fraction >= 0 && dropout_fraction <= 0.9,
+                "synth: dropout fraction must be in [0,0.9], got " << dropout_fraction);
   TRIPOSE_CHECK(dropout_min_s > 0 && dropout_max_s >= dropout_min_s,
                 "synth: dropout run lengths need 0 < min <= max (s), got " << dropout_min_s << ".." << dropout_max_s);
   TRIPOSE_CHECK(dropout_missing_share >= 0 && dropout_missing_share <= 1,
@@ -73,8 +73,8 @@ void SynthStats::Add(const SynthStats& o) {
 std::string SynthStats::BriefReport() const {
   std::ostringstream os;
   const double n = std::max<int64_t>(1, observations);
-  os << std::fixed << std::setprecision(1) << observations << " observations: " << 100.0 * clean / n << "% clean (noise "
-     << std::setprecision(2) << CleanNoiseStdPx() << " px), " << std::setprecision(1)
+  os << std::fixed << std::setprecision(1) << observations << " observations: " << 100.0 * clean / n
+     << "% clean (noise " << std::setprecision(2) << CleanNoiseStdPx() << " px), " << std::setprecision(1)
      << 100.0 * (outliers_swap + outliers_uniform) / n << "% outliers (" << outliers_swap << " swap, "
      << outliers_uniform << " uniform), " << 100.0 * (dropout_missing + dropout_degraded) / n << "% occluded ("
      << dropout_missing << " missing, " << dropout_degraded << " low confidence), " << 100.0 * (behind + outside) / n
@@ -83,8 +83,8 @@ std::string SynthStats::BriefReport() const {
 }
 
 JointArray ResampleJoints(const JointArray& in, double fps_in, double fps_out) {
-  TRIPOSE_CHECK(fps_in > 0 && fps_out > 0, "resample: frame rates must be positive (" << fps_in << " -> " << fps_out
-                                                                                     << ")");
+  TRIPOSE_CHECK(fps_in > 0 && fps_out > 0,
+                "resample: frame rates must be positive (" << fps_in << " -> " << fps_out << ")");
   TRIPOSE_CHECK(in.frames >= 1, "resample: no frames");
   if (fps_in == fps_out) return in;
   const double out_frames_d = std::floor(static_cast<double>(in.frames - 1) * fps_out / fps_in + 1e-9) + 1;
@@ -169,9 +169,8 @@ SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Cam
   seq.poses3d_world = poses;
   const std::array<int, kNumJoints> partner = Partners();
   const double mean_run_frames = 0.5 * (o.dropout_min_s + o.dropout_max_s) * seq.fps;
-  const double p_start = o.dropout_fraction > 0
-                             ? o.dropout_fraction / (std::max(1.0, mean_run_frames) * (1 - o.dropout_fraction))
-                             : 0.0;
+  const double p_start =
+      o.dropout_fraction > 0 ? o.dropout_fraction / (std::max(1.0, mean_run_frames) * (1 - o.dropout_fraction)) : 0.0;
   const int min_run = std::max(1, static_cast<int>(std::lround(o.dropout_min_s * seq.fps)));
   const int max_run = std::max(min_run, static_cast<int>(std::lround(o.dropout_max_s * seq.fps)));
 
@@ -211,8 +210,10 @@ SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Cam
         if (occluded) --run_left[j];
         if (truth(f, j, 2) <= 0) {
           const float* x = poses.at(f, j);
-          if (cam.WorldToCam(Eigen::Vector3d(x[0], x[1], x[2])).z() < kNearPlaneM) ++st.behind;
-          else ++st.outside;
+          if (cam.WorldToCam(Eigen::Vector3d(x[0], x[1], x[2])).z() < kNearPlaneM)
+            ++st.behind;
+          else
+            ++st.outside;
           continue;
         }
         const double tx = truth(f, j, 0), ty = truth(f, j, 1);

@@ -64,8 +64,8 @@ TEST(Synthesize, ZeroNoiseGroundTruthReproducesThe2dThroughTheFiles) {
             ++total;
             const Eigen::Vector3d X(pose(f, j, 0), pose(f, j, 1), pose(f, j, 2));
             const Eigen::Vector2d uv = cam.Project(X);
-            const bool in_view = cam.WorldToCam(X).z() > 0.05 && uv.x() >= 0 && uv.x() < cam.width &&
-                                 uv.y() >= 0 && uv.y() < cam.height;
+            const bool in_view =
+                cam.WorldToCam(X).z() > 0.05 && uv.x() >= 0 && uv.x() < cam.width && uv.y() >= 0 && uv.y() < cam.height;
             ASSERT_EQ(kp(f, j, 2) > 0, in_view) << rig_spec << " seq " << s << " cam " << c << " f " << f;
             if (!in_view) continue;
             ++visible;
@@ -76,9 +76,10 @@ TEST(Synthesize, ZeroNoiseGroundTruthReproducesThe2dThroughTheFiles) {
           }
       }
     }
-    std::printf("%s: %lld/%lld observations in view; reprojection of the written GT: %.3g px after float32 "
-                "rounding, %.3g px in double\n",
-                rig_spec, static_cast<long long>(visible), static_cast<long long>(total), worst_f32, worst_f64);
+    std::printf(
+        "%s: %lld/%lld observations in view; reprojection of the written GT: %.3g px after float32 "
+        "rounding, %.3g px in double\n",
+        rig_spec, static_cast<long long>(visible), static_cast<long long>(total), worst_f32, worst_f64);
     EXPECT_LE(worst_f32, 1e-6);
     EXPECT_LT(worst_f64, 6.2e-5);  // float32 half ulp below 1024 px is 3.05e-5
     EXPECT_GT(visible, total * 9 / 10);
@@ -167,13 +168,12 @@ TEST(Synthesize, Dropouts) {
   o.dropout_max_s = 0.6;
   o.seed = 6;
   const SynthSequence s = SynthesizeSequence(Walk(30, 4, "squat"), rig, o);
-  const double occluded = static_cast<double>(s.stats.dropout_missing + s.stats.dropout_degraded) /
-                          s.stats.Visible();
+  const double occluded = static_cast<double>(s.stats.dropout_missing + s.stats.dropout_degraded) / s.stats.Visible();
   std::printf("dropouts: %.4f of visible observations occluded (%lld missing, %lld low confidence)\n", occluded,
               static_cast<long long>(s.stats.dropout_missing), static_cast<long long>(s.stats.dropout_degraded));
   EXPECT_NEAR(occluded, 0.1, 0.02);
-  EXPECT_NEAR(static_cast<double>(s.stats.dropout_missing) / (s.stats.dropout_missing + s.stats.dropout_degraded),
-              0.5, 0.15);
+  EXPECT_NEAR(static_cast<double>(s.stats.dropout_missing) / (s.stats.dropout_missing + s.stats.dropout_degraded), 0.5,
+              0.15);
   // Missing runs (everything is in view for a squat in the ring) have 10..30 frames.
   int runs = 0, short_runs = 0;
   for (const JointArray& kp : s.kp2d_px)
@@ -324,9 +324,9 @@ TEST(Synthesize, BadOptionsThrow) {
   b.fps = 25;
   b.name = "other";
   const std::vector<Camera> rig = MakeRig("ring:2");
-  EXPECT_THROW(WriteSyntheticCapture(TempDir("rates"), rig,
-                                     {SynthesizeSequence(a, rig, o), SynthesizeSequence(b, rig, o)}),
-               Error);
+  EXPECT_THROW(
+      WriteSyntheticCapture(TempDir("rates"), rig, {SynthesizeSequence(a, rig, o), SynthesizeSequence(b, rig, o)}),
+      Error);
 }
 
 }  // namespace
