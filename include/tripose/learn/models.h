@@ -141,8 +141,16 @@ TORCH_MODULE(TcnLifter);
 // the same FC head. Choosing the same network (rather than an FC-only head)
 // keeps the ablation about temporal context alone: the parameter count and
 // the head are those of the 27-frame model. spec.window is ignored (1).
+// gru: the GRUA lifter; single: GRUA on one frame (window 1); tcn: the
+// VideoPose3D dilated temporal CNN.
+enum class LifterKind { kGru, kSingle, kTcn };
+// "gru", "single", "tcn".
+std::string LifterKindName(LifterKind kind);
+// Throws Error("<where>: ... expected gru, tcn or single ...").
+LifterKind ParseLifterKind(const std::string& name, const std::string& where);
+
 struct LifterSpec {
-  std::string kind = "gru";
+  LifterKind kind = LifterKind::kGru;
   int64_t window = 27;
   int64_t hidden = 1024;
   int64_t num_blocks = 2;

@@ -84,15 +84,15 @@ struct LossWeights {
 };
 
 struct TrainOptions {
-  std::string mode = "mv";     // see TrainMode names
-  LifterSpec model;            // kind gru|tcn|single, window (frames), hidden width
-  int64_t epochs = 10;         // epochs to reach (a resumed run continues up to this)
-  int64_t batch = 256;         // samples per step
-  double lr = 1e-3;            // Adam learning rate
-  double lr_decay = 1.0;       // lr multiplier applied after each epoch, (0, 1]
-  uint64_t seed = 1;           // weights, data order, unpaired sampling
-  int threads = 0;             // CPU threads (SetComputeThreads); 0: leave LibTorch's default
-  std::string device = "cpu";  // cpu | cuda
+  TrainMode mode = TrainMode::kMv;  // options.json and --mode use TrainModeName
+  LifterSpec model;                 // kind gru|tcn|single, window (frames), hidden width
+  int64_t epochs = 10;              // epochs to reach (a resumed run continues up to this)
+  int64_t batch = 256;              // samples per step
+  double lr = 1e-3;                 // Adam learning rate
+  double lr_decay = 1.0;            // lr multiplier applied after each epoch, (0, 1]
+  uint64_t seed = 1;                // weights, data order, unpaired sampling
+  int threads = 0;                  // CPU threads (SetComputeThreads); 0: leave LibTorch's default
+  std::string device = "cpu";       // cpu | cuda
   LossWeights weights;
   // up3d
   int64_t n_critic = 5;          // critic steps per lifter step

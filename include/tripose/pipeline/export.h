@@ -22,7 +22,7 @@ struct ExportOptions {
   std::string csv_layout = "long";   // long (one row per frame and joint) | wide (one row per frame)
   double fps = 0;                    // frames/s; 0: the fps of --capture, else 50
   std::string capture;               // optional capture directory whose fps is used
-  std::string up = "z";              // up axis of the poses (and of nothing else): z | y | -y | auto
+  UpAxis up = UpAxis::kZ;            // up axis of the poses (and of nothing else), io/export.h
   std::string frame_label;           // JSON "frame" field (default: "input, <up> up")
   double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
   void Check() const;

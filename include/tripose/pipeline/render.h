@@ -25,8 +25,11 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "tripose/io/export.h"
 
 namespace tripose {
 
@@ -41,11 +44,11 @@ struct RenderOptions {
   // 3D inputs
   std::string pose3d;               // (F,17,3) .npy in metres (TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy)
   std::string pose3d_label = "3D";  // panel title
-  std::string up = "z";             // up axis of --pose3d and --cameras: z | y | -y | auto
+  UpAxis up = UpAxis::kZ;           // up axis of --pose3d and --cameras (io/export.h)
   std::string gt3d;                 // optional (F,17,3) .npy ground truth (e.g. CAPTURE/<seq>/gt_world.npy)
   std::string gt3d_label = "ground truth";
-  std::string gt_up;    // up axis of --gt3d (empty: the same as --up)
-  std::string cameras;  // optional CAMERAS.json drawn with --pose3d (same frame)
+  std::optional<UpAxis> gt_up;  // up axis of --gt3d (none: the same as --up)
+  std::string cameras;          // optional CAMERAS.json drawn with --pose3d (same frame)
   // 2D inputs
   std::string capture;           // capture directory for the 2D panel
   std::string seq;               // its sequence (empty: the first)

@@ -24,7 +24,8 @@ int RunExport(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--fps", o.fps, "frames per second (0: the fps of --capture, else 50)")->capture_default_str();
   app.add_option("--capture", o.capture, "capture directory to take the fps from");
-  app.add_option("--up", o.up,
+  std::string up = UpAxisName(o.up);
+  app.add_option("--up", up,
                  "up axis of the poses: z (world, synth, ground truth), -y (camera frame: a calibrated rig's "
                  "world = camera 0, lifter predictions), y, or auto (level from the person's mean Hip->Neck direction)")
       ->capture_default_str();
@@ -32,6 +33,7 @@ int RunExport(int argc, char** argv) {
   app.add_option("--bvh-units-per-metre", o.bvh_units_per_metre, "BVH length unit per metre (100: centimetres)")
       ->capture_default_str();
   return RunCommand(app, argc, argv, [&] {
+    o.up = ParseUpAxis(up, "export: --up");
     ExportResult r = RunExportImpl(o);
     WriteFileAtomic(o.outs.front() + ".config.toml", ResolvedConfig(app));
     std::cout << r.BriefReport();

@@ -20,13 +20,14 @@ int RunRender(int argc, char** argv) {
   RenderOptions o;
   app.add_option("--pose3d", o.pose3d, "(F,17,3) .npy of 3D poses in metres (a triangulation or prediction)");
   app.add_option("--pose3d-label", o.pose3d_label, "title of its panel")->capture_default_str();
-  app.add_option("--up", o.up,
+  std::string up = UpAxisName(o.up), gt_up;
+  app.add_option("--up", up,
                  "up axis of --pose3d and --cameras: z (world), -y (a calibrated rig's world = camera 0, lifter "
                  "predictions), y, or auto (level from the person's mean Hip->Neck direction)")
       ->capture_default_str();
   app.add_option("--gt3d", o.gt3d, "(F,17,3) .npy ground truth drawn beside (e.g. CAPTURE/<seq>/gt_world.npy)");
   app.add_option("--gt3d-label", o.gt3d_label, "title of its panel")->capture_default_str();
-  app.add_option("--gt-up", o.gt_up, "up axis of --gt3d (default: --up)");
+  app.add_option("--gt-up", gt_up, "up axis of --gt3d (default: --up)");
   app.add_option("--cameras", o.cameras, "CAMERAS.json: draw the rig's frustums with --pose3d");
   app.add_option("--capture", o.capture, "capture directory: draw the 2D keypoints of one camera");
   app.add_option("--seq", o.seq, "sequence of --capture (default: the first)");
@@ -48,6 +49,8 @@ int RunRender(int argc, char** argv) {
   app.add_option("--azimuth", o.azimuth_deg, "view azimuth about the up axis, degrees")->capture_default_str();
   app.add_option("--elevation", o.elevation_deg, "view elevation, degrees")->capture_default_str();
   return RunCommand(app, argc, argv, [&] {
+    o.up = ParseUpAxis(up, "render: --up");
+    if (!gt_up.empty()) o.gt_up = ParseUpAxis(gt_up, "render: --gt-up");
     RenderResult r = RunRenderImpl(o);
     const std::string first =
         !o.out.empty() ? r.video_path : (!o.html.empty() ? o.html : JoinPath(o.stills_dir, "render"));

@@ -33,8 +33,10 @@ int RunTrainCommand(int argc, char** argv) {
   app.add_option("--train-seqs", train_seqs, "comma-separated training sequences")->required();
   app.add_option("--val-seqs", val_seqs, "comma-separated validation sequences (scored every epoch)");
   app.add_option("--train-cameras", train_cams, "comma-separated cameras giving training samples (default: all)");
-  app.add_option("--mode", t.mode, "supervised | mv-triang | mv-reproj | mv | mv+camnet | up3d")->capture_default_str();
-  app.add_option("--model", t.model.kind, "lifter: gru (GRUA) | tcn (VideoPose3D) | single (GRUA, one frame)")
+  std::string mode = TrainModeName(t.mode);
+  app.add_option("--mode", mode, "supervised | mv-triang | mv-reproj | mv | mv+camnet | up3d")->capture_default_str();
+  std::string model_kind = LifterKindName(t.model.kind);
+  app.add_option("--model", model_kind, "lifter: gru (GRUA) | tcn (VideoPose3D) | single (GRUA, one frame)")
       ->capture_default_str();
   app.add_option("--window", t.model.window, "frames per window (odd; tcn: a power of 3; single: 1)")
       ->capture_default_str();
@@ -129,6 +131,8 @@ int RunTrainCommand(int argc, char** argv) {
     o.unpaired_seqs = SplitComma(unpaired_seqs);
     o.unpaired_motion = SplitComma(unpaired_motion);
     t.progress.style = ParseProgressStyle(progress, "train --progress");
+    t.mode = ParseTrainMode(mode);
+    t.model.kind = ParseLifterKind(model_kind, "train --model");
     o.config_toml = ResolvedConfig(app);
     const TrainResult r = RunTrainImpl(o);
     interrupted = r.interrupted;

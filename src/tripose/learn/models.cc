@@ -402,9 +402,27 @@ torch::Tensor TcnLifterImpl::forward(torch::Tensor x) {
 
 // ---------------------------------------------------------------- factory
 
+std::string LifterKindName(LifterKind kind) {
+  switch (kind) {
+    case LifterKind::kGru:
+      return "gru";
+    case LifterKind::kSingle:
+      return "single";
+    case LifterKind::kTcn:
+      return "tcn";
+  }
+  return "gru";
+}
+
+LifterKind ParseLifterKind(const std::string& name, const std::string& where) {
+  for (LifterKind k : {LifterKind::kGru, LifterKind::kSingle, LifterKind::kTcn})
+    if (LifterKindName(k) == name) return k;
+  TRIPOSE_FAIL(where << ": the lifter must be gru, tcn or single, got '" << name << "'");
+}
+
 GruLifterOptions ResolveGruOptions(const LifterSpec& spec) {
   TRIPOSE_CHECK(spec.hidden >= 1, "LifterSpec.hidden: expected >= 1, got " << spec.hidden);
-  const int64_t window = spec.kind == "single" ? 1 : spec.window;
+  const int64_t window = spec.kind == LifterKind::kSingle ? 1 : spec.window;
   TRIPOSE_CHECK(window >= 1, "LifterSpec.window: expected >= 1, got " << spec.window);
   GruLifterOptions o;
   o.hidden(spec.hidden).fc_width(spec.hidden == 1024 ? 1000 : spec.hidden).num_blocks(spec.num_blocks).window(window);
@@ -429,9 +447,8 @@ TcnLifterOptions ResolveTcnOptions(const LifterSpec& spec) {
 }
 
 std::shared_ptr<LifterImpl> MakeLifter(const LifterSpec& spec) {
-  if (spec.kind == "gru" || spec.kind == "single") return std::make_shared<GruLifterImpl>(ResolveGruOptions(spec));
-  if (spec.kind == "tcn") return std::make_shared<TcnLifterImpl>(ResolveTcnOptions(spec));
-  TRIPOSE_FAIL("LifterSpec.kind: expected gru, single or tcn, got '" << spec.kind << "'");
+  if (spec.kind == LifterKind::kTcn) return std::make_shared<TcnLifterImpl>(ResolveTcnOptions(spec));
+  return std::make_shared<GruLifterImpl>(ResolveGruOptions(spec));
 }
 
 }  // namespace tripose

@@ -34,7 +34,7 @@ TEST(GruLifter, OutputShapeAndWindow) {
 
 TEST(GruLifter, FullSizeParameterCount) {
   // GRU: per layer 3H(in + H + 2); head: 2H*F + F, 4 blocks F*F + F, F*51 + 51.
-  auto net = MakeLifter({"gru", 27, 1024, 2, 0.25});
+  auto net = MakeLifter({LifterKind::kGru, 27, 1024, 2, 0.25});
   const int64_t H = 1024, F = 1000, in = 34;
   const int64_t gru = 3 * H * (in + H + 2) + 3 * H * (H + H + 2);
   const int64_t head = (2 * H * F + F) + 4 * (F * F + F) + (F * 51 + 51);
@@ -43,7 +43,7 @@ TEST(GruLifter, FullSizeParameterCount) {
   ASSERT_NE(g, nullptr);
   EXPECT_EQ(g->options().fc_width(), 1000);
   // --hidden 256: the FC width follows the GRU width.
-  EXPECT_EQ(ResolveGruOptions({"gru", 27, 256}).fc_width(), 256);
+  EXPECT_EQ(ResolveGruOptions({LifterKind::kGru, 27, 256}).fc_width(), 256);
 }
 
 TEST(GruLifter, FusedInferenceMatchesTorchGru) {
@@ -116,11 +116,11 @@ TEST(GruLifter, FusedTrainingGradientsMatchTorchGru) {
 
 TEST(SingleFrame, IsGruWithWindowOne) {
   torch::manual_seed(2);
-  auto net = MakeLifter({"single", 27, 32});
+  auto net = MakeLifter({LifterKind::kSingle, 27, 32});
   EXPECT_EQ(net->window(), 1);
   EXPECT_EQ(net->forward(torch::randn({4, 1, 17, 2})).sizes(), (std::vector<int64_t>{4, 17, 3}));
   // Same parameter count as the temporal model of the same width.
-  EXPECT_EQ(CountParameters(*net), CountParameters(*MakeLifter({"gru", 27, 32})));
+  EXPECT_EQ(CountParameters(*net), CountParameters(*MakeLifter({LifterKind::kGru, 27, 32})));
 }
 
 TEST(TcnLifter, ReceptiveFieldIs27AndOneFrameOut) {
@@ -154,11 +154,12 @@ TEST(TcnLifter, ReceptiveFieldIs27AndOneFrameOut) {
 }
 
 TEST(TcnLifter, FactoryWidthsAndBatchNormMomentum) {
-  auto o = ResolveTcnOptions({"tcn", 81, 64});
+  auto o = ResolveTcnOptions({LifterKind::kTcn, 81, 64});
   EXPECT_EQ(o.filter_widths(), (std::vector<int64_t>{3, 3, 3, 3}));
-  EXPECT_THROW(ResolveTcnOptions({"tcn", 25, 64}), Error);
-  EXPECT_THROW(MakeLifter({"lstm", 27, 64}), Error);
-  auto net = MakeLifter({"tcn", 27, 32});
+  EXPECT_THROW(ResolveTcnOptions({LifterKind::kTcn, 25, 64}), Error);
+  EXPECT_THROW(ParseLifterKind("lstm", "test"), Error);
+  EXPECT_EQ(ParseLifterKind(LifterKindName(LifterKind::kSingle), "test"), LifterKind::kSingle);
+  auto net = MakeLifter({LifterKind::kTcn, 27, 32});
   EXPECT_EQ(net->window(), 27);
   auto* tcn = dynamic_cast<TcnLifterImpl*>(net.get());
   ASSERT_NE(tcn, nullptr);

@@ -346,9 +346,6 @@ bool ModeUsesRotations(TrainMode m) {
 bool ModeUsesGroundTruth(TrainMode m) { return m == TrainMode::kSupervised; }
 
 void TrainOptions::Check() const {
-  ParseTrainMode(mode);
-  TRIPOSE_CHECK(model.kind == "gru" || model.kind == "tcn" || model.kind == "single",
-                "train: model kind must be gru, tcn or single, got '" << model.kind << "'");
   TRIPOSE_CHECK(model.window >= 1 && model.window % 2 == 1, "train: window must be odd and >= 1, got " << model.window);
   TRIPOSE_CHECK(model.hidden >= 1, "train: hidden must be >= 1, got " << model.hidden);
   TRIPOSE_CHECK(epochs >= 1, "train: epochs must be >= 1, got " << epochs);
@@ -378,8 +375,8 @@ void TrainOptions::Check() const {
 
 Json TrainOptions::ToJson() const {
   Json j;
-  j["mode"] = mode;
-  j["model"] = {{"kind", model.kind},
+  j["mode"] = TrainModeName(mode);
+  j["model"] = {{"kind", LifterKindName(model.kind)},
                 {"window", model.window},
                 {"hidden", model.hidden},
                 {"num_blocks", model.num_blocks},
@@ -413,9 +410,9 @@ TrainOptions TrainOptions::FromJson(const Json& j, const std::string& where) {
   TRIPOSE_CHECK(j.is_object(), where << ": training options must be a JSON object");
   TrainOptions o;
   try {
-    o.mode = j.at("mode").get<std::string>();
+    o.mode = ParseTrainMode(j.at("mode").get<std::string>());
     const Json& m = j.at("model");
-    o.model.kind = m.at("kind").get<std::string>();
+    o.model.kind = ParseLifterKind(m.at("kind").get<std::string>(), where + " model.kind");
     o.model.window = m.at("window").get<int64_t>();
     o.model.hidden = m.at("hidden").get<int64_t>();
     o.model.num_blocks = m.value("num_blocks", o.model.num_blocks);
@@ -562,7 +559,7 @@ namespace {
 class Trainer {
  public:
   Trainer(const TrainOptions& o, const TrainInputs& in, const TrainHooks& hooks)
-      : o_(o), in_(in), hooks_(hooks), mode_(ParseTrainMode(o.mode)), device_(torch::kCPU) {}
+      : o_(o), in_(in), hooks_(hooks), mode_(o.mode), device_(torch::kCPU) {}
 
   TrainResult Run();
 
@@ -609,13 +606,13 @@ void Trainer::CheckInputs() const {
     TRIPOSE_CHECK(mode_ != TrainMode::kUp3d,
                   "train --mode up3d: data-parallel training is not supported (the "
                   "critic steps run on one process); use one process");
-    TRIPOSE_CHECK(o_.model.kind != "tcn" || o_.batch / world_ >= 2,
+    TRIPOSE_CHECK(o_.model.kind != LifterKind::kTcn || o_.batch / world_ >= 2,
                   "train --model tcn: batch norm needs >= 2 samples per process: batch " << o_.batch << " over "
                                                                                          << world_ << " processes");
   }
   const WindowDataset& d = *in_.train;
-  const std::string m = "train --mode " + o_.mode;
-  const int64_t want = o_.model.kind == "single" ? 1 : o_.model.window;
+  const std::string m = "train --mode " + TrainModeName(o_.mode);
+  const int64_t want = o_.model.kind == LifterKind::kSingle ? 1 : o_.model.window;
   TRIPOSE_CHECK(d.window() == want,
                 m << ": the training windows have " << d.window() << " frames, the model needs " << want);
   if (in_.val)
@@ -674,7 +671,8 @@ int64_t Trainer::StepsPerEpoch() const {
   // A last batch of one sample is dropped (batch norm needs two).
   if (steps > 1 && n % o_.batch == 1) --steps;
   // Data parallel: the same for a last batch whose smallest shard is one sample.
-  if (world_ > 1 && o_.model.kind == "tcn" && steps > 1 && n % o_.batch != 0 && (n % o_.batch) / world_ < 2) --steps;
+  if (world_ > 1 && o_.model.kind == LifterKind::kTcn && steps > 1 && n % o_.batch != 0 && (n % o_.batch) / world_ < 2)
+    --steps;
   if (o_.max_steps_per_epoch > 0) steps = std::min(steps, o_.max_steps_per_epoch);
   return std::max<int64_t>(steps, 1);
 }
@@ -739,7 +737,7 @@ std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
     case TrainMode::kUp3d:
       break;
   }
-  TRIPOSE_FAIL("train --mode " << o_.mode << ": no data-parallel terms");
+  TRIPOSE_FAIL("train --mode " << TrainModeName(o_.mode) << ": no data-parallel terms");
 }
 
 std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indices) {

@@ -43,8 +43,8 @@ class TrainerTest : public ::testing::Test {
 
   static TrainOptions TinyOptions(const std::string& out, const std::string& mode = "mv") {
     TrainOptions o;
-    o.mode = mode;
-    o.model.kind = "gru";
+    o.mode = ParseTrainMode(mode);
+    o.model.kind = LifterKind::kGru;
     o.model.window = 9;
     o.model.hidden = 32;
     o.model.num_blocks = 1;
@@ -274,7 +274,7 @@ TEST_F(TrainerTest, StopFlagMidEpochWritesALoadableCheckpointAndResumesExactly) 
   WindowDataset train(DataOptions({"s0", "s1"}));
   TrainInputs in{&train, nullptr, nullptr, Json::object()};
   TrainOptions base = TinyOptions("tcn_full", "mv-triang");
-  base.model.kind = "tcn";
+  base.model.kind = LifterKind::kTcn;
   base.batch = 24;
   TrainResult full = Train(base, in);
 
@@ -292,7 +292,7 @@ TEST_F(TrainerTest, StopFlagMidEpochWritesALoadableCheckpointAndResumesExactly) 
   EXPECT_EQ(info.epoch, 0);
   EXPECT_EQ(info.step_in_epoch, 4);
   LoadedLifter loaded = LoadLifter(a.out_dir);  // no best.pt: falls back to last.pt
-  EXPECT_EQ(loaded.options.model.kind, "tcn");
+  EXPECT_EQ(loaded.options.model.kind, LifterKind::kTcn);
 
   TrainOptions b = a;
   b.resume = true;
@@ -570,8 +570,7 @@ TEST_F(TrainerTest, ModeRequirementsAreChecked) {
   TrainOptions o = TinyOptions("req_d", "mv-triang");
   o.model.window = 27;  // windows have 9 frames
   EXPECT_THROW(Train(o, in), Error);
-  o = TinyOptions("req_e", "nonsense");
-  EXPECT_THROW(Train(o, in), Error);
+  EXPECT_THROW(ParseTrainMode("nonsense"), Error);  // the mode is an enum; names are parsed once
 }
 
 TEST_F(TrainerTest, OptionsRoundTripThroughJson) {

@@ -19,8 +19,12 @@
 namespace tripose {
 
 void BenchLifterOptions::Check() const {
+#ifdef TRIPOSE_HAVE_TORCH
+  ParseLifterKind(model, "bench lifter --model");
+#else
   TRIPOSE_CHECK(model == "gru" || model == "tcn" || model == "single",
-                "bench lifter --model: expected gru, tcn or single, got '" << model << "'");
+                "bench lifter --model: the lifter must be gru, tcn or single, got '" << model << "'");
+#endif
   TRIPOSE_CHECK(hidden >= 1, "bench lifter --hidden: expected >= 1, got " << hidden);
   TRIPOSE_CHECK(window >= 1, "bench lifter --window: expected >= 1, got " << window);
   TRIPOSE_CHECK(batch >= 1, "bench lifter --batch: expected >= 1, got " << batch);
@@ -62,7 +66,7 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
   SetComputeThreads(options.threads);
   torch::manual_seed(options.seed);
   LifterSpec spec;
-  spec.kind = options.model;
+  spec.kind = ParseLifterKind(options.model, "bench lifter --model");
   spec.window = options.window;
   spec.hidden = options.hidden;
   std::shared_ptr<LifterImpl> net = MakeLifter(spec);

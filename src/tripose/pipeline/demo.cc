@@ -190,8 +190,8 @@ Json RunDemoImpl(const DemoOptions& in) {
     tr.cameras = co.out_path;
     tr.train_seqs = train_names;
     tr.val_seqs = {heldout};
-    tr.train.mode = "mv";
-    tr.train.model.kind = "gru";
+    tr.train.mode = TrainMode::kMv;
+    tr.train.model.kind = LifterKind::kGru;
     tr.train.model.window = 27;
     tr.train.model.hidden = o.hidden;
     tr.train.epochs = o.epochs;

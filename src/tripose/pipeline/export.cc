@@ -53,7 +53,6 @@ void ExportOptions::Check() const {
                 "export: --csv-layout must be long or wide, got '" << csv_layout << "'");
   TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "export: --fps must be >= 0, got " << fps);
   TRIPOSE_CHECK(bvh_units_per_metre > 0, "export: --bvh-units-per-metre must be > 0");
-  ParseUpAxis(up, "export: --up");
 }
 
 std::string ExportResult::BriefReport() const {
@@ -69,7 +68,7 @@ ExportResult RunExportImpl(const ExportOptions& o) {
   o.Check();
   for (const std::string& out : o.outs) RemoveStaleTempSiblings(out);  // temp files of killed exports
   ExportResult r;
-  const UpAxis up = ParseUpAxis(o.up, "export: --up");
+  const UpAxis up = o.up;
   r.fps = o.fps;
   if (r.fps == 0) r.fps = o.capture.empty() ? 50.0 : ReadCapture(o.capture).fps;
 

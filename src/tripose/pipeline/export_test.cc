@@ -99,9 +99,8 @@ TEST(ExportCommand, ClearErrors) {
     EXPECT_NE(std::string(e.what()).find("--cameras"), std::string::npos);
   }
   o.outs = {"/tmp/walk.trc"};
-  o.up = "sideways";
-  EXPECT_THROW(o.Check(), Error);
-  o.up = "z";
+  EXPECT_THROW(ParseUpAxis("sideways", "export: --up"), Error);  // parsed at the command line
+  o.up = UpAxis::kZ;
   EXPECT_THROW(RunExportImpl(o), Error);  // /tmp/none.npy does not exist
 }
 

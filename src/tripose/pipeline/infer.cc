@@ -234,7 +234,7 @@ InferResult RunInferImpl(const InferOptions& options) {
   meta["checkpoint"] = lifter.checkpoint.path;
   meta["checkpoint_epoch"] = lifter.checkpoint.epoch;
   meta["lifter"] = lifter.options.ToJson()["model"];
-  meta["train_mode"] = lifter.options.mode;
+  meta["train_mode"] = TrainModeName(lifter.options.mode);
   meta["capture"] = capture_reported;
   if (!o.input.empty()) {
     meta["input"] = o.input;

@@ -271,8 +271,6 @@ void RenderOptions::Check() const {
                 "render: --video draws 2D keypoints over its frames; give --capture (or --kp2d) too");
   TRIPOSE_CHECK(cameras.empty() || !pose3d.empty(),
                 "render: --cameras is drawn with --pose3d (same frame); give --pose3d");
-  ParseUpAxis(up, "render: --up");
-  if (!gt_up.empty()) ParseUpAxis(gt_up, "render: --gt-up");
   TRIPOSE_CHECK(panel_height >= 64 && panel_height <= 4096,
                 "render: --height must be in [64, 4096], got " << panel_height);
   TRIPOSE_CHECK(stride >= 1, "render: --stride must be >= 1, got " << stride);
@@ -313,8 +311,8 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
     RemoveStaleTempSiblings(o.out);
   }
   RenderResult r;
-  const UpAxis up = ParseUpAxis(o.up, "render: --up");
-  const UpAxis gt_up = o.gt_up.empty() ? up : ParseUpAxis(o.gt_up, "render: --gt-up");
+  const UpAxis up = o.up;
+  const UpAxis gt_up = o.gt_up.value_or(up);
 
   // ---- inputs
   std::vector<Panel3d> panels3d;

@@ -107,7 +107,7 @@ TEST(Render, VideoAndStillsOfPredictionGroundTruthAndRig) {
   o.pose3d = in.pose3d;
   o.gt3d = in.gt3d;
   o.cameras = in.cameras;
-  o.up = "z";
+  o.up = UpAxis::kZ;
   o.out = in.dir + "/out/render.mp4";
   o.stills_dir = in.dir + "/stills";
   o.still_frames = {0, 10, 29};
@@ -273,8 +273,7 @@ TEST(Render, ClearErrors) {
   o.video = "/tmp/v.mp4";
   EXPECT_THROW(o.Check(), Error);  // --video needs 2D keypoints
   o.video.clear();
-  o.up = "q";
-  EXPECT_THROW(o.Check(), Error);
+  EXPECT_THROW(ParseUpAxis("q", "render: --up"), Error);  // the up axis is parsed at the command line
 }
 
 }  // namespace

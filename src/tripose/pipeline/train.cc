@@ -34,7 +34,7 @@ void TrainCommandOptions::Check() const {
   train.Check();
   dist.Check();
   if (dist.parallel()) comm.Check();
-  const TrainMode mode = ParseTrainMode(train.mode);
+  const TrainMode mode = train.mode;
   if (mode == TrainMode::kUp3d)
     TRIPOSE_CHECK(!unpaired_seqs.empty() || !unpaired_motion.empty(),
                   "train --mode up3d: needs unpaired 3D motion: --unpaired-seqs (sequences with ground truth, not "
@@ -71,7 +71,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
     ClearStopSignal();
     InstallStopSignalHandlers();
   }
-  const TrainMode mode = ParseTrainMode(o.train.mode);
+  const TrainMode mode = o.train.mode;
   const bool needs_triang = ModeUsesTriangulation(mode);
   const bool needs_rig = ModeUsesRotations(mode);
 
@@ -123,11 +123,11 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   if (cameras.empty() && !triang.empty() && PathExists(JoinPath(triang, "cameras.json")))
     cameras = JoinPath(triang, "cameras.json");
   if (needs_rig)
-    TRIPOSE_CHECK(!cameras.empty(), "train --mode " << o.train.mode
+    TRIPOSE_CHECK(!cameras.empty(), "train --mode " << TrainModeName(o.train.mode)
                                                     << ": needs the calibrated rig: --cameras CAMERAS.json (or a "
                                                        "TRIANG_DIR holding cameras.json)");
 
-  const int64_t window = o.train.model.kind == "single" ? 1 : o.train.model.window;
+  const int64_t window = o.train.model.kind == LifterKind::kSingle ? 1 : o.train.model.window;
   WindowDatasetOptions d;
   d.capture_dir = o.capture;
   d.sequences = o.train_seqs;

@@ -49,7 +49,7 @@ class TrainCommandTest : public ::testing::Test {
     o.val_seqs = {"s2"};
     o.handle_signals = false;
     TrainOptions& t = o.train;
-    t.mode = mode;
+    t.mode = ParseTrainMode(mode);
     t.model.window = 9;
     t.model.hidden = 32;
     t.model.num_blocks = 1;
@@ -304,7 +304,7 @@ TEST_F(TrainCommandTest, ValidationFallsBackToTheTriangulationWithoutGroundTruth
   const TrainResult r = RunTrainImpl(o);
   EXPECT_EQ(r.val_reference, "triangulation");
   EXPECT_TRUE(std::isfinite(r.best_val_mpjpe_mm));
-  o.train.mode = "supervised";
+  o.train.mode = TrainMode::kSupervised;
   o.train.out_dir = JoinPath(root_, "model_nogt_sup");
   EXPECT_THROW(RunTrainImpl(o), Error);  // supervised needs ground truth
 }
