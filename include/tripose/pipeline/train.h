@@ -63,6 +63,14 @@ struct TrainCommandOptions {
 
 TrainResult RunTrainImpl(const TrainCommandOptions& options);
 
+// `train --nproc N` on one machine: runs N workers of this program with the
+// same command line (`command_args`: argv after the program name), each with
+// RANK/WORLD_SIZE/LOCAL_RANK/MASTER_ADDR/MASTER_PORT set, and waits for them
+// (pipeline/launch.h). Returns true when they were stopped by SIGINT/SIGTERM
+// (each wrote its checkpoint); throws Error when one failed or when `env`
+// already came from those variables.
+bool LaunchTrainWorkers(int nproc, const std::vector<std::string>& command_args, const DistributedEnv& env);
+
 }  // namespace tripose
 
 #endif  // TRIPOSE_HAVE_TORCH

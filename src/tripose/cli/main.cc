@@ -63,6 +63,7 @@ const std::vector<Command>& Commands() {
 bool Learns(const Command& c) {
 #ifndef TRIPOSE_WITH_LEARNING
   // A build without LibTorch: train, infer and bench are not there at all.
+  (void)c;
   return false;
 #else
   const std::string n = c.name;

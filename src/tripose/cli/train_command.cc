@@ -10,7 +10,6 @@
 #include "tripose/core/split.h"
 #include "tripose/cli/command.h"
 #include "tripose/cli/commands.h"
-#include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/train.h"
 
 namespace tripose {
@@ -107,18 +106,8 @@ int RunTrainCommand(int argc, char** argv) {
     const bool launched = std::getenv("TRIPOSE_LAUNCHED") != nullptr;
     o.dist = DistributedEnv::FromEnvironment();
     if (nproc > 1 && !launched) {
-      // The launcher: N workers of this binary with the same flags.
-      TRIPOSE_CHECK(!o.dist.from_environment,
-                    "train --nproc " << nproc << ": RANK/WORLD_SIZE are already set (" << o.dist.BriefReport()
-                                     << "); give either --nproc or the environment variables, not both");
-      LaunchOptions lo;
-      lo.nproc = nproc;
-      lo.name = "train --nproc " + std::to_string(nproc);
-      std::vector<std::string> args = {SelfExecutable()};
-      for (int i = 0; i < argc; ++i) args.push_back(argv[i]);
-      const LaunchResult lr = LaunchWorkers(args, lo);
-      TRIPOSE_CHECK(lr.exit_code == 0 || lr.exit_code == 130, lr.failure);
-      interrupted = lr.exit_code == 130;
+      // The launcher: N workers of this program with the same flags.
+      interrupted = LaunchTrainWorkers(nproc, std::vector<std::string>(argv, argv + argc), o.dist);
       if (interrupted) std::cerr << "train: interrupted; continue with --resume\n";
       return;
     }

@@ -11,6 +11,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/io/motion.h"
+#include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/triangulate.h"
 
 namespace tripose {
@@ -51,6 +52,20 @@ struct NullStream : std::ostream {
 };
 
 }  // namespace
+
+bool LaunchTrainWorkers(int nproc, const std::vector<std::string>& command_args, const DistributedEnv& env) {
+  TRIPOSE_CHECK(!env.from_environment, "train --nproc "
+                                           << nproc << ": RANK/WORLD_SIZE are already set (" << env.BriefReport()
+                                           << "); give either --nproc or the environment variables, not both");
+  LaunchOptions lo;
+  lo.nproc = nproc;
+  lo.name = "train --nproc " + std::to_string(nproc);
+  std::vector<std::string> args = {SelfExecutable()};
+  args.insert(args.end(), command_args.begin(), command_args.end());
+  const LaunchResult lr = LaunchWorkers(args, lo);
+  TRIPOSE_CHECK(lr.exit_code == 0 || lr.exit_code == 130, lr.failure);
+  return lr.exit_code == 130;
+}
 
 TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   o.Check();
