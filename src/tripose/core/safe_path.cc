@@ -11,14 +11,20 @@ namespace tripose {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+bool IsSafeNameChar(unsigned char c) {
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+}
+
+}  // namespace
+
 std::string UnsafeNameReason(const std::string& name) {
   if (name.empty()) return "empty";
   if (name == "." || name == "..") return "'.' and '..' are not names";
   if (name.size() > kMaxNameLength) return "longer than " + std::to_string(kMaxNameLength) + " characters";
   for (unsigned char c : name) {
-    const bool ok =
-        (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
-    if (ok) continue;
+    if (IsSafeNameChar(c)) continue;
     if (c == '/') return "contains '/'";
     if (c == '\\') return "contains '\\'";
     if (c < 0x20 || c == 0x7f) return "contains a control character";
@@ -42,12 +48,8 @@ void CheckSafeName(const std::string& name, const std::string& where, const std:
 
 std::string MakeSafeName(const std::string& name, const std::string& fallback) {
   std::string out = name.substr(0, kMaxNameLength);
-  for (char& c : out) {
-    const unsigned char u = static_cast<unsigned char>(c);
-    const bool ok =
-        (u >= 'a' && u <= 'z') || (u >= 'A' && u <= 'Z') || (u >= '0' && u <= '9') || u == '.' || u == '_' || u == '-';
-    if (!ok) c = '_';
-  }
+  for (char& c : out)
+    if (!IsSafeNameChar(static_cast<unsigned char>(c))) c = '_';
   return IsSafeName(out) ? out : fallback;
 }
 

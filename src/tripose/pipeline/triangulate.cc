@@ -6,6 +6,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <sstream>
 #include <memory>
 
 #include "tripose/core/error.h"
@@ -288,6 +289,14 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                   {"non_finite", input.non_finite},
                   {"clamped_confidence", input.clamped_confidence},
                   {"outside_image", input.outside_image}};
+  // Keypoints dropped for lying far outside the image are said, not only counted.
+  if (input.outside_image > 0) {
+    std::ostringstream w;
+    w << input.outside_image << " keypoints more than " << 100 * kOutsideImageMargin
+      << "% of the image size outside the image were treated as missing (a detector or image-size problem?)";
+    rep["warnings"] = Json::array({w.str()});
+    std::cerr << "[triangulate] warning: " << w.str() << "\n";
+  }
   rep["sequences"] = seq_reports;
   rep["overall"] = {{"frames", frames_all},
                     {"frames_complete", frames_complete},

@@ -440,5 +440,41 @@ TEST(TriangulateIntegrity, HostileCameraNamesWriteNothing) {
   std::filesystem::remove_all(cap);
 }
 
+// Issue 11: with given cameras, keypoints far outside the image are missing,
+// counted in triangulation.json and warned about, and the joints come from
+// the other views within 1 mm of the truth.
+TEST(TriangulateIntegrity, KeypointsFarOutsideTheImageAreMissingAndReported) {
+  SyntheticSceneOptions so;
+  so.frames = 30;
+  SyntheticScene scene;
+  const std::string cap = WriteCapture("outside", so, &scene);
+  RigFile rig;
+  rig.cameras = scene.cameras;
+  WriteCamerasFile(JoinPath(cap, "truth.json"), rig);
+  const std::string kp = JoinPath(cap, "walk/cam1.npy");
+  JointArray a = ReadJointArray(kp, 3);
+  for (int64_t f = 0; f < a.frames; ++f) {
+    a(f, 3, 0) = 5000.f;
+    a(f, 3, 1) = 5000.f;
+  }
+  WriteJointArray(kp, a);
+  TriangulateOptions o;
+  o.capture_dir = cap;
+  o.cameras_path = JoinPath(cap, "truth.json");
+  o.out_dir = JoinPath(cap, "tri");
+  o.progress = false;
+  const TriangulateResult r = RunTriangulateImpl(o);
+  EXPECT_EQ(r.report["input"]["outside_image"], 30);
+  ASSERT_TRUE(r.report.contains("warnings"));
+  EXPECT_NE(r.report["warnings"][0].get<std::string>().find("30 keypoints more than 25%"), std::string::npos);
+  EXPECT_EQ(ReadJsonFile(JoinPath(o.out_dir, "triangulation.json"))["input"]["outside_image"], 30);
+  double worst = 0;
+  for (int64_t f = 0; f < 30; ++f)
+    for (int k = 0; k < 3; ++k)
+      worst = std::max<double>(worst, std::abs(r.sequences[0].pose3d_world(f, 3, k) - scene.pose3d_world(f, 3, k)));
+  EXPECT_LT(worst, 1e-3);  // joint 3 from the three other views, not pulled to (5000, 5000)
+  std::filesystem::remove_all(cap);
+}
+
 }  // namespace
 }  // namespace tripose
