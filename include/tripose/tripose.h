@@ -20,10 +20,13 @@
 #include "tripose/core/safe_path.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/core/split.h"
+#include "tripose/core/statistics.h"
+#include "tripose/core/stop_signal.h"
 #include "tripose/core/utf8.h"
 
 #include "tripose/geometry/camera.h"
 #include "tripose/geometry/epipolar.h"
+#include "tripose/geometry/epipolar_estimator.h"
 #include "tripose/geometry/metrics.h"
 #include "tripose/geometry/polynomial.h"
 #include "tripose/geometry/ransac.h"
@@ -63,11 +66,13 @@
 
 #ifdef TRIPOSE_HAVE_TORCH
 #include "tripose/learn/camnet.h"
+#include "tripose/learn/checkpoint.h"
 #include "tripose/learn/critic.h"
 #include "tripose/learn/dataset.h"
 #include "tripose/learn/distributed.h"
 #include "tripose/learn/losses.h"
 #include "tripose/learn/models.h"
+#include "tripose/learn/train_options.h"
 #include "tripose/learn/trainer.h"
 #endif  // TRIPOSE_HAVE_TORCH
 

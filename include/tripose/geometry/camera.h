@@ -14,6 +14,8 @@
 
 #include <Eigen/Core>
 
+#include "tripose/core/joint_array.h"
+
 namespace tripose {
 
 struct Camera {
@@ -44,6 +46,11 @@ struct Camera {
   // camera still get a pixel; check WorldToCam(p).z() > 0 when it matters.
   Eigen::Vector2d Project(const Eigen::Vector3d& point_in_world) const;
 };
+
+// Every joint of (frames x joints x 3) world poses in the camera's frame
+// (metres). A joint with any non-finite coordinate (missing) comes out as
+// three NaN.
+JointArray WorldToCamPoses(const JointArray& world, const Camera& cam);
 
 // A detection this far beyond an image edge, as a share of the image size,
 // is not a detection of anything in view: readers treat it as missing.

@@ -135,5 +135,9 @@ void DecomposeEssential(const Eigen::Matrix3d& E, Eigen::Matrix3d R[4], Eigen::V
 bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen::Vector2d>& x1,
                               const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
                               const std::vector<char>* mask = nullptr);
+// Pointer form (n correspondences; mask null or n entries), allocation-free
+// for the per-frame paths.
+bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, int n,
+                              const char* mask, RelativePose* pose);
 
 }  // namespace tripose

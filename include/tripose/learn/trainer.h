@@ -63,59 +63,12 @@
 #include "tripose/geometry/metrics.h"
 #include "tripose/learn/dataset.h"
 #include "tripose/learn/models.h"
+#include "tripose/learn/checkpoint.h"
+#include "tripose/learn/train_options.h"
 
 namespace tripose {
 
 class Communicator;  // learn/distributed.h
-
-enum class TrainMode { kSupervised, kMvTriang, kMvReproj, kMv, kMvCamnet, kUp3d };
-// "supervised", "mv-triang", "mv-reproj", "mv", "mv+camnet", "up3d".
-std::string TrainModeName(TrainMode mode);
-// Throws Error listing the valid names.
-TrainMode ParseTrainMode(const std::string& name);
-bool ModeUsesTriangulation(TrainMode mode);  // L_T: mv-triang, mv, mv+camnet
-bool ModeUsesRotations(TrainMode mode);      // multi-view L_R: mv-reproj, mv, mv+camnet
-bool ModeUsesGroundTruth(TrainMode mode);    // supervised only
-
-struct LossWeights {
-  double triang = 1.0;       // w_T, on L_T (metres) / supervised MPJPE
-  double reproj = 1.0;       // w_R, on L_R (unitless: poses normalised to unit norm)
-  double adversarial = 0.1;  // w_adv, on the WGAN generator loss (up3d)
-};
-
-struct TrainOptions {
-  TrainMode mode = TrainMode::kMv;  // options.json and --mode use TrainModeName
-  LifterSpec model;                 // kind gru|tcn|single, window (frames), hidden width
-  int64_t epochs = 10;              // epochs to reach (a resumed run continues up to this)
-  int64_t batch = 256;              // samples per step
-  double lr = 1e-3;                 // Adam learning rate
-  double lr_decay = 1.0;            // lr multiplier applied after each epoch, (0, 1]
-  uint64_t seed = 1;                // weights, data order, unpaired sampling
-  int threads = 0;                  // CPU threads (SetComputeThreads); 0: leave LibTorch's default
-  std::string device = "cpu";       // cpu | cuda
-  LossWeights weights;
-  // up3d
-  int64_t n_critic = 5;          // critic steps per lifter step
-  double critic_lr = 1e-3;       // SGD learning rate of the critic
-  double critic_clip = 0.01;     // critic weights clipped to [-clip, clip]
-  int64_t critic_hidden = 128;   // GRU width of the critic
-  int64_t critic_window = 9;     // frames of motion the critic scores (odd)
-  UnpairedPoseOptions unpaired;  // virtual-camera pitch range of the unpaired poses
-  // mv+camnet
-  int64_t camnet_hidden = 0;  // GRU/FC width of the camera net; 0: the lifter's hidden
-  // Loop control
-  int64_t max_steps_per_epoch = 0;  // 0: a full pass over the training samples
-  int64_t checkpoint_every = 0;     // steps between mid-epoch checkpoints; 0: epoch ends only
-  int64_t log_every = 50;           // steps between "step" lines in metrics.jsonl
-  int64_t val_batch = 1024;         // samples per validation forward pass
-  std::string out_dir;              // MODEL_DIR (required)
-  bool resume = false;              // continue from the last complete checkpoint in out_dir
-  ProgressOptions progress;         // progress bar on stderr (auto: redraw on a TTY, else every 10%)
-  void Check() const;
-
-  Json ToJson() const;
-  static TrainOptions FromJson(const Json& j, const std::string& where);
-};
 
 struct EpochRecord {
   int64_t epoch = 0;        // 1-based number of the epoch completed
@@ -162,46 +115,6 @@ struct TrainHooks {
 };
 
 TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const TrainHooks& hooks = {});
-
-// SIGINT/SIGTERM for a training process: the handlers only set a flag that
-// a run's on_step callback reads (pipeline/train.cc's does); a second signal
-// restores the default action, so a third Ctrl-C kills at once.
-void InstallStopSignalHandlers();
-bool StopSignalReceived();
-void ClearStopSignal();
-
-// Checkpoints -----------------------------------------------------------------
-
-struct CheckpointInfo {
-  std::string path;
-  int64_t epoch = 0;          // epochs completed (the next one to run is epoch+1)
-  int64_t step_in_epoch = 0;  // steps of the next epoch already done
-  int64_t global_step = 0;
-  double best_val_mpjpe_mm = 0;
-  int64_t best_epoch = 0;
-  double epoch_loss_sum = 0;  // loss sum and count of the steps of the epoch in progress
-  int64_t epoch_loss_n = 0;
-  Json options;  // the TrainOptions JSON stored inside
-};
-
-// The checkpoint file around a LibTorch archive: an 8-byte magic
-// "TPCKPT02", the archive's size and its FNV-1a 64 hash (little-endian
-// uint64s), then the archive. UnframeCheckpoint checks all three and returns
-// the archive; Error "<path>: not a complete tripose checkpoint ..." when the
-// file is truncated or corrupt. LibTorch never sees a file that fails it.
-std::string FrameCheckpoint(const std::string& libtorch_archive);
-std::string UnframeCheckpoint(const std::string& file_bytes, const std::string& path);
-
-// Reads and validates a whole checkpoint (every tensor), without building a
-// model. Throws Error("<path>: not a complete tripose checkpoint ...") on a
-// truncated or corrupt file.
-CheckpointInfo ReadCheckpointInfo(const std::string& path);
-
-// The last complete checkpoint in a model directory: of last.pt,
-// last.prev.pt and best.pt, the loadable one with the highest global step.
-// Unloadable candidates are reported in `skipped` (path: reason). Throws
-// Error when none loads.
-CheckpointInfo FindResumeCheckpoint(const std::string& model_dir, std::vector<std::string>* skipped = nullptr);
 
 // A trained lifter for inference: reads MODEL_DIR/options.json and the
 // checkpoint (`which`: "best" -> best.pt, falling back to last.pt; "last";

@@ -12,6 +12,7 @@
 #include <ceres/rotation.h>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/geometry/rotation.h"
 
 namespace tripose {
@@ -82,12 +83,6 @@ struct ReprojectionCost {
   double u_, v_, sqrt_w_;
 };
 
-double RobustSigma(std::vector<double>* components) {
-  if (components->empty()) return 0;
-  std::nth_element(components->begin(), components->begin() + components->size() / 2, components->end());
-  return 1.4826 * (*components)[components->size() / 2];
-}
-
 }  // namespace
 
 std::vector<double> ReprojectionErrorsPx(const BAProblem& problem) {
@@ -135,7 +130,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       comps.push_back(std::abs(d.x()));
       comps.push_back(std::abs(d.y()));
     }
-    loss_px = std::max(1.0, 2.5 * RobustSigma(&comps));
+    loss_px = std::max(1.0, 2.5 * (comps.empty() ? 0.0 : RobustSigmaOfAbs(std::move(comps))));
   }
   summary.loss_px = loss_px;
 

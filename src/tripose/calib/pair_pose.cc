@@ -11,6 +11,8 @@
 #include <Eigen/Eigenvalues>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
+#include "tripose/geometry/epipolar_estimator.h"
 #include "tripose/geometry/ransac.h"
 #include "tripose/geometry/rotation.h"
 
@@ -162,76 +164,22 @@ struct SplitMix {
   }
 };
 
-double MedianOf(std::vector<double>* v) {
-  if (v->empty()) return 0;
-  std::nth_element(v->begin(), v->begin() + v->size() / 2, v->end());
-  return (*v)[v->size() / 2];
-}
-
-// RANSAC estimator for E on pooled normalised correspondences. Samples of
-// S >= 8 points: with thousands of noisy correspondences from a narrow field
-// of view, minimal 8-point samples give poor hypotheses (the bas-relief
-// ambiguity), while 16-point samples are still mostly outlier-free.
-// Refit: weighted 8-point on the inliers, then two Sampson reweighting passes.
+// Pooled correspondences: samples of S >= 8 points. With thousands of noisy
+// correspondences from a narrow field of view, minimal 8-point samples give
+// poor hypotheses (the bas-relief ambiguity), while 16-point samples are
+// still mostly outlier-free. Samples are solved unweighted; the score and the
+// refit (weighted 8-point on the inliers, then two Sampson reweighting
+// passes) use the confidences.
 constexpr int kPooledSample = 16;
 
-template <int S>
-class PooledEssentialEstimator {
- public:
-  static constexpr int kSampleSize = S;
-  PooledEssentialEstimator(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const double* w, int n)
-      : xa_(xa), xb_(xb), w_(w), n_(n) {}
-  int num_data() const { return n_; }
-  int GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
-    Eigen::Matrix3d E;
-    if (!EightPointSolve(xa_, xb_, nullptr, sample.data(), S, true, &E)) return 0;
-    models->push_back(E);
-    return 1;
-  }
-  int Score(const Eigen::Matrix3d& E, double th2, double* score) const {
-    double total = 0;
-    int inliers = 0;
-    for (int i = 0; i < n_; ++i) {
-      const double r2 = SampsonErrorSq(E, xa_[i], xb_[i]);
-      if (r2 <= th2) {
-        ++inliers;
-        total += w_[i] * r2;
-      } else {
-        total += w_[i] * th2;
-      }
-    }
-    *score = total;
-    return inliers;
-  }
-  bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* E) const {
-    Eigen::Matrix3d cur;
-    const int m = static_cast<int>(inliers.size());
-    if (!EightPointSolve(xa_, xb_, w_, inliers.data(), m, true, &cur)) return false;
-    scratch_.resize(static_cast<size_t>(n_));
-    for (int pass = 0; pass < 2; ++pass) {
-      for (int i : inliers) {
-        const Eigen::Vector3d a(xa_[i].x(), xa_[i].y(), 1.0), b(xb_[i].x(), xb_[i].y(), 1.0);
-        const Eigen::Vector3d l = cur * a, mm = cur.transpose() * b;
-        const double den = l.x() * l.x() + l.y() * l.y() + mm.x() * mm.x() + mm.y() * mm.y();
-        if (!(den > 0)) return true;
-        scratch_[i] = w_[i] / std::sqrt(den);
-      }
-      Eigen::Matrix3d next;
-      if (!EightPointSolve(xa_, xb_, scratch_.data(), inliers.data(), m, true, &next)) break;
-      cur = next;
-    }
-    *E = cur;
-    return true;
-  }
-  bool IsInlier(const Eigen::Matrix3d& E, int i, double th2) const { return SampsonErrorSq(E, xa_[i], xb_[i]) <= th2; }
-
- private:
-  const Eigen::Vector2d* xa_;
-  const Eigen::Vector2d* xb_;
-  const double* w_;
-  int n_;
-  mutable std::vector<double> scratch_;
-};
+EpipolarEstimatorOptions PooledEstimatorOptions() {
+  EpipolarEstimatorOptions o;
+  o.essential = true;
+  o.refit = EpipolarRefit::kLinearSampson;
+  o.refit_passes = 2;
+  o.weighted_samples = false;
+  return o;
+}
 
 // Median transfer error (normalised units) of the best homography x_b ~ H x_a
 // fitted by the normalised DLT to (a stride of) the correspondences. Small
@@ -281,7 +229,7 @@ double HomographyMedianError(const PairCorrespondences& c) {
     err.push_back(std::abs(p.z()) > 0 ? (Eigen::Vector2d(p.x() / p.z(), p.y() / p.z()) - c.xb[i]).norm()
                                       : std::numeric_limits<double>::infinity());
   }
-  return MedianOf(&err);
+  return Median(std::move(err));
 }
 
 int64_t CountInliers(const Eigen::Matrix3d& E, const PairCorrespondences& c, double th2, std::vector<char>* mask) {
@@ -366,10 +314,10 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
   RansacStats rs;
   const int m = static_cast<int>(sa.size());
   if (m >= 4 * kPooledSample) {
-    PooledEssentialEstimator<kPooledSample> est(sa.data(), sb.data(), sw.data(), m);
+    const EpipolarEstimator<kPooledSample> est(sa.data(), sb.data(), sw.data(), m, PooledEstimatorOptions());
     rs = Ransac(est, ro, &E0);
   } else {
-    PooledEssentialEstimator<8> est(sa.data(), sb.data(), sw.data(), m);
+    const EpipolarEstimator<8> est(sa.data(), sb.data(), sw.data(), m, PooledEstimatorOptions());
     rs = Ransac(est, ro, &E0);
   }
   r.ransac_iterations = rs.iterations;
@@ -386,7 +334,7 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
   {
     std::vector<double> d(sa.size());
     for (size_t i = 0; i < sa.size(); ++i) d[i] = std::sqrt(SampsonErrorSq(E0, sa[i], sb[i])) * focal_px;
-    sigma_px = 1.4826 * MedianOf(&d);
+    sigma_px = d.empty() ? 0.0 : RobustSigmaOfAbs(std::move(d));
   }
   const double inlier_px = std::clamp(3.0 * sigma_px, 1.5, options.sampson_threshold_px);
   const double refine_th = inlier_px / focal_px;
@@ -462,8 +410,8 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
     if (s > 0 && u > 0) ++in_front;
     points.push_back(0.5 * (da * s + cb + db * u));
   }
-  r.median_sampson_px = MedianOf(&sampson);
-  r.median_parallax_deg = MedianOf(&parallax);
+  r.median_sampson_px = sampson.empty() ? 0.0 : Median(std::move(sampson));
+  r.median_parallax_deg = parallax.empty() ? 0.0 : Median(std::move(parallax));
   if (points.size() >= 3) {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const auto& p : points) mean += p;

@@ -9,7 +9,9 @@
 #include "tripose/calib/scale.h"
 #include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/geometry/epipolar.h"
+#include "tripose/geometry/epipolar_estimator.h"
 #include "tripose/geometry/ransac.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/geometry/triangulation.h"
@@ -35,59 +37,14 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// RANSAC estimator for F from at most 17 normalised correspondences: minimal
-// 8-point samples, the 8-point refit on the inliers (as OpenCV's
+// F from at most 17 normalised correspondences: minimal 8-point samples,
+// unweighted, no refit inside RANSAC (one refit after it, below, as OpenCV's
 // findFundamentalMat does after its RANSAC loop).
-class PaperFundamentalEstimator {
- public:
-  static constexpr int kSampleSize = 8;
-  PaperFundamentalEstimator(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, int n) : xa_(xa), xb_(xb), n_(n) {}
-  int num_data() const { return n_; }
-  int GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
-    Eigen::Matrix3d F;
-    if (!EightPointSolve(xa_, xb_, nullptr, sample.data(), kSampleSize, false, &F)) return 0;
-    models->push_back(F);
-    return 1;
-  }
-  int Score(const Eigen::Matrix3d& F, double th2, double* score) const {
-    double total = 0;
-    int inliers = 0;
-    for (int i = 0; i < n_; ++i) {
-      const double r2 = SampsonErrorSq(F, xa_[i], xb_[i]);
-      if (r2 <= th2) {
-        ++inliers;
-        total += r2;
-      } else {
-        total += th2;
-      }
-    }
-    *score = total;
-    return inliers;
-  }
-  bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
-    return EightPointSolve(xa_, xb_, nullptr, inliers.data(), static_cast<int>(inliers.size()), false, F);
-  }
-  bool IsInlier(const Eigen::Matrix3d& F, int i, double th2) const { return SampsonErrorSq(F, xa_[i], xb_[i]) <= th2; }
-
- private:
-  const Eigen::Vector2d* xa_;
-  const Eigen::Vector2d* xb_;
-  int n_;
-};
-
-// Depths of the two rays of one correspondence for x_b = R x_a + t
-// (closest points of the rays): in front when both are positive.
-inline bool InFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Vector2d& xa,
-                    const Eigen::Vector2d& xb) {
-  const Eigen::Vector3d a = R * Eigen::Vector3d(xa.x(), xa.y(), 1.0);
-  const Eigen::Vector3d b(xb.x(), xb.y(), 1.0);
-  const double aa = a.squaredNorm(), bb = b.squaredNorm(), ab = a.dot(b);
-  const double det = aa * bb - ab * ab;
-  if (!(det > 1e-14 * aa * bb)) return false;
-  const double at = a.dot(t), bt = b.dot(t);
-  const double da = (-at * bb + ab * bt) / det;  // depth along a (camera a ray, rotated)
-  const double db = (aa * bt - ab * at) / det;   // depth along b
-  return da > 0 && db > 0;
+EpipolarEstimatorOptions PaperEstimatorOptions() {
+  EpipolarEstimatorOptions o;
+  o.essential = false;
+  o.refit = EpipolarRefit::kLinear;
+  return o;
 }
 
 }  // namespace
@@ -110,7 +67,7 @@ bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const 
   ro.seed = seed;
   ro.refine = false;  // one refit below, as OpenCV's findFundamentalMat
   ro.local_optimization = false;
-  PaperFundamentalEstimator est(xa, xb, n);
+  const EpipolarEstimator<8> est(xa, xb, nullptr, n, PaperEstimatorOptions());
   Eigen::Matrix3d F;
   RansacStats stats = Ransac(est, ro, &F);
   pair->iterations = stats.iterations;
@@ -141,25 +98,11 @@ bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const 
   // essential manifold, E = U diag(s, s, 0) V^T with F's own U and V. The
   // four (R, t) below depend only on U and V, so they are decomposed from F
   // directly, with one SVD instead of two.
-  if (!F.allFinite() || !(F.norm() > 0)) return false;
-
-  // 3. Four solutions, cheirality on the inliers.
-  Eigen::Matrix3d Rs[4];
-  Eigen::Vector3d ts[4];
-  DecomposeEssential(F, Rs, ts);
-  int best = -1, best_count = 0;
-  for (int s = 0; s < 4; ++s) {
-    int count = 0;
-    for (int i = 0; i < n; ++i)
-      if (stats.inlier_mask[i] && InFront(Rs[s], ts[s], xa[i], xb[i])) ++count;
-    if (count > best_count) {
-      best_count = count;
-      best = s;
-    }
-  }
-  if (best < 0) return false;
-  const Eigen::Matrix3d& R = Rs[best];
-  const Eigen::Vector3d& t = ts[best];
+  // 3. Four solutions, cheirality on the inliers (false for a non-finite F).
+  RelativePose pose;
+  if (!RecoverPoseFromEssential(F, xa, xb, n, stats.inlier_mask.data(), &pose)) return false;
+  const Eigen::Matrix3d& R = pose.R;
+  const Eigen::Vector3d& t = pose.t;
 
   // 4. Hartley-Sturm triangulation of every joint (inliers and not: the
   // frame's pose needs all of them), unit baseline, camera a's frame.
@@ -297,9 +240,7 @@ std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras,
         Eigen::Matrix3d mean = ProjectToRotation(sum);
         std::vector<double> dev(list.size());
         for (size_t i = 0; i < list.size(); ++i) dev[i] = RotationErrorDeg(mean, list[i]->b_from_a_R);
-        std::vector<double> sorted = dev;
-        std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-        const double med = sorted[sorted.size() / 2];
+        const double med = Median(dev);
         const double keep = std::max(2.0, 3.0 * med);
         sum.setZero();
         std::vector<double> tx, ty, tz;
@@ -311,15 +252,11 @@ std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras,
           tz.push_back(list[i]->b_from_a_t.z());
         }
         if (!tx.empty()) mean = ProjectToRotation(sum);
-        auto median = [](std::vector<double>* v) {
-          if (v->empty()) return 0.0;
-          std::nth_element(v->begin(), v->begin() + v->size() / 2, v->end());
-          return (*v)[v->size() / 2];
-        };
+        auto median = [](const std::vector<double>& v) { return v.empty() ? 0.0 : Median(v); };
         agg.b_from_a_R = mean;
-        agg.b_from_a_t = Eigen::Vector3d(median(&tx), median(&ty), median(&tz));
+        agg.b_from_a_t = Eigen::Vector3d(median(tx), median(ty), median(tz));
         for (size_t i = 0; i < list.size(); ++i) dev[i] = RotationErrorDeg(mean, list[i]->b_from_a_R);
-        agg.rotation_spread_deg = median(&dev);
+        agg.rotation_spread_deg = median(dev);
       }
       out.push_back(agg);
     }

@@ -10,6 +10,7 @@
 #include <Eigen/QR>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/geometry/triangulation.h"
 
@@ -130,12 +131,6 @@ std::vector<Eigen::Vector3d> PositionsFromRelativeTranslations(const std::vector
 }
 
 namespace {
-
-double MedianOf(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 // Track: one (sequence, frame, joint) with its observations.
 struct TrackRef {
@@ -279,7 +274,7 @@ RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::ve
     }
     TRIPOSE_CHECK(t.allFinite(), "calibration: the resection of camera '" << out.cameras[m].name << "' failed");
     out.cameras[m].cam_from_world_t = t;
-    out.resection_median_px[m] = MedianOf(err);
+    out.resection_median_px[m] = err.empty() ? 0.0 : Median(err);
     registered[m] = 1;
     triangulate_all();
   }

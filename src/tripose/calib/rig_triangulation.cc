@@ -8,6 +8,7 @@
 
 #include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 
 namespace tripose {
 
@@ -79,13 +80,8 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
   st.joint_coverage = st.joints ? static_cast<double>(st.joints_triangulated) / st.joints : 0.0;
   if (!q.empty()) {
     st.reproj_mean_px = sum / q.size();
-    auto nth = [&](double frac) {
-      const size_t k = std::min(q.size() - 1, static_cast<size_t>(frac * (q.size() - 1) + 0.5));
-      std::nth_element(q.begin(), q.begin() + k, q.end());
-      return static_cast<double>(q[k]);
-    };
-    st.reproj_median_px = nth(0.5);
-    st.reproj_p90_px = nth(0.9);
+    st.reproj_median_px = Quantile(q, 0.5);
+    st.reproj_p90_px = Quantile(q, 0.9);
   }
   return st;
 }

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/core/skeleton.h"
 
 namespace tripose {
@@ -32,17 +33,6 @@ std::string ScaleEstimate::BriefReport() const {
   return os.str();
 }
 
-namespace {
-
-double Median(std::vector<double>* v) {
-  if (v->empty()) return 0;
-  const size_t m = v->size() / 2;
-  std::nth_element(v->begin(), v->begin() + m, v->end());
-  return (*v)[m];
-}
-
-}  // namespace
-
 ScaleEstimate EstimateScaleFromBones(const std::vector<const JointArray*>& poses, const ScaleOptions& options) {
   options.Check();
   const auto& bones = H36mBones();
@@ -68,9 +58,9 @@ ScaleEstimate EstimateScaleFromBones(const std::vector<const JointArray*>& poses
   }
   if (ratios.empty()) return est;
   est.bones_used = static_cast<int64_t>(ratios.size());
-  est.scale = Median(&ratios);
+  est.scale = Median(ratios);
   for (double& r : ratios) r = std::abs(r - est.scale);
-  est.ratio_mad = Median(&ratios) / est.scale;
+  est.ratio_mad = Median(ratios) / est.scale;
   est.ok = std::isfinite(est.scale) && est.scale > 0;
   return est;
 }

@@ -11,6 +11,7 @@
 #include "tripose/calib/parallel.h"
 #include "tripose/calib/rig_triangulation.h"
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/geometry/triangulation.h"
 
@@ -51,12 +52,11 @@ void Log(const SelfCalibrationOptions& o, const std::string& line) {
   if (o.log) o.log(line);
 }
 
-double Quantile(std::vector<double> v, double q) {
-  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
-  if (v.empty()) return 0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
+// The reports say 0 px where nothing was measured (no observation of a
+// camera), as they always have.
+double QuantileOrZero(const std::vector<double>& v, double q) {
+  const double x = Quantile(v, q);
+  return std::isfinite(x) ? x : 0.0;
 }
 
 Json Mat3Json(const Eigen::Matrix3d& m) {
@@ -331,7 +331,7 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
         comps.push_back(std::abs(d.x()));
         comps.push_back(std::abs(d.y()));
       }
-      const double sigma = 1.4826 * Quantile(comps, 0.5);
+      const double sigma = comps.empty() ? 0.0 : RobustSigmaOfAbs(comps);
       outlier_px = o.outlier_px > 0 ? o.outlier_px : std::max(12.0, 6.0 * sigma);
     }
   } else {
@@ -368,14 +368,14 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
 
   // Reprojection statistics of the final rig over the observations used.
   const std::vector<double> err = ReprojectionErrorsPx(problem);
-  r.reproj_median_px = Quantile(err, 0.5);
-  r.reproj_p90_px = Quantile(err, 0.9);
+  r.reproj_median_px = QuantileOrZero(err, 0.5);
+  r.reproj_p90_px = QuantileOrZero(err, 0.9);
   r.camera_reproj_median_px.assign(C, 0.0);
   for (int c = 0; c < C; ++c) {
     std::vector<double> e;
     for (size_t i = 0; i < err.size(); ++i)
       if (problem.observations[i].camera == c) e.push_back(err[i]);
-    r.camera_reproj_median_px[c] = Quantile(e, 0.5);
+    r.camera_reproj_median_px[c] = QuantileOrZero(e, 0.5);
   }
   r.cameras = rig;
   return r;
@@ -452,8 +452,8 @@ SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, cons
       for (int j = 0; j < kNumJoints; ++j) q.push_back(tri.quality_px[static_cast<size_t>(f) * kNumJoints + j]);
     }
   }
-  r.reproj_median_px = Quantile(q, 0.5);
-  r.reproj_p90_px = Quantile(q, 0.9);
+  r.reproj_median_px = QuantileOrZero(q, 0.5);
+  r.reproj_p90_px = QuantileOrZero(q, 0.9);
   r.timing.emplace_back("aggregate", Since(t0));
   return r;
 }

@@ -3,7 +3,9 @@
 
 #include <cstdlib>
 #include <iostream>
+#include <functional>
 #include <map>
+#include <memory>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
@@ -14,6 +16,63 @@
 
 namespace tripose {
 
+namespace {
+
+// Every TrainOptions field with a flag (learn/train_options.h's table), in
+// the table's order; the defaults shown are those of `t`. Named choices (mode,
+// model, progress) are kept as given and parsed once by the returned
+// function, inside the command's body, so that a bad name is an error exit
+// with the valid names like any other bad input.
+std::function<void()> AddTrainOptionFlags(CLI::App* app, TrainOptions* t) {
+  using Type = TrainOptionField::Type;
+  auto names = std::make_shared<std::map<std::string, std::string>>();
+  for (const TrainOptionField& f : TrainOptionFields()) {
+    if (f.flag.empty()) continue;
+    if (f.type == Type::kChoice) {
+      std::string& given = (*names)[f.key];
+      given = f.get_name(*t);
+      app->add_option(f.flag, given, f.help)->capture_default_str();
+      continue;
+    }
+    void* m = f.member(*t);
+    CLI::Option* opt = nullptr;
+    switch (f.type) {
+      case Type::kInt:
+        opt = app->add_option(f.flag, *static_cast<int*>(m), f.help);
+        break;
+      case Type::kInt64:
+        opt = app->add_option(f.flag, *static_cast<int64_t*>(m), f.help);
+        break;
+      case Type::kUInt64:
+        opt = app->add_option(f.flag, *static_cast<uint64_t*>(m), f.help);
+        break;
+      case Type::kDouble:
+        opt = app->add_option(f.flag, *static_cast<double*>(m), f.help);
+        break;
+      case Type::kString:
+        opt = app->add_option(f.flag, *static_cast<std::string*>(m), f.help);
+        break;
+      case Type::kBool:
+        app->add_flag(f.flag, *static_cast<bool*>(m), f.help);
+        continue;
+      case Type::kChoice:
+        continue;
+    }
+    if (f.key == "out_dir") {
+      opt->required();
+    } else {
+      opt->capture_default_str();
+    }
+  }
+  return [names, t] {
+    for (const TrainOptionField& f : TrainOptionFields())
+      if (f.type == TrainOptionField::Type::kChoice && !f.flag.empty())
+        f.set_name(*t, names->at(f.key), "train " + f.flag);
+  };
+}
+
+}  // namespace
+
 int RunTrainCommand(int argc, char** argv) {
   CLI::App app{
       "Train a 2D-to-3D lifter (GRUA, VideoPose3D TCN or single-frame) on a capture: supervised, "
@@ -23,7 +82,7 @@ int RunTrainCommand(int argc, char** argv) {
       "train"};
   TrainCommandOptions o;
   TrainOptions& t = o.train;
-  std::string train_seqs, val_seqs, train_cams, unpaired_seqs, unpaired_motion, progress = "auto";
+  std::string train_seqs, val_seqs, train_cams, unpaired_seqs, unpaired_motion;
   app.add_option("--capture", o.capture, "capture directory (capture.json)")->required();
   app.add_option("--triangulation", o.triangulation,
                  "TRIANG_DIR from `tripose triangulate` (default: the mv modes triangulate first into "
@@ -32,62 +91,16 @@ int RunTrainCommand(int argc, char** argv) {
   app.add_option("--train-seqs", train_seqs, "comma-separated training sequences")->required();
   app.add_option("--val-seqs", val_seqs, "comma-separated validation sequences (scored every epoch)");
   app.add_option("--train-cameras", train_cams, "comma-separated cameras giving training samples (default: all)");
-  std::string mode = TrainModeName(t.mode);
-  app.add_option("--mode", mode, "supervised | mv-triang | mv-reproj | mv | mv+camnet | up3d")->capture_default_str();
-  std::string model_kind = LifterKindName(t.model.kind);
-  app.add_option("--model", model_kind, "lifter: gru (GRUA) | tcn (VideoPose3D) | single (GRUA, one frame)")
-      ->capture_default_str();
-  app.add_option("--window", t.model.window, "frames per window (odd; tcn: a power of 3; single: 1)")
-      ->capture_default_str();
-  app.add_option("--hidden", t.model.hidden,
-                 "GRU width and FC width together (1024 -> FC 1000, the full size; 256: a small CPU model; tcn: "
-                 "channels)")
-      ->capture_default_str();
-  app.add_option("--blocks", t.model.num_blocks, "residual blocks of the FC head")->capture_default_str();
-  app.add_option("--dropout", t.model.dropout, "dropout probability (tcn)")->capture_default_str();
-  app.add_option("--epochs", t.epochs, "epochs (a resumed run continues up to this many)")->capture_default_str();
-  app.add_option("--batch", t.batch, "samples per step")->capture_default_str();
-  app.add_option("--lr", t.lr, "Adam learning rate")->capture_default_str();
-  app.add_option("--lr-decay", t.lr_decay, "learning-rate factor applied after every epoch")->capture_default_str();
-  app.add_option("--seed", t.seed, "seed of the weights, the data order and the unpaired sampling")
-      ->capture_default_str();
-  app.add_option("--threads", t.threads, "CPU threads (0: LibTorch's default)")->capture_default_str();
-  app.add_option("--device", t.device, "cpu | cuda (needs a CUDA LibTorch)")->capture_default_str();
-  app.add_option("--w-triang", t.weights.triang, "weight of L_T (and of the supervised MPJPE)")->capture_default_str();
-  app.add_option("--w-reproj", t.weights.reproj, "weight of L_R")->capture_default_str();
-  app.add_option("--w-adv", t.weights.adversarial, "weight of the WGAN generator loss (up3d)")->capture_default_str();
-  app.add_option("--n-critic", t.n_critic, "critic steps per lifter step (up3d)")->capture_default_str();
-  app.add_option("--critic-lr", t.critic_lr, "SGD learning rate of the critic (up3d)")->capture_default_str();
-  app.add_option("--critic-clip", t.critic_clip, "critic weight clipping bound (up3d)")->capture_default_str();
-  app.add_option("--critic-hidden", t.critic_hidden, "GRU width of the motion critic (up3d)")->capture_default_str();
-  app.add_option("--critic-window", t.critic_window, "frames of motion the critic scores (odd, up3d)")
-      ->capture_default_str();
+  const std::function<void()> parse_named_choices = AddTrainOptionFlags(&app, &t);
   app.add_option("--unpaired-seqs", unpaired_seqs,
                  "up3d: comma-separated sequences of this capture whose ground truth is the unpaired 3D motion "
                  "(not trained or validated on)");
   app.add_option("--unpaired-motion", unpaired_motion,
                  "up3d: comma-separated mocap files (BVH, ASF/AMC, (F,17,3) .npy) of unpaired 3D motion");
-  app.add_option("--unpaired-pitch-max", t.unpaired.pitch_max_deg,
-                 "up3d: largest downward tilt of the virtual camera of the unpaired poses, degrees")
-      ->capture_default_str();
-  app.add_option("--camnet-hidden", t.camnet_hidden, "width of the camera-correction net (0: --hidden)")
-      ->capture_default_str();
   app.add_option("--min-view-joints", o.min_view_joints, "2D joints a view needs in a frame to enter L_R")
       ->capture_default_str();
   app.add_option("--triangulation-method", o.triangulation_method, "when triangulating first: default | paper")
       ->capture_default_str();
-  app.add_option("--max-steps", t.max_steps_per_epoch, "steps per epoch at most (0: a full pass)")
-      ->capture_default_str();
-  app.add_option("--checkpoint-every", t.checkpoint_every, "steps between mid-epoch checkpoints (0: epoch ends)")
-      ->capture_default_str();
-  app.add_option("--log-every", t.log_every, "steps between step lines in metrics.jsonl")->capture_default_str();
-  app.add_option("--val-batch", t.val_batch, "samples per validation forward pass")->capture_default_str();
-  app.add_option("--progress", progress,
-                 "progress on stderr: auto (redraw on a terminal, else a line every 10%) | terminal | lines | "
-                 "silent")
-      ->capture_default_str();
-  app.add_option("--out", t.out_dir, "MODEL_DIR")->required();
-  app.add_flag("--resume", t.resume, "continue the run in MODEL_DIR from its last complete checkpoint");
   int nproc = 1;
   app.add_option("--nproc", nproc,
                  "data-parallel worker processes on this machine (c10d Gloo on loopback; --batch is the global "
@@ -119,9 +132,7 @@ int RunTrainCommand(int argc, char** argv) {
     o.train_cameras = SplitComma(train_cams);
     o.unpaired_seqs = SplitComma(unpaired_seqs);
     o.unpaired_motion = SplitComma(unpaired_motion);
-    t.progress.style = ParseProgressStyle(progress, "train --progress");
-    t.mode = ParseTrainMode(mode);
-    t.model.kind = ParseLifterKind(model_kind, "train --model");
+    parse_named_choices();
     o.config_toml = ResolvedConfig(app);
     const TrainResult r = RunTrainImpl(o);
     interrupted = r.interrupted;

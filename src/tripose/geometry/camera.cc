@@ -1,5 +1,10 @@
 #include "tripose/geometry/camera.h"
 
+#include <cmath>
+#include <limits>
+
+#include "tripose/core/error.h"
+
 namespace tripose {
 
 bool Camera::HasDistortion() const {
@@ -51,6 +56,25 @@ Eigen::Vector2d Camera::NormalizedToPixel(const Eigen::Vector2d& n) const {
 Eigen::Vector2d Camera::Project(const Eigen::Vector3d& point_in_world) const {
   const Eigen::Vector3d pc = WorldToCam(point_in_world);
   return NormalizedToPixel({pc.x() / pc.z(), pc.y() / pc.z()});
+}
+
+JointArray WorldToCamPoses(const JointArray& world, const Camera& cam) {
+  TRIPOSE_CHECK(world.channels == 3,
+                "WorldToCamPoses: expected 3-D joints, got " << world.channels << " values per joint");
+  JointArray out = world;
+  const float nanf = std::numeric_limits<float>::quiet_NaN();
+  for (int64_t f = 0; f < world.frames; ++f)
+    for (int j = 0; j < world.joints; ++j) {
+      const float* p = world.at(f, j);
+      float* o = out.at(f, j);
+      if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) {
+        o[0] = o[1] = o[2] = nanf;
+        continue;
+      }
+      const Eigen::Vector3d q = cam.WorldToCam(Eigen::Vector3d(p[0], p[1], p[2]));
+      for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(q[k]);
+    }
+  return out;
 }
 
 }  // namespace tripose

@@ -1,5 +1,7 @@
 #include "tripose/geometry/epipolar.h"
 
+#include "tripose/geometry/epipolar_estimator.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -201,12 +203,12 @@ double SampsonErrorSq(const Eigen::Matrix3d& F, const Eigen::Vector2d& x1, const
 namespace {
 
 // Points of (x1, x2) (masked) in front of both cameras for x2 = R x1 + t.
-int CountInFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<Eigen::Vector2d>& x1,
-                 const std::vector<Eigen::Vector2d>& x2, const std::vector<char>* mask, int* count_negated_t) {
+int CountInFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Vector2d* x1,
+                 const Eigen::Vector2d* x2, int n, const char* mask, int* count_negated_t) {
   constexpr double kMinSin2 = 1e-12;  // squared sine of the minimal ray angle
   int count = 0, count_neg = 0;
-  for (size_t i = 0; i < x1.size(); ++i) {
-    if (mask && !(*mask)[i]) continue;
+  for (int i = 0; i < n; ++i) {
+    if (mask && !mask[i]) continue;
     if (!Finite2(x1[i]) || !Finite2(x2[i])) continue;
     const Eigen::Vector3d b(x2[i].x(), x2[i].y(), 1.0);
     const Eigen::Vector3d a = R * Eigen::Vector3d(x1[i].x(), x1[i].y(), 1.0);
@@ -226,116 +228,161 @@ int CountInFront(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::
 
 }  // namespace
 
-namespace {
+void EpipolarEstimatorOptions::Check() const {
+  TRIPOSE_CHECK(std::isfinite(threshold) && threshold >= 0,
+                "EpipolarEstimatorOptions.threshold: expected a finite value >= 0, got " << threshold);
+  TRIPOSE_CHECK(refit_passes >= (refit == EpipolarRefit::kCauchyReweighted ? 1 : 0),
+                "EpipolarEstimatorOptions.refit_passes: expected >= "
+                    << (refit == EpipolarRefit::kCauchyReweighted ? 1 : 0) << ", got " << refit_passes);
+}
 
-// RANSAC estimator for F (or E) from 8 correspondences (ransac.h interface).
-class EpipolarEstimator {
- public:
-  static constexpr int kSampleSize = 8;
-  static constexpr int kRefinePasses = 3;
-
-  EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, int n, bool essential,
-                    double threshold)
-      : x1_(x1), x2_(x2), w_(w), n_(n), essential_(essential), th2_(threshold * threshold) {
-    // Squared coordinate scale (for "exact to rounding" tests).
+template <int S>
+EpipolarEstimator<S>::EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, int n,
+                                        const EpipolarEstimatorOptions& options)
+    : x1_(x1), x2_(x2), w_(w), n_(n), options_(options) {
+  options_.Check();
+  TRIPOSE_CHECK(n >= 0, "EpipolarEstimator: negative number of correspondences " << n);
+  if (options_.refit == EpipolarRefit::kCauchyReweighted) {
     double s = 0.0;
     int m = 0;
     for (int i = 0; i < n; ++i)
       if (Finite2(x1[i]) && Finite2(x2[i])) s += x1[i].squaredNorm() + x2[i].squaredNorm(), ++m;
     scale2_ = 1.0 + (m > 0 ? s / m : 0.0);
   }
+}
 
-  int num_data() const { return n_; }
+template <int S>
+int EpipolarEstimator<S>::GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
+  Eigen::Matrix3d F;
+  if (!EightPointSolve(x1_, x2_, options_.weighted_samples ? w_ : nullptr, sample.data(), S, options_.essential, &F))
+    return 0;
+  models->push_back(F);
+  return 1;
+}
 
-  int GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
-    Eigen::Matrix3d F;
-    if (!EightPointSolve(x1_, x2_, w_, sample.data(), kSampleSize, essential_, &F)) return 0;
-    models->push_back(F);
-    return 1;
-  }
-
-  int Score(const Eigen::Matrix3d& F, double th2, double* score) const {
-    double total = 0.0;
-    int inliers = 0;
-    for (int i = 0; i < n_; ++i) {
-      const double r2 = SampsonErrorSq(F, x1_[i], x2_[i]);
-      const double wi = w_ ? w_[i] : 1.0;
-      if (r2 <= th2) {
-        ++inliers;
-        total += wi * r2;
-      } else {
-        total += wi * th2;
-      }
+template <int S>
+int EpipolarEstimator<S>::Score(const Eigen::Matrix3d& F, double th2, double* score) const {
+  double total = 0.0;
+  int inliers = 0;
+  for (int i = 0; i < n_; ++i) {
+    const double r2 = SampsonErrorSq(F, x1_[i], x2_[i]);
+    const double wi = w_ ? w_[i] : 1.0;
+    if (r2 <= th2) {
+      ++inliers;
+      total += wi * r2;
+    } else {
+      total += wi * th2;
     }
-    *score = total;
-    return inliers;
   }
+  *score = total;
+  return inliers;
+}
 
-  // Iteratively reweighted 8-point started from the given model: each pass
-  // divides the rows by the Sampson denominator (algebraic -> first-order
-  // geometric error) and applies the Cauchy weight 1 / (1 + r^2 / th^2) of
-  // the current Sampson residual, so that outliers inside a loose LO set do
-  // not drag the linear fit (the 8-point is very sensitive to them).
-  bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
-    if (static_cast<int>(inliers.size()) < kSampleSize) return false;
-    Eigen::Matrix3d cur = *F;
-    scratch_.resize(static_cast<size_t>(n_));
-    residuals_.resize(inliers.size());
-    bool changed = false;
-    for (int pass = 0; pass < kRefinePasses; ++pass) {
-      double max_r2 = 0.0;
-      for (size_t k = 0; k < inliers.size(); ++k) {
-        const int i = inliers[k];
+template <int S>
+bool EpipolarEstimator<S>::IsInlier(const Eigen::Matrix3d& F, int i, double th2) const {
+  return SampsonErrorSq(F, x1_[i], x2_[i]) <= th2;
+}
+
+template <int S>
+bool EpipolarEstimator<S>::Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
+  switch (options_.refit) {
+    case EpipolarRefit::kLinear:
+      return EightPointSolve(x1_, x2_, w_, inliers.data(), static_cast<int>(inliers.size()), options_.essential, F);
+    case EpipolarRefit::kLinearSampson:
+      return RefineLinearSampson(inliers, F);
+    case EpipolarRefit::kCauchyReweighted:
+      return RefineCauchy(inliers, F);
+  }
+  return false;
+}
+
+template <int S>
+bool EpipolarEstimator<S>::RefineLinearSampson(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
+  const int m = static_cast<int>(inliers.size());
+  Eigen::Matrix3d cur;
+  if (!EightPointSolve(x1_, x2_, w_, inliers.data(), m, options_.essential, &cur)) return false;
+  scratch_.resize(static_cast<size_t>(n_));
+  for (int pass = 0; pass < options_.refit_passes; ++pass) {
+    bool degenerate = false;
+    for (int i : inliers) {
+      double num, den;
+      SampsonParts(cur, x1_[i], x2_[i], &num, &den);
+      if (!(den > 0)) {
+        degenerate = true;  // a point on an epipole: keep the last fit
+        break;
+      }
+      scratch_[static_cast<size_t>(i)] = (w_ ? w_[i] : 1.0) / std::sqrt(den);
+    }
+    if (degenerate) break;
+    Eigen::Matrix3d next;
+    if (!EightPointSolve(x1_, x2_, scratch_.data(), inliers.data(), m, options_.essential, &next)) break;
+    cur = next;
+  }
+  *F = cur;
+  return true;
+}
+
+template <int S>
+bool EpipolarEstimator<S>::RefineCauchy(const std::vector<int>& inliers, Eigen::Matrix3d* F) const {
+  if (static_cast<int>(inliers.size()) < S) return false;
+  const double th2 = options_.threshold * options_.threshold;
+  Eigen::Matrix3d cur = *F;
+  scratch_.resize(static_cast<size_t>(n_));
+  residuals_.resize(inliers.size());
+  bool changed = false;
+  for (int pass = 0; pass < options_.refit_passes; ++pass) {
+    double max_r2 = 0.0;
+    for (size_t k = 0; k < inliers.size(); ++k) {
+      const int i = inliers[k];
+      double num, den;
+      SampsonParts(cur, x1_[i], x2_[i], &num, &den);
+      const double r2 = (den > 0 && std::isfinite(den) && std::isfinite(num)) ? num / den : -1.0;
+      residuals_[k] = r2;
+      max_r2 = std::max(max_r2, r2);
+    }
+    if (max_r2 <= 1e-24 * scale2_) break;  // exact to rounding: nothing to gain
+    sorted_ = residuals_;
+    const size_t mid = sorted_.size() / 2;
+    std::nth_element(sorted_.begin(), sorted_.begin() + mid, sorted_.end());
+    const double sigma2 = 1.4826 * 1.4826 * std::max(0.0, sorted_[mid]);
+    const double c2 = std::max(th2, 6.25 * sigma2);
+    for (size_t k = 0; k < inliers.size(); ++k) {
+      const int i = inliers[k];
+      const double wi = w_ ? w_[i] : 1.0;
+      const double r2 = residuals_[k];
+      double row = 0.0;
+      if (r2 >= 0) {
         double num, den;
         SampsonParts(cur, x1_[i], x2_[i], &num, &den);
-        const double r2 = (den > 0 && std::isfinite(den) && std::isfinite(num)) ? num / den : -1.0;
-        residuals_[k] = r2;
-        max_r2 = std::max(max_r2, r2);
+        row = wi / std::sqrt((1.0 + r2 / c2) * den);
       }
-      if (max_r2 <= 1e-24 * scale2_) break;  // exact to rounding: nothing to gain
-      // Cauchy scale: the threshold, or 2.5 robust sigmas (1.4826 MAD) of the
-      // set when that is larger (a loose LO set, a tight threshold).
-      sorted_ = residuals_;
-      const size_t mid = sorted_.size() / 2;
-      std::nth_element(sorted_.begin(), sorted_.begin() + mid, sorted_.end());
-      const double sigma2 = 1.4826 * 1.4826 * std::max(0.0, sorted_[mid]);
-      const double c2 = std::max(th2_, 6.25 * sigma2);
-      for (size_t k = 0; k < inliers.size(); ++k) {
-        const int i = inliers[k];
-        const double wi = w_ ? w_[i] : 1.0;
-        const double r2 = residuals_[k];
-        double row = 0.0;
-        if (r2 >= 0) {
-          double num, den;
-          SampsonParts(cur, x1_[i], x2_[i], &num, &den);
-          row = wi / std::sqrt((1.0 + r2 / c2) * den);
-        }
-        scratch_[static_cast<size_t>(i)] = row;
-      }
-      Eigen::Matrix3d next;
-      if (!EightPointSolve(x1_, x2_, scratch_.data(), inliers.data(), static_cast<int>(inliers.size()), essential_,
-                           &next))
-        break;
-      cur = next;
-      changed = true;
+      scratch_[static_cast<size_t>(i)] = row;
     }
-    if (!changed) return false;
-    *F = cur;
-    return true;
+    Eigen::Matrix3d next;
+    if (!EightPointSolve(x1_, x2_, scratch_.data(), inliers.data(), static_cast<int>(inliers.size()),
+                         options_.essential, &next))
+      break;
+    cur = next;
+    changed = true;
   }
+  if (!changed) return false;
+  *F = cur;
+  return true;
+}
 
-  bool IsInlier(const Eigen::Matrix3d& F, int i, double th2) const { return SampsonErrorSq(F, x1_[i], x2_[i]) <= th2; }
+template class EpipolarEstimator<8>;
+template class EpipolarEstimator<16>;
 
- private:
-  const Eigen::Vector2d* x1_;
-  const Eigen::Vector2d* x2_;
-  const double* w_;
-  int n_;
-  bool essential_;
-  double th2_;
-  double scale2_ = 1.0;
-  mutable std::vector<double> scratch_, residuals_, sorted_;
-};
+namespace {
+
+EpipolarEstimatorOptions GeometryEstimatorOptions(bool essential, double threshold) {
+  EpipolarEstimatorOptions o;
+  o.essential = essential;
+  o.refit = EpipolarRefit::kCauchyReweighted;
+  o.refit_passes = 3;
+  o.threshold = threshold;
+  return o;
+}
 
 }  // namespace
 
@@ -345,8 +392,8 @@ FundamentalRansacResult FundamentalRansac(const std::vector<Eigen::Vector2d>& x1
   CheckSizes(x1, x2, weights, "FundamentalRansac");
   FundamentalRansacResult result;
   options.Check();
-  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), false,
-                        options.threshold);
+  const EpipolarEstimator<8> est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()),
+                                 GeometryEstimatorOptions(false, options.threshold));
   Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
   result.stats = Ransac(est, options, &F);
   if (result.stats.success) result.F = F;
@@ -359,8 +406,8 @@ EssentialRansacResult EssentialRansac(const std::vector<Eigen::Vector2d>& x1, co
   CheckSizes(x1, x2, weights, "EssentialRansac");
   EssentialRansacResult result;
   options.Check();
-  EpipolarEstimator est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()), true,
-                        options.threshold);
+  const EpipolarEstimator<8> est(x1.data(), x2.data(), weights ? weights->data() : nullptr, static_cast<int>(x1.size()),
+                                 GeometryEstimatorOptions(true, options.threshold));
   Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
   result.stats = Ransac(est, options, &E);
   if (!result.stats.success) return result;
@@ -376,13 +423,14 @@ EssentialRansacResult EssentialRansac(const std::vector<Eigen::Vector2d>& x1, co
   const double th2 = options.threshold * options.threshold;
   double score = 0.0;
   const int num_inliers = est.Score(Er, th2, &score);
-  if (num_inliers < EpipolarEstimator::kSampleSize) return result;
+  if (num_inliers < EpipolarEstimator<8>::kSampleSize) return result;
   result.E = Er;
   for (size_t i = 0; i < x1.size(); ++i) result.stats.inlier_mask[i] = est.IsInlier(Er, static_cast<int>(i), th2);
   result.stats.num_inliers = num_inliers;
   result.stats.inlier_ratio = static_cast<double>(num_inliers) / x1.size();
   result.stats.score = score;
-  refined.num_in_front = CountInFront(refined.R, refined.t, x1, x2, &result.stats.inlier_mask, nullptr);
+  refined.num_in_front = CountInFront(refined.R, refined.t, x1.data(), x2.data(), static_cast<int>(x1.size()),
+                                      result.stats.inlier_mask.data(), nullptr);
   result.pose = refined;
   return result;
 }
@@ -412,21 +460,15 @@ void DecomposeEssential(const Eigen::Matrix3d& E, Eigen::Matrix3d R[4], Eigen::V
   R[3] = Rb, t[3] = -u3;
 }
 
-bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen::Vector2d>& x1,
-                              const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
-                              const std::vector<char>* mask) {
-  TRIPOSE_CHECK(x1.size() == x2.size(), "RecoverPoseFromEssential: x1 and x2 must have the same size, got "
-                                            << x1.size() << " and " << x2.size());
-  TRIPOSE_CHECK(mask == nullptr || mask->size() == x1.size(),
-                "RecoverPoseFromEssential: mask must have one entry per correspondence (" << x1.size() << "), got "
-                                                                                          << mask->size());
+bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, int n,
+                              const char* mask, RelativePose* pose) {
   if (!E.allFinite() || !(E.norm() > 0)) return false;
   Eigen::Matrix3d R[4];
   Eigen::Vector3d t[4];
   DecomposeEssential(E, R, t);
   int count[4];
-  count[0] = CountInFront(R[0], t[0], x1, x2, mask, &count[1]);  // t[1] = -t[0]
-  count[2] = CountInFront(R[2], t[2], x1, x2, mask, &count[3]);
+  count[0] = CountInFront(R[0], t[0], x1, x2, n, mask, &count[1]);  // t[1] = -t[0]
+  count[2] = CountInFront(R[2], t[2], x1, x2, n, mask, &count[3]);
   int best = 0;
   for (int s = 1; s < 4; ++s)
     if (count[s] > count[best]) best = s;
@@ -435,6 +477,18 @@ bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen:
   pose->t = t[best];
   pose->num_in_front = count[best];
   return true;
+}
+
+bool RecoverPoseFromEssential(const Eigen::Matrix3d& E, const std::vector<Eigen::Vector2d>& x1,
+                              const std::vector<Eigen::Vector2d>& x2, RelativePose* pose,
+                              const std::vector<char>* mask) {
+  TRIPOSE_CHECK(x1.size() == x2.size(), "RecoverPoseFromEssential: x1 and x2 must have the same size, got "
+                                            << x1.size() << " and " << x2.size());
+  TRIPOSE_CHECK(mask == nullptr || mask->size() == x1.size(),
+                "RecoverPoseFromEssential: mask must have one entry per correspondence (" << x1.size() << "), got "
+                                                                                          << mask->size());
+  return RecoverPoseFromEssential(E, x1.data(), x2.data(), static_cast<int>(x1.size()), mask ? mask->data() : nullptr,
+                                  pose);
 }
 
 // ---------------------------------------------------------------- refinement
@@ -587,7 +641,8 @@ RelativePoseRefineSummary RefineRelativePose(const std::vector<Eigen::Vector2d>&
   if (!R.allFinite() || !t.allFinite()) return summary;
   pose->R = R;
   pose->t = t;
-  pose->num_in_front = CountInFront(R, t, x1, x2, mask, nullptr);
+  pose->num_in_front =
+      CountInFront(R, t, x1.data(), x2.data(), static_cast<int>(x1.size()), mask ? mask->data() : nullptr, nullptr);
   summary.success = true;
   return summary;
 }

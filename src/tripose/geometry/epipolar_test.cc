@@ -1,5 +1,7 @@
 #include "tripose/geometry/epipolar.h"
 
+#include "tripose/geometry/epipolar_estimator.h"
+
 #include <cmath>
 #include <random>
 
@@ -279,6 +281,116 @@ TEST(Epipolar, WeightsDownweightCorruptedPoints) {
   Eigen::Matrix3d Fu;
   ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &Fu));
   EXPECT_GT(SignedDistanceUpToScale(Fu, TrueF(v)), 1e-4);
+}
+
+// The one estimator, in each refit mode: on 0.3 px noise and 20% outliers the
+// refit on the true inliers, started from a minimal sample's model, lowers
+// the MSAC score below that model's, keeps the true inliers in and the
+// outliers out, and recovers E up to noise.
+TEST(EpipolarEstimator, EveryRefitModeFitsTheInliers) {
+  TwoViews v = MakeTwoViews(400, 0.3, 91);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  std::vector<int> inliers;
+  for (int i = 0; i < 400; ++i) {
+    if (i % 5 == 0) {
+      v.n2[i] = Eigen::Vector2d(u(rng), u(rng));
+    } else {
+      inliers.push_back(i);
+    }
+  }
+  const double th = 3.0 / v.c1.MeanFocal();
+  const Eigen::Matrix3d E_true = EssentialFromPose(v.R, v.t);
+  for (EpipolarRefit refit :
+       {EpipolarRefit::kLinear, EpipolarRefit::kLinearSampson, EpipolarRefit::kCauchyReweighted}) {
+    SCOPED_TRACE(static_cast<int>(refit));
+    EpipolarEstimatorOptions o;
+    o.essential = true;
+    o.refit = refit;
+    o.refit_passes = 2;
+    o.threshold = th;
+    const EpipolarEstimator<8> est(v.n1.data(), v.n2.data(), nullptr, 400, o);
+    // Start (the iterative mode) from a minimal sample of inliers, as RANSAC does.
+    std::vector<Eigen::Matrix3d> models;
+    ASSERT_EQ(est.GenerateModels(std::vector<int>(inliers.begin(), inliers.begin() + 8), &models), 1);
+    Eigen::Matrix3d E = models[0];
+    double score_start = 0;
+    est.Score(E, th * th, &score_start);
+    ASSERT_TRUE(est.Refine(inliers, &E));
+    EXPECT_LT(SignedDistanceUpToScale(E, E_true), 0.02);
+    double score_fit = 0, score_true = 0;
+    const int n_fit = est.Score(E, th * th, &score_fit);
+    const int n_true = est.Score(E_true, th * th, &score_true);
+    EXPECT_GE(n_fit, n_true - 4);
+    EXPECT_LT(score_fit, score_start);
+    // Outliers stay out.
+    int outliers_in = 0;
+    for (int i = 0; i < 400; i += 5) outliers_in += est.IsInlier(E, i, th * th);
+    EXPECT_LE(outliers_in, 4);
+  }
+}
+
+// Weights scale the MSAC score: doubling every weight doubles it; a null
+// weight array is all ones; the 16-point sample solves the same model.
+TEST(EpipolarEstimator, WeightsScaleTheScoreAndSixteenPointSamplesSolve) {
+  const TwoViews v = MakeTwoViews(64, 0.5, 17);
+  const std::vector<double> ones(64, 1.0), twos(64, 2.0);
+  EpipolarEstimatorOptions o;
+  o.essential = true;
+  const EpipolarEstimator<16> a(v.n1.data(), v.n2.data(), nullptr, 64, o);
+  const EpipolarEstimator<16> b(v.n1.data(), v.n2.data(), ones.data(), 64, o);
+  const EpipolarEstimator<16> c(v.n1.data(), v.n2.data(), twos.data(), 64, o);
+  std::vector<int> sample(16);
+  for (int i = 0; i < 16; ++i) sample[i] = 3 * i;
+  std::vector<Eigen::Matrix3d> models;
+  ASSERT_EQ(a.GenerateModels(sample, &models), 1);
+  EXPECT_LT(SignedDistanceUpToScale(models[0], EssentialFromPose(v.R, v.t)), 0.02);
+  const double th2 = 1e-4;
+  double sa = 0, sb = 0, sc = 0;
+  EXPECT_EQ(a.Score(models[0], th2, &sa), b.Score(models[0], th2, &sb));
+  c.Score(models[0], th2, &sc);
+  EXPECT_EQ(sa, sb);
+  EXPECT_NEAR(sc, 2 * sa, 1e-15);
+  EXPECT_GT(sa, 0);
+}
+
+// weighted_samples = false: the sample solve ignores the weights (a sample
+// with zero weights still solves), while the score still uses them.
+TEST(EpipolarEstimator, UnweightedSamplesIgnoreTheWeights) {
+  const TwoViews v = MakeTwoViews(16, 0.0, 4);
+  std::vector<double> w(16, 1.0);
+  for (int i = 0; i < 4; ++i) w[i] = 0.0;
+  EpipolarEstimatorOptions o;
+  o.essential = true;
+  const EpipolarEstimator<8> weighted(v.n1.data(), v.n2.data(), w.data(), 16, o);
+  o.weighted_samples = false;
+  const EpipolarEstimator<8> unweighted(v.n1.data(), v.n2.data(), w.data(), 16, o);
+  const std::vector<int> sample = {0, 1, 2, 3, 4, 5, 6, 7};
+  std::vector<Eigen::Matrix3d> a, b;
+  EXPECT_EQ(weighted.GenerateModels(sample, &a), 0);  // only 4 points with a positive weight
+  ASSERT_EQ(unweighted.GenerateModels(sample, &b), 1);
+  EXPECT_LT(SignedDistanceUpToScale(b[0], EssentialFromPose(v.R, v.t)), 1e-6);
+  double score = -1;
+  EXPECT_EQ(unweighted.Score(EssentialFromPose(v.R, v.t) + 1e-3 * Eigen::Matrix3d::Identity(), 1.0, &score), 16);
+  double score_all = -1;
+  const EpipolarEstimator<8> ones(v.n1.data(), v.n2.data(), nullptr, 16, o);
+  ones.Score(EssentialFromPose(v.R, v.t) + 1e-3 * Eigen::Matrix3d::Identity(), 1.0, &score_all);
+  EXPECT_LT(score, score_all);  // the zero weights drop four points from the score
+}
+
+TEST(EpipolarEstimator, OptionsAreChecked) {
+  const TwoViews v = MakeTwoViews(16, 0.0, 3);
+  EpipolarEstimatorOptions o;
+  o.refit = EpipolarRefit::kCauchyReweighted;
+  o.refit_passes = 0;
+  EXPECT_THROW(EpipolarEstimator<8>(v.n1.data(), v.n2.data(), nullptr, 16, o), Error);
+  o.refit_passes = 1;
+  o.threshold = -1;
+  EXPECT_THROW(EpipolarEstimator<8>(v.n1.data(), v.n2.data(), nullptr, 16, o), Error);
+  o.refit = EpipolarRefit::kLinearSampson;
+  o.refit_passes = 0;
+  o.threshold = 0;
+  EXPECT_NO_THROW(EpipolarEstimator<8>(v.n1.data(), v.n2.data(), nullptr, 16, o));
 }
 
 }  // namespace

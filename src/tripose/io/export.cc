@@ -13,6 +13,7 @@
 #include <Eigen/SVD>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/core/skeleton.h"
 
 namespace tripose {
@@ -52,18 +53,6 @@ std::string FixedN(double v, int decimals) {
   char buf[64];
   std::snprintf(buf, sizeof(buf), "%.*f", decimals, v);
   return buf;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return kNaN;
-  const size_t n = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + n, v.end());
-  double m = v[n];
-  if (v.size() % 2 == 0) {
-    const double lo = *std::max_element(v.begin(), v.begin() + n);
-    m = 0.5 * (m + lo);
-  }
-  return m;
 }
 
 // ---------------------------------------------------------------- BVH helpers

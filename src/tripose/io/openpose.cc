@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
 
@@ -115,15 +116,11 @@ OpenPoseFormatGuess DetectOpenPoseFormat(const std::vector<DetectionFrame>& fram
       if (present({1, 2, 5})) midpoints.push_back(off_mid(1, 2, 5) / diag);
       if (present({8, 9, 12})) midpoints.push_back(off_mid(8, 9, 12) / diag);
     }
-  auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
   OpenPoseFormatGuess g;
   if (!feet.empty()) {
     g.test = "feet";
     g.people_tested = static_cast<int>(feet.size());
-    g.statistic = median(feet);
+    g.statistic = Median(feet);
     g.format = g.statistic < 0 ? KeypointFormat::kBody25 : KeypointFormat::kBody25B;
     return g;
   }
@@ -131,7 +128,7 @@ OpenPoseFormatGuess DetectOpenPoseFormat(const std::vector<DetectionFrame>& fram
                                              "either test needs); pass the format (--format body25|body25b)");
   g.test = "midpoints";
   g.people_tested = static_cast<int>(midpoints.size());
-  g.statistic = median(midpoints);
+  g.statistic = Median(midpoints);
   g.format = g.statistic < kBody25ResidualThreshold ? KeypointFormat::kBody25 : KeypointFormat::kBody25B;
   return g;
 }

@@ -1,7 +1,5 @@
 #include "tripose/learn/trainer.h"
 
-#include <signal.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -11,15 +9,16 @@
 #include <limits>
 #include <sstream>
 
-#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/learn/camnet.h"
+#include "tripose/learn/checkpoint_archive.h"
 #include "tripose/learn/critic.h"
 #include "tripose/learn/distributed.h"
 #include "tripose/learn/losses.h"
+#include "tripose/learn/metrics_log.h"
 #include "tripose/learn/threading.h"
 
 namespace tripose {
@@ -27,433 +26,11 @@ namespace tripose {
 namespace {
 
 constexpr int J = kNumJoints;
-constexpr const char* kCheckpointFormat = "tripose-checkpoint";
-constexpr int kCheckpointVersion = 2;  // 2: the framed file (checkpoint container below)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-std::atomic<bool> g_stop_signal{false};
-std::atomic<int> g_signals{0};
-
-void OnStopSignal(int sig) {
-  g_stop_signal.store(true);
-  if (g_signals.fetch_add(1) >= 1) ::signal(sig, SIG_DFL);
-}
-
-// The options whose change makes a resumed run a different run.
-const std::vector<std::string>& ResumeInvariantKeys() {
-  static const std::vector<std::string> keys = {"mode",        "model",         "batch",
-                                                "lr",          "lr_decay",      "seed",
-                                                "weights",     "n_critic",      "critic_lr",
-                                                "critic_clip", "critic_hidden", "critic_window",
-                                                "unpaired",    "camnet_hidden", "max_steps_per_epoch"};
-  return keys;
-}
-
-Json SummaryToJson(const PoseErrorSummary& s, const std::string& reference) {
-  Json j;
-  j["reference"] = reference;
-  auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
-  j["mpjpe_mm"] = num(s.mpjpe_mm);
-  j["n_mpjpe_mm"] = num(s.n_mpjpe_mm);
-  j["p_mpjpe_mm"] = num(s.p_mpjpe_mm);
-  j["frames"] = s.frames;
-  j["frames_skipped"] = s.frames_skipped;
-  return j;
-}
-
-double JsonNumberOr(const Json& j, const char* key, double fallback) {
-  auto it = j.find(key);
-  return (it != j.end() && it->is_number()) ? it->get<double>() : fallback;
-}
-
-torch::Tensor CpuGeneratorState() {
-  auto gen = at::detail::getDefaultCPUGenerator();
-  std::lock_guard<std::mutex> lock(gen.mutex());
-  return gen.get_state();
-}
-
-void SetCpuGeneratorState(const torch::Tensor& state) {
-  auto gen = at::detail::getDefaultCPUGenerator();
-  std::lock_guard<std::mutex> lock(gen.mutex());
-  gen.set_state(state);
-}
-
-// The mutable state of a training run that checkpoints carry.
-struct RunState {
-  int64_t epoch = 0;          // epochs completed
-  int64_t step_in_epoch = 0;  // steps of epoch `epoch` done
-  int64_t global_step = 0;
-  double best_val = kNaN;
-  int64_t best_epoch = 0;
-  double epoch_loss_sum = 0;  // over the steps of epoch `epoch` done so far
-  int64_t epoch_loss_n = 0;
-};
-
-struct Nets {
-  std::shared_ptr<LifterImpl> lifter;
-  std::unique_ptr<torch::optim::Adam> opt;
-  CamNet camnet{nullptr};
-  std::unique_ptr<torch::optim::Adam> camnet_opt;
-  Critic critic{nullptr};
-  std::unique_ptr<torch::optim::SGD> critic_opt;
-};
-
-std::string SerializeCheckpoint(const Nets& nets, const RunState& st, const TrainOptions& o) {
-  torch::serialize::OutputArchive ar;
-  Json meta;
-  meta["format"] = kCheckpointFormat;
-  meta["version"] = kCheckpointVersion;
-  meta["epoch"] = st.epoch;
-  meta["step_in_epoch"] = st.step_in_epoch;
-  meta["global_step"] = st.global_step;
-  meta["best_val_mpjpe_mm"] = std::isfinite(st.best_val) ? Json(st.best_val) : Json(nullptr);
-  meta["best_epoch"] = st.best_epoch;
-  meta["epoch_loss_sum"] = st.epoch_loss_sum;
-  meta["epoch_loss_n"] = st.epoch_loss_n;
-  meta["options"] = o.ToJson();
-  meta["modules"] = Json::array({"model", "optimizer"});
-  ar.write("meta", c10::IValue(meta.dump()));
-  auto sub = [&](const char* key, const std::function<void(torch::serialize::OutputArchive&)>& fn) {
-    torch::serialize::OutputArchive a;
-    fn(a);
-    ar.write(key, a);
-  };
-  sub("model", [&](auto& a) { nets.lifter->save(a); });
-  sub("optimizer", [&](auto& a) { nets.opt->save(a); });
-  if (nets.camnet) {
-    sub("camnet", [&](auto& a) { nets.camnet->save(a); });
-    sub("camnet_optimizer", [&](auto& a) { nets.camnet_opt->save(a); });
-  }
-  if (nets.critic) {
-    sub("critic", [&](auto& a) { nets.critic->save(a); });
-    sub("critic_optimizer", [&](auto& a) { nets.critic_opt->save(a); });
-  }
-  ar.write("rng_cpu", CpuGeneratorState());
-  std::ostringstream os;
-  ar.save_to(os);
-  return FrameCheckpoint(os.str());
-}
-
-}  // namespace
-
-// The checkpoint container: "TPCKPT02", the payload's size and its FNV-1a
-// 64-bit hash (both little-endian uint64), then the LibTorch archive. The
-// hash is checked before LibTorch parses anything: its archive reader trusts
-// its input (a fuzzed archive crashed Debian's LibTorch 1.13 inside the
-// TorchScript type parser), so a truncated or corrupted file must be stopped
-// here.
-namespace {
-constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', '0', '2'};
-constexpr size_t kCheckpointHeader = 24;
-
-uint64_t Fnv1a64(const char* data, size_t n) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (size_t i = 0; i < n; ++i) {
-    h ^= static_cast<unsigned char>(data[i]);
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
-
-void PutU64(uint64_t v, char* out) {
-  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((v >> (8 * i)) & 0xff);
-}
-
-uint64_t GetU64(const char* in) {
-  uint64_t v = 0;
-  for (int i = 0; i < 8; ++i) v |= static_cast<uint64_t>(static_cast<unsigned char>(in[i])) << (8 * i);
-  return v;
-}
-}  // namespace
-
-std::string FrameCheckpoint(const std::string& archive) {
-  std::string out(kCheckpointHeader, '\0');
-  std::copy(kCheckpointMagic, kCheckpointMagic + 8, out.begin());
-  PutU64(archive.size(), &out[8]);
-  PutU64(Fnv1a64(archive.data(), archive.size()), &out[16]);
-  return out + archive;
-}
-
-std::string UnframeCheckpoint(const std::string& bytes, const std::string& path) {
-  TRIPOSE_CHECK(!bytes.empty(), path << ": not a complete tripose checkpoint (empty file)");
-  if (bytes.size() >= 4 && bytes.compare(0, 4, "PK\x03\x04", 4) == 0)
-    TRIPOSE_FAIL(path << ": a bare LibTorch archive, not a tripose checkpoint (tripose before checkpoint version 2 "
-                         "wrote these; train afresh)");
-  const size_t m = std::min<size_t>(bytes.size(), 8);
-  TRIPOSE_CHECK(std::equal(bytes.begin(), bytes.begin() + m, kCheckpointMagic),
-                path << ": not a tripose checkpoint (no TPCKPT02 header)");
-  TRIPOSE_CHECK(bytes.size() >= kCheckpointHeader,
-                path << ": not a complete tripose checkpoint (" << bytes.size() << " bytes, shorter than its header)");
-  const uint64_t size = GetU64(&bytes[8]);
-  TRIPOSE_CHECK(size == bytes.size() - kCheckpointHeader, path << ": not a complete tripose checkpoint ("
-                                                               << bytes.size() - kCheckpointHeader << " of " << size
-                                                               << " payload bytes: truncated or overwritten)");
-  TRIPOSE_CHECK(GetU64(&bytes[16]) == Fnv1a64(bytes.data() + kCheckpointHeader, size),
-                path << ": not a complete tripose checkpoint (checksum mismatch: the file is corrupt)");
-  return bytes.substr(kCheckpointHeader);
-}
-
-namespace {
-
-// LibTorch's readers throw c10::Error, but also torch::jit::ErrorReport (a
-// corrupt code/ record), std::out_of_range and others: every exception but
-// tripose's own becomes one Error naming the checkpoint.
-template <class F>
-void AsCheckpointError(const std::string& path, const std::string& what, F&& f) {
-  try {
-    f();
-  } catch (const Error&) {
-    throw;
-  } catch (const std::exception& e) {
-    // c10::Error's what() carries a backtrace; keep its first line of text.
-    const auto* c10e = dynamic_cast<const c10::Error*>(&e);
-    std::string msg = c10e ? c10e->what_without_backtrace() : e.what();
-    for (char& c : msg)
-      if (c == '\n') c = ' ';
-    if (msg.size() > 160) msg = msg.substr(0, 160) + "...";
-    TRIPOSE_FAIL(path << ": " << what << " (LibTorch: " << msg << ")");
-  }
-}
-
-// Loads the archive of a checkpoint; every failure becomes one clear Error.
-void LoadArchive(const std::string& path, torch::serialize::InputArchive* ar, CheckpointInfo* info,
-                 const torch::Device& device = torch::kCPU) {
-  TRIPOSE_CHECK(PathExists(path), path << ": checkpoint not found");
-  const std::string bytes = UnframeCheckpoint(ReadFile(path), path);
-  c10::IValue meta_value;
-  bool has_meta = false;
-  AsCheckpointError(
-      path, "not a complete tripose checkpoint (truncated or corrupt, " + std::to_string(bytes.size()) + " bytes)",
-      [&] {
-        std::istringstream is(bytes);
-        ar->load_from(is, device);
-        has_meta = ar->try_read("meta", meta_value) && meta_value.isString();
-      });
-  TRIPOSE_CHECK(has_meta, path << ": not a tripose checkpoint (no 'meta' record)");
-  const Json meta = ParseJson(meta_value.toStringRef(), path + " meta");
-  TRIPOSE_CHECK(meta.is_object(), path << ": not a tripose checkpoint (its 'meta' record is not a JSON object)");
-  const std::string format =
-      meta.contains("format") && meta["format"].is_string() ? meta["format"].get<std::string>() : std::string();
-  TRIPOSE_CHECK(format == kCheckpointFormat, path << ": not a tripose checkpoint (format '" << format << "')");
-  TRIPOSE_CHECK(
-      meta.contains("version") && meta["version"].is_number_integer() &&
-          meta["version"].get<int64_t>() == kCheckpointVersion,
-      path << ": unsupported checkpoint version " << (meta.contains("version") ? meta["version"].dump() : "(none)"));
-  info->path = path;
-  // Counts must be non-negative integers; a meta record of the wrong shape is
-  // an Error, never a JSON library exception.
-  auto count = [&](const char* key, bool required) -> int64_t {
-    if (!meta.contains(key) && !required) return 0;
-    TRIPOSE_CHECK(meta.contains(key) && meta[key].is_number_integer() && meta[key].get<int64_t>() >= 0,
-                  path << ": not a tripose checkpoint (meta '" << key << "' is missing or not a count)");
-    return meta[key].get<int64_t>();
-  };
-  info->epoch = count("epoch", true);
-  info->step_in_epoch = count("step_in_epoch", true);
-  info->global_step = count("global_step", true);
-  info->best_val_mpjpe_mm = JsonNumberOr(meta, "best_val_mpjpe_mm", kNaN);
-  info->best_epoch = count("best_epoch", false);
-  info->epoch_loss_sum = JsonNumberOr(meta, "epoch_loss_sum", 0.0);
-  info->epoch_loss_n = count("epoch_loss_n", false);
-  info->options = RequireField(meta, "options", path + " meta");
-  TRIPOSE_CHECK(info->options.is_object(), path << ": not a tripose checkpoint (meta 'options' is not an object)");
-}
-
-template <typename M>
-void LoadSub(torch::serialize::InputArchive& ar, const char* key, M& module, const std::string& path) {
-  torch::serialize::InputArchive a;
-  bool found = false;
-  AsCheckpointError(path, std::string("not a complete tripose checkpoint (record '") + key + "' is corrupt)",
-                    [&] { found = ar.try_read(key, a); });
-  TRIPOSE_CHECK(found, path << ": checkpoint has no '" << key << "' record");
-  AsCheckpointError(path, std::string("checkpoint record '") + key + "' does not match this model",
-                    [&] { module.load(a); });
-}
-
-void WriteCheckpointFiles(const std::string& out_dir, const std::string& bytes, bool best) {
-  const std::string last = JoinPath(out_dir, "last.pt"), prev = JoinPath(out_dir, "last.prev.pt");
-  if (PathExists(last)) std::rename(last.c_str(), prev.c_str());
-  WriteFileAtomic(last, bytes);
-  if (best) WriteFileAtomic(JoinPath(out_dir, "best.pt"), bytes);
-}
-
-// metrics.jsonl lines kept in memory and rewritten atomically.
-struct MetricsLog {
-  std::string path;
-  std::vector<std::string> lines;
-  void Add(const Json& j) { lines.push_back(j.dump()); }
-  void Flush() const {
-    std::string all;
-    for (const auto& l : lines) all += l + "\n";
-    WriteFileAtomic(path, all);
-  }
-  // Keeps the lines of steps <= global_step (after a resume).
-  void LoadUpTo(int64_t global_step) {
-    lines.clear();
-    if (!PathExists(path)) return;
-    std::istringstream is(ReadFile(path));
-    std::string line;
-    while (std::getline(is, line)) {
-      if (line.empty()) continue;
-      Json j;
-      try {
-        j = Json::parse(line);
-      } catch (const Json::exception&) {
-        continue;
-      }
-      if (j.is_object() && j.contains("step") && j["step"].is_number() && j["step"].get<int64_t>() <= global_step)
-        lines.push_back(line);
-    }
-  }
-};
 
 }  // namespace
 
 // ---------------------------------------------------------------------------
-
-std::string TrainModeName(TrainMode m) {
-  switch (m) {
-    case TrainMode::kSupervised:
-      return "supervised";
-    case TrainMode::kMvTriang:
-      return "mv-triang";
-    case TrainMode::kMvReproj:
-      return "mv-reproj";
-    case TrainMode::kMv:
-      return "mv";
-    case TrainMode::kMvCamnet:
-      return "mv+camnet";
-    case TrainMode::kUp3d:
-      return "up3d";
-  }
-  return "?";
-}
-
-TrainMode ParseTrainMode(const std::string& name) {
-  for (TrainMode m : {TrainMode::kSupervised, TrainMode::kMvTriang, TrainMode::kMvReproj, TrainMode::kMv,
-                      TrainMode::kMvCamnet, TrainMode::kUp3d})
-    if (TrainModeName(m) == name) return m;
-  TRIPOSE_FAIL("train: unknown mode '" << name
-                                       << "' (expected supervised, mv-triang, mv-reproj, mv, mv+camnet or up3d)");
-}
-
-bool ModeUsesTriangulation(TrainMode m) {
-  return m == TrainMode::kMvTriang || m == TrainMode::kMv || m == TrainMode::kMvCamnet;
-}
-bool ModeUsesRotations(TrainMode m) {
-  return m == TrainMode::kMvReproj || m == TrainMode::kMv || m == TrainMode::kMvCamnet;
-}
-bool ModeUsesGroundTruth(TrainMode m) { return m == TrainMode::kSupervised; }
-
-void TrainOptions::Check() const {
-  TRIPOSE_CHECK(model.window >= 1 && model.window % 2 == 1, "train: window must be odd and >= 1, got " << model.window);
-  TRIPOSE_CHECK(model.hidden >= 1, "train: hidden must be >= 1, got " << model.hidden);
-  TRIPOSE_CHECK(epochs >= 1, "train: epochs must be >= 1, got " << epochs);
-  TRIPOSE_CHECK(batch >= 1, "train: batch must be >= 1, got " << batch);
-  TRIPOSE_CHECK(lr > 0 && std::isfinite(lr), "train: lr must be positive, got " << lr);
-  TRIPOSE_CHECK(lr_decay > 0 && lr_decay <= 1, "train: lr_decay must be in (0, 1], got " << lr_decay);
-  TRIPOSE_CHECK(threads >= 0, "train: threads must be >= 0, got " << threads);
-  TRIPOSE_CHECK(device == "cpu" || device == "cuda" || device.rfind("cuda:", 0) == 0,
-                "train: device must be cpu or cuda[:N], got '" << device << "'");
-  TRIPOSE_CHECK(weights.triang >= 0 && weights.reproj >= 0 && weights.adversarial >= 0,
-                "train: loss weights must be >= 0");
-  TRIPOSE_CHECK(n_critic >= 1, "train: n_critic must be >= 1, got " << n_critic);
-  TRIPOSE_CHECK(critic_lr > 0, "train: critic_lr must be positive, got " << critic_lr);
-  TRIPOSE_CHECK(critic_clip > 0, "train: critic_clip must be positive, got " << critic_clip);
-  TRIPOSE_CHECK(critic_hidden >= 1, "train: critic_hidden must be >= 1, got " << critic_hidden);
-  TRIPOSE_CHECK(critic_window >= 1 && critic_window % 2 == 1,
-                "train: critic_window must be odd, got " << critic_window);
-  unpaired.Check();
-  TRIPOSE_CHECK(camnet_hidden >= 0, "train: camnet_hidden must be >= 0, got " << camnet_hidden);
-  TRIPOSE_CHECK(max_steps_per_epoch >= 0, "train: max_steps_per_epoch must be >= 0");
-  TRIPOSE_CHECK(checkpoint_every >= 0, "train: checkpoint_every must be >= 0");
-  TRIPOSE_CHECK(log_every >= 1, "train: log_every must be >= 1, got " << log_every);
-  TRIPOSE_CHECK(val_batch >= 1, "train: val_batch must be >= 1, got " << val_batch);
-  TRIPOSE_CHECK(!out_dir.empty(), "train: the output directory (--out) is required");
-  progress.Check();
-}
-
-Json TrainOptions::ToJson() const {
-  Json j;
-  j["mode"] = TrainModeName(mode);
-  j["model"] = {{"kind", LifterKindName(model.kind)},
-                {"window", model.window},
-                {"hidden", model.hidden},
-                {"num_blocks", model.num_blocks},
-                {"dropout", model.dropout}};
-  j["epochs"] = epochs;
-  j["batch"] = batch;
-  j["lr"] = lr;
-  j["lr_decay"] = lr_decay;
-  j["seed"] = seed;
-  j["threads"] = threads;
-  j["device"] = device;
-  j["weights"] = {{"triang", weights.triang}, {"reproj", weights.reproj}, {"adversarial", weights.adversarial}};
-  j["n_critic"] = n_critic;
-  j["critic_lr"] = critic_lr;
-  j["critic_clip"] = critic_clip;
-  j["critic_hidden"] = critic_hidden;
-  j["critic_window"] = critic_window;
-  j["unpaired"] = {{"pitch_min_deg", unpaired.pitch_min_deg}, {"pitch_max_deg", unpaired.pitch_max_deg}};
-  j["camnet_hidden"] = camnet_hidden;
-  j["max_steps_per_epoch"] = max_steps_per_epoch;
-  j["checkpoint_every"] = checkpoint_every;
-  j["log_every"] = log_every;
-  j["val_batch"] = val_batch;
-  j["out_dir"] = out_dir;
-  j["resume"] = resume;
-  j["progress"] = {{"style", ProgressStyleName(progress.style)}, {"percent_step", progress.percent_step}};
-  return j;
-}
-
-TrainOptions TrainOptions::FromJson(const Json& j, const std::string& where) {
-  TRIPOSE_CHECK(j.is_object(), where << ": training options must be a JSON object");
-  TrainOptions o;
-  try {
-    o.mode = ParseTrainMode(j.at("mode").get<std::string>());
-    const Json& m = j.at("model");
-    o.model.kind = ParseLifterKind(m.at("kind").get<std::string>(), where + " model.kind");
-    o.model.window = m.at("window").get<int64_t>();
-    o.model.hidden = m.at("hidden").get<int64_t>();
-    o.model.num_blocks = m.value("num_blocks", o.model.num_blocks);
-    o.model.dropout = m.value("dropout", o.model.dropout);
-    o.epochs = j.value("epochs", o.epochs);
-    o.batch = j.value("batch", o.batch);
-    o.lr = j.value("lr", o.lr);
-    o.lr_decay = j.value("lr_decay", o.lr_decay);
-    o.seed = j.value("seed", o.seed);
-    o.threads = j.value("threads", o.threads);
-    o.device = j.value("device", o.device);
-    if (j.contains("weights")) {
-      o.weights.triang = j["weights"].value("triang", o.weights.triang);
-      o.weights.reproj = j["weights"].value("reproj", o.weights.reproj);
-      o.weights.adversarial = j["weights"].value("adversarial", o.weights.adversarial);
-    }
-    o.n_critic = j.value("n_critic", o.n_critic);
-    o.critic_lr = j.value("critic_lr", o.critic_lr);
-    o.critic_clip = j.value("critic_clip", o.critic_clip);
-    o.critic_hidden = j.value("critic_hidden", o.critic_hidden);
-    o.critic_window = j.value("critic_window", o.critic_window);
-    if (j.contains("unpaired")) {
-      o.unpaired.pitch_min_deg = j["unpaired"].value("pitch_min_deg", o.unpaired.pitch_min_deg);
-      o.unpaired.pitch_max_deg = j["unpaired"].value("pitch_max_deg", o.unpaired.pitch_max_deg);
-    }
-    o.camnet_hidden = j.value("camnet_hidden", o.camnet_hidden);
-    o.max_steps_per_epoch = j.value("max_steps_per_epoch", o.max_steps_per_epoch);
-    o.checkpoint_every = j.value("checkpoint_every", o.checkpoint_every);
-    o.log_every = j.value("log_every", o.log_every);
-    o.val_batch = j.value("val_batch", o.val_batch);
-    o.out_dir = j.value("out_dir", o.out_dir);
-    o.resume = j.value("resume", o.resume);
-    if (j.contains("progress")) {
-      o.progress.style = ParseProgressStyle(j["progress"].value("style", std::string("auto")), where);
-      o.progress.percent_step = j["progress"].value("percent_step", o.progress.percent_step);
-    }
-  } catch (const Json::exception& e) {
-    TRIPOSE_FAIL(where << ": bad training options (" << e.what() << ")");
-  }
-  return o;
-}
 
 std::string TrainResult::BriefReport() const {
   std::ostringstream ss;
@@ -468,67 +45,7 @@ std::string TrainResult::BriefReport() const {
   return ss.str();
 }
 
-bool StopSignalReceived() { return g_stop_signal.load(); }
-void ClearStopSignal() {
-  g_stop_signal.store(false);
-  g_signals.store(0);
-}
-
-void InstallStopSignalHandlers() {
-  struct sigaction sa = {};
-  sa.sa_handler = OnStopSignal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = 0;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
-
 // ---------------------------------------------------------------------------
-
-CheckpointInfo ReadCheckpointInfo(const std::string& path) {
-  torch::serialize::InputArchive ar;
-  CheckpointInfo info;
-  LoadArchive(path, &ar, &info);
-  // Every record must be present: read the model and optimiser sub-archives.
-  torch::serialize::InputArchive sub;
-  for (const char* key : {"model", "optimizer"}) {
-    bool found = false;
-    AsCheckpointError(path, std::string("not a complete tripose checkpoint (record '") + key + "' is corrupt)",
-                      [&] { found = ar.try_read(key, sub); });
-    TRIPOSE_CHECK(found, path << ": not a complete tripose checkpoint (no '" << key << "' record)");
-  }
-  torch::Tensor rng;
-  bool has_rng = false;
-  AsCheckpointError(path, "not a complete tripose checkpoint (generator state is corrupt)",
-                    [&] { has_rng = ar.try_read("rng_cpu", rng); });
-  TRIPOSE_CHECK(has_rng, path << ": not a complete tripose checkpoint (no generator state)");
-  return info;
-}
-
-CheckpointInfo FindResumeCheckpoint(const std::string& model_dir, std::vector<std::string>* skipped) {
-  std::vector<CheckpointInfo> ok;
-  std::vector<std::string> bad;
-  for (const char* name : {"last.pt", "last.prev.pt", "best.pt"}) {
-    const std::string p = JoinPath(model_dir, name);
-    if (!PathExists(p)) continue;
-    try {
-      ok.push_back(ReadCheckpointInfo(p));
-    } catch (const Error& e) {
-      bad.push_back(e.what());
-    }
-  }
-  if (skipped) *skipped = bad;
-  if (ok.empty()) {
-    std::ostringstream ss;
-    for (const auto& b : bad) ss << "; " << b;
-    TRIPOSE_FAIL(model_dir << ": no complete checkpoint to resume from (looked for last.pt, last.prev.pt, best.pt"
-                           << ss.str() << ")");
-  }
-  // Highest step first; on a tie the earlier candidate (last.pt) wins.
-  return *std::max_element(ok.begin(), ok.end(), [](const CheckpointInfo& a, const CheckpointInfo& b) {
-    return a.global_step < b.global_step;
-  });
-}
 
 LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which) {
   std::string path;
@@ -590,7 +107,7 @@ class Trainer {
   const TrainHooks& hooks_;
   TrainMode mode_;
   torch::Device device_;
-  Nets nets_;
+  CheckpointNets nets_;
   RunState st_;
   MetricsLog log_;
   Communicator* comm_ = nullptr;
@@ -681,12 +198,8 @@ void Trainer::Resume(TrainResult* r) {
   std::vector<std::string> skipped;
   const CheckpointInfo info = FindResumeCheckpoint(o_.out_dir, &skipped);
   for (const auto& s : skipped) std::cerr << "train: skipping unusable checkpoint: " << s << "\n";
-  const Json now = o_.ToJson();
-  for (const auto& key : ResumeInvariantKeys()) {
-    const Json was = info.options.contains(key) ? info.options[key] : Json(nullptr);
-    TRIPOSE_CHECK(was == now[key], info.path << ": was trained with " << key << " = " << was.dump() << ", now "
-                                             << now[key].dump() << "; resume with the same value or train afresh");
-  }
+  const std::string mismatch = ResumeMismatch(info.options, o_);
+  TRIPOSE_CHECK(mismatch.empty(), info.path << ": " << mismatch << "; resume with the same value or train afresh");
   torch::serialize::InputArchive ar;
   CheckpointInfo again;
   LoadArchive(info.path, &ar, &again, device_);
@@ -700,11 +213,7 @@ void Trainer::Resume(TrainResult* r) {
     LoadSub(ar, "critic", *nets_.critic, info.path);
     LoadSub(ar, "critic_optimizer", *nets_.critic_opt, info.path);
   }
-  torch::Tensor rng;
-  bool has_rng = false;
-  AsCheckpointError(info.path, "checkpoint generator state is corrupt", [&] { has_rng = ar.try_read("rng_cpu", rng); });
-  TRIPOSE_CHECK(has_rng, info.path << ": checkpoint has no generator state");
-  SetCpuGeneratorState(rng.to(torch::kCPU));
+  RestoreCpuGeneratorState(ar, info.path);
   st_.epoch = info.epoch;
   st_.step_in_epoch = info.step_in_epoch;
   st_.global_step = info.global_step;
@@ -965,7 +474,7 @@ TrainResult Trainer::Run() {
     if (o_.threads > 0) SetComputeThreads(o_.threads);
     if (!main_rank()) o_.progress.style = ProgressOptions::Style::kSilent;
     if (main_rank()) MakeDirs(o_.out_dir);
-    log_.path = JoinPath(o_.out_dir, "metrics.jsonl");
+    log_.SetPath(JoinPath(o_.out_dir, "metrics.jsonl"));
     BuildNets();
     if (o_.resume) {
       Resume(&r);  // every rank reads the checkpoint (MODEL_DIR must be visible to all)

@@ -22,19 +22,6 @@ void EvalOptions::Check() const {
 
 namespace {
 
-// World poses into a camera's frame.
-JointArray ToCameraFrame(const JointArray& world, const Camera& cam) {
-  JointArray out = world;
-  for (int64_t f = 0; f < world.frames; ++f)
-    for (int j = 0; j < world.joints; ++j) {
-      const float* p = world.at(f, j);
-      Eigen::Vector3d pc = cam.WorldToCam(Eigen::Vector3d(p[0], p[1], p[2]));
-      float* q = out.at(f, j);
-      for (int k = 0; k < 3; ++k) q[k] = static_cast<float>(pc[k]);
-    }
-  return out;
-}
-
 double Coverage(const JointArray& a) {
   if (a.frames == 0) return 0;
   int64_t ok = 0;
@@ -83,7 +70,7 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
       s.source = flat;
       s.frame = "camera " + cam_name;
       pred = ReadJointArray(flat, 3);
-      ref = ToCameraFrame(git->second, cit->second);
+      ref = WorldToCamPoses(git->second, cit->second);
     } else if (PathExists(world)) {
       // A triangulation: its world is camera 0 of the calibrated rig.
       auto cit = gt.cameras.find(cap.cameras[0].name);
@@ -91,7 +78,7 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
       s.source = world;
       s.frame = "camera " + cap.cameras[0].name + " (calibrated world)";
       pred = ReadJointArray(world, 3);
-      ref = ToCameraFrame(git->second, cit->second);
+      ref = WorldToCamPoses(git->second, cit->second);
     } else {
       continue;
     }

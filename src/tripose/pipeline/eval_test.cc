@@ -23,16 +23,6 @@ struct EvalFixture {
   SyntheticScene scene;
 };
 
-JointArray InCamera0(const JointArray& world, const Camera& cam) {
-  JointArray out = world;
-  for (int64_t f = 0; f < world.frames; ++f)
-    for (int j = 0; j < kNumJoints; ++j) {
-      const Eigen::Vector3d p = cam.WorldToCam(Eigen::Vector3d(world(f, j, 0), world(f, j, 1), world(f, j, 2)));
-      for (int k = 0; k < 3; ++k) out(f, j, k) = static_cast<float>(p[k]);
-    }
-  return out;
-}
-
 EvalFixture MakeFixture(const std::string& name, int64_t frames) {
   EvalFixture fx;
   const std::string root =
@@ -71,8 +61,9 @@ EvalFixture MakeFixture(const std::string& name, int64_t frames) {
   gt.poses3d_world["walk"] = fx.scene.pose3d_world;
   gt.poses3d_world["one"] = one_gt;
   WriteCapture(fx.cap, cap, {fx.scene.sequence.kp2d_px, one_kp}, &gt);
-  WriteJointArray(JoinPath(fx.pred, "walk/pose3d_world.npy"), InCamera0(fx.scene.pose3d_world, fx.scene.cameras[0]));
-  WriteJointArray(JoinPath(fx.pred, "one/pose3d_world.npy"), InCamera0(one_gt, fx.scene.cameras[0]));
+  WriteJointArray(JoinPath(fx.pred, "walk/pose3d_world.npy"),
+                  WorldToCamPoses(fx.scene.pose3d_world, fx.scene.cameras[0]));
+  WriteJointArray(JoinPath(fx.pred, "one/pose3d_world.npy"), WorldToCamPoses(one_gt, fx.scene.cameras[0]));
   return fx;
 }
 

@@ -19,6 +19,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/joint_array.h"
@@ -196,10 +197,7 @@ double FloorOf(const JointArray& a) {
       if (j == kLFoot || j == kRFoot) feet.push_back(a(f, j, 2));
     }
   std::vector<double>& v = feet.empty() ? all : feet;
-  if (v.empty()) return 0;
-  const size_t k = static_cast<size_t>(0.01 * (v.size() - 1));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
+  return v.empty() ? 0.0 : Quantile(v, 0.01);
 }
 
 void SetUpView(Panel3d& p, int width, int height, const RenderOptions& o) {

@@ -1,5 +1,7 @@
 #include "tripose/pipeline/train.h"
 
+#include "tripose/core/stop_signal.h"
+
 #ifdef TRIPOSE_HAVE_TORCH
 
 #include <algorithm>
@@ -10,6 +12,7 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
+#include "tripose/core/stop_signal.h"
 #include "tripose/io/motion.h"
 #include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/triangulate.h"

@@ -120,19 +120,6 @@ std::vector<Camera> MatchRig(const RigFile& rig, const Capture& capture, const s
   return out;
 }
 
-JointArray ToCamera(const JointArray& world, const Camera& cam) {
-  JointArray out = world;
-  for (int64_t f = 0; f < world.frames; ++f)
-    for (int j = 0; j < world.joints; ++j) {
-      const float* p = world.at(f, j);
-      if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) continue;
-      const Eigen::Vector3d q = cam.WorldToCam(Eigen::Vector3d(p[0], p[1], p[2]));
-      float* o = out.at(f, j);
-      for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(q[k]);
-    }
-  return out;
-}
-
 JointArray PerJoint(const std::vector<float>& v, int64_t frames) {
   JointArray a(frames, kNumJoints, 1);
   a.data = v;
@@ -254,7 +241,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
           const Camera& cam = result.cameras[c];
           const std::string name = cam.name + ".pose3d_cam.npy";
           WriteJointArray(OutputPath(dir, {name}),
-                          options.per_frame ? ts.pose3d_world : ToCamera(ts.pose3d_world, cam));
+                          options.per_frame ? ts.pose3d_world : WorldToCamPoses(ts.pose3d_world, cam));
           cams[cam.name] = ts.name + "/" + name;
         }
         files["pose3d_cam"] = cams;

@@ -9,6 +9,7 @@
 #include <Eigen/LU>
 
 #include "tripose/core/error.h"
+#include "tripose/core/statistics.h"
 #include "tripose/core/json.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/pipeline/render.h"
@@ -45,13 +46,6 @@ const char* SideOf(int j) {
     default:
       return "c";
   }
-}
-
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1)));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
 }
 
 double NiceStep(double extent) {
@@ -381,7 +375,7 @@ std::string BuildViewerHtml(const ViewerInput& in) {
           }
     // x: left edge of this sequence's extent at the cursor (the first stays at its root).
     const double x_shift = k == 0 ? -root.x() : cursor - all_lo.x();
-    place[k].shift = Eigen::Vector3d(x_shift, -root.y(), -Percentile(z, 0.01));
+    place[k].shift = Eigen::Vector3d(x_shift, -root.y(), -(z.empty() ? 0.0 : Quantile(z, 0.01)));
     cursor = all_hi.x() + x_shift + 1.0;
   }
 
