@@ -53,8 +53,14 @@ struct RigInitResult {
   std::vector<double> resection_median_px;  // per camera (0 for the first two)
 };
 
-// Throws Error with a clear message when the rig cannot be built (a camera
-// not connected, too few shared points for a resection).
+// False, with the reason in *failure, when the data cannot give a rig (a
+// camera not connected, too few shared points for a resection); throws Error
+// only on bad arguments (fewer than 2 cameras, mismatched sizes).
+bool TryInitializeRig(const std::vector<Camera>& intrinsics, const std::vector<PairPoseResult>& pairs,
+                      const std::vector<NormalizedSequence>& sequences,
+                      const std::vector<std::vector<int64_t>>& frames_by_sequence, const RigInitOptions& options,
+                      RigInitResult* out, std::string* failure);
+// The same, throwing Error with the reason when the rig cannot be built.
 RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::vector<PairPoseResult>& pairs,
                             const std::vector<NormalizedSequence>& sequences,
                             const std::vector<std::vector<int64_t>>& frames_by_sequence, const RigInitOptions& options);

@@ -45,6 +45,8 @@ struct RigTriangulation {
   std::vector<float> quality_px;    // F*17, NaN where missing
   std::vector<uint8_t> views_used;  // F*17 number of views used
   RigTriangulationStats stats;
+  // F frames with every joint missing (NaN, 0 views).
+  static RigTriangulation Empty(int64_t frames);
 };
 
 // In memory, from pixels: `rig` (calibrated cameras, in the order of

@@ -82,10 +82,17 @@ struct SelfCalibrationResult {
 SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
                                     const std::vector<MultiViewSequence>& sequences,
                                     const SelfCalibrationOptions& options);
-// Same on already normalised sequences.
+// Same on already normalised sequences. Throws Error with the reason when
+// the observations cannot give a rig.
 SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,
                                               const std::vector<NormalizedSequence>& sequences,
                                               const SelfCalibrationOptions& options, const InputStats* input = nullptr);
+// The same without exceptions for the outcomes of the data (for loops over
+// many small problems, such as the per-frame path): false with the reason in
+// *failure. Bad options still throw Error.
+bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& sequences,
+                                const SelfCalibrationOptions& options, const InputStats* input,
+                                SelfCalibrationResult* result, std::string* failure);
 
 // Moving cameras (`--per-frame`): the default method on every frame on its
 // own (17 correspondences per pair, a small BA, its own bone scale), then

@@ -30,3 +30,17 @@ class Error : public std::runtime_error {
   } while (0)
 
 #define TRIPOSE_FAIL(msg) TRIPOSE_CHECK(false, msg)
+
+// TRIPOSE_REQUIRE(cond, failure, "message " << value): in a function that
+// returns bool and reports an outcome of the data through `std::string*
+// failure` (the "numerical outcomes are data" rule above), sets *failure and
+// returns false when cond is false.
+#define TRIPOSE_REQUIRE(cond, failure, msg)   \
+  do {                                        \
+    if (!(cond)) {                            \
+      std::ostringstream tripose_require_os_; \
+      tripose_require_os_ << msg;             \
+      *(failure) = tripose_require_os_.str(); \
+      return false;                           \
+    }                                         \
+  } while (0)

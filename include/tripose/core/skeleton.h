@@ -41,6 +41,10 @@ const std::array<int, kNumJoints>& H36mParents();
 const std::vector<std::pair<int, int>>& H36mBones();
 // Left/right joint pairs (left, right): hips, knees, feet, shoulders, elbows, wrists.
 const std::vector<std::pair<int, int>>& H36mLeftRightPairs();
+// The side of the body a joint (and the bone ending at it) is on.
+enum class BodySide { kLeft, kRight, kCentre };
+BodySide SideOfJoint(int joint);
+
 // Index of a joint by name (case-insensitive); -1 when unknown.
 int H36mJointIndex(const std::string& name);
 

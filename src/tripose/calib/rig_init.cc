@@ -167,17 +167,29 @@ RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::ve
                             const std::vector<NormalizedSequence>& sequences,
                             const std::vector<std::vector<int64_t>>& frames_by_sequence,
                             const RigInitOptions& options) {
+  RigInitResult out;
+  std::string failure;
+  if (!TryInitializeRig(intrinsics, pairs, sequences, frames_by_sequence, options, &out, &failure))
+    throw Error(failure);
+  return out;
+}
+
+bool TryInitializeRig(const std::vector<Camera>& intrinsics, const std::vector<PairPoseResult>& pairs,
+                      const std::vector<NormalizedSequence>& sequences,
+                      const std::vector<std::vector<int64_t>>& frames_by_sequence, const RigInitOptions& options,
+                      RigInitResult* result, std::string* failure) {
   options.Check();
   const int C = static_cast<int>(intrinsics.size());
   TRIPOSE_CHECK(C >= 2, "rig initialisation: need at least 2 cameras, got " << C);
   TRIPOSE_CHECK(frames_by_sequence.size() == sequences.size(),
                 "rig initialisation: frames_by_sequence must have one entry per sequence");
-  RigInitResult out;
+  RigInitResult& out = *result;
+  out = RigInitResult();
   out.cameras = intrinsics;
   std::vector<Eigen::Matrix3d> R;
   std::string error;
-  TRIPOSE_CHECK(AverageRotations(C, pairs, options.rotation_averaging_iterations, &R, &out.tree_parent, &error),
-                "calibration: " << error);
+  TRIPOSE_REQUIRE(AverageRotations(C, pairs, options.rotation_averaging_iterations, &R, &out.tree_parent, &error),
+                  failure, "calibration: " << error);
   for (int c = 0; c < C; ++c) {
     out.cameras[c].cam_from_world_R = R[c];
     out.cameras[c].cam_from_world_t.setZero();
@@ -190,7 +202,7 @@ RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::ve
     if (p.valid && p.cam_a == 0 && out.tree_parent[p.cam_b] == 0 &&
         (!gauge_pair || p.num_inliers > gauge_pair->num_inliers))
       gauge_pair = &p;
-  TRIPOSE_CHECK(gauge_pair, "calibration: camera 0 has no valid pair in the spanning tree");
+  TRIPOSE_REQUIRE(gauge_pair, failure, "calibration: camera 0 has no valid pair in the spanning tree");
   const int k = gauge_pair->cam_b;
   out.gauge_camera = k;
   // x_k = R_0k x_0 + t_0k with camera 0 at the origin: t_k = t_0k, but use the
@@ -246,9 +258,10 @@ RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::ve
       x.emplace_back(o.x, o.y);
       w.push_back(o.w);
     }
-    TRIPOSE_CHECK(P.size() >= 6, "calibration: camera '" << out.cameras[m].name << "' shares only " << P.size()
-                                                         << " triangulated keypoints with the cameras placed so far; "
-                                                            "cannot place it");
+    TRIPOSE_REQUIRE(P.size() >= 6, failure,
+                    "calibration: camera '"
+                        << out.cameras[m].name << "' shares only " << P.size()
+                        << " triangulated keypoints with the cameras placed so far; cannot place it");
     std::vector<double> robust(P.size(), 1.0);
     Eigen::Vector3d t = Eigen::Vector3d::Zero();
     std::vector<double> err(P.size());
@@ -272,13 +285,14 @@ RigInitResult InitializeRig(const std::vector<Camera>& intrinsics, const std::ve
         robust[i] = err[i] <= options.resection_huber_px ? 1.0 : options.resection_huber_px / err[i];
       }
     }
-    TRIPOSE_CHECK(t.allFinite(), "calibration: the resection of camera '" << out.cameras[m].name << "' failed");
+    TRIPOSE_REQUIRE(t.allFinite(), failure,
+                    "calibration: the resection of camera '" << out.cameras[m].name << "' failed");
     out.cameras[m].cam_from_world_t = t;
     out.resection_median_px[m] = err.empty() ? 0.0 : Median(err);
     registered[m] = 1;
     triangulate_all();
   }
-  return out;
+  return true;
 }
 
 }  // namespace tripose

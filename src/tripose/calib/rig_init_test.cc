@@ -119,6 +119,10 @@ TEST(InitializeRig, ADisconnectedCameraIsAnError) {
     pairs.push_back(r);
   }
   EXPECT_THROW(InitializeRig(scene.cameras, pairs, norm, {{}}, RigInitOptions()), Error);
+  RigInitResult out;
+  std::string failure;
+  EXPECT_FALSE(TryInitializeRig(scene.cameras, pairs, norm, {{}}, RigInitOptions(), &out, &failure));
+  EXPECT_FALSE(failure.empty());
 }
 
 }  // namespace

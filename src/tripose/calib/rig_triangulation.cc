@@ -19,6 +19,15 @@ void RigTriangulationOptions::Check() const {
   TRIPOSE_CHECK(threads >= 1, "RigTriangulationOptions.threads: expected >= 1, got " << threads);
 }
 
+RigTriangulation RigTriangulation::Empty(int64_t frames) {
+  const float nanf = std::numeric_limits<float>::quiet_NaN();
+  RigTriangulation out;
+  out.pose3d_world = JointArray(frames, kNumJoints, 3, nanf);
+  out.quality_px.assign(static_cast<size_t>(frames) * kNumJoints, nanf);
+  out.views_used.assign(static_cast<size_t>(frames) * kNumJoints, 0);
+  return out;
+}
+
 Json RigTriangulationStats::ToJson() const {
   Json j;
   j["method"] = method;
@@ -94,11 +103,7 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
                 "triangulation: the rig has " << rig.size() << " cameras, sequence '" << seq.name << "' has " << C);
   TRIPOSE_CHECK(C <= 32, "triangulation: at most 32 cameras are supported, got " << C);
   const int64_t F = seq.frames;
-  const float nanf = std::numeric_limits<float>::quiet_NaN();
-  RigTriangulation out;
-  out.pose3d_world = JointArray(F, kNumJoints, 3, nanf);
-  out.quality_px.assign(static_cast<size_t>(F) * kNumJoints, nanf);
-  out.views_used.assign(static_cast<size_t>(F) * kNumJoints, 0);
+  RigTriangulation out = RigTriangulation::Empty(F);
   std::vector<Eigen::Matrix<double, 3, 4>> P(C);
   std::vector<double> focal(C);
   for (int c = 0; c < C; ++c) {

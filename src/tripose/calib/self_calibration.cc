@@ -66,11 +66,11 @@ Json Mat3Json(const Eigen::Matrix3d& m) {
 }
 
 // Input sanity: enough cameras, every camera sees the person, frames with two views.
-void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSequence>& seqs,
-                 const SelfCalibrationOptions& o) {
+bool CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSequence>& seqs,
+                 const SelfCalibrationOptions& o, std::string* failure) {
   const int C = static_cast<int>(cams.size());
-  TRIPOSE_CHECK(C >= 2, "calibration: needs at least 2 cameras, the capture has " << C);
-  TRIPOSE_CHECK(!seqs.empty(), "calibration: the capture has no sequences");
+  TRIPOSE_REQUIRE(C >= 2, failure, "calibration: needs at least 2 cameras, the capture has " << C);
+  TRIPOSE_REQUIRE(!seqs.empty(), failure, "calibration: the capture has no sequences");
   std::vector<int64_t> usable(C, 0);
   int64_t frames_two_views = 0, frames = 0;
   const double min_conf = std::max(o.pooling.min_confidence, 1e-9);
@@ -89,14 +89,14 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
       frames_two_views += views >= 2;
     }
   }
-  TRIPOSE_CHECK(frames > 0, "calibration: the capture's sequences have no frames");
+  TRIPOSE_REQUIRE(frames > 0, failure, "calibration: the capture's sequences have no frames");
   for (int c = 0; c < C; ++c)
-    TRIPOSE_CHECK(usable[c] >= o.min_observations_per_camera,
-                  "calibration: camera '"
-                      << cams[c].name << "' "
-                      << (usable[c] == 0 ? "never sees the person: " : "has too few keypoints to calibrate: ")
-                      << usable[c] << " keypoints with confidence >= " << min_conf << " in " << frames
-                      << " frames (need " << o.min_observations_per_camera << ")");
+    TRIPOSE_REQUIRE(usable[c] >= o.min_observations_per_camera, failure,
+                    "calibration: camera '"
+                        << cams[c].name << "' "
+                        << (usable[c] == 0 ? "never sees the person: " : "has too few keypoints to calibrate: ")
+                        << usable[c] << " keypoints with confidence >= " << min_conf << " in " << frames
+                        << " frames (need " << o.min_observations_per_camera << ")");
   // The same camera listed twice (or one camera's keypoints copied under
   // another name): every shared observation has the same normalised
   // coordinates, the pair has no baseline and any E fits it.
@@ -112,15 +112,16 @@ void CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
             ++shared;
             same += std::abs(oa.x - ob.x) < 1e-9 && std::abs(oa.y - ob.y) < 1e-9;
           }
-      TRIPOSE_CHECK(shared < 8 || same < 0.9 * shared,
-                    "calibration: cameras '" << cams[a].name << "' and '" << cams[b].name
-                                             << "' have the same keypoints in " << same << " of " << shared
-                                             << " shared observations (the same camera listed twice?): remove one");
+      TRIPOSE_REQUIRE(shared < 8 || same < 0.9 * shared, failure,
+                      "calibration: cameras '" << cams[a].name << "' and '" << cams[b].name
+                                               << "' have the same keypoints in " << same << " of " << shared
+                                               << " shared observations (the same camera listed twice?): remove one");
     }
-  TRIPOSE_CHECK(frames_two_views > 0,
-                "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
-                "keypoints with confidence >= "
-                    << min_conf << ")");
+  TRIPOSE_REQUIRE(frames_two_views > 0, failure,
+                  "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
+                  "keypoints with confidence >= "
+                      << min_conf << ")");
+  return true;
 }
 
 // Frames for BA and the rig initialisation: frames with >= 2 usable views,
@@ -244,9 +245,9 @@ void ApplyScale(double s, std::vector<Camera>* cams) {
   for (Camera& c : *cams) c.cam_from_world_t *= s;
 }
 
-SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
-                                       const std::vector<NormalizedSequence>& seqs, const SelfCalibrationOptions& o) {
-  SelfCalibrationResult r;
+bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                      const SelfCalibrationOptions& o, SelfCalibrationResult* result, std::string* failure) {
+  SelfCalibrationResult& r = *result;
   r.method = CalibrationMethod::kDefault;
   const int C = static_cast<int>(intrinsics.size());
   auto t0 = Clock::now();
@@ -280,19 +281,19 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
       SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence), o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
   for (const auto& f : frames) r.ba_frames += static_cast<int64_t>(f.size());
   RigInitResult init;
-  try {
-    init = InitializeRig(intrinsics, r.pairs, seqs, frames, o.rig_init);
-  } catch (const Error& e) {
+  std::string init_failure;
+  if (!TryInitializeRig(intrinsics, r.pairs, seqs, frames, o.rig_init, &init, &init_failure)) {
     // Say why the pairs were rejected, so the message explains itself.
     std::ostringstream os;
-    os << e.what();
+    os << init_failure;
     std::string sep = "; rejected pairs: ";
     for (const PairPoseResult& p : r.pairs)
       if (!p.valid) {
         os << sep << intrinsics[p.cam_a].name << "-" << intrinsics[p.cam_b].name << ": " << p.failure;
         sep = "; ";
       }
-    throw Error(os.str());
+    *failure = os.str();
+    return false;
   }
   r.tree_parent = init.tree_parent;
   std::vector<Camera> rig = init.cameras;
@@ -309,8 +310,8 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
       BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
                    &problem, &tracks, &dropped);
       problem.gauge_camera = init.gauge_camera;
-      TRIPOSE_CHECK(!problem.observations.empty(),
-                    "calibration: no keypoint could be triangulated with the initial rig");
+      TRIPOSE_REQUIRE(!problem.observations.empty(), failure,
+                      "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
       bo.threads = o.threads;
       r.ba = BundleAdjust(bo, &problem);
@@ -354,8 +355,9 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
       for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(problem.points[i][k]);
     }
     r.scale = EstimateScaleFromBones({&poses}, o.scale);
-    TRIPOSE_CHECK(r.scale.ok, "calibration: no frame has enough triangulated bones to fix the scale (need "
-                                  << o.scale.min_bones_per_frame << " per frame)");
+    TRIPOSE_REQUIRE(r.scale.ok, failure,
+                    "calibration: no frame has enough triangulated bones to fix the scale (need "
+                        << o.scale.min_bones_per_frame << " per frame)");
     ApplyScale(r.scale.scale, &rig);
     for (Eigen::Vector3d& p : problem.points) p *= r.scale.scale;
     problem.cameras = rig;
@@ -378,12 +380,12 @@ SelfCalibrationResult CalibrateDefault(const std::vector<Camera>& intrinsics,
     r.camera_reproj_median_px[c] = QuantileOrZero(e, 0.5);
   }
   r.cameras = rig;
-  return r;
+  return true;
 }
 
-SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
-                                     const SelfCalibrationOptions& o) {
-  SelfCalibrationResult r;
+bool CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                    const SelfCalibrationOptions& o, SelfCalibrationResult* result, std::string* failure) {
+  SelfCalibrationResult& r = *result;
   r.method = CalibrationMethod::kPaper;
   const int C = static_cast<int>(intrinsics.size());
   auto t0 = Clock::now();
@@ -419,16 +421,16 @@ SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, cons
        << " frames, rotation spread " << a.rotation_spread_deg << " deg";
     Log(o, os.str());
   }
-  TRIPOSE_CHECK(total_valid > 0,
-                "calibration (paper method): no frame has two views that pass the view filter (mean "
-                "confidence >= "
-                    << o.paper.view_filter.min_mean_confidence
-                    << ", every joint >= " << o.paper.view_filter.min_joint_confidence
-                    << ") and give a relative pose; try --method default or --no-view-filter");
+  TRIPOSE_REQUIRE(total_valid > 0, failure,
+                  "calibration (paper method): no frame has two views that pass the view filter (mean "
+                  "confidence >= "
+                      << o.paper.view_filter.min_mean_confidence
+                      << ", every joint >= " << o.paper.view_filter.min_joint_confidence
+                      << ") and give a relative pose; try --method default or --no-view-filter");
   std::vector<Eigen::Matrix3d> R;
   std::string error;
-  TRIPOSE_CHECK(AverageRotations(C, as_pairs, o.rig_init.rotation_averaging_iterations, &R, &r.tree_parent, &error),
-                "calibration (paper method): " << error);
+  TRIPOSE_REQUIRE(AverageRotations(C, as_pairs, o.rig_init.rotation_averaging_iterations, &R, &r.tree_parent, &error),
+                  failure, "calibration (paper method): " << error);
   const std::vector<Eigen::Vector3d> t = PositionsFromRelativeTranslations(R, pa, pb, tab, w);
   r.cameras = intrinsics;
   for (int c = 0; c < C; ++c) {
@@ -455,24 +457,37 @@ SelfCalibrationResult CalibratePaper(const std::vector<Camera>& intrinsics, cons
   r.reproj_median_px = QuantileOrZero(q, 0.5);
   r.reproj_p90_px = QuantileOrZero(q, 0.9);
   r.timing.emplace_back("aggregate", Since(t0));
-  return r;
+  return true;
 }
 
 }  // namespace
 
+bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                                const SelfCalibrationOptions& options, const InputStats* input,
+                                SelfCalibrationResult* result, std::string* failure) {
+  options.Check();
+  const auto t0 = Clock::now();
+  SelfCalibrationResult& r = *result;
+  r = SelfCalibrationResult();
+  if (!CheckUsable(intrinsics, seqs, options, failure)) return false;
+  const bool ok = options.method == CalibrationMethod::kPaper
+                      ? CalibratePaper(intrinsics, seqs, options, &r, failure)
+                      : CalibrateDefault(intrinsics, seqs, options, &r, failure);
+  if (!ok) return false;
+  if (input) r.input = *input;
+  for (const Camera& c : r.cameras)
+    TRIPOSE_REQUIRE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(), failure,
+                    "calibration: camera '" << c.name << "' got a non-finite pose");
+  r.seconds = Since(t0);
+  return true;
+}
+
 SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,
                                               const std::vector<NormalizedSequence>& seqs,
                                               const SelfCalibrationOptions& options, const InputStats* input) {
-  options.Check();
-  const auto t0 = Clock::now();
-  CheckUsable(intrinsics, seqs, options);
-  SelfCalibrationResult r = options.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, options)
-                                                                        : CalibrateDefault(intrinsics, seqs, options);
-  if (input) r.input = *input;
-  for (const Camera& c : r.cameras)
-    TRIPOSE_CHECK(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(),
-                  "calibration: camera '" << c.name << "' got a non-finite pose");
-  r.seconds = Since(t0);
+  SelfCalibrationResult r;
+  std::string failure;
+  if (!TrySelfCalibrateNormalized(intrinsics, seqs, options, input, &r, &failure)) throw Error(failure);
   return r;
 }
 
@@ -584,11 +599,7 @@ RigTriangulation PerFrameTriangulation(const std::vector<Camera>& intrinsics, co
   TRIPOSE_CHECK(static_cast<int>(intrinsics.size()) == C,
                 "per-frame calibration: " << intrinsics.size() << " cameras for a sequence with " << C);
   const int64_t F = seq.frames;
-  const float nanf = std::numeric_limits<float>::quiet_NaN();
-  RigTriangulation out;
-  out.pose3d_world = JointArray(F, kNumJoints, 3, nanf);
-  out.quality_px.assign(static_cast<size_t>(F) * kNumJoints, nanf);
-  out.views_used.assign(static_cast<size_t>(F) * kNumJoints, 0);
+  RigTriangulation out = RigTriangulation::Empty(F);
   SelfCalibrationOptions o = options;
   o.method = CalibrationMethod::kDefault;
   o.threads = 1;
@@ -626,16 +637,15 @@ RigTriangulation PerFrameTriangulation(const std::vector<Camera>& intrinsics, co
     for (size_t k = 0; k < cams.size(); ++k) sub_cams.push_back(intrinsics[cams[k]]);
     for (int j = 0; j < kNumJoints; ++j)
       for (size_t k = 0; k < cams.size(); ++k) sub.at(0, j, static_cast<int>(k)) = one.at(0, j, cams[k]);
-    try {
-      const SelfCalibrationResult r = SelfCalibrateNormalized(sub_cams, {sub}, o);
-      const RigTriangulation t = TriangulateWithRig(r.cameras, sub, t1);
-      for (int j = 0; j < kNumJoints; ++j) {
-        for (int k = 0; k < 3; ++k) out.pose3d_world(f, j, k) = t.pose3d_world(0, j, k);
-        out.quality_px[static_cast<size_t>(f) * kNumJoints + j] = t.quality_px[j];
-        out.views_used[static_cast<size_t>(f) * kNumJoints + j] = t.views_used[j];
-      }
-    } catch (const Error&) {
-      // This frame cannot be solved on its own: it stays NaN.
+    SelfCalibrationResult r;
+    std::string failure;
+    // A frame that cannot be solved on its own stays NaN.
+    if (!TrySelfCalibrateNormalized(sub_cams, {sub}, o, nullptr, &r, &failure)) return;
+    const RigTriangulation t = TriangulateWithRig(r.cameras, sub, t1);
+    for (int j = 0; j < kNumJoints; ++j) {
+      for (int k = 0; k < 3; ++k) out.pose3d_world(f, j, k) = t.pose3d_world(0, j, k);
+      out.quality_px[static_cast<size_t>(f) * kNumJoints + j] = t.quality_px[j];
+      out.views_used[static_cast<size_t>(f) * kNumJoints + j] = t.views_used[j];
     }
   });
   int64_t total = 0;

@@ -186,6 +186,30 @@ TEST(SelfCalibrationDegenerate, NoFrameWithTwoViews) {
   EXPECT_NE(msg.find("fewer than 2 usable views"), std::string::npos) << msg;
 }
 
+// The outcomes of the data come back as a failure, not an exception (the
+// per-frame path calls this once a frame); the throwing form says the same.
+TEST(SelfCalibrationDegenerate, TryFormReturnsTheReasonWithoutThrowing) {
+  SyntheticSceneOptions so;
+  so.frames = 50;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  for (float& v : scene.sequence.kp2d_px[2].data) v = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(scene.cameras, {scene.sequence});
+  SelfCalibrationResult r;
+  std::string failure;
+  bool ok = true;
+  EXPECT_NO_THROW(ok =
+                      TrySelfCalibrateNormalized(scene.cameras, norm, SelfCalibrationOptions(), nullptr, &r, &failure));
+  EXPECT_FALSE(ok);
+  EXPECT_NE(failure.find("'cam2' never sees the person"), std::string::npos) << failure;
+  EXPECT_EQ(CalibrationError(scene.cameras, scene.sequence), failure);
+  // A good scene succeeds through the same call.
+  const SyntheticScene good = MakeSyntheticScene(so);
+  const std::vector<NormalizedSequence> gn = NormalizeSequences(good.cameras, {good.sequence});
+  failure.clear();
+  EXPECT_TRUE(TrySelfCalibrateNormalized(good.cameras, gn, SelfCalibrationOptions(), nullptr, &r, &failure)) << failure;
+  EXPECT_EQ(r.cameras.size(), good.cameras.size());
+}
+
 // Replaces the 2D with projections of points on a plane (or a line).
 void FlattenScene(SyntheticScene* scene, bool line) {
   for (int64_t f = 0; f < scene->pose3d_world.frames; ++f)

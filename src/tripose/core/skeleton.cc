@@ -54,4 +54,12 @@ const std::vector<double>& H36mMeanBoneLengths() {
   return lengths;
 }
 
+BodySide SideOfJoint(int joint) {
+  for (const auto& [left, right] : H36mLeftRightPairs()) {
+    if (joint == left) return BodySide::kLeft;
+    if (joint == right) return BodySide::kRight;
+  }
+  return BodySide::kCentre;
+}
+
 }  // namespace tripose

@@ -24,5 +24,22 @@ TEST(Skeleton, LeftRightPairsAreMirrorNames) {
   EXPECT_EQ(H36mJointIndex("nope"), -1);
 }
 
+TEST(Skeleton, SideOfJointFollowsTheLeftRightPairs) {
+  int left = 0, right = 0, centre = 0;
+  for (int j = 0; j < kNumJoints; ++j) {
+    const BodySide s = SideOfJoint(j);
+    left += s == BodySide::kLeft;
+    right += s == BodySide::kRight;
+    centre += s == BodySide::kCentre;
+  }
+  EXPECT_EQ(left, 6);
+  EXPECT_EQ(right, 6);
+  EXPECT_EQ(centre, 5);
+  EXPECT_EQ(SideOfJoint(kLWrist), BodySide::kLeft);
+  EXPECT_EQ(SideOfJoint(kRFoot), BodySide::kRight);
+  EXPECT_EQ(SideOfJoint(kHead), BodySide::kCentre);
+  EXPECT_EQ(SideOfJoint(-1), BodySide::kCentre);
+}
+
 }  // namespace
 }  // namespace tripose

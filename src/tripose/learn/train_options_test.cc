@@ -80,7 +80,9 @@ TEST(TrainOptions, TableKeysAndFlagsAreUniqueAndMembersDistinct) {
       EXPECT_TRUE(flags.insert(f.flag).second) << f.flag;
       EXPECT_FALSE(f.help.empty()) << f.flag;
     }
-    if (f.type != Type::kChoice) EXPECT_TRUE(members.insert(f.member(o)).second) << f.key;
+    if (f.type != Type::kChoice) {
+      EXPECT_TRUE(members.insert(f.member(o)).second) << f.key;
+    }
   }
   EXPECT_GE(keys.size(), 30u);
 }

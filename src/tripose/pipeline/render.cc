@@ -36,24 +36,15 @@ namespace {
 cv::Scalar Bgr(const std::array<uint8_t, 3>& c) { return cv::Scalar(c[0], c[1], c[2]); }
 
 cv::Scalar BoneColour(int child) {
-  switch (child) {
-    case kLHip:
-    case kLKnee:
-    case kLFoot:
-    case kLShoulder:
-    case kLElbow:
-    case kLWrist:
+  switch (SideOfJoint(child)) {
+    case BodySide::kLeft:
       return Bgr(kRenderLeftBgr);
-    case kRHip:
-    case kRKnee:
-    case kRFoot:
-    case kRShoulder:
-    case kRElbow:
-    case kRWrist:
+    case BodySide::kRight:
       return Bgr(kRenderRightBgr);
-    default:
-      return Bgr(kRenderCenterBgr);
+    case BodySide::kCentre:
+      break;
   }
+  return Bgr(kRenderCenterBgr);
 }
 
 std::string Lower(std::string s) {

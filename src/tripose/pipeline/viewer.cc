@@ -28,24 +28,15 @@ std::string HexColour(const std::array<uint8_t, 3>& bgr) {
 
 // Side of the bone ending at joint j: "l", "r" or "c".
 const char* SideOf(int j) {
-  switch (j) {
-    case kLHip:
-    case kLKnee:
-    case kLFoot:
-    case kLShoulder:
-    case kLElbow:
-    case kLWrist:
+  switch (SideOfJoint(j)) {
+    case BodySide::kLeft:
       return "l";
-    case kRHip:
-    case kRKnee:
-    case kRFoot:
-    case kRShoulder:
-    case kRElbow:
-    case kRWrist:
+    case BodySide::kRight:
       return "r";
-    default:
-      return "c";
+    case BodySide::kCentre:
+      break;
   }
+  return "c";
 }
 
 double NiceStep(double extent) {
