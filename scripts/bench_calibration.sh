@@ -14,6 +14,8 @@
 #    our rig against the board's.
 # 3. Speed: calibrate + triangulate (one `triangulate` without --cameras) of
 #    a 10,000-frame x 4-view capture, with all threads and with one.
+# 3b. Triangulation with the true cameras against an independent numpy DLT
+#    (scripts/oracle_dlt.py) at four noise levels, 4 and 3 cameras.
 # 4. Speed of the per-frame paper method against OpenCV's per-frame path and
 #    of the DLT fast path, one core, in one Google Benchmark run
 #    (BUILD_DIR/src/tripose/calib/bench_calib_paper, built with
@@ -140,6 +142,34 @@ ts1=$(elapsed "$t0")
 "$PY" "$TABLE" table "$ROWS" --json "$OUT/table.json"
 printf '\nSpeed: calibrate + triangulate (default method, one command) of %s frames x 4 views: %.2f s with %s threads, %.2f s with 1 thread\n' \
   "$FRAMES" "$ts" "$THREADS" "$ts1"
+
+# 3b. Triangulation with the TRUE cameras against an independent oracle: a
+# confidence-weighted all-view DLT in numpy (scripts/oracle_dlt.py, no code
+# shared with the project's triangulator), at 0 px, 2 px, 5 px + 2% and
+# 10 px + 5% outliers, with 4 cameras (H36M S1) and 3 (a ring); tripose with
+# the automatic view-outlier threshold (the default) and the old fixed 15 px.
+echo "[bench] triangulation vs the independent DLT oracle" >&2
+ORACLE="$ROOT/scripts/oracle_dlt.py"
+echo ""
+echo "Triangulation with the true cameras vs a confidence-weighted all-view DLT (numpy, independent), P-MPJPE on frames both complete:"
+echo "| rig | noise | view outlier | P-MPJPE (mm) | oracle DLT (mm) | ratio | coverage | oracle coverage |"
+echo "|---|---|---|---|---|---|---|---|"
+for rig in h36m:S1 ring:3; do
+  for cond in "0 0" "2 0" "5 0.02" "10 0.05"; do
+    set -- $cond
+    tag="tri_${rig//:/_}_${1}px_${2}"
+    cap="$OUT/$tag"
+    "$TP" synth "${MOTIONS[@]}" --rig "$rig" --noise-px "$1" --outliers "$2" --fps 50 --seed 3 --out "$cap" >/dev/null
+    "$PY" "$TABLE" gt-cameras "$cap" "$cap.gt_cameras.json"
+    for vo in auto 15; do
+      "$TP" triangulate "$cap" --cameras "$cap.gt_cameras.json" --out "$cap.tri_$vo" --view-outlier-px "$vo" \
+        --threads "$THREADS" --quiet
+      "$PY" "$ORACLE" "$cap" "$cap.tri_$vo" --json "$cap.tri_$vo.oracle.json" >/dev/null
+      "$PY" -c "import json,sys; r=json.load(open(sys.argv[1])); print('| %s | %s px + %g%% | %s | %.2f | %.2f | %.3fx | %.2f%% | %.2f%% |' % (sys.argv[2], sys.argv[3], 100*float(sys.argv[4]), sys.argv[5], r['p_mpjpe_mm'], r['oracle_p_mpjpe_mm'], r['ratio'], 100*r['coverage'], 100*r['oracle_coverage']))" \
+        "$cap.tri_$vo.oracle.json" "$rig" "$1" "$2" "$vo"
+    done
+  done
+done
 
 # 4. Per-frame paper method vs OpenCV's per-frame path, and DLT, one core.
 # OPENBLAS_NUM_THREADS=1: nothing here calls BLAS, but an idle OpenBLAS

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -20,11 +21,34 @@
 namespace tripose {
 
 struct RigTriangulationOptions {
-  TriangulationOptions triangulation;  // refinement, view RANSAC (threshold px), min views
-  double min_confidence = 0.05;        // observations below this confidence are not used
-  int threads = 1;                     // frames are split over this many threads
+  // Refinement, view RANSAC, min views. triangulation.view_outlier_px is the
+  // view-outlier threshold when auto_view_outlier is false, and the floor of
+  // the automatic one otherwise.
+  TriangulationOptions triangulation;
+  double min_confidence = 0.05;  // observations below this confidence are not used
+  int threads = 1;               // frames are split over this many threads
+  // Automatic view-outlier threshold: view_outlier_sigmas x the keypoint
+  // noise sigma that EstimateKeypointNoisePx measures on the sequence, and
+  // at least triangulation.view_outlier_px. A fixed threshold below the noise
+  // rejects good views (a 15 px threshold drops a third of the views at 10 px
+  // noise); one far above it keeps wrong detections.
+  bool auto_view_outlier = true;
+  double view_outlier_sigmas = 4.0;
   void Check() const;
 };
+
+// The noise of the keypoints, px per coordinate, measured with the rig: on a
+// sample of joints (every frame of up to 2,000, each joint seen by >= 3
+// views), the reprojection residual of every view at the triangulated point,
+// scaled by sqrt(2N / (2N - 3)) for the degrees of freedom the point takes
+// from the N views that made it; sigma = 1.4826 x the median absolute
+// residual component. Two passes: the all-view weighted DLT gives a first
+// sigma; then the robust point (view RANSAC at 3 of those sigmas), so that a
+// wrong detection neither pulls the point nor, being a minority, moves the
+// median. NaN when fewer than 20 residuals were measured. *residuals
+// (optional): how many were.
+double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedSequence& sequence,
+                               const RigTriangulationOptions& options, int64_t* residuals = nullptr);
 
 struct RigTriangulationStats {
   int64_t frames = 0;
@@ -35,7 +59,11 @@ struct RigTriangulationStats {
   std::vector<int64_t> views_used_histogram;  // [k]: joints triangulated from k views
   int64_t views_rejected = 0;                 // observations offered but not used (view RANSAC)
   double reproj_median_px = 0, reproj_p90_px = 0, reproj_mean_px = 0;  // over triangulated joints
-  std::string method;                                                  // "default" or "paper"
+  double view_outlier_px = 0;                                          // the view-outlier threshold used
+  double noise_sigma_px =
+      std::numeric_limits<double>::quiet_NaN();  // measured (automatic threshold); NaN: not measured
+  bool view_outlier_auto = false;
+  std::string method;  // "default" or "paper"
   Json ToJson() const;
   std::string BriefReport() const;
 };

@@ -9,6 +9,7 @@
 #include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/core/statistics.h"
+#include "tripose/geometry/triangulation.h"
 
 namespace tripose {
 
@@ -17,6 +18,8 @@ void RigTriangulationOptions::Check() const {
   TRIPOSE_CHECK(min_confidence >= 0 && min_confidence <= 1,
                 "RigTriangulationOptions.min_confidence: expected a value in [0, 1], got " << min_confidence);
   TRIPOSE_CHECK(threads >= 1, "RigTriangulationOptions.threads: expected >= 1, got " << threads);
+  TRIPOSE_CHECK(std::isfinite(view_outlier_sigmas) && view_outlier_sigmas > 0,
+                "RigTriangulationOptions.view_outlier_sigmas: expected a positive number, got " << view_outlier_sigmas);
 }
 
 RigTriangulation RigTriangulation::Empty(int64_t frames) {
@@ -40,13 +43,23 @@ Json RigTriangulationStats::ToJson() const {
   j["views_used_histogram"] = views_used_histogram;
   j["views_rejected"] = views_rejected;
   j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}, {"mean", reproj_mean_px}};
+  j["view_outlier_px"] = view_outlier_px;
+  j["view_outlier"] = view_outlier_auto ? "auto" : "fixed";
+  j["noise_sigma_px"] = std::isfinite(noise_sigma_px) ? Json(noise_sigma_px) : Json(nullptr);
   return j;
 }
 
 std::string RigTriangulationStats::BriefReport() const {
   std::ostringstream os;
   os << frames << " frames, coverage " << 100.0 * coverage << "% complete poses (" << 100.0 * joint_coverage
-     << "% joints), reprojection median " << reproj_median_px << " px, p90 " << reproj_p90_px << " px; views used:";
+     << "% joints), reprojection median " << reproj_median_px << " px, p90 " << reproj_p90_px << " px; view outlier "
+     << view_outlier_px << " px";
+  if (view_outlier_auto) {
+    os << " (auto";
+    if (std::isfinite(noise_sigma_px)) os << ", noise sigma " << noise_sigma_px << " px";
+    os << ")";
+  }
+  os << "; views used:";
   for (size_t k = 0; k < views_used_histogram.size(); ++k)
     if (views_used_histogram[k] > 0) os << " " << k << ":" << views_used_histogram[k];
   return os.str();
@@ -111,6 +124,13 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
     P[c].col(3) = rig[c].cam_from_world_t;
     focal[c] = rig[c].MeanFocal();
   }
+  TriangulationOptions topt = options.triangulation;
+  double noise_sigma = std::numeric_limits<double>::quiet_NaN();
+  if (options.auto_view_outlier) {
+    noise_sigma = EstimateKeypointNoisePx(rig, seq, options);
+    if (std::isfinite(noise_sigma))
+      topt.view_outlier_px = std::max(topt.view_outlier_px, options.view_outlier_sigmas * noise_sigma);
+  }
   const int nt = std::max(1, std::min<int>(options.threads, static_cast<int>(std::max<int64_t>(1, F / 32))));
   std::vector<int64_t> offered(nt, 0);
   auto worker = [&](int tid) {
@@ -131,8 +151,8 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
           views.push_back(v);
         }
         offered[tid] += static_cast<int64_t>(views.size());
-        if (static_cast<int>(views.size()) < options.triangulation.min_views) continue;
-        const TriangulatedPoint tp = TriangulateMultiView(views, options.triangulation);
+        if (static_cast<int>(views.size()) < topt.min_views) continue;
+        const TriangulatedPoint tp = TriangulateMultiView(views, topt);
         if (!tp.valid) continue;
         float* p = out.pose3d_world.at(f, j);
         for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(tp.point_in_world[k]);
@@ -148,7 +168,81 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   for (int64_t o : offered) total_offered += o;
   out.stats = ComputeTriangulationStats(out.pose3d_world, out.quality_px, out.views_used, C, total_offered);
   out.stats.method = "default";
+  out.stats.view_outlier_px = topt.view_outlier_px;
+  out.stats.view_outlier_auto = options.auto_view_outlier;
+  out.stats.noise_sigma_px = noise_sigma;
   return out;
+}
+
+double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedSequence& seq,
+                               const RigTriangulationOptions& options, int64_t* residuals) {
+  options.Check();
+  const int C = seq.num_cameras;
+  TRIPOSE_CHECK(static_cast<int>(rig.size()) == C,
+                "noise estimate: the rig has " << rig.size() << " cameras, sequence '" << seq.name << "' has " << C);
+  const int64_t F = seq.frames;
+  const int64_t stride = std::max<int64_t>(1, F / 2000);
+  std::vector<Eigen::Matrix<double, 3, 4>> P(C);
+  std::vector<double> focal(C);
+  for (int c = 0; c < C; ++c) {
+    P[c].leftCols<3>() = rig[c].cam_from_world_R;
+    P[c].col(3) = rig[c].cam_from_world_t;
+    focal[c] = rig[c].MeanFocal();
+  }
+  // Every sampled joint with >= 3 views.
+  std::vector<std::vector<ViewObservation>> points;
+  for (int64_t f = 0; f < F; f += stride)
+    for (int j = 0; j < kNumJoints; ++j) {
+      std::vector<ViewObservation> views;
+      for (int c = 0; c < C; ++c) {
+        const NormalizedObs& o = seq.at(f, j, c);
+        if (!(o.w > 0) || o.w < options.min_confidence || !std::isfinite(o.x) || !std::isfinite(o.y)) continue;
+        ViewObservation v;
+        v.P = P[c];
+        v.x = Eigen::Vector2d(o.x, o.y);
+        v.weight = o.w;
+        v.focal_px = focal[c];
+        views.push_back(v);
+      }
+      if (views.size() >= 3) points.push_back(std::move(views));
+    }
+  // Residual components of every view at X, scaled for the degrees of
+  // freedom the point takes from the n views that made it.
+  std::vector<double> comps;
+  auto add = [&](const std::vector<ViewObservation>& views, const Eigen::Vector3d& X, int n) {
+    const double dof = std::sqrt(2.0 * n / (2.0 * n - 3.0));
+    for (const ViewObservation& v : views)
+      if ((v.P.leftCols<3>() * X + v.P.col(3)).z() <= 0) return;
+    for (const ViewObservation& v : views) {
+      const Eigen::Vector3d q = v.P.leftCols<3>() * X + v.P.col(3);
+      const Eigen::Vector2d r = (v.x - q.head<2>() / q.z()) * v.focal_px * dof;
+      comps.push_back(std::abs(r.x()));
+      comps.push_back(std::abs(r.y()));
+    }
+  };
+  // Pass 1: the all-view weighted DLT (a wrong detection pulls the point and
+  // inflates its views' residuals). Pass 2: the robust point (view RANSAC at
+  // 3 pass-1 sigmas), so the residuals of the good views are their noise;
+  // the wrong ones are a minority that the median ignores.
+  for (const auto& views : points) {
+    Eigen::Vector3d X;
+    if (TriangulateDLT(views, &X)) add(views, X, static_cast<int>(views.size()));
+  }
+  if (comps.size() >= 20) {
+    const double sigma0 = RobustSigmaOfAbs(comps);
+    comps.clear();
+    TriangulationOptions to = options.triangulation;
+    to.ransac_over_views = true;
+    to.view_outlier_px = std::max(1.0, 3.0 * sigma0);
+    to.min_views = 3;
+    for (const auto& views : points) {
+      const TriangulatedPoint tp = TriangulateMultiView(views, to);
+      if (tp.valid) add(views, tp.point_in_world, __builtin_popcount(tp.views_used_mask));
+    }
+  }
+  if (residuals) *residuals = static_cast<int64_t>(comps.size());
+  if (comps.size() < 20) return std::numeric_limits<double>::quiet_NaN();
+  return RobustSigmaOfAbs(std::move(comps));
 }
 
 RigTriangulation TriangulateSequence(const std::vector<Camera>& rig, const MultiViewSequence& sequence,

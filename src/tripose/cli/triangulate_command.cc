@@ -1,3 +1,7 @@
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
 #include "tripose/core/distributed_env.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
@@ -34,8 +38,14 @@ int RunTriangulate(int argc, char** argv) {
   app.add_option("--min-views", o.triangulation.triangulation.min_views, "views a joint needs to be triangulated")
       ->check(CLI::Range(2, 32))
       ->capture_default_str();
-  app.add_option("--view-outlier-px", o.triangulation.triangulation.view_outlier_px,
-                 "RANSAC over views: a view further than this from the consensus point is rejected, px")
+  std::string view_outlier = "auto";
+  app.add_option("--view-outlier-px", view_outlier,
+                 "RANSAC over views: a view further than this from the consensus point is rejected. auto: "
+                 "--view-outlier-sigmas x the keypoint noise measured with the rig, at least 15 px; or a fixed "
+                 "number of pixels")
+      ->capture_default_str();
+  app.add_option("--view-outlier-sigmas", o.triangulation.view_outlier_sigmas,
+                 "--view-outlier-px auto: the threshold in noise sigmas")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--tri-min-angle", o.triangulation.triangulation.min_angle_deg,
@@ -54,6 +64,15 @@ int RunTriangulate(int argc, char** argv) {
   return RunCommand(app, argc, argv, [&] {
     ResolveCalibrationFlags(f, &o.calib);
     o.triangulation.threads = o.calib.threads;
+    if (view_outlier != "auto") {
+      char* end = nullptr;
+      const double px = std::strtod(view_outlier.c_str(), &end);
+      TRIPOSE_CHECK(
+          !view_outlier.empty() && end == view_outlier.c_str() + view_outlier.size() && std::isfinite(px) && px > 0,
+          "triangulate --view-outlier-px: expected auto or a positive number of pixels, got '" << view_outlier << "'");
+      o.triangulation.auto_view_outlier = false;
+      o.triangulation.triangulation.view_outlier_px = px;
+    }
     o.triangulation.triangulation.refine = !no_refine;
     o.triangulation.triangulation.ransac_over_views = !no_view_ransac;
     o.write_camera_frames = !no_camera_frames;

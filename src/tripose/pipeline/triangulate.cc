@@ -269,7 +269,9 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                           {"min_views", to.triangulation.min_views},
                           {"refine", to.triangulation.refine},
                           {"ransac_over_views", to.triangulation.ransac_over_views},
+                          {"view_outlier", to.auto_view_outlier ? "auto" : "fixed"},
                           {"view_outlier_px", to.triangulation.view_outlier_px},
+                          {"view_outlier_sigmas", to.view_outlier_sigmas},
                           {"min_angle_deg", to.triangulation.min_angle_deg}};
   rep["input"] = {{"observations", input.observations},
                   {"present", input.present},

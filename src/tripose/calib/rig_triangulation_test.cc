@@ -1,0 +1,69 @@
+#include "tripose/calib/rig_triangulation.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "tripose/calib/observations.h"
+#include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/error.h"
+#include "tripose/geometry/metrics.h"
+
+namespace tripose {
+namespace {
+
+SyntheticScene Scene(double noise_px, double outliers, int cameras = 4) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = noise_px;
+  so.outlier_fraction = outliers;
+  so.num_cameras = cameras;
+  so.seed = 11;
+  return MakeSyntheticScene(so);
+}
+
+// The measured noise follows the true one, with and without wrong detections.
+TEST(RigTriangulation, NoiseEstimateFollowsTheKeypointNoise) {
+  for (double noise : {1.0, 4.0, 10.0}) {
+    for (double outliers : {0.0, 0.05}) {
+      const SyntheticScene s = Scene(noise, outliers);
+      const std::vector<NormalizedSequence> norm = NormalizeSequences(s.cameras, {s.sequence});
+      int64_t n = 0;
+      const double sigma = EstimateKeypointNoisePx(s.cameras, norm[0], RigTriangulationOptions(), &n);
+      EXPECT_GT(n, 1000);
+      EXPECT_NEAR(sigma, noise, 0.15 * noise) << "noise " << noise << " outliers " << outliers;
+    }
+  }
+  const SyntheticScene exact = Scene(0.0, 0.0);
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(exact.cameras, {exact.sequence});
+  EXPECT_LT(EstimateKeypointNoisePx(exact.cameras, norm[0], RigTriangulationOptions()), 1e-3);
+}
+
+// At 10 px noise the fixed 15 px threshold rejects good views and loses
+// complete frames; the automatic one (4 sigmas) keeps them and is at least as
+// accurate, and says what it used.
+TEST(RigTriangulation, AutomaticViewOutlierThresholdAtHighNoise) {
+  const SyntheticScene s = Scene(10.0, 0.05, 3);
+  RigTriangulationOptions fixed;
+  fixed.auto_view_outlier = false;
+  const RigTriangulation a = TriangulateSequence(s.cameras, s.sequence, fixed);
+  const RigTriangulation b = TriangulateSequence(s.cameras, s.sequence, RigTriangulationOptions());
+  EXPECT_EQ(a.stats.view_outlier_px, 15.0);
+  EXPECT_FALSE(a.stats.view_outlier_auto);
+  EXPECT_TRUE(b.stats.view_outlier_auto);
+  EXPECT_NEAR(b.stats.noise_sigma_px, 10.0, 1.5);
+  EXPECT_NEAR(b.stats.view_outlier_px, 4.0 * b.stats.noise_sigma_px, 1e-9);
+  EXPECT_GT(b.stats.coverage, a.stats.coverage + 0.05) << a.stats.BriefReport() << "\n" << b.stats.BriefReport();
+  const PoseErrorSummary ea = ScorePoses(a.pose3d_world, s.pose3d_world);
+  const PoseErrorSummary eb = ScorePoses(b.pose3d_world, s.pose3d_world);
+  EXPECT_LE(eb.p_mpjpe_mm, 1.02 * ea.p_mpjpe_mm);
+  // The floor: at low noise the automatic threshold is the fixed one.
+  const SyntheticScene low = Scene(1.0, 0.0);
+  EXPECT_EQ(TriangulateSequence(low.cameras, low.sequence, RigTriangulationOptions()).stats.view_outlier_px, 15.0);
+  RigTriangulationOptions bad;
+  bad.view_outlier_sigmas = 0;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
+}  // namespace
+}  // namespace tripose
