@@ -154,6 +154,9 @@ py::dict Calibrate(const py::list& keypoints, const py::list& cameras, const std
   out["reprojection_median_px"] = r.reproj_median_px;
   out["reprojection_p90_px"] = r.reproj_p90_px;
   out["scale_source"] = r.scale_source;
+  py::list warnings;
+  for (const std::string& w : r.warnings) warnings.append(w);
+  out["warnings"] = warnings;
   out["report"] = r.BriefReport();
   out["summary"] = JsonToPython(r.Summary());
   return out;

@@ -95,7 +95,10 @@ try:
     json.dump(j, open(os.path.join(cap, "capture.json"), "w"))
     out = os.path.join(work, "cameras.json")
     subprocess.run([BIN, "calibrate", cap, "--out", out, "--threads", "1", "--quiet"], check=True)
-    cli = json.load(open(out))["cameras"]
+    cli_file = json.load(open(out))
+    cli = cli_file["cameras"]
+    check(rig["warnings"] == cli_file["summary"]["warnings"] and len(rig["warnings"]) >= 1,
+          f"the module's warnings are the command line's: {rig['warnings']}")
     dr = max(np.abs(np.asarray(a["R"]) - b["R"]).max() for a, b in zip(cli, cams))
     dt = max(np.abs(np.asarray(a["t"]) - b["t"]).max() for a, b in zip(cli, cams))
     check(dr < 1e-6 and dt < 1e-6, f"calibrate: module and command line agree (R {dr:.2e}, t {dt:.2e} m)")

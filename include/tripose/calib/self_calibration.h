@@ -75,7 +75,10 @@ struct SelfCalibrationResult {
   std::vector<double> camera_reproj_median_px;     // per camera
   double seconds = 0;
   std::vector<std::pair<std::string, double>> timing;  // stage -> seconds
-  Json Summary() const;                                // the cameras file's "summary" block
+  // What the tool cannot vouch for, one sentence each (CalibrationWarnings);
+  // also in Summary()["warnings"]. `calibrate --strict` exits non-zero on any.
+  std::vector<std::string> warnings;
+  Json Summary() const;  // the cameras file's "summary" block
   std::string BriefReport() const;
 };
 
@@ -93,6 +96,20 @@ SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrins
 bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& sequences,
                                 const SelfCalibrationOptions& options, const InputStats* input,
                                 SelfCalibrationResult* result, std::string* failure);
+
+// The warnings of a finished calibration (TrySelfCalibrateNormalized fills
+// result.warnings with them):
+//  - too few frames with two usable views (< kMinVarietyFrames): the pair
+//    poses are not determined well by so little motion;
+//  - default method, >= 3 cameras: a camera whose pairs' mean inlier ratio
+//    is below 0.8 x the median of the other pairs' (its keypoints may follow
+//    another person, or its name/order may be wrong);
+//  - paper method: a pair solved from fewer than 10 frames;
+//  - the metric scale from the H36M mean-bone prior (no bone lengths given).
+constexpr int64_t kMinVarietyFrames = 200;
+std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& result,
+                                             const std::vector<NormalizedSequence>& sequences,
+                                             const SelfCalibrationOptions& options);
 
 // Moving cameras (`--per-frame`): the default method on every frame on its
 // own (17 correspondences per pair, a small BA, its own bone scale), then

@@ -19,7 +19,11 @@ struct CalibrateOptions {
   std::string out_path;          // CAMERAS.json to write; empty: do not write
   SelfCalibrationOptions calib;  // method, pooling, RANSAC, BA, scale, threads
   bool progress = true;          // progress lines on stderr for long jobs
-  void Check() const;            // throws Error on a bad value
+  // Warnings (SelfCalibrationResult::warnings) are always printed on stderr
+  // and written in CAMERAS.json's summary; strict: then an Error (after the
+  // file is written), so that scripts stop on a rig the tool cannot vouch for.
+  bool strict = false;
+  void Check() const;  // throws Error on a bad value
 };
 
 struct CalibrateResult {

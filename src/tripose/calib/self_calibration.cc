@@ -1,6 +1,7 @@
 #include "tripose/calib/self_calibration.h"
 
 #include <algorithm>
+#include <iomanip>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -478,8 +479,74 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
   for (const Camera& c : r.cameras)
     TRIPOSE_REQUIRE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(), failure,
                     "calibration: camera '" << c.name << "' got a non-finite pose");
+  r.warnings = CalibrationWarnings(r, seqs, options);
   r.seconds = Since(t0);
   return true;
+}
+
+std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
+                                             const std::vector<NormalizedSequence>& seqs,
+                                             const SelfCalibrationOptions& o) {
+  std::vector<std::string> w;
+  const int C = static_cast<int>(r.cameras.size());
+  // Motion variety: frames where two cameras each see >= 8 keypoints.
+  const double min_conf = std::max(o.pooling.min_confidence, 1e-9);
+  int64_t frames_two = 0;
+  for (const NormalizedSequence& s : seqs)
+    for (int64_t f = 0; f < s.frames; ++f) {
+      int views = 0;
+      for (int c = 0; c < s.num_cameras; ++c) {
+        int n = 0;
+        for (int j = 0; j < kNumJoints; ++j) n += s.at(f, j, c).w >= min_conf;
+        views += n >= 8;
+      }
+      frames_two += views >= 2;
+    }
+  if (frames_two < kMinVarietyFrames) {
+    std::ostringstream os;
+    os << "only " << frames_two << " frames have two usable views (fewer than " << kMinVarietyFrames
+       << "): the camera poses rest on little motion and can be degrees off while the reprojection looks good; "
+          "calibrate on a longer recording with varied motion (walk through the whole volume, move the arms)";
+    w.push_back(os.str());
+  }
+  auto name = [&](int c) { return c < C ? r.cameras[c].name : std::to_string(c); };
+  if (r.method == CalibrationMethod::kDefault && C >= 3) {
+    for (int c = 0; c < C; ++c) {
+      std::vector<double> mine, others;
+      for (const PairPoseResult& p : r.pairs) {
+        if (p.num_correspondences <= 0) continue;
+        const double ratio = static_cast<double>(p.num_inliers) / p.num_correspondences;
+        (p.cam_a == c || p.cam_b == c ? mine : others).push_back(ratio);
+      }
+      if (mine.empty() || others.empty()) continue;
+      double mean = 0;
+      for (double x : mine) mean += x;
+      mean /= mine.size();
+      const double ref = Median(others);
+      if (mean < 0.8 * ref) {
+        std::ostringstream os;
+        os << std::fixed << std::setprecision(0) << "camera '" << name(c) << "': its pairs have a mean inlier ratio of "
+           << 100 * mean << "% against a median of " << 100 * ref
+           << "% for the other pairs: its keypoints may follow another person, or belong to another camera; check "
+              "it before trusting this rig";
+        w.push_back(os.str());
+      }
+    }
+  }
+  if (r.method == CalibrationMethod::kPaper)
+    for (const PaperPairAggregate& a : r.paper_pairs)
+      if (a.frames_valid > 0 && a.frames_valid < 10) {
+        std::ostringstream os;
+        os << "pair " << name(a.cam_a) << "-" << name(a.cam_b) << " was solved from only " << a.frames_valid
+           << " frame(s) that pass the view filter: its relative pose can be tens of degrees off; use --method "
+              "default";
+        w.push_back(os.str());
+      }
+  if (o.scale.bone_lengths_m.empty())
+    w.push_back(
+        "the metric scale comes from the H36M mean bone lengths: every length (and the camera distances) is off "
+        "by this subject's size difference from that mean, often 5-15%; give --bone-lengths for a metric scale");
+  return w;
 }
 
 SelfCalibrationResult SelfCalibrateNormalized(const std::vector<Camera>& intrinsics,
@@ -516,6 +583,7 @@ Json SelfCalibrationResult::Summary() const {
                 {"non_finite", input.non_finite},       {"clamped_confidence", input.clamped_confidence},
                 {"outside_image", input.outside_image}, {"present_per_camera", input.present_per_camera}};
   j["reprojection_px"] = {{"median", reproj_median_px}, {"p90", reproj_p90_px}};
+  j["warnings"] = warnings;
   Json per_cam = Json::object();
   for (size_t c = 0; c < cameras.size() && c < camera_reproj_median_px.size(); ++c)
     per_cam[cameras[c].name] = camera_reproj_median_px[c];

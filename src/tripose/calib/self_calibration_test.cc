@@ -140,6 +140,58 @@ TEST(SelfCalibration, PerFrameTriangulationOnExactKeypoints) {
   EXPECT_LT(MeanPMpjpeMm(tri.pose3d_world, scene.pose3d_world, &scored), 1.0);
 }
 
+// ---------------------------------------------------------------- warnings
+
+bool HasWarning(const SelfCalibrationResult& r, const std::string& text) {
+  for (const std::string& w : r.warnings)
+    if (w.find(text) != std::string::npos) return true;
+  return false;
+}
+
+TEST(SelfCalibrationWarnings, ShortRecordingAndPriorScaleAreSaid) {
+  SyntheticSceneOptions so;
+  so.frames = 120;
+  so.noise_px = 1.0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  const SelfCalibrationResult r = SelfCalibrate(scene.cameras, {scene.sequence}, SelfCalibrationOptions());
+  EXPECT_TRUE(HasWarning(r, "only 120 frames have two usable views")) << r.Summary().dump();
+  EXPECT_TRUE(HasWarning(r, "H36M mean bone lengths"));
+  EXPECT_EQ(r.Summary()["warnings"].size(), r.warnings.size());
+  // Enough frames and the subject's bone lengths: no warning.
+  so.frames = 400;
+  const SyntheticScene long_scene = MakeSyntheticScene(so);
+  SelfCalibrationOptions o;
+  o.scale.bone_lengths_m = H36mMeanBoneLengths();
+  const SelfCalibrationResult q = SelfCalibrate(long_scene.cameras, {long_scene.sequence}, o);
+  EXPECT_TRUE(q.warnings.empty()) << q.Summary()["warnings"].dump();
+}
+
+// One camera's keypoints follow another moment of the motion (another
+// person, as far as geometry goes): its pairs' inlier ratio stands out.
+TEST(SelfCalibrationWarnings, ACameraFollowingAnotherPersonIsSaid) {
+  SyntheticSceneOptions so;
+  so.frames = 400;
+  so.noise_px = 1.0;
+  so.num_cameras = 5;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  JointArray& kp = scene.sequence.kp2d_px[4];
+  const JointArray orig = kp;
+  // Mostly the right person, a third of the time the other one.
+  for (int64_t f = 0; f < so.frames; ++f) {
+    if (f % 3 != 0) continue;
+    const int64_t g = (f + so.frames / 2) % so.frames;
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int k = 0; k < 3; ++k) kp(f, j, k) = orig(g, j, k);
+  }
+  SelfCalibrationResult r;
+  std::string failure;
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(scene.cameras, {scene.sequence});
+  ASSERT_TRUE(TrySelfCalibrateNormalized(scene.cameras, norm, SelfCalibrationOptions(), nullptr, &r, &failure))
+      << failure;
+  EXPECT_TRUE(HasWarning(r, "camera 'cam4': its pairs have a mean inlier ratio")) << r.Summary()["pairs"].dump();
+  for (int c = 0; c < 4; ++c) EXPECT_FALSE(HasWarning(r, "camera 'cam" + std::to_string(c) + "'"));
+}
+
 // ---------------------------------------------------------------- degenerate input
 
 std::string CalibrationError(const std::vector<Camera>& cams, const MultiViewSequence& seq,

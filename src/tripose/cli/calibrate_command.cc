@@ -20,7 +20,10 @@ int RunCalibrate(int argc, char** argv) {
   app.add_option("CAPTURE", o.capture_dir, "capture directory (capture.json)")->required();
   app.add_option("--out", o.out_path, "CAMERAS.json to write")->required();
   AddCalibrationFlags(app, &f, &o.calib);
-  app.add_flag("--quiet", quiet, "no progress lines on stderr");
+  app.add_flag("--quiet", quiet, "no progress lines on stderr (warnings are still printed)");
+  app.add_flag("--strict", o.strict,
+               "exit non-zero when the calibration has warnings (too little motion, a camera that disagrees with "
+               "the others, a scale from the prior...); the cameras file is still written");
   return RunCommand(app, argc, argv, [&] {
     ResolveCalibrationFlags(f, &o.calib);
     o.progress = !quiet;

@@ -59,6 +59,10 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
     std::cerr << "[calibrate] " << r.calib.BriefReport() << "\n";
     if (!options.out_path.empty()) std::cerr << "[calibrate] wrote " << options.out_path << "\n";
   }
+  for (const std::string& w : r.calib.warnings) std::cerr << "calibrate: warning: " << w << "\n";
+  TRIPOSE_CHECK(!options.strict || r.calib.warnings.empty(),
+                "--strict: " << r.calib.warnings.size() << " warning(s) above"
+                             << (options.out_path.empty() ? "" : " (the cameras file was written)"));
   return r;
 }
 

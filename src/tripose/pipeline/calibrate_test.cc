@@ -80,6 +80,42 @@ TEST(CalibrateCommand, WritesACamerasFileWithSummary) {
   std::filesystem::remove_all(cap);
 }
 
+// Warnings go into the cameras file; --strict makes them an error exit after
+// the file is written (nothing lost).
+TEST(CalibrateCommand, WarningsAreWrittenAndStrictFails) {
+  SyntheticSceneOptions so;
+  so.frames = 120;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("cal_strict", so, &scene);
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.out_path = JoinPath(cap, "out/cameras.json");
+  o.progress = false;
+  const CalibrateResult r = RunCalibrateImpl(o);
+  const RigFile rig = ReadCamerasFile(o.out_path);
+  ASSERT_TRUE(rig.summary.contains("warnings"));
+  EXPECT_EQ(rig.summary["warnings"].size(), r.calib.warnings.size());
+  EXPECT_GE(r.calib.warnings.size(), 2u);  // 120 frames; the prior scale
+  std::filesystem::remove(o.out_path);
+  o.strict = true;
+  try {
+    RunCalibrateImpl(o);
+    ADD_FAILURE() << "--strict did not fail on warnings";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--strict"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(PathExists(o.out_path));  // written before the error
+  const std::string bin = std::string(TRIPOSE_BINARY_DIR) + "/tripose";
+  if (PathExists(bin)) {
+    const std::string base = bin + " calibrate " + cap + " --quiet --threads 1 --out ";
+    EXPECT_NE(std::system((base + JoinPath(cap, "out/c2.json") + " --strict 2>/dev/null").c_str()), 0);
+    EXPECT_TRUE(PathExists(JoinPath(cap, "out/c2.json")));
+    EXPECT_EQ(std::system((base + JoinPath(cap, "out/c3.json") + " 2>/dev/null").c_str()), 0);
+  }
+  std::filesystem::remove_all(cap);
+}
+
 TEST(CalibrateCommand, BadInputGivesAClearError) {
   CalibrateOptions o;
   o.capture_dir = "/nonexistent/capture";
