@@ -16,6 +16,7 @@ namespace tripose {
 
 struct ScaleOptions {
   std::vector<double> bone_lengths_m;        // one per H36mBones(), metres; empty: H36M means
+  std::string prior_source;                  // how bone_lengths_m was made ("--subject-height 1.62 m"); empty: given
   int min_bones_per_frame = 8;               // frames with fewer measurable bones are skipped
   void Check() const;                        // throws Error on a bad value
   const std::vector<double>& Prior() const;  // bone_lengths_m or the H36M means
@@ -27,6 +28,10 @@ struct ScaleEstimate {
   int64_t frames_used = 0;
   int64_t bones_used = 0;
   double ratio_mad = 0.0;  // median absolute deviation of the per-bone ratios, relative to the median
+  // Statistical uncertainty of the scale, relative (1 sigma): 1.4826 x the
+  // MAD of the per-frame median ratios / sqrt(frames). It does not include
+  // the prior's own error (a subject unlike the prior).
+  double relative_uncertainty = 0.0;
   std::string BriefReport() const;
 };
 

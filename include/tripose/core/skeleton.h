@@ -52,4 +52,13 @@ int H36mJointIndex(const std::string& name);
 // bone in H36mBones() order. Used as the default scale prior.
 const std::vector<double>& H36mMeanBoneLengths();
 
+// The standing height (floor to the top of the head) the H36M mean bones
+// stand for: their hip-to-ankle leg (thigh + shank) is 0.491 of the height in
+// the Drillis-Contini segment proportions (hip 0.530 H, ankle 0.039 H), so
+// (0.443 + 0.446) / 0.491 = 1.81 m.
+double H36mMeanBoneHeightM();
+// The H36M mean bone lengths scaled to a subject of this standing height,
+// metres (> 0.5 and < 2.8, checked).
+std::vector<double> BoneLengthsForHeight(double height_m);
+
 }  // namespace tripose

@@ -29,7 +29,7 @@ std::string ScaleEstimate::BriefReport() const {
   std::ostringstream os;
   if (!ok) return "scale: no frame with enough measurable bones";
   os << "scale " << scale << " from " << bones_used << " bones in " << frames_used << " frames (relative MAD "
-     << ratio_mad << ")";
+     << ratio_mad << ", statistical uncertainty " << 100.0 * relative_uncertainty << "%)";
   return os.str();
 }
 
@@ -37,7 +37,7 @@ ScaleEstimate EstimateScaleFromBones(const std::vector<const JointArray*>& poses
   options.Check();
   const auto& bones = H36mBones();
   const std::vector<double>& prior = options.Prior();
-  std::vector<double> ratios, frame_ratios;
+  std::vector<double> ratios, frame_ratios, frame_medians;
   ScaleEstimate est;
   for (const JointArray* a : poses) {
     TRIPOSE_CHECK(a && a->joints == kNumJoints && a->channels == 3, "EstimateScaleFromBones: poses must be (F,17,3)");
@@ -54,6 +54,7 @@ ScaleEstimate EstimateScaleFromBones(const std::vector<const JointArray*>& poses
       if (static_cast<int>(frame_ratios.size()) < options.min_bones_per_frame) continue;
       ++est.frames_used;
       ratios.insert(ratios.end(), frame_ratios.begin(), frame_ratios.end());
+      frame_medians.push_back(Median(frame_ratios));
     }
   }
   if (ratios.empty()) return est;
@@ -61,6 +62,9 @@ ScaleEstimate EstimateScaleFromBones(const std::vector<const JointArray*>& poses
   est.scale = Median(ratios);
   for (double& r : ratios) r = std::abs(r - est.scale);
   est.ratio_mad = Median(ratios) / est.scale;
+  for (double& m : frame_medians) m = std::abs(m - est.scale);
+  est.relative_uncertainty =
+      RobustSigmaOfAbs(frame_medians) / est.scale / std::sqrt(static_cast<double>(frame_medians.size()));
   est.ok = std::isfinite(est.scale) && est.scale > 0;
   return est;
 }

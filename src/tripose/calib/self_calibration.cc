@@ -363,7 +363,9 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
     for (Eigen::Vector3d& p : problem.points) p *= r.scale.scale;
     problem.cameras = rig;
     std::ostringstream os;
-    os << (o.scale.bone_lengths_m.empty() ? "bone-length prior (H36M mean bone lengths)" : "bone-length prior (user)")
+    os << (o.scale.bone_lengths_m.empty() ? std::string("bone-length prior (H36M mean bone lengths)")
+           : o.scale.prior_source.empty() ? std::string("bone-length prior (user)")
+                                          : "bone-length prior (" + o.scale.prior_source + ")")
        << ": median of " << r.scale.bones_used << " bone ratios over " << r.scale.frames_used << " frames";
     r.scale_source = os.str();
   }
@@ -545,7 +547,8 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
   if (o.scale.bone_lengths_m.empty())
     w.push_back(
         "the metric scale comes from the H36M mean bone lengths: every length (and the camera distances) is off "
-        "by this subject's size difference from that mean, often 5-15%; give --bone-lengths for a metric scale");
+        "by this subject's size difference from that mean, often 5-15%; give --subject-height or --bone-lengths "
+        "for a metric scale");
   return w;
 }
 
@@ -637,7 +640,9 @@ Json SelfCalibrationResult::Summary() const {
     j["scale"] = {{"factor", scale.scale},
                   {"bones_used", scale.bones_used},
                   {"frames_used", scale.frames_used},
-                  {"relative_mad", scale.ratio_mad}};
+                  {"relative_mad", scale.ratio_mad},
+                  {"relative_uncertainty", scale.relative_uncertainty},
+                  {"prior", scale_source}};
   }
   Json focal = Json::object();
   for (const Camera& c : cameras) focal[c.name] = c.MeanFocal();

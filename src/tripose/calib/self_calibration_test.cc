@@ -192,6 +192,31 @@ TEST(SelfCalibrationWarnings, ACameraFollowingAnotherPersonIsSaid) {
   for (int c = 0; c < 4; ++c) EXPECT_FALSE(HasWarning(r, "camera 'cam" + std::to_string(c) + "'"));
 }
 
+// The subject's height sets the scale through the scaled prior; the scale's
+// statistical uncertainty is reported and small next to the prior's error.
+TEST(SelfCalibrationScale, SubjectHeightScalesTheRig) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 1.0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  const double d_true = (scene.cameras[1].CenterInWorld() - scene.cameras[0].CenterInWorld()).norm();
+  const SelfCalibrationResult a = SelfCalibrate(scene.cameras, {scene.sequence}, SelfCalibrationOptions());
+  SelfCalibrationOptions o;
+  o.scale.bone_lengths_m = BoneLengthsForHeight(0.8 * H36mMeanBoneHeightM());
+  o.scale.prior_source = "--subject-height test";
+  const SelfCalibrationResult b = SelfCalibrate(scene.cameras, {scene.sequence}, o);
+  const double da = (a.cameras[1].CenterInWorld() - a.cameras[0].CenterInWorld()).norm();
+  const double db = (b.cameras[1].CenterInWorld() - b.cameras[0].CenterInWorld()).norm();
+  EXPECT_NEAR(db / da, 0.8, 0.002);
+  EXPECT_NEAR(da / d_true, 1.0, 0.03);  // the scene's subject has the H36M mean bones
+  EXPECT_GT(a.scale.relative_uncertainty, 0.0);
+  EXPECT_LT(a.scale.relative_uncertainty, 0.01);
+  EXPECT_NE(b.scale_source.find("--subject-height test"), std::string::npos) << b.scale_source;
+  EXPECT_FALSE(HasWarning(b, "H36M mean bone lengths"));
+  EXPECT_TRUE(HasWarning(a, "H36M mean bone lengths"));
+  EXPECT_EQ(a.Summary()["scale"]["relative_uncertainty"].get<double>(), a.scale.relative_uncertainty);
+}
+
 // ---------------------------------------------------------------- degenerate input
 
 std::string CalibrationError(const std::vector<Camera>& cams, const MultiViewSequence& seq,

@@ -2,6 +2,7 @@
 // (the calibration settings). Internal to the pipeline layer.
 #pragma once
 
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -17,6 +18,7 @@ struct CalibrationFlags {
   std::string method = "default";
   bool no_view_filter = false;
   std::string bone_lengths;
+  double subject_height_m = 0;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 };
 
@@ -66,6 +68,9 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
                "against depth)");
   app.add_option("--bone-lengths", f->bone_lengths,
                  "scale prior: 16 comma-separated bone lengths in metres in H36M bone order (default: H36M means)");
+  app.add_option("--subject-height", f->subject_height_m,
+                 "scale prior: the subject's standing height in metres; the H36M mean bones scaled to it (they stand "
+                 "for 1.81 m by the Drillis-Contini leg proportion). Default: the H36M means, unscaled");
 }
 
 // Applies the flags that need post-processing; call after parsing.
@@ -84,6 +89,15 @@ inline void ResolveCalibrationFlags(const CalibrationFlags& f, SelfCalibrationOp
     }
     TRIPOSE_CHECK(b.size() == 16, "--bone-lengths: expected 16 lengths, got " << b.size());
     o->scale.bone_lengths_m = b;
+    o->paper.bone_lengths_m = b;
+  }
+  if (f.subject_height_m != 0) {
+    TRIPOSE_CHECK(f.bone_lengths.empty(), "--subject-height and --bone-lengths: give one of them, not both");
+    const std::vector<double> b = BoneLengthsForHeight(f.subject_height_m);
+    std::ostringstream os;
+    os << "--subject-height " << f.subject_height_m << " m";
+    o->scale.bone_lengths_m = b;
+    o->scale.prior_source = os.str();
     o->paper.bone_lengths_m = b;
   }
 }

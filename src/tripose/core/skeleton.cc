@@ -1,5 +1,9 @@
 #include "tripose/core/skeleton.h"
 
+#include <cmath>
+
+#include "tripose/core/error.h"
+
 #include <algorithm>
 #include <cctype>
 
@@ -52,6 +56,20 @@ const std::vector<double>& H36mMeanBoneLengths() {
   static const std::vector<double> lengths = {0.133, 0.443, 0.446, 0.133, 0.443, 0.446, 0.233, 0.257,
                                               0.116, 0.115, 0.150, 0.280, 0.250, 0.150, 0.280, 0.250};
   return lengths;
+}
+
+double H36mMeanBoneHeightM() {
+  const std::vector<double>& b = H36mMeanBoneLengths();
+  return (b[1] + b[2]) / (0.530 - 0.039);  // RHip-RKnee + RKnee-RFoot
+}
+
+std::vector<double> BoneLengthsForHeight(double height_m) {
+  TRIPOSE_CHECK(std::isfinite(height_m) && height_m > 0.5 && height_m < 2.8,
+                "subject height: expected a standing height in metres between 0.5 and 2.8, got " << height_m);
+  std::vector<double> b = H36mMeanBoneLengths();
+  const double k = height_m / H36mMeanBoneHeightM();
+  for (double& x : b) x *= k;
+  return b;
 }
 
 BodySide SideOfJoint(int joint) {

@@ -1,6 +1,10 @@
 #include "tripose/core/skeleton.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
+
+#include "tripose/core/error.h"
 
 namespace tripose {
 namespace {
@@ -39,6 +43,19 @@ TEST(Skeleton, SideOfJointFollowsTheLeftRightPairs) {
   EXPECT_EQ(SideOfJoint(kRFoot), BodySide::kRight);
   EXPECT_EQ(SideOfJoint(kHead), BodySide::kCentre);
   EXPECT_EQ(SideOfJoint(-1), BodySide::kCentre);
+}
+
+TEST(Skeleton, BoneLengthsForAHeightScaleTheMeansUniformly) {
+  EXPECT_NEAR(H36mMeanBoneHeightM(), (0.443 + 0.446) / 0.491, 1e-12);
+  const std::vector<double> b = BoneLengthsForHeight(1.60);
+  ASSERT_EQ(b.size(), H36mMeanBoneLengths().size());
+  for (size_t i = 0; i < b.size(); ++i)
+    EXPECT_NEAR(b[i] / H36mMeanBoneLengths()[i], 1.60 / H36mMeanBoneHeightM(), 1e-12);
+  // The leg of the scaled prior is 0.491 of the height.
+  EXPECT_NEAR((b[1] + b[2]) / 1.60, 0.491, 1e-12);
+  EXPECT_THROW(BoneLengthsForHeight(0.0), Error);
+  EXPECT_THROW(BoneLengthsForHeight(170.0), Error);  // centimetres, not metres
+  EXPECT_THROW(BoneLengthsForHeight(std::nan("")), Error);
 }
 
 }  // namespace
