@@ -47,6 +47,15 @@ struct RigTriangulationOptions {
 // wrong detection neither pulls the point nor, being a minority, moves the
 // median. NaN when fewer than 20 residuals were measured. *residuals
 // (optional): how many were.
+// What a triangulation cannot vouch for, one sentence each: a camera whose
+// share of rejected keypoints is above 10% and above 3 x the median share of
+// the others (a wrong camera model, a time offset, another person), and
+// fewer than half of the frames complete. `offered`/`used`: per camera,
+// summed over sequences (RigTriangulationStats); names: the cameras.
+std::vector<std::string> TriangulationWarnings(const std::vector<std::string>& names,
+                                               const std::vector<int64_t>& offered, const std::vector<int64_t>& used,
+                                               int64_t frames, int64_t frames_complete);
+
 double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedSequence& sequence,
                                const RigTriangulationOptions& options, int64_t* residuals = nullptr);
 
@@ -63,6 +72,10 @@ struct RigTriangulationStats {
   double noise_sigma_px =
       std::numeric_limits<double>::quiet_NaN();  // measured (automatic threshold); NaN: not measured
   bool view_outlier_auto = false;
+  // Per camera (default method): its keypoints at the joints that were
+  // triangulated, and of those the ones the view RANSAC kept. A camera whose
+  // share of rejected keypoints stands out is a warning (TriangulationWarnings).
+  std::vector<int64_t> camera_offered, camera_used;
   std::string method;  // "default" or "paper"
   Json ToJson() const;
   std::string BriefReport() const;

@@ -60,6 +60,7 @@ struct TriangulateOptions {
                                           // no --cameras; only camera 0's pose3d_cam is written)
   bool write_camera_frames = true;        // also write <camera>.pose3d_cam.npy
   bool progress = true;                   // progress lines on stderr
+  bool strict = false;                    // any warning is an Error, after the outputs are written
   int shard_index = 0;                    // this process's shard of the sequences, [0, shard_count)
   int shard_count = 1;                    // > 1: triangulate only this shard's sequences (needs cameras_path or
                                           // per_frame, and out_dir)
@@ -79,6 +80,10 @@ struct TriangulateResult {
   std::vector<TriangulatedSequence> sequences;  // in capture order
   Json report;                                  // the content of triangulation.json
   bool calibrated = false;                      // true when the rig was self-calibrated here
+  // What the run cannot vouch for (also in triangulation.json "warnings" and
+  // on stderr); the self-calibration's own, when it ran here, come first,
+  // prefixed "calibration: ".
+  std::vector<std::string> warnings;
 };
 
 // With shard_count > 1, result.sequences and result.report hold this

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <limits>
 #include <sstream>
 #include <thread>
@@ -46,6 +47,10 @@ Json RigTriangulationStats::ToJson() const {
   j["view_outlier_px"] = view_outlier_px;
   j["view_outlier"] = view_outlier_auto ? "auto" : "fixed";
   j["noise_sigma_px"] = std::isfinite(noise_sigma_px) ? Json(noise_sigma_px) : Json(nullptr);
+  if (!camera_offered.empty()) {
+    j["camera_keypoints_offered"] = camera_offered;
+    j["camera_keypoints_used"] = camera_used;
+  }
   return j;
 }
 
@@ -133,13 +138,17 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   }
   const int nt = std::max(1, std::min<int>(options.threads, static_cast<int>(std::max<int64_t>(1, F / 32))));
   std::vector<int64_t> offered(nt, 0);
+  std::vector<std::vector<int64_t>> cam_offered(nt, std::vector<int64_t>(C, 0)), cam_used = cam_offered;
   auto worker = [&](int tid) {
     std::vector<ViewObservation> views;
     views.reserve(C);
+    std::vector<int> cam_of;
+    cam_of.reserve(C);
     const int64_t begin = F * tid / nt, end = F * (tid + 1) / nt;
     for (int64_t f = begin; f < end; ++f)
       for (int j = 0; j < kNumJoints; ++j) {
         views.clear();
+        cam_of.clear();
         for (int c = 0; c < C; ++c) {
           const NormalizedObs& o = seq.at(f, j, c);
           if (o.w <= 0 || o.w < options.min_confidence) continue;
@@ -149,11 +158,18 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
           v.weight = o.w;
           v.focal_px = focal[c];
           views.push_back(v);
+          cam_of.push_back(c);
         }
         offered[tid] += static_cast<int64_t>(views.size());
         if (static_cast<int>(views.size()) < topt.min_views) continue;
         const TriangulatedPoint tp = TriangulateMultiView(views, topt);
         if (!tp.valid) continue;
+        // Only joints that were triangulated count: a joint seen by too few
+        // views says nothing about any one camera.
+        for (size_t i = 0; i < cam_of.size(); ++i) {
+          ++cam_offered[tid][cam_of[i]];
+          cam_used[tid][cam_of[i]] += (tp.views_used_mask >> i) & 1u;
+        }
         float* p = out.pose3d_world.at(f, j);
         for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(tp.point_in_world[k]);
         const size_t idx = static_cast<size_t>(f) * kNumJoints + j;
@@ -171,7 +187,48 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   out.stats.view_outlier_px = topt.view_outlier_px;
   out.stats.view_outlier_auto = options.auto_view_outlier;
   out.stats.noise_sigma_px = noise_sigma;
+  out.stats.camera_offered.assign(C, 0);
+  out.stats.camera_used.assign(C, 0);
+  for (int t = 0; t < nt; ++t)
+    for (int c = 0; c < C; ++c) {
+      out.stats.camera_offered[c] += cam_offered[t][c];
+      out.stats.camera_used[c] += cam_used[t][c];
+    }
   return out;
+}
+
+std::vector<std::string> TriangulationWarnings(const std::vector<std::string>& names,
+                                               const std::vector<int64_t>& offered, const std::vector<int64_t>& used,
+                                               int64_t frames, int64_t frames_complete) {
+  TRIPOSE_CHECK(offered.size() == names.size() && used.size() == names.size(),
+                "TriangulationWarnings: one count per camera expected");
+  std::vector<std::string> w;
+  const size_t C = names.size();
+  std::vector<double> rejected(C, std::numeric_limits<double>::quiet_NaN());
+  for (size_t c = 0; c < C; ++c)
+    if (offered[c] > 0) rejected[c] = 1.0 - static_cast<double>(used[c]) / offered[c];
+  for (size_t c = 0; c < C; ++c) {
+    if (!std::isfinite(rejected[c])) continue;
+    std::vector<double> others;
+    for (size_t k = 0; k < C; ++k)
+      if (k != c) others.push_back(rejected[k]);
+    const double ref = Median(others);  // non-finite left out
+    if (!std::isfinite(ref)) continue;
+    if (rejected[c] > 0.10 && rejected[c] > 3.0 * ref) {
+      std::ostringstream os;
+      os << std::fixed << std::setprecision(1) << "camera '" << names[c] << "': " << 100 * rejected[c]
+         << "% of its keypoints were rejected as outliers, against a median of " << 100 * ref
+         << "% for the other cameras: a wrong camera model, a time offset, or keypoints of another person?";
+      w.push_back(os.str());
+    }
+  }
+  if (frames > 0 && frames_complete * 2 < frames) {
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(1) << "only " << 100.0 * frames_complete / frames
+       << "% of the frames have a complete pose";
+    w.push_back(os.str());
+  }
+  return w;
 }
 
 double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedSequence& seq,

@@ -65,5 +65,33 @@ TEST(RigTriangulation, AutomaticViewOutlierThresholdAtHighNoise) {
   EXPECT_THROW(bad.Check(), Error);
 }
 
+TEST(RigTriangulation, WarningsNameACameraWhoseKeypointsAreRejected) {
+  const std::vector<std::string> names = {"a", "b", "c", "d"};
+  EXPECT_TRUE(TriangulationWarnings(names, {100, 100, 100, 100}, {98, 97, 99, 96}, 10, 10).empty());
+  const std::vector<std::string> w = TriangulationWarnings(names, {100, 100, 100, 100}, {98, 97, 99, 60}, 10, 4);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_NE(w[0].find("camera 'd': 40.0% of its keypoints were rejected"), std::string::npos) << w[0];
+  EXPECT_NE(w[1].find("only 40.0% of the frames"), std::string::npos) << w[1];
+  // A camera with no counts is not compared.
+  EXPECT_TRUE(TriangulationWarnings(names, {0, 100, 100, 100}, {0, 97, 99, 96}, 10, 10).empty());
+  EXPECT_THROW(TriangulationWarnings(names, {1}, {1}, 1, 1), Error);
+
+  // In a triangulation: camera 3 follows another moment of the motion in a
+  // third of the frames.
+  SyntheticScene s = Scene(1.0, 0.0);
+  JointArray& kp = s.sequence.kp2d_px[3];
+  const JointArray orig = kp;
+  for (int64_t f = 0; f < kp.frames; f += 3)
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int k = 0; k < 3; ++k) kp(f, j, k) = orig((f + kp.frames / 2) % kp.frames, j, k);
+  const RigTriangulation t = TriangulateSequence(s.cameras, s.sequence, RigTriangulationOptions());
+  std::vector<std::string> cams;
+  for (const Camera& c : s.cameras) cams.push_back(c.name);
+  const std::vector<std::string> tw =
+      TriangulationWarnings(cams, t.stats.camera_offered, t.stats.camera_used, t.stats.frames, t.stats.frames_complete);
+  ASSERT_EQ(tw.size(), 1u) << t.stats.ToJson().dump();
+  EXPECT_NE(tw[0].find("camera 'cam3'"), std::string::npos) << tw[0];
+}
+
 }  // namespace
 }  // namespace tripose

@@ -56,7 +56,11 @@ int RunTriangulate(int argc, char** argv) {
   app.add_flag("--no-refine", no_refine, "weighted DLT only, no Gauss-Newton refinement");
   app.add_flag("--no-view-ransac", no_view_ransac, "use every view, no RANSAC over views");
   app.add_flag("--no-camera-frames", no_camera_frames, "do not write <camera>.pose3d_cam.npy");
-  app.add_flag("--quiet", quiet, "no progress on stderr");
+  app.add_flag("--quiet", quiet, "no progress on stderr (warnings are still printed)");
+  app.add_flag("--strict", o.strict,
+               "exit non-zero when there are warnings (a camera whose keypoints are rejected far more than the "
+               "others', few complete frames, and the calibration's own when it runs here); outputs are still "
+               "written");
   std::string shard;
   app.add_option("--shard", shard,
                  "i/N: triangulate only shard i of N of the sequences (balanced by frames; needs --cameras); "

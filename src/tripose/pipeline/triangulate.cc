@@ -63,7 +63,7 @@ std::string ShardReportName(int index, int count) {
 
 bool MergeTriangulationShards(const std::string& out_dir, int count) {
   // The fields that differ between the shards of one run.
-  static const std::vector<std::string> per_shard = {"sequences", "overall", "seconds", "shard", "merged"};
+  static const std::vector<std::string> per_shard = {"sequences", "overall", "seconds", "shard", "merged", "warnings"};
   std::vector<Json> reports;
   for (int i = 0; i < count; ++i) {
     const std::string path = JoinPath(out_dir, ShardReportName(i, count));
@@ -101,6 +101,13 @@ bool MergeTriangulationShards(const std::string& out_dir, int count) {
                        {"coverage", frames ? static_cast<double>(complete) / frames : 0.0}};
   merged["seconds"] = seconds;
   merged["shards"] = count;
+  // Each shard's warnings (about its sequences), once each, in shard order.
+  Json warnings = Json::array();
+  for (const Json& r : reports)
+    if (r.contains("warnings"))
+      for (const Json& w : r["warnings"])
+        if (std::find(warnings.begin(), warnings.end(), w) == warnings.end()) warnings.push_back(w);
+  if (!warnings.empty()) merged["warnings"] = warnings;
   WriteJsonFile(JoinPath(out_dir, "triangulation.json"), merged);
   return true;
 }
@@ -155,6 +162,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   RigTriangulationOptions to = options.triangulation;
   to.threads = std::max(to.threads, co.threads);
   Json calibration_summary;
+  std::vector<std::string> calibration_warnings;
   std::string cameras_source;
   std::string world = "camera 0";
 
@@ -173,6 +181,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     result.cameras = cal.cameras;
     result.calibrated = true;
     calibration_summary = cal.Summary();
+    for (const std::string& w : cal.warnings) calibration_warnings.push_back("calibration: " + w);
     cameras_source = "self-calibrated (" + std::string(CalibrationMethodName(co.method)) + ")";
     if (options.progress) std::cerr << "[triangulate] " << cal.BriefReport() << "\n";
     if (!out_dir.empty()) {
@@ -201,6 +210,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   int64_t done = 0;
   Json seq_reports = Json::array();
   int64_t frames_complete = 0, frames_all = 0;
+  std::vector<int64_t> cam_offered(result.cameras.size(), 0), cam_used(result.cameras.size(), 0);
   for (size_t s = 0; s < norm.size(); ++s) {
     if (!mine[s]) continue;
     RigTriangulation tri;
@@ -221,6 +231,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     ts.stats = tri.stats;
     frames_complete += ts.stats.frames_complete;
     frames_all += ts.stats.frames;
+    for (size_t c = 0; c < ts.stats.camera_offered.size() && c < cam_offered.size(); ++c) {
+      cam_offered[c] += ts.stats.camera_offered[c];
+      cam_used[c] += ts.stats.camera_used[c];
+    }
 
     Json sj = ts.stats.ToJson();
     sj["name"] = ts.name;
@@ -279,13 +293,22 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                   {"clamped_confidence", input.clamped_confidence},
                   {"outside_image", input.outside_image}};
   // Keypoints dropped for lying far outside the image are said, not only counted.
+  std::vector<std::string> warnings = calibration_warnings;
   if (input.outside_image > 0) {
     std::ostringstream w;
     w << input.outside_image << " keypoints more than " << 100 * kOutsideImageMargin
       << "% of the image size outside the image were treated as missing (a detector or image-size problem?)";
-    rep["warnings"] = Json::array({w.str()});
-    std::cerr << "[triangulate] warning: " << w.str() << "\n";
+    warnings.push_back(w.str());
   }
+  {
+    std::vector<std::string> cam_names;
+    for (const Camera& c : result.cameras) cam_names.push_back(c.name);
+    for (std::string& w : TriangulationWarnings(cam_names, cam_offered, cam_used, frames_all, frames_complete))
+      warnings.push_back(std::move(w));
+  }
+  if (!warnings.empty()) rep["warnings"] = warnings;
+  for (const std::string& w : warnings) std::cerr << "[triangulate] warning: " << w << "\n";
+  result.warnings = warnings;
   rep["sequences"] = seq_reports;
   rep["overall"] = {{"frames", frames_all},
                     {"frames_complete", frames_complete},
@@ -327,6 +350,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
                 << (rep["merged"].get<bool>() ? ", merged triangulation.json" : ", other shards pending") << ")";
     std::cerr << "\n";
   }
+  TRIPOSE_CHECK(!options.strict || result.warnings.empty(),
+                "--strict: " << result.warnings.size() << " warning(s) above (the outputs were written)");
   return result;
 }
 

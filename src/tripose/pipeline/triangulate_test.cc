@@ -473,6 +473,12 @@ TEST(TriangulateIntegrity, KeypointsFarOutsideTheImageAreMissingAndReported) {
     for (int k = 0; k < 3; ++k)
       worst = std::max<double>(worst, std::abs(r.sequences[0].pose3d_world(f, 3, k) - scene.pose3d_world(f, 3, k)));
   EXPECT_LT(worst, 1e-3);  // joint 3 from the three other views, not pulled to (5000, 5000)
+  EXPECT_EQ(r.warnings.size(), r.report["warnings"].size());
+  // --strict: the same run is an error, after the outputs are written.
+  o.out_dir = JoinPath(cap, "tri_strict");
+  o.strict = true;
+  EXPECT_THROW(RunTriangulateImpl(o), Error);
+  EXPECT_TRUE(PathExists(JoinPath(o.out_dir, "triangulation.json")));
   std::filesystem::remove_all(cap);
 }
 
