@@ -113,6 +113,41 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
   return st;
 }
 
+namespace {
+
+// The rig as the triangulator sees it, and the views of one joint.
+struct RigViews {
+  std::vector<Eigen::Matrix<double, 3, 4>> P;  // [R|t] per camera (normalised coordinates)
+  std::vector<double> focal;                   // mean focal per camera, px
+  explicit RigViews(const std::vector<Camera>& rig) : P(rig.size()), focal(rig.size()) {
+    for (size_t c = 0; c < rig.size(); ++c) {
+      P[c].leftCols<3>() = rig[c].cam_from_world_R;
+      P[c].col(3) = rig[c].cam_from_world_t;
+      focal[c] = rig[c].MeanFocal();
+    }
+  }
+  // The observations of joint j in frame f with confidence > 0 and >= min_confidence
+  // (cam_of, when given, receives their cameras).
+  void Collect(const NormalizedSequence& seq, int64_t f, int j, double min_confidence,
+               std::vector<ViewObservation>* views, std::vector<int>* cam_of = nullptr) const {
+    views->clear();
+    if (cam_of) cam_of->clear();
+    for (int c = 0; c < seq.num_cameras; ++c) {
+      const NormalizedObs& o = seq.at(f, j, c);
+      if (!(o.w > 0) || o.w < min_confidence) continue;
+      ViewObservation v;
+      v.P = P[c];
+      v.x = Eigen::Vector2d(o.x, o.y);
+      v.weight = o.w;
+      v.focal_px = focal[c];
+      views->push_back(v);
+      if (cam_of) cam_of->push_back(c);
+    }
+  }
+};
+
+}  // namespace
+
 RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const NormalizedSequence& seq,
                                     const RigTriangulationOptions& options) {
   options.Check();
@@ -122,13 +157,7 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   TRIPOSE_CHECK(C <= 32, "triangulation: at most 32 cameras are supported, got " << C);
   const int64_t F = seq.frames;
   RigTriangulation out = RigTriangulation::Empty(F);
-  std::vector<Eigen::Matrix<double, 3, 4>> P(C);
-  std::vector<double> focal(C);
-  for (int c = 0; c < C; ++c) {
-    P[c].leftCols<3>() = rig[c].cam_from_world_R;
-    P[c].col(3) = rig[c].cam_from_world_t;
-    focal[c] = rig[c].MeanFocal();
-  }
+  const RigViews rv(rig);
   TriangulationOptions topt = options.triangulation;
   double noise_sigma = std::numeric_limits<double>::quiet_NaN();
   if (options.auto_view_outlier) {
@@ -147,19 +176,7 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
     const int64_t begin = F * tid / nt, end = F * (tid + 1) / nt;
     for (int64_t f = begin; f < end; ++f)
       for (int j = 0; j < kNumJoints; ++j) {
-        views.clear();
-        cam_of.clear();
-        for (int c = 0; c < C; ++c) {
-          const NormalizedObs& o = seq.at(f, j, c);
-          if (o.w <= 0 || o.w < options.min_confidence) continue;
-          ViewObservation v;
-          v.P = P[c];
-          v.x = Eigen::Vector2d(o.x, o.y);
-          v.weight = o.w;
-          v.focal_px = focal[c];
-          views.push_back(v);
-          cam_of.push_back(c);
-        }
+        rv.Collect(seq, f, j, options.min_confidence, &views, &cam_of);
         offered[tid] += static_cast<int64_t>(views.size());
         if (static_cast<int>(views.size()) < topt.min_views) continue;
         const TriangulatedPoint tp = TriangulateMultiView(views, topt);
@@ -239,29 +256,14 @@ double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedS
                 "noise estimate: the rig has " << rig.size() << " cameras, sequence '" << seq.name << "' has " << C);
   const int64_t F = seq.frames;
   const int64_t stride = std::max<int64_t>(1, F / 2000);
-  std::vector<Eigen::Matrix<double, 3, 4>> P(C);
-  std::vector<double> focal(C);
-  for (int c = 0; c < C; ++c) {
-    P[c].leftCols<3>() = rig[c].cam_from_world_R;
-    P[c].col(3) = rig[c].cam_from_world_t;
-    focal[c] = rig[c].MeanFocal();
-  }
+  const RigViews rv(rig);
   // Every sampled joint with >= 3 views.
   std::vector<std::vector<ViewObservation>> points;
+  std::vector<ViewObservation> views;
   for (int64_t f = 0; f < F; f += stride)
     for (int j = 0; j < kNumJoints; ++j) {
-      std::vector<ViewObservation> views;
-      for (int c = 0; c < C; ++c) {
-        const NormalizedObs& o = seq.at(f, j, c);
-        if (!(o.w > 0) || o.w < options.min_confidence || !std::isfinite(o.x) || !std::isfinite(o.y)) continue;
-        ViewObservation v;
-        v.P = P[c];
-        v.x = Eigen::Vector2d(o.x, o.y);
-        v.weight = o.w;
-        v.focal_px = focal[c];
-        views.push_back(v);
-      }
-      if (views.size() >= 3) points.push_back(std::move(views));
+      rv.Collect(seq, f, j, options.min_confidence, &views);
+      if (views.size() >= 3) points.push_back(views);
     }
   // Residual components of every view at X, scaled for the degrees of
   // freedom the point takes from the n views that made it.
