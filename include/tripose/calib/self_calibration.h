@@ -48,6 +48,10 @@ struct SelfCalibrationOptions {
   PairPoseOptions pair;    // default method: pooled pair RANSAC + refinement
   RigInitOptions rig_init;
   BundleAdjustmentOptions ba;
+  // Default method: refine the focal lengths in the bundle adjustment when
+  // any camera's is a guess (Camera::focal_is_guess), even without
+  // ba.refine_focal; the refined cameras are no longer guesses.
+  bool refine_guessed_focal = true;
   int ba_max_frames = 600;               // BA frames (evenly spread over the capture); 0: no BA
   int ba_rounds = 3;                     // solves; each after the first drops outliers first
   double outlier_px = 0.0;               // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
@@ -78,7 +82,8 @@ struct SelfCalibrationResult {
   // What the tool cannot vouch for, one sentence each (CalibrationWarnings);
   // also in Summary()["warnings"]. `calibrate --strict` exits non-zero on any.
   std::vector<std::string> warnings;
-  Json Summary() const;  // the cameras file's "summary" block
+  bool focal_refined = false;  // the BA refined the focal lengths (ba.refine_focal, or a guessed focal)
+  Json Summary() const;        // the cameras file's "summary" block
   std::string BriefReport() const;
 };
 

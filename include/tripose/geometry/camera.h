@@ -26,6 +26,10 @@ struct Camera {
   std::array<double, 5> dist{{0, 0, 0, 0, 0}};  // k1 k2 p1 p2 k3 (OpenCV order)
   Eigen::Matrix3d cam_from_world_R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d cam_from_world_t = Eigen::Vector3d::Zero();  // metres
+  // The focal length is a guess (an image size and an assumed field of
+  // view), not a calibration: self-calibration refines it by default (the
+  // role of COLMAP's Camera::has_prior_focal_length, inverted).
+  bool focal_is_guess = false;
 
   bool HasDistortion() const;
   double MeanFocal() const { return 0.5 * (K(0, 0) + K(1, 1)); }

@@ -242,6 +242,12 @@ void BuildProblem(const std::vector<Camera>& rig, const std::vector<Camera>& int
   }
 }
 
+bool AnyFocalGuess(const std::vector<Camera>& cams) {
+  for (const Camera& c : cams)
+    if (c.focal_is_guess) return true;
+  return false;
+}
+
 void ApplyScale(double s, std::vector<Camera>* cams) {
   for (Camera& c : *cams) c.cam_from_world_t *= s;
 }
@@ -314,6 +320,7 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
       TRIPOSE_REQUIRE(!problem.observations.empty(), failure,
                       "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
+      bo.refine_focal = bo.refine_focal || (o.refine_guessed_focal && AnyFocalGuess(intrinsics));
       bo.threads = o.threads;
       r.ba = BundleAdjust(bo, &problem);
       r.ba_observations_dropped = dropped;
@@ -482,6 +489,11 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
     TRIPOSE_REQUIRE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(), failure,
                     "calibration: camera '" << c.name << "' got a non-finite pose");
   r.warnings = CalibrationWarnings(r, seqs, options);
+  // Refined focal lengths are estimates now, not guesses.
+  r.focal_refined = r.method == CalibrationMethod::kDefault && options.ba_max_frames > 0 &&
+                    (options.ba.refine_focal || (options.refine_guessed_focal && AnyFocalGuess(intrinsics)));
+  if (r.focal_refined)
+    for (Camera& c : r.cameras) c.focal_is_guess = false;
   r.seconds = Since(t0);
   return true;
 }
@@ -544,6 +556,14 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
               "default";
         w.push_back(os.str());
       }
+  const bool focal_refined =
+      r.method == CalibrationMethod::kDefault && o.ba_max_frames > 0 && (o.ba.refine_focal || o.refine_guessed_focal);
+  for (const Camera& c : r.cameras)
+    if (c.focal_is_guess && !focal_refined)
+      w.push_back("camera '" + c.name +
+                  "': its focal length is a guess (no calibration at import) and was not refined: rotations and "
+                  "lengths can be degrees and percent off; leave focal refinement on (the default method) or import "
+                  "with --calib or --focal");
   if (o.scale.bone_lengths_m.empty())
     w.push_back(
         "the metric scale comes from the H36M mean bone lengths: every length (and the camera distances) is off "
@@ -647,6 +667,7 @@ Json SelfCalibrationResult::Summary() const {
   Json focal = Json::object();
   for (const Camera& c : cameras) focal[c.name] = c.MeanFocal();
   j["focal_px"] = focal;
+  j["focal_refined"] = focal_refined;
   return j;
 }
 

@@ -1,6 +1,7 @@
 #include "tripose/calib/self_calibration.h"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -215,6 +216,46 @@ TEST(SelfCalibrationScale, SubjectHeightScalesTheRig) {
   EXPECT_FALSE(HasWarning(b, "H36M mean bone lengths"));
   EXPECT_TRUE(HasWarning(a, "H36M mean bone lengths"));
   EXPECT_EQ(a.Summary()["scale"]["relative_uncertainty"].get<double>(), a.scale.relative_uncertainty);
+}
+
+// A guessed focal (all 10% long) is refined by default: the rotations come
+// back near the truth; kept fixed, they are off and the result says so.
+TEST(SelfCalibrationFocal, AGuessedFocalIsRefinedByDefault) {
+  SyntheticSceneOptions so;
+  so.frames = 400;
+  so.noise_px = 1.0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  std::vector<Camera> guess = scene.cameras;
+  for (Camera& c : guess) {
+    c.K(0, 0) *= 1.1;
+    c.K(1, 1) *= 1.1;
+    c.focal_is_guess = true;
+  }
+  auto max_rot_err = [&](const std::vector<Camera>& est) {
+    double worst = 0;
+    for (size_t a = 0; a < est.size(); ++a)
+      for (size_t b = a + 1; b < est.size(); ++b)
+        worst = std::max(
+            worst, RotationErrorDeg(est[b].cam_from_world_R * est[a].cam_from_world_R.transpose(),
+                                    scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose()));
+    return worst;
+  };
+  const SelfCalibrationResult refined = SelfCalibrate(guess, {scene.sequence}, SelfCalibrationOptions());
+  SelfCalibrationOptions keep;
+  keep.refine_guessed_focal = false;
+  const SelfCalibrationResult fixed = SelfCalibrate(guess, {scene.sequence}, keep);
+  const double e_refined = max_rot_err(refined.cameras), e_fixed = max_rot_err(fixed.cameras);
+  std::printf(
+      "[ focal 10%% long: max pair rotation error %.3f deg refined, %.3f deg fixed; focal %.1f vs true %.1f ]\n",
+      e_refined, e_fixed, refined.cameras[0].MeanFocal(), scene.cameras[0].MeanFocal());
+  EXPECT_TRUE(refined.focal_refined);
+  EXPECT_FALSE(fixed.focal_refined);
+  EXPECT_LT(e_refined, 0.5 * e_fixed);
+  EXPECT_LT(std::abs(refined.cameras[0].MeanFocal() / scene.cameras[0].MeanFocal() - 1), 0.05);
+  EXPECT_FALSE(refined.cameras[0].focal_is_guess);  // an estimate now
+  EXPECT_TRUE(fixed.cameras[0].focal_is_guess);
+  EXPECT_FALSE(HasWarning(refined, "focal length is a guess"));
+  EXPECT_TRUE(HasWarning(fixed, "camera 'cam0': its focal length is a guess"));
 }
 
 // ---------------------------------------------------------------- degenerate input

@@ -19,6 +19,7 @@ struct CalibrationFlags {
   bool no_view_filter = false;
   std::string bone_lengths;
   double subject_height_m = 0;
+  bool no_refine_guessed_focal = false;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 };
 
@@ -63,6 +64,9 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
   app.add_option("--ba-max-iterations", o->ba.max_iterations, "Levenberg-Marquardt iterations per solve")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_flag("--no-refine-guessed-focal", f->no_refine_guessed_focal,
+               "keep a guessed focal length (capture.json focal_is_guess: an import without --calib or --focal) "
+               "fixed; by default the bundle adjustment refines it");
   app.add_flag("--refine-focal", o->ba.refine_focal,
                "also refine one focal-length scale per camera in the bundle adjustment (weakly observable: it trades "
                "against depth)");
@@ -78,6 +82,7 @@ inline void ResolveCalibrationFlags(const CalibrationFlags& f, SelfCalibrationOp
   o->method = ParseCalibrationMethod(f.method, "--method");
   o->threads = f.threads;
   o->paper.use_view_filter = !f.no_view_filter;
+  o->refine_guessed_focal = !f.no_refine_guessed_focal;
   if (!f.bone_lengths.empty()) {
     std::vector<double> b;
     for (const std::string& s : SplitComma(f.bone_lengths)) {

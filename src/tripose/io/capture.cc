@@ -40,6 +40,7 @@ Json CameraIntrinsicsToJson(const Camera& c) {
   j["image_size"] = {c.width, c.height};
   j["K"] = Mat3ToJson(c.K);
   j["dist"] = {c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]};
+  if (c.focal_is_guess) j["focal_is_guess"] = true;
   return j;
 }
 
@@ -68,6 +69,10 @@ Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
       TRIPOSE_CHECK(d[i].is_number(), w << ": dist entries must be numbers");
       c.dist[i] = d[i].get<double>();
     }
+  }
+  if (j.contains("focal_is_guess")) {
+    TRIPOSE_CHECK(j["focal_is_guess"].is_boolean(), w << ": focal_is_guess must be true or false");
+    c.focal_is_guess = j["focal_is_guess"].get<bool>();
   }
   if (j.contains("R")) c.cam_from_world_R = Mat3FromJson(j["R"], w + " R");
   if (j.contains("t")) {

@@ -248,10 +248,12 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
         summary.warnings.push_back("no --calib, --focal or --fov: assumed a horizontal field of view of " +
                                    Fixed(kImportDefaultFovDeg, 0) + " degrees");
     }
+    const bool guess = o.focal_px <= 0;  // from a field of view, not a measured focal
     for (Camera& c : cameras) {
       c.width = o.image_width;
       c.height = o.image_height;
       c.K << focal, 0, 0.5 * o.image_width, 0, focal, 0.5 * o.image_height, 0, 0, 1;
+      c.focal_is_guess = guess;
     }
   }
   std::vector<std::string> names = o.camera_names;

@@ -194,6 +194,7 @@ TEST(Import, NoCalibrationFovIntrinsicsAndFolderNames) {
   EXPECT_EQ(cap.cameras[0].K(0, 2), 500.0);
   EXPECT_EQ(cap.cameras[0].K(1, 2), 400.0);
   EXPECT_EQ(cap.cameras[1].width, 1000);
+  EXPECT_TRUE(cap.cameras[0].focal_is_guess);  // from a field of view: refined by calibrate
   EXPECT_EQ(cap.fps, 25.0);
   EXPECT_EQ(cap.sequences[0].name, "import");  // the folder holding the inputs
   // Frames keep their numbers: files 0..3 and 8..10 give 11 rows from frame 0.
@@ -219,6 +220,7 @@ TEST(Import, NoCalibrationFovIntrinsicsAndFolderNames) {
   o.focal_px = 1234.5;
   RunImportImpl(o);
   EXPECT_EQ(ReadCapture(o.out).cameras[0].K(0, 0), 1234.5);
+  EXPECT_FALSE(ReadCapture(o.out).cameras[0].focal_is_guess);  // a given focal
   o.focal_px = 0;
   const ImportSummary guessed = RunImportImpl(o);
   EXPECT_NEAR(ReadCapture(o.out).cameras[0].K(0, 0), f, 1e-9);
