@@ -83,7 +83,11 @@ struct SelfCalibrationResult {
   // also in Summary()["warnings"]. `calibrate --strict` exits non-zero on any.
   std::vector<std::string> warnings;
   bool focal_refined = false;  // the BA refined the focal lengths (ba.refine_focal, or a guessed focal)
-  Json Summary() const;        // the cameras file's "summary" block
+  // One line per camera: the mean inlier ratio of its pairs (default
+  // method), its reprojection median, its focal (and whether it was
+  // refined). Also Summary()["per_camera"].
+  std::string QualityTable() const;
+  Json Summary() const;  // the cameras file's "summary" block
   std::string BriefReport() const;
 };
 

@@ -595,6 +595,47 @@ SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
   return r;
 }
 
+namespace {
+
+// Mean inlier ratio of each camera's pairs (NaN without a pair).
+std::vector<double> CameraInlierRatios(const SelfCalibrationResult& r) {
+  const size_t C = r.cameras.size();
+  std::vector<double> sum(C, 0.0), n(C, 0.0);
+  for (const PairPoseResult& p : r.pairs) {
+    if (p.num_correspondences <= 0) continue;
+    const double ratio = static_cast<double>(p.num_inliers) / p.num_correspondences;
+    for (int c : {p.cam_a, p.cam_b})
+      if (c >= 0 && static_cast<size_t>(c) < C) sum[c] += ratio, n[c] += 1;
+  }
+  std::vector<double> out(C, std::numeric_limits<double>::quiet_NaN());
+  for (size_t c = 0; c < C; ++c)
+    if (n[c] > 0) out[c] = sum[c] / n[c];
+  return out;
+}
+
+}  // namespace
+
+std::string SelfCalibrationResult::QualityTable() const {
+  std::ostringstream os;
+  const bool pooled = method == CalibrationMethod::kDefault;
+  os << std::left << std::setw(20) << "camera" << std::right << std::setw(14) << (pooled ? "inlier ratio" : "")
+     << std::setw(16) << "reproj med px" << std::setw(12) << "focal px"
+     << "\n";
+  const std::vector<double> ratio = CameraInlierRatios(*this);
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    os << std::left << std::setw(20) << cameras[c].name << std::right << std::fixed;
+    if (pooled && std::isfinite(ratio[c])) {
+      os << std::setw(13) << std::setprecision(1) << 100 * ratio[c] << "%";
+    } else {
+      os << std::setw(14) << "-";
+    }
+    os << std::setw(16) << std::setprecision(2)
+       << (c < camera_reproj_median_px.size() ? camera_reproj_median_px[c] : 0.0) << std::setw(12)
+       << std::setprecision(1) << cameras[c].MeanFocal() << (focal_refined ? " (refined)" : "") << "\n";
+  }
+  return os.str();
+}
+
 Json SelfCalibrationResult::Summary() const {
   Json j;
   j["method"] = CalibrationMethodName(method);
@@ -668,6 +709,16 @@ Json SelfCalibrationResult::Summary() const {
   for (const Camera& c : cameras) focal[c.name] = c.MeanFocal();
   j["focal_px"] = focal;
   j["focal_refined"] = focal_refined;
+  {
+    const std::vector<double> ratio = CameraInlierRatios(*this);
+    Json pc = Json::object();
+    for (size_t c = 0; c < cameras.size(); ++c)
+      pc[cameras[c].name] = {
+          {"inlier_ratio", std::isfinite(ratio[c]) ? Json(ratio[c]) : Json(nullptr)},
+          {"reprojection_median_px", c < camera_reproj_median_px.size() ? camera_reproj_median_px[c] : 0.0},
+          {"focal_px", cameras[c].MeanFocal()}};
+    j["per_camera"] = pc;
+  }
   return j;
 }
 

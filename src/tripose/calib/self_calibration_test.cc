@@ -191,6 +191,15 @@ TEST(SelfCalibrationWarnings, ACameraFollowingAnotherPersonIsSaid) {
       << failure;
   EXPECT_TRUE(HasWarning(r, "camera 'cam4': its pairs have a mean inlier ratio")) << r.Summary()["pairs"].dump();
   for (int c = 0; c < 4; ++c) EXPECT_FALSE(HasWarning(r, "camera 'cam" + std::to_string(c) + "'"));
+  // The per-camera table and summary show the same.
+  const Json pc = r.Summary()["per_camera"];
+  ASSERT_EQ(pc.size(), 5u);
+  for (int c = 0; c < 4; ++c)
+    EXPECT_LT(pc["cam4"]["inlier_ratio"].get<double>() + 0.1,
+              pc["cam" + std::to_string(c)]["inlier_ratio"].get<double>());
+  const std::string table = r.QualityTable();
+  for (int c = 0; c < 5; ++c) EXPECT_NE(table.find("cam" + std::to_string(c)), std::string::npos) << table;
+  EXPECT_NE(table.find("inlier ratio"), std::string::npos) << table;
 }
 
 // The subject's height sets the scale through the scaled prior; the scale's

@@ -1,6 +1,7 @@
 #include "tripose/pipeline/calibrate.h"
 
 #include <iostream>
+#include <sstream>
 
 #include "tripose/core/error.h"
 #include "tripose/core/output_folder.h"
@@ -57,6 +58,8 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   if (!options.out_path.empty()) WriteCamerasFile(options.out_path, r.rig);
   if (options.progress) {
     std::cerr << "[calibrate] " << r.calib.BriefReport() << "\n";
+    std::istringstream table(r.calib.QualityTable());
+    for (std::string line; std::getline(table, line);) std::cerr << "[calibrate]   " << line << "\n";
     if (!options.out_path.empty()) std::cerr << "[calibrate] wrote " << options.out_path << "\n";
   }
   for (const std::string& w : r.calib.warnings) std::cerr << "calibrate: warning: " << w << "\n";
