@@ -320,7 +320,6 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
       TRIPOSE_REQUIRE(!problem.observations.empty(), failure,
                       "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
-      bo.refine_focal = bo.refine_focal || (o.refine_guessed_focal && AnyFocalGuess(intrinsics));
       bo.threads = o.threads;
       r.ba = BundleAdjust(bo, &problem);
       r.ba_observations_dropped = dropped;
@@ -472,6 +471,26 @@ bool CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<Nor
 
 }  // namespace
 
+namespace {
+
+// Mean inlier ratio of each camera's pairs (NaN without a pair).
+std::vector<double> CameraInlierRatios(const SelfCalibrationResult& r) {
+  const size_t C = r.cameras.size();
+  std::vector<double> sum(C, 0.0), n(C, 0.0);
+  for (const PairPoseResult& p : r.pairs) {
+    if (p.num_correspondences <= 0) continue;
+    const double ratio = static_cast<double>(p.num_inliers) / p.num_correspondences;
+    for (int c : {p.cam_a, p.cam_b})
+      if (c >= 0 && static_cast<size_t>(c) < C) sum[c] += ratio, n[c] += 1;
+  }
+  std::vector<double> out(C, std::numeric_limits<double>::quiet_NaN());
+  for (size_t c = 0; c < C; ++c)
+    if (n[c] > 0) out[c] = sum[c] / n[c];
+  return out;
+}
+
+}  // namespace
+
 bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
                                 const SelfCalibrationOptions& options, const InputStats* input,
                                 SelfCalibrationResult* result, std::string* failure) {
@@ -480,18 +499,19 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
   SelfCalibrationResult& r = *result;
   r = SelfCalibrationResult();
   if (!CheckUsable(intrinsics, seqs, options, failure)) return false;
-  const bool ok = options.method == CalibrationMethod::kPaper
-                      ? CalibratePaper(intrinsics, seqs, options, &r, failure)
-                      : CalibrateDefault(intrinsics, seqs, options, &r, failure);
+  // A guessed focal is refined unless the caller said not to (the one place this is decided).
+  SelfCalibrationOptions o = options;
+  o.ba.refine_focal = o.ba.refine_focal || (o.refine_guessed_focal && AnyFocalGuess(intrinsics));
+  const bool ok = o.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, o, &r, failure)
+                                                        : CalibrateDefault(intrinsics, seqs, o, &r, failure);
   if (!ok) return false;
   if (input) r.input = *input;
   for (const Camera& c : r.cameras)
     TRIPOSE_REQUIRE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(), failure,
                     "calibration: camera '" << c.name << "' got a non-finite pose");
-  r.warnings = CalibrationWarnings(r, seqs, options);
+  r.focal_refined = o.method == CalibrationMethod::kDefault && o.ba_max_frames > 0 && o.ba.refine_focal;
+  r.warnings = CalibrationWarnings(r, seqs, o);
   // Refined focal lengths are estimates now, not guesses.
-  r.focal_refined = r.method == CalibrationMethod::kDefault && options.ba_max_frames > 0 &&
-                    (options.ba.refine_focal || (options.refine_guessed_focal && AnyFocalGuess(intrinsics)));
   if (r.focal_refined)
     for (Camera& c : r.cameras) c.focal_is_guess = false;
   r.seconds = Since(t0);
@@ -525,17 +545,14 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
   }
   auto name = [&](int c) { return c < C ? r.cameras[c].name : std::to_string(c); };
   if (r.method == CalibrationMethod::kDefault && C >= 3) {
+    const std::vector<double> camera_ratio = CameraInlierRatios(r);
     for (int c = 0; c < C; ++c) {
-      std::vector<double> mine, others;
-      for (const PairPoseResult& p : r.pairs) {
-        if (p.num_correspondences <= 0) continue;
-        const double ratio = static_cast<double>(p.num_inliers) / p.num_correspondences;
-        (p.cam_a == c || p.cam_b == c ? mine : others).push_back(ratio);
-      }
-      if (mine.empty() || others.empty()) continue;
-      double mean = 0;
-      for (double x : mine) mean += x;
-      mean /= mine.size();
+      std::vector<double> others;  // the pairs without camera c
+      for (const PairPoseResult& p : r.pairs)
+        if (p.num_correspondences > 0 && p.cam_a != c && p.cam_b != c)
+          others.push_back(static_cast<double>(p.num_inliers) / p.num_correspondences);
+      const double mean = camera_ratio[c];
+      if (!std::isfinite(mean) || others.empty()) continue;
       const double ref = Median(others);
       if (mean < 0.8 * ref) {
         std::ostringstream os;
@@ -556,10 +573,8 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
               "default";
         w.push_back(os.str());
       }
-  const bool focal_refined =
-      r.method == CalibrationMethod::kDefault && o.ba_max_frames > 0 && (o.ba.refine_focal || o.refine_guessed_focal);
   for (const Camera& c : r.cameras)
-    if (c.focal_is_guess && !focal_refined)
+    if (c.focal_is_guess && !r.focal_refined)
       w.push_back("camera '" + c.name +
                   "': its focal length is a guess (no calibration at import) and was not refined: rotations and "
                   "lengths can be degrees and percent off; leave focal refinement on (the default method) or import "
@@ -594,26 +609,6 @@ SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
   r.seconds = Since(t0);
   return r;
 }
-
-namespace {
-
-// Mean inlier ratio of each camera's pairs (NaN without a pair).
-std::vector<double> CameraInlierRatios(const SelfCalibrationResult& r) {
-  const size_t C = r.cameras.size();
-  std::vector<double> sum(C, 0.0), n(C, 0.0);
-  for (const PairPoseResult& p : r.pairs) {
-    if (p.num_correspondences <= 0) continue;
-    const double ratio = static_cast<double>(p.num_inliers) / p.num_correspondences;
-    for (int c : {p.cam_a, p.cam_b})
-      if (c >= 0 && static_cast<size_t>(c) < C) sum[c] += ratio, n[c] += 1;
-  }
-  std::vector<double> out(C, std::numeric_limits<double>::quiet_NaN());
-  for (size_t c = 0; c < C; ++c)
-    if (n[c] > 0) out[c] = sum[c] / n[c];
-  return out;
-}
-
-}  // namespace
 
 std::string SelfCalibrationResult::QualityTable() const {
   std::ostringstream os;
