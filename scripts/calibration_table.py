@@ -50,6 +50,9 @@ def write_gt_cameras(capture, out):
         d = dict(c)
         d["R"] = gt[c["name"]]["R"]
         d["t"] = gt[c["name"]]["t"]
+        if "K" in gt[c["name"]]:  # the capture's K was made a guess (guess-focal)
+            d["K"] = gt[c["name"]]["K"]
+            d.pop("focal_is_guess", None)
         cams.append(d)
     j = {"format": "tripose-cameras", "version": 1, "world": "ground truth (capture's world)",
          "cameras": cams, "scale_source": "ground truth", "summary": {}}
@@ -57,6 +60,41 @@ def write_gt_cameras(capture, out):
     with open(tmp, "w") as f:
         json.dump(j, f, indent=1)
     os.replace(tmp, out)
+
+
+def guess_focal(capture, factors):
+    """Makes the capture's focal lengths a guess: each camera's K focal times
+    its factor (the list cycles), focal_is_guess set; the true K is kept in
+    ground_truth.cameras[name].K for the oracle and the focal error."""
+    path = os.path.join(capture, "capture.json")
+    cap = load_json(path)
+    gt = cap["ground_truth"]["cameras"]
+    for i, c in enumerate(cap["cameras"]):
+        k = factors[i % len(factors)]
+        gt[c["name"]].setdefault("K", [list(row) for row in c["K"]])
+        K = np.array(gt[c["name"]]["K"], float)
+        K[0, 0] *= k
+        K[1, 1] *= k
+        K[0, 1] *= k
+        c["K"] = K.tolist()
+        c["focal_is_guess"] = True
+    tmp = path + ".tmp.%d" % os.getpid()
+    with open(tmp, "w") as f:
+        json.dump(cap, f, indent=1)
+    os.replace(tmp, path)
+
+
+def focal_errors_pct(cams_path, capture):
+    """Per camera: 100 * (estimated / true - 1) of the mean focal."""
+    cap = load_json(os.path.join(capture, "capture.json"))
+    gt = cap["ground_truth"]["cameras"]
+    true_k = {c["name"]: np.array(gt[c["name"]].get("K", c["K"]), float) for c in cap["cameras"]}
+    out = []
+    for c in load_json(cams_path)["cameras"]:
+        K = np.array(c["K"], float)
+        T = true_k[c["name"]]
+        out.append(100.0 * ((K[0, 0] + K[1, 1]) / (T[0, 0] + T[1, 1]) - 1.0))
+    return out
 
 
 def rotation_errors(est, truth, names):
@@ -145,6 +183,9 @@ def table(rows_path, json_out=None):
             errs = rotation_errors(cameras_of(cams), truth, names)
             res["rot_median_deg"] = float(np.median(errs))
             res["rot_max_deg"] = float(np.max(errs))
+            if method != "oracle":
+                fe = focal_errors_pct(cams, capture)
+                res["focal_err_max_pct"] = float(np.max(np.abs(fe)))
             gt_files = cap["ground_truth"]["poses3d_world"]
             per_frame, per_frame_oracle = [], []
             frames_total, frames_complete = 0, 0
@@ -244,6 +285,9 @@ def table(rows_path, json_out=None):
 def main(argv):
     if len(argv) >= 4 and argv[1] == "gt-cameras":
         write_gt_cameras(argv[2], argv[3])
+        return 0
+    if len(argv) >= 4 and argv[1] == "guess-focal":
+        guess_focal(argv[2], [float(x) for x in argv[3].split(",")])
         return 0
     if len(argv) >= 3 and argv[1] == "table":
         json_out = argv[argv.index("--json") + 1] if "--json" in argv else None

@@ -3,7 +3,7 @@
 // Unknowns: the pose of every camera but camera 0 (angle-axis + translation,
 // cam_from_world), one 3D point per (frame, joint) track and, with
 // refine_focal, one focal scale per camera (fx and fy scaled together,
-// bounded to [0.7, 1.3]). Residual per observation, in pixels, with the
+// bounded to [focal_scale_min, focal_scale_max], default [0.7, 1.3]). Residual per observation, in pixels, with the
 // camera's own distortion:
 //   r = sqrt(w) * (project(K * s, dist, R X + t) - kp2d_px)
 // where w is the detector confidence; the loss is Huber with scale loss_px.
@@ -25,6 +25,8 @@ namespace tripose {
 struct BundleAdjustmentOptions {
   double loss_px = 0.0;              // Huber scale, px; 0: 2.5 robust sigmas of the initial residuals (>= 1 px)
   bool refine_focal = false;         // also refine one focal scale per camera
+  double focal_scale_min = 0.7;      // refine_focal: bounds of each camera's focal scale in one solve
+  double focal_scale_max = 1.3;
   int max_iterations = 50;           // Levenberg-Marquardt iterations
   double function_tolerance = 1e-7;  // relative cost change to stop
   double max_seconds = 60.0;         // wall-clock cap of one solve
@@ -44,6 +46,9 @@ struct BAProblem {
   std::vector<Eigen::Vector3d> points;  // in/out, world frame
   std::vector<BAObservation> observations;
   int gauge_camera = -1;  // |t| of this camera held fixed; -1: none
+  // refine_focal: cameras with the same group share one focal scale
+  // (same lens model); empty: one scale per camera.
+  std::vector<int> focal_group;
 };
 
 struct BundleAdjustmentSummary {

@@ -42,6 +42,16 @@ const char* CalibrationMethodName(CalibrationMethod m);
 // "default" | "paper"; throws Error naming `where` otherwise.
 CalibrationMethod ParseCalibrationMethod(const std::string& name, const std::string& where);
 
+// How guessed focal lengths are estimated: kShared, one focal for the
+// guessed cameras of one model (same image size and guess); kPerCamera, one
+// each; kAuto, both, and per camera only when its rig reprojects better by
+// more than focal_model_margin (a short or static recording cannot tell
+// four focal lengths apart, one it can).
+enum class FocalModel { kAuto, kShared, kPerCamera };
+const char* FocalModelName(FocalModel m);
+// "auto" | "shared" | "per-camera"; throws Error naming `where` otherwise.
+FocalModel ParseFocalModel(const std::string& name, const std::string& where);
+
 struct SelfCalibrationOptions {
   CalibrationMethod method = CalibrationMethod::kDefault;
   PoolingOptions pooling;  // default method: which observations are pooled
@@ -52,6 +62,19 @@ struct SelfCalibrationOptions {
   // any camera's is a guess (Camera::focal_is_guess), even without
   // ba.refine_focal; the refined cameras are no longer guesses.
   bool refine_guessed_focal = true;
+  // Guessed focal lengths, default method: first try common factors of the
+  // guess from 1/focal_search_range to focal_search_range
+  // (focal_search_steps, log-spaced; 0: no search) on focal_search_frames
+  // frames, and start the full solve from the one whose rig reprojects best.
+  int focal_search_steps = 9;
+  double focal_search_range = 2.0;
+  int focal_search_frames = 300;
+  // Then whole passes (pairs, rig, BA) from the last pass's focal lengths
+  // until none moves by more than this fraction, at most focal_max_passes.
+  double focal_pass_tolerance = 0.01;
+  int focal_max_passes = 5;
+  FocalModel focal_model = FocalModel::kAuto;
+  double focal_model_margin = 0.02;  // kAuto: per camera needs a rig score lower by this fraction
   int ba_max_frames = 600;               // BA frames (evenly spread over the capture); 0: no BA
   int ba_rounds = 3;                     // solves; each after the first drops outliers first
   double outlier_px = 0.0;               // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
@@ -83,6 +106,12 @@ struct SelfCalibrationResult {
   // also in Summary()["warnings"]. `calibrate --strict` exits non-zero on any.
   std::vector<std::string> warnings;
   bool focal_refined = false;  // the BA refined the focal lengths (ba.refine_focal, or a guessed focal)
+  std::vector<double> focal_guess_px;                     // per camera: the guessed focal, 0 when it was given
+  std::vector<std::pair<double, double>> focal_search;    // (factor of the guess, rig score px), when searched
+  double focal_search_factor = 1.0;                       // the factor the full solve started from
+  int focal_passes = 0;                                   // whole solves after the search (0: no search)
+  FocalModel focal_model_used = FocalModel::kPerCamera;   // when searched: the model kept
+  double focal_score_shared_px = 0, focal_score_per_camera_px = 0;  // kAuto: the two rigs' scores (RigScorePx)
   // One line per camera: the mean inlier ratio of its pairs (default
   // method), its reprojection median, its focal (and whether it was
   // refined). Also Summary()["per_camera"].

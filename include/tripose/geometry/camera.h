@@ -30,6 +30,9 @@ struct Camera {
   // view), not a calibration: self-calibration refines it by default (the
   // role of COLMAP's Camera::has_prior_focal_length, inverted).
   bool focal_is_guess = false;
+  // The focal length was estimated from the keypoints by self-calibration
+  // (it started as a guess); cameras.json says so ("focal_estimated").
+  bool focal_estimated = false;
 
   bool HasDistortion() const;
   double MeanFocal() const { return 0.5 * (K(0, 0) + K(1, 1)); }

@@ -25,6 +25,7 @@ struct SynthOptions {
   std::string rig = "h36m:S1";       // h36m:<subject> or ring:<cameras>
   RingRigOptions ring;               // --ring-radius, --ring-height, --focal, --image-size for ring:N
   SynthesizeOptions synth;           // --fps, --noise-px, --outliers, --dropouts, --max-frames, --seed
+  bool no_distortion = false;        // --no-distortion: the rig's lenses without distortion
   std::string out;                   // capture directory to write
   std::string config_toml;           // written as out/synth_config.toml with the capture (empty: none)
   void Check() const;

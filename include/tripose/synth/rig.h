@@ -48,6 +48,7 @@ struct RingRigOptions {
   double height_m = 1.6;         // camera height above the floor z = 0 (m)
   double target_height_m = 1.0;  // optical axes pass through (0, 0, target_height_m) (m)
   double focal_px = 1000.0;      // fx = fy (px)
+  std::vector<double> focals_px;  // one focal per camera (px); empty: focal_px for all
   int width = 1000;              // image width (px)
   int height = 1000;             // image height (px)
   double azimuth0_deg = 0.0;     // azimuth of camera 0 about +Z, from +X (deg)

@@ -25,11 +25,19 @@ void BundleAdjustmentOptions::Check() const {
                 "BundleAdjustmentOptions.function_tolerance: expected a value in (0, 1), got " << function_tolerance);
   TRIPOSE_CHECK(max_seconds > 0, "BundleAdjustmentOptions.max_seconds: expected > 0, got " << max_seconds);
   TRIPOSE_CHECK(threads >= 1, "BundleAdjustmentOptions.threads: expected >= 1, got " << threads);
+  TRIPOSE_CHECK(std::isfinite(focal_scale_min) && std::isfinite(focal_scale_max) && focal_scale_min > 0 &&
+                    focal_scale_min <= 1 && focal_scale_max >= 1,
+                "BundleAdjustmentOptions.focal_scale_min/max: expected 0 < min <= 1 <= max, got "
+                    << focal_scale_min << ", " << focal_scale_max);
 }
 
 std::string BundleAdjustmentSummary::BriefReport() const {
   std::ostringstream os;
-  os << "bundle adjustment " << (success ? "converged" : "did not converge") << " (" << termination
+  os << "bundle adjustment "
+     << (!success                          ? "failed"
+         : termination == "NO_CONVERGENCE" ? "stopped at its iteration or time limit"
+                                           : "converged")
+     << " (" << termination
      << "): " << iterations << " iterations, cost " << initial_cost << " -> " << final_cost << ", " << num_residuals
      << " observations, " << num_points << " points, Huber " << loss_px << " px, " << seconds << " s (Jacobians "
      << jacobian_seconds << " s, linear solver " << linear_solver_seconds << " s)";
@@ -110,6 +118,13 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     TRIPOSE_CHECK(o.point >= 0 && o.point < static_cast<int64_t>(problem->points.size()),
                   "BundleAdjust: observation of point " << o.point);
   }
+  TRIPOSE_CHECK(problem->focal_group.empty() || static_cast<int>(problem->focal_group.size()) == C,
+                "BundleAdjust: focal_group has " << problem->focal_group.size() << " entries for " << C << " cameras");
+  std::vector<int> group(C);
+  for (int c = 0; c < C; ++c) {
+    group[c] = problem->focal_group.empty() ? c : problem->focal_group[c];
+    TRIPOSE_CHECK(group[c] >= 0 && group[c] < C, "BundleAdjust: focal_group of camera " << c << " is " << group[c]);
+  }
   BundleAdjustmentSummary summary;
   summary.num_residuals = static_cast<int64_t>(problem->observations.size());
   summary.num_points = static_cast<int64_t>(problem->points.size());
@@ -159,7 +174,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     if (!(o.weight > 0)) continue;
     auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 3, 1, 3>(
         new ReprojectionCost(models[o.camera], o.kp2d_px, std::sqrt(o.weight)));
-    pb.AddResidualBlock(cost, &loss, rot[o.camera].data(), trans[o.camera].data(), &focal[o.camera],
+    pb.AddResidualBlock(cost, &loss, rot[o.camera].data(), trans[o.camera].data(), &focal[group[o.camera]],
                         pts[o.point].data());
     point_used[o.point] = 1;
   }
@@ -171,9 +186,12 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     } else if (c == problem->gauge_camera) {
       pb.SetManifold(trans[c].data(), new ceres::SphereManifold<3>());
     }
+  }
+  for (int c = 0; c < C; ++c) {
+    if (!pb.HasParameterBlock(&focal[c])) continue;
     if (options.refine_focal) {
-      pb.SetParameterLowerBound(&focal[c], 0, 0.7);
-      pb.SetParameterUpperBound(&focal[c], 0, 1.3);
+      pb.SetParameterLowerBound(&focal[c], 0, options.focal_scale_min);
+      pb.SetParameterUpperBound(&focal[c], 0, options.focal_scale_max);
     } else {
       pb.SetParameterBlockConstant(&focal[c]);
     }
@@ -188,8 +206,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     if (!pb.HasParameterBlock(rot[c].data())) continue;
     ordering->AddElementToGroup(rot[c].data(), 1);
     ordering->AddElementToGroup(trans[c].data(), 1);
-    ordering->AddElementToGroup(&focal[c], 1);
   }
+  for (int c = 0; c < C; ++c)
+    if (pb.HasParameterBlock(&focal[c])) ordering->AddElementToGroup(&focal[c], 1);
   so.linear_solver_ordering = ordering;
   so.max_num_iterations = options.max_iterations;
   so.function_tolerance = options.function_tolerance;
@@ -212,9 +231,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       cam.cam_from_world_R = AngleAxisToRotation(Eigen::Vector3d(rot[c][0], rot[c][1], rot[c][2]));
       cam.cam_from_world_t = Eigen::Vector3d(trans[c][0], trans[c][1], trans[c][2]);
       if (options.refine_focal) {
-        cam.K(0, 0) *= focal[c];
-        cam.K(1, 1) *= focal[c];
-        cam.K(0, 1) *= focal[c];
+        cam.K(0, 0) *= focal[group[c]];
+        cam.K(1, 1) *= focal[group[c]];
+        cam.K(0, 1) *= focal[group[c]];
       }
     }
     for (size_t i = 0; i < pts.size(); ++i) problem->points[i] = Eigen::Vector3d(pts[i][0], pts[i][1], pts[i][2]);

@@ -20,6 +20,17 @@ namespace tripose {
 
 const char* CalibrationMethodName(CalibrationMethod m) { return m == CalibrationMethod::kPaper ? "paper" : "default"; }
 
+const char* FocalModelName(FocalModel m) {
+  return m == FocalModel::kShared ? "shared" : m == FocalModel::kPerCamera ? "per-camera" : "auto";
+}
+
+FocalModel ParseFocalModel(const std::string& name, const std::string& where) {
+  if (name == "auto") return FocalModel::kAuto;
+  if (name == "shared") return FocalModel::kShared;
+  if (name == "per-camera") return FocalModel::kPerCamera;
+  TRIPOSE_FAIL(where << ": focal model must be 'auto', 'shared' or 'per-camera', got '" << name << "'");
+}
+
 CalibrationMethod ParseCalibrationMethod(const std::string& name, const std::string& where) {
   if (name == "default") return CalibrationMethod::kDefault;
   if (name == "paper") return CalibrationMethod::kPaper;
@@ -42,6 +53,18 @@ void SelfCalibrationOptions::Check() const {
       min_observations_per_camera >= 1,
       "SelfCalibrationOptions.min_observations_per_camera: expected >= 1, got " << min_observations_per_camera);
   TRIPOSE_CHECK(threads >= 1, "SelfCalibrationOptions.threads: expected >= 1, got " << threads);
+  TRIPOSE_CHECK(focal_search_steps >= 0 && focal_search_steps <= 99,
+                "SelfCalibrationOptions.focal_search_steps: expected 0..99, got " << focal_search_steps);
+  TRIPOSE_CHECK(std::isfinite(focal_search_range) && focal_search_range >= 1 && focal_search_range <= 10,
+                "SelfCalibrationOptions.focal_search_range: expected 1..10, got " << focal_search_range);
+  TRIPOSE_CHECK(std::isfinite(focal_model_margin) && focal_model_margin >= 0 && focal_model_margin < 1,
+                "SelfCalibrationOptions.focal_model_margin: expected [0, 1), got " << focal_model_margin);
+  TRIPOSE_CHECK(focal_max_passes >= 1 && focal_max_passes <= 20,
+                "SelfCalibrationOptions.focal_max_passes: expected 1..20, got " << focal_max_passes);
+  TRIPOSE_CHECK(std::isfinite(focal_pass_tolerance) && focal_pass_tolerance >= 0,
+                "SelfCalibrationOptions.focal_pass_tolerance: expected >= 0, got " << focal_pass_tolerance);
+  TRIPOSE_CHECK(focal_search_frames >= 10,
+                "SelfCalibrationOptions.focal_search_frames: expected >= 10, got " << focal_search_frames);
 }
 
 namespace {
@@ -175,6 +198,8 @@ void BuildProblem(const std::vector<Camera>& rig, const std::vector<Camera>& int
     P[c].leftCols<3>() = rig[c].cam_from_world_R;
     P[c].col(3) = rig[c].cam_from_world_t;
   }
+  std::vector<double> focal_ratio(C);
+  for (int c = 0; c < C; ++c) focal_ratio[c] = intrinsics[c].MeanFocal() / rig[c].MeanFocal();
   TriangulationOptions to;
   to.view_outlier_px = outlier_px;
   std::vector<TriangulatedPoint> tp(all.size());
@@ -193,7 +218,9 @@ void BuildProblem(const std::vector<Camera>& rig, const std::vector<Camera>& int
         if (o.w <= 0 || o.w < min_conf) continue;
         ViewObservation v;
         v.P = P[c];
-        v.x = Eigen::Vector2d(o.x, o.y);
+        // The sequences are normalised with `intrinsics`; a refined focal
+        // scales the normalised coordinates (exact without distortion).
+        v.x = Eigen::Vector2d(o.x, o.y) * focal_ratio[c];
         v.weight = o.w;
         v.focal_px = rig[c].MeanFocal();
         views.push_back(v);
@@ -253,7 +280,8 @@ void ApplyScale(double s, std::vector<Camera>* cams) {
 }
 
 bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
-                      const SelfCalibrationOptions& o, SelfCalibrationResult* result, std::string* failure) {
+                      const SelfCalibrationOptions& o, SelfCalibrationResult* result, std::string* failure,
+                      const std::vector<int>& focal_group = {}) {
   SelfCalibrationResult& r = *result;
   r.method = CalibrationMethod::kDefault;
   const int C = static_cast<int>(intrinsics.size());
@@ -317,6 +345,7 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
       BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
                    &problem, &tracks, &dropped);
       problem.gauge_camera = init.gauge_camera;
+      problem.focal_group = focal_group;
       TRIPOSE_REQUIRE(!problem.observations.empty(), failure,
                       "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
@@ -489,6 +518,243 @@ std::vector<double> CameraInlierRatios(const SelfCalibrationResult& r) {
   return out;
 }
 
+// The sequences as normalised by cameras whose focal length is multiplied
+// by factor[c] (principal point unchanged; exact without distortion, which a
+// guessed camera does not have); with `keep`, only those frames.
+std::vector<NormalizedSequence> WithFocalFactors(const std::vector<NormalizedSequence>& seqs,
+                                                 const std::vector<double>& factor,
+                                                 const std::vector<std::vector<int64_t>>* keep) {
+  std::vector<NormalizedSequence> out(seqs.size());
+  for (size_t s = 0; s < seqs.size(); ++s) {
+    const NormalizedSequence& in = seqs[s];
+    NormalizedSequence& t = out[s];
+    t.name = in.name;
+    t.num_cameras = in.num_cameras;
+    const size_t block = static_cast<size_t>(kNumJoints) * in.num_cameras;
+    if (keep) {
+      t.frames = static_cast<int64_t>((*keep)[s].size());
+      t.obs.reserve(block * t.frames);
+      for (int64_t f : (*keep)[s]) t.obs.insert(t.obs.end(), in.frame(f), in.frame(f) + block);
+    } else {
+      t.frames = in.frames;
+      t.obs = in.obs;
+    }
+    for (size_t i = 0; i < t.obs.size(); ++i) {
+      const double k = factor[i % in.num_cameras];
+      t.obs[i].x /= k;
+      t.obs[i].y /= k;
+    }
+  }
+  return out;
+}
+
+std::vector<Camera> WithFocalFactors(std::vector<Camera> cams, const std::vector<double>& factor) {
+  for (size_t c = 0; c < cams.size(); ++c) {
+    cams[c].K(0, 0) *= factor[c];
+    cams[c].K(1, 1) *= factor[c];
+    cams[c].K(0, 1) *= factor[c];
+  }
+  return cams;
+}
+
+// How well a rig explains the keypoints of `frames`, in pixels, comparable
+// between rigs: every (frame, joint) seen twice is triangulated (view
+// RANSAC at kScoreCapPx); the RMS over the offered observations of the
+// reprojection error capped at kScoreCapPx (an observation left out counts
+// as the cap).
+constexpr double kScoreCapPx = 30.0;
+double RigScorePx(const std::vector<Camera>& rig, const std::vector<Camera>& intrinsics,
+                  const std::vector<NormalizedSequence>& seqs, const std::vector<std::vector<int64_t>>& frames,
+                  double min_conf, int threads) {
+  BAProblem problem;
+  std::vector<Track> tracks;
+  int64_t dropped = 0;
+  BuildProblem(rig, intrinsics, seqs, frames, min_conf, kScoreCapPx, threads, &problem, &tracks, &dropped);
+  double sum = static_cast<double>(dropped) * kScoreCapPx * kScoreCapPx;
+  const std::vector<double> err = ReprojectionErrorsPx(problem);
+  for (double e : err) {
+    const double c = std::isfinite(e) ? std::min(e, kScoreCapPx) : kScoreCapPx;
+    sum += c * c;
+  }
+  const double n = static_cast<double>(err.size()) + static_cast<double>(dropped);
+  return n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::infinity();
+}
+
+// Guessed focal lengths (Camera::focal_is_guess): the guessed cameras'
+// focal is multiplied by common factors from 1/range to range (log-spaced),
+// and the default method (with focal refinement, fewer frames and rounds)
+// is run from each; the factor whose rig has the lowest RigScorePx wins.
+// Bundle adjustment alone only moves a focal by its bounds per round and
+// starts from pair poses that a focal far off bends, so a guess 50% off
+// would otherwise end in a wrong minimum.
+double SearchFocalFactor(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                         const SelfCalibrationOptions& o, std::vector<std::pair<double, double>>* scores) {
+  const int C = static_cast<int>(intrinsics.size());
+  const double min_conf = std::max(1e-9, o.pooling.min_confidence);
+  const std::vector<std::vector<int64_t>> frames = SelectFrames(seqs, min_conf, o.focal_search_frames);
+  const std::vector<NormalizedSequence> sub = WithFocalFactors(seqs, std::vector<double>(C, 1.0), &frames);
+  std::vector<std::vector<int64_t>> all(sub.size());
+  for (size_t s = 0; s < sub.size(); ++s) {
+    all[s].resize(static_cast<size_t>(sub[s].frames));
+    std::iota(all[s].begin(), all[s].end(), int64_t{0});
+  }
+  SelfCalibrationOptions so = o;
+  so.log = nullptr;
+  so.ba_max_frames = o.focal_search_frames;
+  so.ba_rounds = 2;
+  // A wrong focal makes the pairs' inlier ratio low and RANSAC run long;
+  // the search only needs a rough rig from each factor.
+  so.pair.ransac_max_iterations = std::min(so.pair.ransac_max_iterations, 1000);
+  so.pair.max_ransac_points = std::min(so.pair.max_ransac_points, 2000);
+  const int steps = o.focal_search_steps;
+  std::vector<double> factors(steps);
+  for (int k = 0; k < steps; ++k)
+    factors[k] = steps == 1 ? 1.0 : std::pow(o.focal_search_range, 2.0 * k / (steps - 1) - 1.0);
+  std::vector<std::pair<double, double>> out(steps);
+  for (int k = 0; k < steps; ++k) {
+    std::vector<double> f(C, 1.0);
+    for (int c = 0; c < C; ++c)
+      if (intrinsics[c].focal_is_guess) f[c] = factors[k];
+    const std::vector<Camera> intr = WithFocalFactors(intrinsics, f);
+    const std::vector<NormalizedSequence> sk = WithFocalFactors(sub, f, nullptr);
+    SelfCalibrationResult rr;
+    std::string failure;
+    double score = std::numeric_limits<double>::infinity();
+    if (CalibrateDefault(intr, sk, so, &rr, &failure))
+      score = RigScorePx(rr.cameras, intr, sk, all, min_conf, o.threads);
+    out[k] = {factors[k], score};
+    std::ostringstream os;
+    os << "  focal search: guessed focal x " << std::fixed << std::setprecision(3) << factors[k] << ": ";
+    if (std::isfinite(score))
+      os << "score " << std::setprecision(2) << score << " px";
+    else
+      os << "no rig (" << failure << ")";
+    Log(o, os.str());
+  }
+  size_t best = 0;
+  for (size_t k = 1; k < out.size(); ++k)
+    if (out[k].second < out[best].second) best = k;
+  if (scores) *scores = out;
+  return std::isfinite(out[best].second) ? out[best].first : 1.0;
+}
+
+// Cameras that share a focal scale under FocalModel::kShared: guessed
+// cameras with the same image size and the same guess (the same camera
+// model, as a rig usually is); every other camera on its own.
+std::vector<int> SharedFocalGroups(const std::vector<Camera>& cams) {
+  std::vector<int> g(cams.size());
+  for (size_t c = 0; c < cams.size(); ++c) {
+    g[c] = static_cast<int>(c);
+    if (!cams[c].focal_is_guess) continue;
+    for (size_t d = 0; d < c; ++d)
+      if (cams[d].focal_is_guess && cams[d].width == cams[c].width && cams[d].height == cams[c].height &&
+          std::abs(cams[d].MeanFocal() - cams[c].MeanFocal()) <= 1e-6 * cams[c].MeanFocal()) {
+        g[c] = g[d];
+        break;
+      }
+  }
+  return g;
+}
+
+// Whole solves (pairs, rig, BA) from `total` (per camera: focal / guess),
+// each from the focal lengths the last one refined, until none moves by
+// more than focal_pass_tolerance: the BA bounds a focal per round, and pair
+// poses from a focal far off start it far from the minimum. On return
+// *total holds the last pass's factors.
+bool FocalPasses(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                 const SelfCalibrationOptions& o, const std::vector<int>& groups, const char* label,
+                 std::vector<double>* total, SelfCalibrationResult* r, std::string* failure) {
+  const size_t C = intrinsics.size();
+  for (int pass = 1;; ++pass) {
+    const std::vector<Camera> intr = WithFocalFactors(intrinsics, *total);
+    const std::vector<NormalizedSequence> scaled = WithFocalFactors(seqs, *total, nullptr);
+    SelfCalibrationResult rp;
+    if (!CalibrateDefault(intr, scaled, o, &rp, failure, groups)) return pass > 1;  // keep the last that solved
+    double moved = 0;
+    std::vector<double> step(C, 1.0);
+    for (size_t c = 0; c < C; ++c) {
+      step[c] = rp.cameras[c].MeanFocal() / intr[c].MeanFocal();
+      moved = std::max(moved, std::abs(step[c] - 1.0));
+    }
+    *r = std::move(rp);
+    r->focal_passes = pass;
+    for (size_t c = 0; c < C; ++c) (*total)[c] *= step[c];
+    std::ostringstream os;
+    os << "  focal pass " << pass << " (" << label << "): the largest focal change " << std::fixed
+       << std::setprecision(2) << 100 * moved << "%";
+    Log(o, os.str());
+    if (moved <= o.focal_pass_tolerance || pass >= o.focal_max_passes) return true;
+  }
+}
+
+bool EstimateGuessedFocals(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                           const SelfCalibrationOptions& o, SelfCalibrationResult* result, std::string* failure) {
+  const size_t C = intrinsics.size();
+  const auto ts = Clock::now();
+  std::vector<std::pair<double, double>> searched;
+  const double g = SearchFocalFactor(intrinsics, seqs, o, &searched);
+  std::vector<double> start(C, 1.0);
+  for (size_t c = 0; c < C; ++c)
+    if (intrinsics[c].focal_is_guess) start[c] = g;
+  {
+    std::ostringstream os;
+    os << "  focal search: starting from the guessed focal lengths x " << g << " (" << Since(ts) << " s)";
+    Log(o, os.str());
+  }
+  std::vector<int> per_camera(C);
+  std::iota(per_camera.begin(), per_camera.end(), 0);
+  const std::vector<int> shared = SharedFocalGroups(intrinsics);
+  const bool any_shared = shared != per_camera;
+  FocalModel model = o.focal_model;
+  if (!any_shared) model = FocalModel::kPerCamera;
+
+  const double min_conf = std::max(1e-9, o.pooling.min_confidence);
+  const std::vector<std::vector<int64_t>> frames =
+      SelectFrames(seqs, min_conf, o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
+  std::vector<double> total = start;
+  SelfCalibrationResult rs;
+  double score_shared = std::numeric_limits<double>::infinity();
+  if (model != FocalModel::kPerCamera) {
+    if (!FocalPasses(intrinsics, seqs, o, shared, "one focal per camera model", &total, &rs, failure)) return false;
+    score_shared = RigScorePx(rs.cameras, intrinsics, seqs, frames, min_conf, o.threads);
+  }
+  if (model == FocalModel::kShared) {
+    *result = std::move(rs);
+    result->focal_model_used = FocalModel::kShared;
+  } else {
+    SelfCalibrationResult rp;
+    std::string pf;
+    const bool ok = FocalPasses(intrinsics, seqs, o, per_camera, "one focal per camera", &total, &rp, &pf);
+    const double score_pc = ok ? RigScorePx(rp.cameras, intrinsics, seqs, frames, min_conf, o.threads)
+                               : std::numeric_limits<double>::infinity();
+    if (model == FocalModel::kAuto) {
+      std::ostringstream os;
+      os << "  focal model: rig score " << std::fixed << std::setprecision(3) << score_shared
+         << " px with one focal per camera model, " << score_pc << " px with one per camera";
+      Log(o, os.str());
+    }
+    const bool take_pc = model == FocalModel::kPerCamera ||
+                         (ok && score_pc < score_shared * (1.0 - o.focal_model_margin));
+    if (take_pc) {
+      if (!ok) {
+        *failure = pf;
+        return false;
+      }
+      *result = std::move(rp);
+      result->focal_model_used = FocalModel::kPerCamera;
+    } else {
+      *result = std::move(rs);
+      result->focal_model_used = FocalModel::kShared;
+    }
+    result->focal_score_shared_px = score_shared;
+    result->focal_score_per_camera_px = score_pc;
+  }
+  result->focal_search = searched;
+  result->focal_search_factor = g;
+  result->timing.insert(result->timing.begin(), {"focal", Since(ts)});
+  return true;
+}
+
 }  // namespace
 
 bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
@@ -502,9 +768,20 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
   // A guessed focal is refined unless the caller said not to (the one place this is decided).
   SelfCalibrationOptions o = options;
   o.ba.refine_focal = o.ba.refine_focal || (o.refine_guessed_focal && AnyFocalGuess(intrinsics));
-  const bool ok = o.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, o, &r, failure)
-                                                        : CalibrateDefault(intrinsics, seqs, o, &r, failure);
+  // Guessed focal lengths: a starting factor from the search, then whole
+  // solves from there (EstimateGuessedFocals).
+  const bool search = o.method == CalibrationMethod::kDefault && o.ba_max_frames > 0 && o.ba.refine_focal &&
+                      o.refine_guessed_focal && o.focal_search_steps > 0 && AnyFocalGuess(intrinsics);
+  bool ok = false;
+  if (!search) {
+    ok = o.method == CalibrationMethod::kPaper ? CalibratePaper(intrinsics, seqs, o, &r, failure)
+                                               : CalibrateDefault(intrinsics, seqs, o, &r, failure);
+  } else {
+    ok = EstimateGuessedFocals(intrinsics, seqs, o, &r, failure);
+  }
   if (!ok) return false;
+  r.focal_guess_px.clear();
+  for (const Camera& c : intrinsics) r.focal_guess_px.push_back(c.focal_is_guess ? c.MeanFocal() : 0.0);
   if (input) r.input = *input;
   for (const Camera& c : r.cameras)
     TRIPOSE_REQUIRE(c.cam_from_world_R.allFinite() && c.cam_from_world_t.allFinite(), failure,
@@ -513,7 +790,10 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
   r.warnings = CalibrationWarnings(r, seqs, o);
   // Refined focal lengths are estimates now, not guesses.
   if (r.focal_refined)
-    for (Camera& c : r.cameras) c.focal_is_guess = false;
+    for (size_t c = 0; c < r.cameras.size(); ++c) {
+      r.cameras[c].focal_estimated = r.cameras[c].focal_estimated || intrinsics[c].focal_is_guess;
+      r.cameras[c].focal_is_guess = false;
+    }
   r.seconds = Since(t0);
   return true;
 }

@@ -55,6 +55,11 @@ int RunSynth(int argc, char** argv) {
                  "ring: height of the point the optical axes go through (m)")
       ->capture_default_str();
   app.add_option("--focal", o.ring.focal_px, "ring: focal length (px)")->capture_default_str();
+  app.add_option("--focals", o.ring.focals_px,
+                 "ring: one focal length per camera (px), comma-separated (default: --focal for all)")
+      ->delimiter(',');
+  app.add_flag("--no-distortion", o.no_distortion,
+               "project without lens distortion (the Human3.6M rigs have some; ring rigs have none)");
   app.add_option("--image-size", image_size, "ring: image size WxH (px)")->capture_default_str();
   app.add_option("--noise-px", o.synth.noise_px, "Gaussian 2D noise sigma per coordinate (px)")->capture_default_str();
   app.add_option("--outliers", o.synth.outlier_fraction, "fraction of in-view observations made outliers")

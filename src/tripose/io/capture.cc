@@ -41,6 +41,7 @@ Json CameraIntrinsicsToJson(const Camera& c) {
   j["K"] = Mat3ToJson(c.K);
   j["dist"] = {c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]};
   if (c.focal_is_guess) j["focal_is_guess"] = true;
+  if (c.focal_estimated) j["focal_estimated"] = true;
   return j;
 }
 
@@ -73,6 +74,10 @@ Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
   if (j.contains("focal_is_guess")) {
     TRIPOSE_CHECK(j["focal_is_guess"].is_boolean(), w << ": focal_is_guess must be true or false");
     c.focal_is_guess = j["focal_is_guess"].get<bool>();
+  }
+  if (j.contains("focal_estimated")) {
+    TRIPOSE_CHECK(j["focal_estimated"].is_boolean(), w << ": focal_estimated must be true or false");
+    c.focal_estimated = j["focal_estimated"].get<bool>();
   }
   if (j.contains("R")) c.cam_from_world_R = Mat3FromJson(j["R"], w + " R");
   if (j.contains("t")) {

@@ -66,6 +66,8 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
   SynthSummary summary;
   summary.out = o.out;
   summary.rig = MakeRig(o.rig, o.ring);
+  if (o.no_distortion)
+    for (Camera& c : summary.rig) c.dist = {0, 0, 0, 0, 0};
   // Motions in command-line order: files (and builtin:<action>), then --builtin.
   std::vector<MotionClip> clips;
   int builtin_index = 0;

@@ -61,6 +61,10 @@ void RingRigOptions::Check() const {
   TRIPOSE_CHECK(radius_m > 0 && std::isfinite(radius_m), "ring rig: radius must be positive (m), got " << radius_m);
   TRIPOSE_CHECK(std::isfinite(height_m) && std::isfinite(target_height_m), "ring rig: heights must be finite");
   TRIPOSE_CHECK(focal_px > 0 && std::isfinite(focal_px), "ring rig: focal must be positive (px), got " << focal_px);
+  TRIPOSE_CHECK(focals_px.empty() || static_cast<int>(focals_px.size()) == num_cameras,
+                "ring rig: " << focals_px.size() << " focal lengths for " << num_cameras << " cameras");
+  for (double f : focals_px)
+    TRIPOSE_CHECK(f > 0 && std::isfinite(f), "ring rig: focal lengths must be positive (px), got " << f);
   TRIPOSE_CHECK(width > 0 && height > 0, "ring rig: image size must be positive, got " << width << "x" << height);
 }
 
@@ -90,7 +94,8 @@ std::vector<Camera> MakeRingRig(const RingRigOptions& o) {
   for (int k = 0; k < o.num_cameras; ++k) {
     const double a = (o.azimuth0_deg + 360.0 * k / o.num_cameras) * M_PI / 180.0;
     const Eigen::Vector3d center(o.radius_m * std::cos(a), o.radius_m * std::sin(a), o.height_m);
-    rig.push_back(LookAtCamera("cam" + std::to_string(k), center, target, o.focal_px, o.width, o.height));
+    const double focal = o.focals_px.empty() ? o.focal_px : o.focals_px[k];
+    rig.push_back(LookAtCamera("cam" + std::to_string(k), center, target, focal, o.width, o.height));
   }
   return rig;
 }
