@@ -82,6 +82,7 @@ Camera ToCamera(const py::dict& d, size_t index) {
     TRIPOSE_CHECK(dist.size() <= 5, w << ": dist has at most 5 entries");
     for (size_t i = 0; i < dist.size(); ++i) c.dist[i] = dist[i];
   }
+  if (d.contains("time_offset_frames")) c.time_offset_frames = d["time_offset_frames"].cast<double>();
   if (d.contains("R")) c.cam_from_world_R = Mat3(d["R"], w + " R");
   if (d.contains("t")) {
     const std::vector<double> t = d["t"].cast<std::vector<double>>();
@@ -100,6 +101,7 @@ py::dict FromCamera(const Camera& c) {
   d["dist"] = std::vector<double>(c.dist.begin(), c.dist.end());
   d["R"] = FromMat3(c.cam_from_world_R);
   d["t"] = std::vector<double>{c.cam_from_world_t.x(), c.cam_from_world_t.y(), c.cam_from_world_t.z()};
+  d["time_offset_frames"] = c.time_offset_frames;
   return d;
 }
 
@@ -135,13 +137,15 @@ std::vector<MultiViewSequence> ToSequences(const py::list& keypoints, size_t num
 py::object JsonToPython(const Json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
 
 py::dict Calibrate(const py::list& keypoints, const py::list& cameras, const std::string& method, int threads,
-                   bool refine_focal) {
+                   bool refine_focal, const std::string& sync, double fps) {
   const std::vector<Camera> intrinsics = ToCameras(cameras);
   const std::vector<MultiViewSequence> seqs = ToSequences(keypoints, intrinsics.size());
   SelfCalibrationOptions o;
   o.method = ParseCalibrationMethod(method, "calibrate(method=...)");
   o.threads = threads;
   o.ba.refine_focal = refine_focal;
+  o.sync_mode = ParseSyncMode(sync, "calibrate(sync=...)");
+  o.sync.fps = fps;
   SelfCalibrationResult r;
   {
     py::gil_scoped_release release;
@@ -172,7 +176,13 @@ py::dict Triangulate(const py::list& keypoints, const py::list& cameras, double 
   RigTriangulation t;
   {
     py::gil_scoped_release release;
-    t = TriangulateSequence(rig, seqs[0], o);
+    std::vector<double> off;
+    bool any = false;
+    for (const Camera& c : rig) {
+      off.push_back(c.time_offset_frames);
+      any = any || c.time_offset_frames != 0.0;
+    }
+    t = TriangulateSequence(rig, any ? ShiftSequences(seqs, off)[0] : seqs[0], o);
   }
   const int64_t F = t.pose3d_world.frames;
   py::array_t<float> quality({F, static_cast<int64_t>(kNumJoints)});
@@ -208,12 +218,13 @@ PYBIND11_MODULE(tripose, m) {
   py::register_exception<Error>(m, "Error", PyExc_ValueError);
 
   m.def("calibrate", &Calibrate, py::arg("keypoints"), py::arg("cameras"), py::arg("method") = "default",
-        py::arg("threads") = 1, py::arg("refine_focal") = false,
+        py::arg("threads") = 1, py::arg("refine_focal") = false, py::arg("sync") = "auto", py::arg("fps") = 50.0,
         "Self-calibrates a rig from 2D keypoints alone.\n\n"
         "keypoints: one (F,17,3) float array per camera (x px, y px, confidence; NaN/0 where missing), or a list\n"
         "of such lists (several sequences). cameras: one dict per camera with width, height, K (3x3) and\n"
         "optionally name and dist (k1 k2 p1 p2 k3). Returns a dict: cameras (each with R, t: cam_from_world,\n"
-        "metres; world = camera 0), reprojection_median_px, scale_source, report, summary.");
+        "metres; world = camera 0; time_offset_frames), reprojection_median_px, scale_source, report, summary.\n"
+        "sync: 'auto' estimates the cameras' time offsets (fps: the keypoints' frame rate), 'none' assumes sync.");
   m.def("triangulate", &Triangulate, py::arg("keypoints"), py::arg("cameras"), py::arg("min_confidence") = 0.05,
         py::arg("threads") = 1,
         "Triangulates one sequence with a calibrated rig (cameras with R and t, as calibrate returns them).\n"

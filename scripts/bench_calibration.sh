@@ -171,6 +171,53 @@ for rig in h36m:S1 ring:3; do
   done
 done
 
+# 3c. Unknown lenses and unsynchronised cameras (issue 13 targets). Lenses:
+# a 4-camera ring with true focals 1000, 1333, 1667 and 2000 px, every
+# capture focal made a guess 50% off (x1.5, x0.5, x1.5, x0.5). Time offsets:
+# the H36M S1 rig with cameras late by whole frames up to 60 and by
+# fractions; P-MPJPE against the same motion synchronised (same noise seed).
+# Each with `calibrate` (defaults: focal estimation, --sync auto) and
+# `triangulate --cameras` of its result.
+echo "[bench] unknown lenses and time offsets" >&2
+echo ""
+echo "Unknown lenses (ring of 4, true focals 1000-2000 px, guesses 50% off) and time offsets (H36M S1), CMU takes:"
+echo "| case | noise | rot median (deg) | rot max (deg) | focal err max | offsets err max (frames) | offsets exact | P-MPJPE (mm) | synchronised / true-lens P-MPJPE (mm) | calibrate (s) |"
+echo "|---|---|---|---|---|---|---|---|---|---|"
+rig_case() {  # TAG NOISE OUTLIERS CAP REF_TRI OFFSETS
+  local tag=$1 cap=$4 t0 tc args=()
+  t0=$(now)
+  "$TP" calibrate "$cap" --out "$cap.cameras.json" --threads "$THREADS" --quiet 2>"$cap.calibrate.err"
+  tc=$(elapsed "$t0")
+  "$TP" triangulate "$cap" --cameras "$cap.cameras.json" --out "$cap.tri" --threads "$THREADS" --quiet
+  [ -n "$5" ] && args+=(--ref "$5")
+  [ -n "$6" ] && args+=(--offsets "$6")
+  "$PY" "$TABLE" rig-row "$cap" "$cap.cameras.json" "$cap.tri" "${args[@]}" >"$cap.row.json"
+  "$PY" -c "import json,sys; r=json.load(open(sys.argv[1])); g=lambda k,f: (f % r[k]) if k in r else '-'; print('| %s | %s px + %g%% | %.4f | %.4f | %.2f%% | %s | %s | %.2f | %s | %s |' % (sys.argv[2], sys.argv[3], 100*float(sys.argv[4]), r['rot_median_deg'], r['rot_max_deg'], r['focal_err_max_pct'], g('offset_err_max_frames', '%.3f'), g('offset_exact_share', '%.2f'), r['p_mpjpe_mm'], g('ref_p_mpjpe_mm', '%.2f'), sys.argv[5]))" \
+    "$cap.row.json" "$tag" "$2" "$3" "$tc"
+}
+for cond in "2 0" "5 0.02"; do
+  set -- $cond
+  base="$OUT/lens_true_${1}px"
+  "$TP" synth "${MOTIONS[@]}" --rig ring:4 --focals 1000,1333,1667,2000 --noise-px "$1" --outliers "$2" --fps 50 \
+    --seed 4 --out "$base" >/dev/null
+  "$PY" "$TABLE" gt-cameras "$base" "$base.gt_cameras.json"
+  "$TP" triangulate "$base" --cameras "$base.gt_cameras.json" --out "$base.tri_true" --threads "$THREADS" --quiet
+  cap="$OUT/lens_guess_${1}px"
+  rm -rf "$cap" && cp -r "$base" "$cap"
+  "$PY" "$TABLE" guess-focal "$cap" 1.5,0.5,1.5,0.5
+  rig_case "focal unknown" "$1" "$2" "$cap" "$base.tri_true" ""
+done
+SYNC_REF="$OUT/sync_ref_2px"
+"$TP" synth "${MOTIONS[@]}" --rig h36m:S1 --noise-px 2 --fps 50 --seed 5 --out "$SYNC_REF" >/dev/null
+"$TP" calibrate "$SYNC_REF" --out "$SYNC_REF.cameras.json" --sync none --threads "$THREADS" --quiet 2>/dev/null
+"$TP" triangulate "$SYNC_REF" --cameras "$SYNC_REF.cameras.json" --out "$SYNC_REF.tri" --threads "$THREADS" --quiet
+for offs in "0,23,-41,60" "0,-60,37,12" "0,7.3,-12.6,30.45"; do
+  cap="$OUT/sync_${offs//[,.]/_}"
+  "$TP" synth "${MOTIONS[@]}" --rig h36m:S1 --noise-px 2 --fps 50 --seed 5 --time-offsets "$offs" --out "$cap" \
+    >/dev/null
+  rig_case "offsets $offs" 2 0 "$cap" "$SYNC_REF.tri" "$offs"
+done
+
 # 4. Per-frame paper method vs OpenCV's per-frame path, and DLT, one core.
 # OPENBLAS_NUM_THREADS=1: nothing here calls BLAS, but an idle OpenBLAS
 # worker spins on the second core after start-up and slows the measurement.

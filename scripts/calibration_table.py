@@ -4,6 +4,10 @@ prints the calibration acceptance table (issue 3).
 
   calibration_table.py gt-cameras CAPTURE OUT.json
       a tripose-cameras file with the capture's true extrinsics (the oracle's rig)
+  calibration_table.py guess-focal CAPTURE F1,F2,...
+      makes the capture's focal lengths a guess (K x factor, focal_is_guess), the true K kept for the oracle
+  calibration_table.py rig-row CAPTURE CAMERAS.json TRIANG_DIR [--ref REF_TRIANG_DIR] [--offsets O1,O2,...]
+      one JSON line: rotation, focal and time-offset errors against the truth, P-MPJPE (and the reference's)
   calibration_table.py table ROWS.tsv [--json OUT.json]
       one row per line, tab-separated:
         synth  CONDITION METHOD CAPTURE CAMERAS.json TRIANG_DIR CALIB_S TRI_S
@@ -282,7 +286,46 @@ def table(rows_path, json_out=None):
     return results
 
 
+def rig_row(capture, cams_path, triang, ref_triang=None, offsets=None):
+    """One case of the unknown-lens / time-offset rows: rotation and focal
+    errors of CAMERAS against the truth, the time offsets against the true
+    ones (max abs error, share of cameras exact to the whole frame), P-MPJPE
+    of TRIANG (and of REF_TRIANG on the same frames)."""
+    seqs, names, cap = seq_names(capture)
+    errs = rotation_errors(cameras_of(cams_path), gt_cameras(capture), names)
+    res = {"rot_median_deg": float(np.median(errs)), "rot_max_deg": float(np.max(errs)),
+           "focal_err_max_pct": float(np.max(np.abs(focal_errors_pct(cams_path, capture))))}
+    if offsets is not None:
+        est = {c["name"]: float(c.get("time_offset_frames", 0.0)) for c in load_json(cams_path)["cameras"]}
+        d = [est[n] - t for n, t in zip(names, offsets)]
+        res["offset_err_max_frames"] = float(np.max(np.abs(d)))
+        res["offset_exact_share"] = float(np.mean([round(est[n]) == round(t) for n, t in zip(names, offsets)]))
+        res["offsets"] = [est[n] for n in names]
+    gt_files = cap["ground_truth"]["poses3d_world"]
+    pm, pr = [], []
+    for s in seqs:
+        gt = np.load(os.path.join(capture, gt_files[s])).astype(np.float64)
+        pred = load_pose(triang, s)
+        ok = complete(pred) & complete(gt)
+        if ref_triang:
+            refp = load_pose(ref_triang, s)
+            ok &= complete(refp)
+            if ok.any():
+                pr.append(p_mpjpe_per_frame(refp[ok], gt[ok]))
+        if ok.any():
+            pm.append(p_mpjpe_per_frame(pred[ok], gt[ok]))
+    res["p_mpjpe_mm"] = float(np.concatenate(pm).mean()) if pm else float("nan")
+    if pr:
+        res["ref_p_mpjpe_mm"] = float(np.concatenate(pr).mean())
+    return res
+
+
 def main(argv):
+    if len(argv) >= 5 and argv[1] == "rig-row":
+        ref = argv[argv.index("--ref") + 1] if "--ref" in argv else None
+        off = [float(x) for x in argv[argv.index("--offsets") + 1].split(",")] if "--offsets" in argv else None
+        print(json.dumps(rig_row(argv[2], argv[3], argv[4], ref, off)))
+        return 0
     if len(argv) >= 4 and argv[1] == "gt-cameras":
         write_gt_cameras(argv[2], argv[3])
         return 0

@@ -31,6 +31,10 @@ struct BundleAdjustmentOptions {
   double function_tolerance = 1e-7;  // relative cost change to stop
   double max_seconds = 60.0;         // wall-clock cap of one solve
   int threads = 1;                   // Ceres threads
+  // After the solve: the covariance of the camera parameters (Ceres
+  // Covariance, sparse QR), scaled by the residual variance
+  // 2 cost / (residuals - parameters); 1 sigma in the summary.
+  bool compute_covariance = false;
   void Check() const;
 };
 
@@ -60,6 +64,12 @@ struct BundleAdjustmentSummary {
   double jacobian_seconds = 0, linear_solver_seconds = 0;  // Ceres' own split of the time
   int64_t num_residuals = 0, num_points = 0;
   std::string termination;
+  // compute_covariance: per camera, 1 sigma of its rotation (degrees,
+  // sqrt of the trace of the angle-axis covariance; 0 for camera 0, the
+  // reference) and of its focal (fraction of the focal; 0 when fixed). NaN
+  // per entry when the covariance could not be computed (rank deficient).
+  std::vector<double> rotation_sigma_deg, focal_sigma_rel;
+  double covariance_seconds = 0;
   std::string BriefReport() const;
 };
 

@@ -32,6 +32,7 @@
 #include "tripose/calib/paper_method.h"
 #include "tripose/calib/rig_init.h"
 #include "tripose/calib/scale.h"
+#include "tripose/calib/sync.h"
 #include "tripose/core/json.h"
 #include "tripose/geometry/camera.h"
 
@@ -51,6 +52,14 @@ enum class FocalModel { kAuto, kShared, kPerCamera };
 const char* FocalModelName(FocalModel m);
 // "auto" | "shared" | "per-camera"; throws Error naming `where` otherwise.
 FocalModel ParseFocalModel(const std::string& name, const std::string& where);
+
+// Time offsets between the cameras (calib/sync.h): kNone, the sequences are
+// in sync; kAuto, integer offsets from the keypoints, the calibration on the
+// shifted sequences, sub-frame offsets with its rig (and the calibration
+// again when one moved by more than 0.1 frame); kGiven, sync_offsets_frames.
+enum class SyncMode { kNone, kAuto, kGiven };
+// "auto" | "none"; throws Error naming `where` otherwise.
+SyncMode ParseSyncMode(const std::string& name, const std::string& where);
 
 struct SelfCalibrationOptions {
   CalibrationMethod method = CalibrationMethod::kDefault;
@@ -78,6 +87,13 @@ struct SelfCalibrationOptions {
   int ba_max_frames = 600;               // BA frames (evenly spread over the capture); 0: no BA
   int ba_rounds = 3;                     // solves; each after the first drops outliers first
   double outlier_px = 0.0;               // round 2+: drop observations above this px; 0: max(12, 6 robust sigmas)
+  // Default method: the camera parameters' covariance after the last BA
+  // round (BundleAdjustmentSummary::rotation_sigma_deg, focal_sigma_rel).
+  bool uncertainty = true;
+  SyncMode sync_mode = SyncMode::kNone;
+  SyncOptions sync;                         // kAuto: the search (its fps from the capture)
+  bool sync_subframe = true;                // kAuto: refine to sub-frame offsets
+  std::vector<double> sync_offsets_frames;  // kGiven: per camera (calib/sync.h convention)
   ScaleOptions scale;                    // bone-length prior
   PaperOptions paper;                    // paper method
   int min_observations_per_camera = 50;  // fewer usable keypoints: "camera never sees the person"
@@ -109,6 +125,12 @@ struct SelfCalibrationResult {
   std::vector<double> focal_guess_px;                     // per camera: the guessed focal, 0 when it was given
   std::vector<std::pair<double, double>> focal_search;    // (factor of the guess, rig score px), when searched
   double focal_search_factor = 1.0;                       // the factor the full solve started from
+  // The BA covariance is scaled by this (>= 1) for errors that persist over
+  // frames (1 + 2 sum of the residuals' autocorrelations); ba's sigmas
+  // include it.
+  double uncertainty_inflation = 1.0;
+  bool synced = false;  // time offsets were estimated or given (sync; cameras[c].time_offset_frames)
+  SyncResult sync;
   int focal_passes = 0;                                   // whole solves after the search (0: no search)
   FocalModel focal_model_used = FocalModel::kPerCamera;   // when searched: the model kept
   double focal_score_shared_px = 0, focal_score_per_camera_px = 0;  // kAuto: the two rigs' scores (RigScorePx)
@@ -144,7 +166,13 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
 //    another person, or its name/order may be wrong);
 //  - paper method: a pair solved from fewer than 10 frames;
 //  - the metric scale from the H36M mean-bone prior (no bone lengths given).
+//  - default method, from the BA covariance (scaled for errors that persist
+//    over frames): an estimated focal more uncertain than kMaxFocalSigma, a
+//    camera rotation more uncertain than kMaxRotationSigmaDeg or 3x the
+//    others' median, a covariance that could not be computed;
 constexpr int64_t kMinVarietyFrames = 200;
+constexpr double kMaxFocalSigma = 0.02;       // 1 sigma, fraction of the focal
+constexpr double kMaxRotationSigmaDeg = 1.0;  // 1 sigma, degrees
 std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& result,
                                              const std::vector<NormalizedSequence>& sequences,
                                              const SelfCalibrationOptions& options);

@@ -33,6 +33,10 @@ struct Camera {
   // The focal length was estimated from the keypoints by self-calibration
   // (it started as a guess); cameras.json says so ("focal_estimated").
   bool focal_estimated = false;
+  // Unsynchronised cameras: this camera's frame f + time_offset_frames shows
+  // the instant of the rig's frame f (camera 0's timeline); cameras.json
+  // "time_offset_frames" (calib/sync.h).
+  double time_offset_frames = 0.0;
 
   bool HasDistortion() const;
   double MeanFocal() const { return 0.5 * (K(0, 0) + K(1, 1)); }

@@ -14,10 +14,17 @@
 
 namespace tripose {
 
+// The --sync default of calibrate and triangulate.
+constexpr const char* kDefaultSync = "auto";
+
 struct CalibrateOptions {
   std::string capture_dir;       // capture directory (capture.json)
   std::string out_path;          // CAMERAS.json to write; empty: do not write
   SelfCalibrationOptions calib;  // method, pooling, RANSAC, BA, scale, threads
+  // Time offsets between the cameras: "auto" (estimated from the keypoints),
+  // "none" (in sync), or a JSON file {"camera name": frames, ...} or a
+  // cameras file (its cameras' time_offset_frames). Sets calib.sync_mode.
+  std::string sync = kDefaultSync;
   bool progress = true;          // progress lines on stderr for long jobs
   // Warnings (SelfCalibrationResult::warnings) are always printed on stderr
   // and written in CAMERAS.json's summary; strict: then an Error (after the
@@ -34,6 +41,11 @@ struct CalibrateResult {
 // Loads every sequence's keypoints of `capture` into the calibration layer's
 // input (one JointArray per camera and sequence, in capture order).
 std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture);
+
+// Resolves a --sync value for `capture` into calib's sync settings (mode,
+// given offsets in capture camera order, the capture's fps). A file that
+// names an unknown camera, misses one, or holds a non-number is an Error.
+void ResolveSync(const std::string& sync, const Capture& capture, SelfCalibrationOptions* calib);
 
 // The rig file for a calibration result (summary included).
 RigFile RigFileFromCalibration(const SelfCalibrationResult& result);

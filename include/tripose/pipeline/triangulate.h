@@ -45,6 +45,7 @@
 #include "tripose/core/joint_array.h"
 #include "tripose/core/json.h"
 #include "tripose/geometry/camera.h"
+#include "tripose/pipeline/calibrate.h"
 
 namespace tripose {
 
@@ -55,6 +56,10 @@ struct TriangulateOptions {
   std::string config_toml;                // written as out_dir/triangulate_config.toml with the result (empty: none)
   SelfCalibrationOptions calib;           // method, calibration settings and threads (calib.method also picks
                                           // the per-frame triangulation)
+  // Time offsets: "auto" (with --cameras: the cameras file's offsets;
+  // without: estimated by the self-calibration), "none", or a FILE as for
+  // calibrate (pipeline/calibrate.h ResolveSync).
+  std::string sync = kDefaultSync;
   RigTriangulationOptions triangulation;  // DLT / refinement / view RANSAC settings
   bool per_frame = false;                 // moving cameras: estimate the rig in every frame (default method;
                                           // no --cameras; only camera 0's pose3d_cam is written)

@@ -49,6 +49,10 @@ struct SynthesizeOptions {
   double dropout_max_s = 1.0;          // longest occlusion run (s)
   double dropout_missing_share = 0.5;  // share of runs that are missing rather than degraded [0, 1]
   uint64_t seed = 1;                   // random seed
+  // Unsynchronised cameras: camera c's frame f shows the instant of frame
+  // f - time_offsets_frames[c] (calib/sync.h convention; fractions are
+  // linear interpolation of the 3D). Empty: in sync.
+  std::vector<double> time_offsets_frames;
   void Check() const;
 };
 

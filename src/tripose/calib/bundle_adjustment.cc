@@ -237,6 +237,42 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       }
     }
     for (size_t i = 0; i < pts.size(); ++i) problem->points[i] = Eigen::Vector3d(pts[i][0], pts[i][1], pts[i][2]);
+    if (options.compute_covariance) {
+      const auto tc = std::chrono::steady_clock::now();
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      summary.rotation_sigma_deg.assign(C, nan);
+      summary.focal_sigma_rel.assign(C, nan);
+      std::vector<std::pair<const double*, const double*>> blocks;
+      for (int c = 0; c < C; ++c) {
+        if (pb.HasParameterBlock(rot[c].data()) && !pb.IsParameterBlockConstant(rot[c].data()))
+          blocks.emplace_back(rot[c].data(), rot[c].data());
+        if (options.refine_focal && group[c] == c && pb.HasParameterBlock(&focal[c]))
+          blocks.emplace_back(&focal[c], &focal[c]);
+      }
+      ceres::Covariance::Options co;
+      co.num_threads = options.threads;
+      ceres::Covariance cov(co);
+      const double dof = static_cast<double>(cs.num_residuals_reduced) - cs.num_effective_parameters_reduced;
+      const double var = dof > 0 ? 2.0 * cs.final_cost / dof : nan;
+      if (!blocks.empty() && std::isfinite(var) && cov.Compute(blocks, &pb)) {
+        for (int c = 0; c < C; ++c) {
+          if (c == 0) summary.rotation_sigma_deg[c] = 0.0;
+          if (pb.HasParameterBlock(rot[c].data()) && !pb.IsParameterBlockConstant(rot[c].data())) {
+            double m[9];
+            if (cov.GetCovarianceBlock(rot[c].data(), rot[c].data(), m))
+              summary.rotation_sigma_deg[c] = std::sqrt(var * (m[0] + m[4] + m[8])) * 180.0 / M_PI;
+          }
+          if (!options.refine_focal) {
+            summary.focal_sigma_rel[c] = 0.0;
+          } else if (pb.HasParameterBlock(&focal[group[c]])) {
+            double m = 0;
+            if (cov.GetCovarianceBlock(&focal[group[c]], &focal[group[c]], &m))
+              summary.focal_sigma_rel[c] = std::sqrt(var * m) / focal[group[c]];
+          }
+        }
+      }
+      summary.covariance_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
+    }
   }
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return summary;

@@ -8,9 +8,11 @@
 #include <map>
 #include <numeric>
 #include <sstream>
+#include <tuple>
 
 #include "tripose/calib/parallel.h"
 #include "tripose/calib/rig_triangulation.h"
+#include "tripose/calib/sync.h"
 #include "tripose/core/error.h"
 #include "tripose/core/statistics.h"
 #include "tripose/geometry/rotation.h"
@@ -19,6 +21,12 @@
 namespace tripose {
 
 const char* CalibrationMethodName(CalibrationMethod m) { return m == CalibrationMethod::kPaper ? "paper" : "default"; }
+
+SyncMode ParseSyncMode(const std::string& name, const std::string& where) {
+  if (name == "auto") return SyncMode::kAuto;
+  if (name == "none") return SyncMode::kNone;
+  TRIPOSE_FAIL(where << ": expected auto or none, got '" << name << "'");
+}
 
 const char* FocalModelName(FocalModel m) {
   return m == FocalModel::kShared ? "shared" : m == FocalModel::kPerCamera ? "per-camera" : "auto";
@@ -59,6 +67,7 @@ void SelfCalibrationOptions::Check() const {
                 "SelfCalibrationOptions.focal_search_range: expected 1..10, got " << focal_search_range);
   TRIPOSE_CHECK(std::isfinite(focal_model_margin) && focal_model_margin >= 0 && focal_model_margin < 1,
                 "SelfCalibrationOptions.focal_model_margin: expected [0, 1), got " << focal_model_margin);
+  sync.Check();
   TRIPOSE_CHECK(focal_max_passes >= 1 && focal_max_passes <= 20,
                 "SelfCalibrationOptions.focal_max_passes: expected 1..20, got " << focal_max_passes);
   TRIPOSE_CHECK(std::isfinite(focal_pass_tolerance) && focal_pass_tolerance >= 0,
@@ -269,6 +278,45 @@ void BuildProblem(const std::vector<Camera>& rig, const std::vector<Camera>& int
   }
 }
 
+// The covariance of a least-squares fit assumes independent residuals. A
+// detector's errors persist over frames (a joint placed a few pixels off
+// for a whole pose), so consecutive BA frames say less than their count:
+// the variance is larger by tau = 1 + 2 sum_k rho_k, rho_k the lag-k
+// autocorrelation of the residuals along each (sequence, joint, camera)
+// track over the BA frames in time order (pooled over tracks; summed while
+// rho_k >= 0.05, k <= 30). Returns tau >= 1.
+double ResidualCorrelationInflation(const BAProblem& problem, const std::vector<Track>& tracks) {
+  std::map<std::tuple<int, int, int>, std::vector<std::pair<int64_t, Eigen::Vector2d>>> series;
+  for (const BAObservation& ob : problem.observations) {
+    const Track& t = tracks[static_cast<size_t>(ob.point)];
+    const Camera& c = problem.cameras[ob.camera];
+    const Eigen::Vector3d& X = problem.points[ob.point];
+    if (!(c.WorldToCam(X).z() > 0)) continue;
+    series[{t.seq, t.joint, ob.camera}].emplace_back(t.frame, c.Project(X) - ob.kp2d_px);
+  }
+  double r0 = 0;
+  for (auto& [key, v] : series) {
+    std::sort(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& e : v) r0 += e.second.squaredNorm();
+  }
+  if (!(r0 > 0)) return 1.0;
+  double tau = 1.0;
+  for (int k = 1; k <= 30; ++k) {
+    double rk = 0;
+    int64_t pairs = 0;
+    for (const auto& [key, v] : series)
+      for (size_t i = 0; i + k < v.size(); ++i) {
+        rk += v[i].second.dot(v[i + k].second);
+        ++pairs;
+      }
+    if (pairs == 0) break;
+    const double rho = rk / r0;
+    if (rho < 0.05) break;
+    tau += 2.0 * rho;
+  }
+  return tau;
+}
+
 bool AnyFocalGuess(const std::vector<Camera>& cams) {
   for (const Camera& c : cams)
     if (c.focal_is_guess) return true;
@@ -350,6 +398,7 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
                       "calibration: no keypoint could be triangulated with the initial rig");
       BundleAdjustmentOptions bo = o.ba;
       bo.threads = o.threads;
+      bo.compute_covariance = o.uncertainty && round + 1 == o.ba_rounds;
       r.ba = BundleAdjust(bo, &problem);
       r.ba_observations_dropped = dropped;
       {
@@ -376,6 +425,12 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
     BuildProblem(rig, intrinsics, seqs, frames, std::max(1e-9, o.pooling.min_confidence), outlier_px, o.threads,
                  &problem, &tracks, &dropped);
     r.ba_observations_dropped = dropped;
+  }
+  if (o.uncertainty && r.ba.success && !r.ba.rotation_sigma_deg.empty()) {
+    r.uncertainty_inflation = ResidualCorrelationInflation(problem, tracks);
+    const double k = std::sqrt(r.uncertainty_inflation);
+    for (double& v : r.ba.rotation_sigma_deg) v *= k;
+    for (double& v : r.ba.focal_sigma_rel) v *= k;
   }
   r.timing.emplace_back("bundle_adjustment", Since(t0));
   t0 = Clock::now();
@@ -602,6 +657,7 @@ double SearchFocalFactor(const std::vector<Camera>& intrinsics, const std::vecto
   so.log = nullptr;
   so.ba_max_frames = o.focal_search_frames;
   so.ba_rounds = 2;
+  so.uncertainty = false;
   // A wrong focal makes the pairs' inlier ratio low and RANSAC run long;
   // the search only needs a rough rig from each factor.
   so.pair.ransac_max_iterations = std::min(so.pair.ransac_max_iterations, 1000);
@@ -757,10 +813,12 @@ bool EstimateGuessedFocals(const std::vector<Camera>& intrinsics, const std::vec
 
 }  // namespace
 
-bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
-                                const SelfCalibrationOptions& options, const InputStats* input,
-                                SelfCalibrationResult* result, std::string* failure) {
-  options.Check();
+namespace {
+
+// The calibration of sequences already on one timeline.
+bool CalibrateAligned(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                      const SelfCalibrationOptions& options, const InputStats* input, SelfCalibrationResult* result,
+                      std::string* failure) {
   const auto t0 = Clock::now();
   SelfCalibrationResult& r = *result;
   r = SelfCalibrationResult();
@@ -795,6 +853,68 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
       r.cameras[c].focal_is_guess = false;
     }
   r.seconds = Since(t0);
+  return true;
+}
+
+}  // namespace
+
+bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std::vector<NormalizedSequence>& seqs,
+                                const SelfCalibrationOptions& options, const InputStats* input,
+                                SelfCalibrationResult* result, std::string* failure) {
+  options.Check();
+  const auto t0 = Clock::now();
+  const int C = static_cast<int>(intrinsics.size());
+  if (options.sync_mode == SyncMode::kNone || C < 2) return CalibrateAligned(intrinsics, seqs, options, input, result, failure);
+  SyncResult sr;
+  if (options.sync_mode == SyncMode::kGiven) {
+    TRIPOSE_CHECK(static_cast<int>(options.sync_offsets_frames.size()) == C,
+                  "calibration: " << options.sync_offsets_frames.size() << " time offsets for " << C << " cameras");
+    sr.offset_frames = options.sync_offsets_frames;
+    sr.determined.assign(C, 1);
+    sr.subframe = true;
+  } else {
+    std::ostringstream os;
+    os << "  time offsets: searching +-" << options.sync.max_offset_s << " s at " << options.sync.fps << " fps";
+    Log(options, os.str());
+    SyncOptions so = options.sync;
+    so.threads = options.threads;
+    so.min_confidence = std::max(so.min_confidence, options.pooling.min_confidence);
+    sr = EstimateTimeOffsets(intrinsics, seqs, so);
+    Log(options, "  " + sr.BriefReport());
+  }
+  std::vector<NormalizedSequence> shifted;
+  const bool shift = sr.AnyOffset();
+  if (shift) shifted = ShiftSequences(seqs, sr.offset_frames);
+  if (!CalibrateAligned(intrinsics, shift ? shifted : seqs, options, input, result, failure)) return false;
+  bool measured = false;
+  for (int c = 1; c < C; ++c) measured = measured || (c < static_cast<int>(sr.determined.size()) && sr.determined[c]);
+  if (options.sync_mode == SyncMode::kAuto && options.sync_subframe && measured) {
+    // Sub-frame offsets with the rig (on sequences normalised with its focal
+    // lengths), and the rig again from the shifted sequences, until the
+    // offsets move by less than 0.05 frame (at most 3 times).
+    SyncOptions so = options.sync;
+    so.threads = options.threads;
+    for (int iter = 0; iter < 3; ++iter) {
+      std::vector<double> factor(C, 1.0);
+      for (int c = 0; c < C; ++c) factor[c] = result->cameras[c].MeanFocal() / intrinsics[c].MeanFocal();
+      const std::vector<double> before = sr.offset_frames;
+      RefineSubframeOffsets(result->cameras, WithFocalFactors(seqs, factor, nullptr), so, &sr);
+      double moved = 0;
+      for (int c = 0; c < C; ++c) moved = std::max(moved, std::abs(sr.offset_frames[c] - before[c]));
+      Log(options, "  sub-frame " + sr.BriefReport());
+      if (moved < 0.05) break;
+      SelfCalibrationResult again;
+      std::string f2;
+      if (!CalibrateAligned(intrinsics, ShiftSequences(seqs, sr.offset_frames), options, input, &again, &f2)) break;
+      *result = std::move(again);
+    }
+  }
+  for (int c = 0; c < C; ++c) result->cameras[c].time_offset_frames = sr.offset_frames[c];
+  for (const std::string& w : sr.warnings) result->warnings.push_back(w);
+  result->sync = sr;
+  result->synced = true;
+  result->timing.insert(result->timing.begin(), {"sync", sr.seconds});
+  result->seconds = Since(t0);
   return true;
 }
 
@@ -859,6 +979,47 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
                   "': its focal length is a guess (no calibration at import) and was not refined: rotations and "
                   "lengths can be degrees and percent off; leave focal refinement on (the default method) or import "
                   "with --calib or --focal");
+  // The BA covariance (with the persistence inflation): an uncertain
+  // estimated focal, an uncertain rotation, a camera far less certain than
+  // the others.
+  {
+    const std::vector<double>& rs = r.ba.rotation_sigma_deg;
+    const std::vector<double>& fs = r.ba.focal_sigma_rel;
+    int worst_f = -1;
+    for (int c = 0; c < C && c < static_cast<int>(fs.size()); ++c)
+      if (r.focal_refined && c < static_cast<int>(r.focal_guess_px.size()) && r.focal_guess_px[c] > 0 &&
+          std::isfinite(fs[c]) && fs[c] > kMaxFocalSigma && (worst_f < 0 || fs[c] > fs[worst_f]))
+        worst_f = c;
+    if (worst_f >= 0) {
+      std::ostringstream os;
+      os << std::fixed << std::setprecision(1) << "the focal lengths estimated from the keypoints are uncertain: camera '"
+         << name(worst_f) << "' to +-" << 100 * fs[worst_f]
+         << "% (1 sigma): too little motion or depth variety to tell focal from distance; calibrate on a longer "
+            "recording that moves through the volume, or give the intrinsics (--calib, --focal)";
+      w.push_back(os.str());
+    }
+    for (int c = 1; c < C && c < static_cast<int>(rs.size()); ++c) {
+      if (!std::isfinite(rs[c])) continue;
+      std::vector<double> others;
+      for (int d = 1; d < C && d < static_cast<int>(rs.size()); ++d)
+        if (d != c && std::isfinite(rs[d])) others.push_back(rs[d]);
+      const double ref = others.empty() ? std::numeric_limits<double>::quiet_NaN() : Median(others);
+      std::ostringstream os;
+      os << std::fixed << std::setprecision(2);
+      if (rs[c] > kMaxRotationSigmaDeg) {
+        os << "camera '" << name(c) << "': its rotation is uncertain to +-" << rs[c]
+           << " deg (1 sigma, bundle adjustment covariance): lengths and angles through it can be off by as much";
+        w.push_back(os.str());
+      } else if (std::isfinite(ref) && rs[c] > 3.0 * ref && rs[c] > 0.3) {
+        os << "camera '" << name(c) << "': its rotation is uncertain to +-" << rs[c] << " deg against a median of "
+           << ref << " deg for the others: it sees too little of the person, or its keypoints disagree";
+        w.push_back(os.str());
+      }
+    }
+    if (C >= 1 && !rs.empty() && !std::isfinite(rs.back()) && r.ba.success)
+      w.push_back("the bundle adjustment's covariance could not be computed (rank deficient): the rig is not fully "
+                  "determined by these keypoints");
+  }
   if (o.scale.bone_lengths_m.empty())
     w.push_back(
         "the metric scale comes from the H36M mean bone lengths: every length (and the camera distances) is off "
@@ -894,9 +1055,16 @@ std::string SelfCalibrationResult::QualityTable() const {
   std::ostringstream os;
   const bool pooled = method == CalibrationMethod::kDefault;
   os << std::left << std::setw(20) << "camera" << std::right << std::setw(14) << (pooled ? "inlier ratio" : "")
-     << std::setw(16) << "reproj med px" << std::setw(12) << "focal px"
+     << std::setw(16) << "reproj med px" << std::setw(14) << "rot sigma deg" << std::setw(12) << "focal px"
+     << std::setw(16) << "focal sigma %"
      << "\n";
   const std::vector<double> ratio = CameraInlierRatios(*this);
+  auto cell = [&](const std::vector<double>& v, size_t c, double mul, int width, int prec) {
+    if (c < v.size() && std::isfinite(v[c]))
+      os << std::setw(width) << std::setprecision(prec) << mul * v[c];
+    else
+      os << std::setw(width) << "-";
+  };
   for (size_t c = 0; c < cameras.size(); ++c) {
     os << std::left << std::setw(20) << cameras[c].name << std::right << std::fixed;
     if (pooled && std::isfinite(ratio[c])) {
@@ -905,8 +1073,14 @@ std::string SelfCalibrationResult::QualityTable() const {
       os << std::setw(14) << "-";
     }
     os << std::setw(16) << std::setprecision(2)
-       << (c < camera_reproj_median_px.size() ? camera_reproj_median_px[c] : 0.0) << std::setw(12)
-       << std::setprecision(1) << cameras[c].MeanFocal() << (focal_refined ? " (refined)" : "") << "\n";
+       << (c < camera_reproj_median_px.size() ? camera_reproj_median_px[c] : 0.0);
+    cell(ba.rotation_sigma_deg, c, 1.0, 14, 3);
+    os << std::setw(12) << std::setprecision(1) << cameras[c].MeanFocal();
+    if (focal_refined)
+      cell(ba.focal_sigma_rel, c, 100.0, 16, 2);
+    else
+      os << std::setw(16) << "fixed";
+    os << (cameras[c].focal_estimated ? "  (estimated)" : focal_refined ? "  (refined)" : "") << "\n";
   }
   return os.str();
 }
@@ -972,7 +1146,9 @@ Json SelfCalibrationResult::Summary() const {
                               {"frames", ba_frames},
                               {"observations_left_out", ba_observations_dropped},
                               {"termination", ba.termination},
-                              {"seconds", ba.seconds}};
+                              {"seconds", ba.seconds},
+                              {"covariance_seconds", ba.covariance_seconds},
+                              {"uncertainty_inflation", uncertainty_inflation}};
     j["scale"] = {{"factor", scale.scale},
                   {"bones_used", scale.bones_used},
                   {"frames_used", scale.frames_used},
@@ -991,8 +1167,31 @@ Json SelfCalibrationResult::Summary() const {
       pc[cameras[c].name] = {
           {"inlier_ratio", std::isfinite(ratio[c]) ? Json(ratio[c]) : Json(nullptr)},
           {"reprojection_median_px", c < camera_reproj_median_px.size() ? camera_reproj_median_px[c] : 0.0},
-          {"focal_px", cameras[c].MeanFocal()}};
+          {"focal_px", cameras[c].MeanFocal()},
+          {"focal_estimated", cameras[c].focal_estimated},
+          {"focal_guess_px", c < focal_guess_px.size() && focal_guess_px[c] > 0 ? Json(focal_guess_px[c])
+                                                                                : Json(nullptr)},
+          {"rotation_sigma_deg", c < ba.rotation_sigma_deg.size() && std::isfinite(ba.rotation_sigma_deg[c])
+                                     ? Json(ba.rotation_sigma_deg[c])
+                                     : Json(nullptr)},
+          {"focal_sigma_rel", c < ba.focal_sigma_rel.size() && std::isfinite(ba.focal_sigma_rel[c])
+                                  ? Json(ba.focal_sigma_rel[c])
+                                  : Json(nullptr)}};
     j["per_camera"] = pc;
+  }
+  if (synced) j["sync"] = sync.ToJson(cameras);
+  if (!focal_search.empty()) {
+    Json fs = Json::array();
+    for (const auto& [k, v] : focal_search) fs.push_back({k, std::isfinite(v) ? Json(v) : Json(nullptr)});
+    j["focal_estimation"] = {{"search", fs},
+                             {"search_factor", focal_search_factor},
+                             {"passes", focal_passes},
+                             {"model", FocalModelName(focal_model_used)},
+                             {"score_shared_px", std::isfinite(focal_score_shared_px) ? Json(focal_score_shared_px)
+                                                                                      : Json(nullptr)},
+                             {"score_per_camera_px", std::isfinite(focal_score_per_camera_px)
+                                                         ? Json(focal_score_per_camera_px)
+                                                         : Json(nullptr)}};
   }
   return j;
 }
@@ -1024,6 +1223,9 @@ RigTriangulation PerFrameTriangulation(const std::vector<Camera>& intrinsics, co
   o.method = CalibrationMethod::kDefault;
   o.threads = 1;
   o.log = nullptr;
+  o.sync_mode = SyncMode::kNone;  // one frame has no time to align
+  o.uncertainty = false;
+  o.focal_search_steps = 0;
   o.pair.min_inliers = 10;
   o.pair.min_parallax_deg = std::min(o.pair.min_parallax_deg, 0.5);
   o.min_observations_per_camera = 1;

@@ -267,6 +267,96 @@ TEST(SelfCalibrationFocal, AGuessedFocalIsRefinedByDefault) {
   EXPECT_TRUE(HasWarning(fixed, "camera 'cam0': its focal length is a guess"));
 }
 
+// Focal lengths far off (+50% on two cameras, -40% on the other two, no
+// distortion as an import from an image size has none): the search and the
+// passes find each camera's focal, and the rotations come back.
+TEST(SelfCalibrationFocal, FocalsFarOffAreEstimatedPerCamera) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 1.0;
+  so.k1 = so.k2 = 0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  std::vector<Camera> guess = scene.cameras;
+  const double factor[4] = {1.5, 0.6, 1.5, 0.6};
+  for (size_t c = 0; c < guess.size(); ++c) {
+    guess[c].K(0, 0) *= factor[c];
+    guess[c].K(1, 1) *= factor[c];
+    guess[c].focal_is_guess = true;
+  }
+  const SelfCalibrationResult r = SelfCalibrate(guess, {scene.sequence}, SelfCalibrationOptions());
+  double worst_rot = 0, worst_focal = 0;
+  for (size_t a = 0; a < r.cameras.size(); ++a) {
+    worst_focal = std::max(worst_focal, std::abs(r.cameras[a].MeanFocal() / scene.cameras[a].MeanFocal() - 1));
+    for (size_t b = a + 1; b < r.cameras.size(); ++b)
+      worst_rot = std::max(
+          worst_rot, RotationErrorDeg(r.cameras[b].cam_from_world_R * r.cameras[a].cam_from_world_R.transpose(),
+                                      scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose()));
+  }
+  std::printf("[ focals +50%%/-40%%: worst focal error %.3f%%, worst pair rotation %.4f deg, %d passes, model %s ]\n",
+              100 * worst_focal, worst_rot, r.focal_passes, FocalModelName(r.focal_model_used));
+  EXPECT_LT(worst_focal, 0.01);
+  EXPECT_LT(worst_rot, 0.1);
+  EXPECT_EQ(r.focal_model_used, FocalModel::kPerCamera);  // the guesses differ: no camera model to share
+  EXPECT_GE(r.focal_passes, 1);
+  EXPECT_EQ(r.focal_search.size(), 9u);
+  for (const Camera& c : r.cameras) {
+    EXPECT_TRUE(c.focal_estimated);
+    EXPECT_FALSE(c.focal_is_guess);
+  }
+  // The covariance says how sure the estimate is, and it is sure here.
+  ASSERT_EQ(r.ba.focal_sigma_rel.size(), 4u);
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_TRUE(std::isfinite(r.ba.focal_sigma_rel[c]));
+    EXPECT_LT(r.ba.focal_sigma_rel[c], 0.01);
+    EXPECT_TRUE(std::isfinite(r.ba.rotation_sigma_deg[c]));
+  }
+  EXPECT_EQ(r.ba.rotation_sigma_deg[0], 0.0);  // the reference
+  EXPECT_GT(r.ba.rotation_sigma_deg[1], 0.0);
+  EXPECT_FALSE(HasWarning(r, "focal lengths estimated from the keypoints are uncertain"));
+  const Json j = r.Summary();
+  EXPECT_TRUE(j["per_camera"]["cam1"]["focal_estimated"].get<bool>());
+  EXPECT_NEAR(j["per_camera"]["cam1"]["focal_guess_px"].get<double>(), guess[1].MeanFocal(), 1e-9);
+  EXPECT_EQ(j["focal_estimation"]["model"].get<std::string>(), "per-camera");
+
+  // Without the search only the bundle adjustment refines them (one solve).
+  SelfCalibrationOptions plain;
+  plain.focal_search_steps = 0;
+  const SelfCalibrationResult p = SelfCalibrate(guess, {scene.sequence}, plain);
+  EXPECT_TRUE(p.focal_search.empty());
+  EXPECT_EQ(p.focal_passes, 0);
+  EXPECT_TRUE(p.focal_refined);
+  EXPECT_FALSE(p.Summary().contains("focal_estimation"));
+}
+
+// One guess for every camera (an image size and a field of view, as
+// `import --image-size` makes): one camera model, one focal is estimated.
+TEST(SelfCalibrationFocal, OneGuessForAllGivesOneSharedFocal) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 1.0;
+  so.k1 = so.k2 = 0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  std::vector<Camera> guess = scene.cameras;
+  for (Camera& c : guess) {
+    c.K(0, 0) = c.K(1, 1) = 700.0;  // true 1150
+    c.focal_is_guess = true;
+  }
+  const SelfCalibrationResult r = SelfCalibrate(guess, {scene.sequence}, SelfCalibrationOptions());
+  std::printf("[ one guess 700 px (true 1150): model %s, focal %.1f px, scores shared %.3f / per camera %.3f px ]\n",
+              FocalModelName(r.focal_model_used), r.cameras[0].MeanFocal(), r.focal_score_shared_px,
+              r.focal_score_per_camera_px);
+  EXPECT_EQ(r.focal_model_used, FocalModel::kShared);
+  for (size_t c = 0; c < r.cameras.size(); ++c) {
+    EXPECT_NEAR(r.cameras[c].MeanFocal(), r.cameras[0].MeanFocal(), 1e-9);
+    EXPECT_LT(std::abs(r.cameras[c].MeanFocal() / scene.cameras[c].MeanFocal() - 1), 0.01);
+  }
+  SelfCalibrationOptions pc;
+  pc.focal_model = FocalModel::kPerCamera;
+  const SelfCalibrationResult q = SelfCalibrate(guess, {scene.sequence}, pc);
+  EXPECT_EQ(q.focal_model_used, FocalModel::kPerCamera);
+  EXPECT_THROW(ParseFocalModel("both", "--focal-model"), Error);
+}
+
 // ---------------------------------------------------------------- degenerate input
 
 std::string CalibrationError(const std::vector<Camera>& cams, const MultiViewSequence& seq,

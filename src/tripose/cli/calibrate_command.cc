@@ -20,6 +20,12 @@ int RunCalibrate(int argc, char** argv) {
   app.add_option("CAPTURE", o.capture_dir, "capture directory (capture.json)")->required();
   app.add_option("--out", o.out_path, "CAMERAS.json to write")->required();
   AddCalibrationFlags(app, &f, &o.calib);
+  app.add_option("--sync", o.sync,
+                 "time offsets between the cameras: auto (estimated from the keypoints, whole frames over "
+                 "--sync-max-s, then sub-frame; written to CAMERAS.json), none (the cameras are in sync), or a "
+                 "JSON file {\"camera\": frames, ...} or a cameras file; camera c's frame f + offset shows camera "
+                 "0's frame f")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress lines on stderr (warnings are still printed)");
   app.add_flag("--strict", o.strict,
                "exit non-zero when the calibration has warnings (too little motion, a camera that disagrees with "

@@ -20,6 +20,9 @@ struct CalibrationFlags {
   std::string bone_lengths;
   double subject_height_m = 0;
   bool no_refine_guessed_focal = false;
+  std::string focal_model = "auto";
+  bool no_focal_search = false;
+  bool no_sync_subframe = false;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 };
 
@@ -66,7 +69,23 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
       ->capture_default_str();
   app.add_flag("--no-refine-guessed-focal", f->no_refine_guessed_focal,
                "keep a guessed focal length (capture.json focal_is_guess: an import without --calib or --focal) "
-               "fixed; by default the bundle adjustment refines it");
+               "fixed; by default it is estimated from the keypoints (a search over 0.5-2x the guess, then bundle "
+               "adjustment)");
+  app.add_option("--sync-max-s", o->sync.max_offset_s,
+                 "--sync auto: search time offsets up to +- this many seconds (at the capture's fps)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_flag("--no-sync-subframe", f->no_sync_subframe,
+               "--sync auto: keep whole-frame offsets (no sub-frame refinement with the calibrated rig)");
+  app.add_option("--focal-model", f->focal_model,
+                 "guessed focal lengths: shared = one focal for the cameras with the same image size and guess (one "
+                 "camera model), per-camera = one each, auto = both, per camera only when it reprojects >= 2% "
+                 "better")
+      ->check(CLI::IsMember({"auto", "shared", "per-camera"}))
+      ->capture_default_str();
+  app.add_flag("--no-focal-search", f->no_focal_search,
+               "guessed focal lengths: skip the search over factors 0.5-2 of the guess and the repeated solves; "
+               "only the bundle adjustment refines them (from the guess, at most 0.7-1.3x per round)");
   app.add_flag("--refine-focal", o->ba.refine_focal,
                "also refine one focal-length scale per camera in the bundle adjustment (weakly observable: it trades "
                "against depth)");
@@ -83,6 +102,9 @@ inline void ResolveCalibrationFlags(const CalibrationFlags& f, SelfCalibrationOp
   o->threads = f.threads;
   o->paper.use_view_filter = !f.no_view_filter;
   o->refine_guessed_focal = !f.no_refine_guessed_focal;
+  o->focal_model = ParseFocalModel(f.focal_model, "--focal-model");
+  if (f.no_focal_search) o->focal_search_steps = 0;
+  o->sync_subframe = !f.no_sync_subframe;
   if (!f.bone_lengths.empty()) {
     std::vector<double> b;
     for (const std::string& s : SplitComma(f.bone_lengths)) {

@@ -58,6 +58,10 @@ int RunSynth(int argc, char** argv) {
   app.add_option("--focals", o.ring.focals_px,
                  "ring: one focal length per camera (px), comma-separated (default: --focal for all)")
       ->delimiter(',');
+  app.add_option("--time-offsets", o.synth.time_offsets_frames,
+                 "unsynchronised cameras: one offset per camera in frames, comma-separated (camera c's frame f shows "
+                 "the instant of frame f - offset; fractions allowed); default: in sync")
+      ->delimiter(',');
   app.add_flag("--no-distortion", o.no_distortion,
                "project without lens distortion (the Human3.6M rigs have some; ring rigs have none)");
   app.add_option("--image-size", image_size, "ring: image size WxH (px)")->capture_default_str();

@@ -28,6 +28,11 @@ int RunTriangulate(int argc, char** argv) {
   app.add_option("--cameras", o.cameras_path, "CAMERAS.json (tripose-cameras); default: self-calibrate first");
   app.add_option("--out", o.out_dir, "TRIANG_DIR to write")->required();
   AddCalibrationFlags(app, &f, &o.calib);
+  app.add_option("--sync", o.sync,
+                 "time offsets between the cameras: auto (with --cameras: the cameras file's offsets; without: "
+                 "estimated from the keypoints), none (the cameras are in sync), or a JSON file {\"camera\": "
+                 "frames, ...} or a cameras file; camera c's frame f + offset shows camera 0's frame f")
+      ->capture_default_str();
   app.add_flag("--per-frame", o.per_frame,
                "moving cameras: estimate the cameras in every frame on its own (default method; each frame's world "
                "is its camera 0)");

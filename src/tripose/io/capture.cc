@@ -42,6 +42,7 @@ Json CameraIntrinsicsToJson(const Camera& c) {
   j["dist"] = {c.dist[0], c.dist[1], c.dist[2], c.dist[3], c.dist[4]};
   if (c.focal_is_guess) j["focal_is_guess"] = true;
   if (c.focal_estimated) j["focal_estimated"] = true;
+  if (c.time_offset_frames != 0.0) j["time_offset_frames"] = c.time_offset_frames;
   return j;
 }
 
@@ -78,6 +79,11 @@ Camera CameraIntrinsicsFromJson(const Json& j, const std::string& where) {
   if (j.contains("focal_estimated")) {
     TRIPOSE_CHECK(j["focal_estimated"].is_boolean(), w << ": focal_estimated must be true or false");
     c.focal_estimated = j["focal_estimated"].get<bool>();
+  }
+  if (j.contains("time_offset_frames")) {
+    TRIPOSE_CHECK(j["time_offset_frames"].is_number() && std::isfinite(j["time_offset_frames"].get<double>()),
+                  w << ": time_offset_frames must be a number of frames");
+    c.time_offset_frames = j["time_offset_frames"].get<double>();
   }
   if (j.contains("R")) c.cam_from_world_R = Mat3FromJson(j["R"], w + " R");
   if (j.contains("t")) {

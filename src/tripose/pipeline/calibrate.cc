@@ -1,11 +1,14 @@
 #include "tripose/pipeline/calibrate.h"
 
+#include <cmath>
 #include <iostream>
+#include <map>
 #include <sstream>
 
 #include "tripose/core/error.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/json.h"
 
 namespace tripose {
 
@@ -28,6 +31,52 @@ std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture) {
   return out;
 }
 
+void ResolveSync(const std::string& sync, const Capture& capture, SelfCalibrationOptions* calib) {
+  calib->sync.fps = capture.fps > 0 ? capture.fps : calib->sync.fps;
+  calib->sync_offsets_frames.clear();
+  if (sync == "auto" || sync == "none") {
+    calib->sync_mode = ParseSyncMode(sync, "--sync");
+    return;
+  }
+  TRIPOSE_CHECK(!sync.empty(), "--sync: expected auto, none or a JSON file of time offsets");
+  TRIPOSE_CHECK(PathExists(sync), "--sync " << sync << ": not found (expected auto, none or a JSON file)");
+  const Json j = ReadJsonFile(sync);
+  std::map<std::string, double> given;
+  if (j.is_object() && j.contains("cameras") && j["cameras"].is_array()) {  // a cameras file
+    for (const Json& c : j["cameras"]) {
+      TRIPOSE_CHECK(c.is_object() && c.contains("name") && c["name"].is_string(),
+                    sync << ": every entry of cameras needs a name");
+      const Json& v = c.contains("time_offset_frames") ? c["time_offset_frames"] : Json(0.0);
+      TRIPOSE_CHECK(v.is_number(), sync << ": camera '" << c["name"].get<std::string>()
+                                        << "': time_offset_frames must be a number");
+      given[c["name"].get<std::string>()] = v.get<double>();
+    }
+  } else {
+    TRIPOSE_CHECK(j.is_object(), sync << ": expected an object {\"camera name\": offset in frames, ...}");
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      TRIPOSE_CHECK(it.value().is_number() && std::isfinite(it.value().get<double>()),
+                    sync << ": camera '" << it.key() << "': the offset must be a number of frames");
+      given[it.key()] = it.value().get<double>();
+    }
+  }
+  std::vector<double> off;
+  for (const Camera& c : capture.cameras) {
+    const auto it = given.find(c.name);
+    TRIPOSE_CHECK(it != given.end(), sync << ": no time offset for camera '" << c.name << "'");
+    off.push_back(it->second);
+  }
+  for (const auto& [name, v] : given) {
+    bool known = false;
+    for (const Camera& c : capture.cameras) known = known || c.name == name;
+    TRIPOSE_CHECK(known, sync << ": camera '" << name << "' is not in the capture");
+  }
+  // Offsets are relative to camera 0.
+  const double ref = off.empty() ? 0.0 : off[0];
+  for (double& v : off) v -= ref;
+  calib->sync_mode = SyncMode::kGiven;
+  calib->sync_offsets_frames = off;
+}
+
 RigFile RigFileFromCalibration(const SelfCalibrationResult& result) {
   RigFile rig;
   rig.world = "camera 0";
@@ -43,6 +92,7 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   const Capture capture = ReadCapture(options.capture_dir);
   const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   SelfCalibrationOptions co = options.calib;
+  ResolveSync(options.sync, capture, &co);
   if (options.progress && !co.log)
     co.log = [](const std::string& line) { std::cerr << "[calibrate] " << line << "\n"; };
   if (options.progress) {

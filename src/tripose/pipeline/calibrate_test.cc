@@ -184,6 +184,63 @@ TEST(CalibrateRealData, Pose2SimBalancingTrialAgainstTheBoard) {
   std::filesystem::remove_all(cap);
 }
 
+// The same trial imported with its image size only (no calibration: a 60
+// degree field of view is assumed, 942 px against the board's 1674-1682):
+// the focal is estimated from the keypoints, the rotations come within the
+// board's by the issue's bounds (median <= 2 deg, max <= 3 deg), and the
+// 100 frames of a balancing pose cannot pin the focal, which is said.
+TEST(CalibrateRealData, Pose2SimBalancingTrialFromImageSizesOnly) {
+  const std::string root = std::string(TRIPOSE_SHARED_DIR) + "/data/pose2sim/S00_Demo_Session";
+  if (!PathExists(root)) GTEST_SKIP() << "shared data absent: " << root;
+  const std::string trial = root + "/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial/pose-associated";
+  const std::string cap = TempDir("pose2sim_size"), board_cap = TempDir("pose2sim_board");
+  ImportOptions io;
+  io.detector = "openpose";
+  for (const char* c : {"cam01_json", "cam02_json", "cam03_json", "cam04_json"}) io.inputs.push_back(trial + "/" + c);
+  io.calib = root + "/S00_Calibration/Calib_qualisys.toml";
+  io.out = board_cap;
+  RunImportImpl(io);
+  const RigFile board = ReadCamerasFile(JoinPath(board_cap, "reference_cameras.json"));
+  io.calib.clear();
+  io.image_width = 1088;
+  io.image_height = 1920;
+  io.out = cap;
+  RunImportImpl(io);
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.out_path = JoinPath(cap, "cameras.json");
+  o.progress = false;
+  const CalibrateResult r = RunCalibrateImpl(o);
+  ASSERT_EQ(r.rig.cameras.size(), board.cameras.size());
+  std::vector<double> err;
+  for (size_t a = 0; a < board.cameras.size(); ++a)
+    for (size_t b = a + 1; b < board.cameras.size(); ++b)
+      err.push_back(RotationErrorDeg(
+          r.rig.cameras[b].cam_from_world_R * r.rig.cameras[a].cam_from_world_R.transpose(),
+          board.cameras[b].cam_from_world_R * board.cameras[a].cam_from_world_R.transpose()));
+  std::sort(err.begin(), err.end());
+  const double median = 0.5 * (err[err.size() / 2 - 1] + err[err.size() / 2]);
+  double worst_focal = 0;
+  for (size_t c = 0; c < board.cameras.size(); ++c) {
+    EXPECT_TRUE(r.rig.cameras[c].focal_estimated);
+    worst_focal = std::max(worst_focal,
+                           std::abs(r.rig.cameras[c].MeanFocal() / board.cameras[c].MeanFocal() - 1));
+  }
+  std::printf("[ image size only: rotation vs board median %.2f max %.2f deg; worst focal error %.1f%% ]\n", median,
+              err.back(), 100 * worst_focal);
+  EXPECT_LE(median, 2.0) << r.calib.BriefReport();
+  EXPECT_LE(err.back(), 3.0) << r.calib.BriefReport();
+  EXPECT_LT(worst_focal, 0.10);
+  bool said = false;
+  for (const std::string& w : r.calib.warnings) said = said || w.find("focal lengths estimated") != std::string::npos;
+  EXPECT_TRUE(said) << r.calib.Summary()["warnings"].dump();
+  // cameras.json says which intrinsics were estimated.
+  const RigFile written = ReadCamerasFile(o.out_path);
+  EXPECT_TRUE(written.cameras[0].focal_estimated);
+  std::filesystem::remove_all(cap);
+  std::filesystem::remove_all(board_cap);
+}
+
 // ---- Numerical robustness (issue 6): defined behaviour and a clear message.
 
 // Rewrites one camera's keypoint file of sequence "walk" in a capture.

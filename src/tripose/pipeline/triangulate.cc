@@ -17,6 +17,7 @@
 #include "tripose/core/progress.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
+#include "tripose/calib/sync.h"
 #include "tripose/pipeline/calibrate.h"
 
 namespace tripose {
@@ -154,9 +155,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     out_dir = staged->path();
   }
   const Capture capture = ReadCapture(options.capture_dir);
-  const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
+  std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
   TriangulateResult result;
   SelfCalibrationOptions co = options.calib;
+  ResolveSync(options.sync, capture, &co);
   if (options.progress && !co.log)
     co.log = [](const std::string& line) { std::cerr << "[triangulate] " << line << "\n"; };
   RigTriangulationOptions to = options.triangulation;
@@ -191,6 +193,30 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     }
   }
 
+  // Time offsets: the rig's (from its calibration) unless --sync says
+  // otherwise; the self-calibration above applied its own.
+  if (!options.per_frame) {
+    if (!options.cameras_path.empty() && co.sync_mode == SyncMode::kNone)
+      for (Camera& c : result.cameras) c.time_offset_frames = 0.0;
+    if (!options.cameras_path.empty() && co.sync_mode == SyncMode::kGiven)
+      for (size_t c = 0; c < result.cameras.size(); ++c)
+        result.cameras[c].time_offset_frames = co.sync_offsets_frames[c];
+    std::vector<double> off;
+    bool any = false;
+    for (const Camera& c : result.cameras) {
+      off.push_back(c.time_offset_frames);
+      any = any || c.time_offset_frames != 0.0;
+    }
+    if (any) {
+      seqs = ShiftSequences(seqs, off);
+      if (options.progress) {
+        std::ostringstream os;
+        os << "[triangulate] time offsets applied (frames):";
+        for (const Camera& c : result.cameras) os << " " << c.name << " " << c.time_offset_frames;
+        std::cerr << os.str() << "\n";
+      }
+    }
+  }
   InputStats input;
   const std::vector<NormalizedSequence> norm = NormalizeSequences(result.cameras, seqs, &input);
   // Sharding: this process's sequences.
@@ -274,6 +300,11 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   rep["version"] = 1;
   rep["method"] = options.per_frame ? "default (per frame)" : CalibrationMethodName(co.method);
   rep["world"] = options.per_frame ? "camera 0 of each frame" : world;
+  {
+    Json off = Json::object();
+    for (const Camera& c : result.cameras) off[c.name] = c.time_offset_frames;
+    rep["time_offset_frames"] = off;  // applied before triangulating (calib/sync.h convention)
+  }
   rep["cameras_source"] = cameras_source;
   Json names = Json::array();
   for (const Camera& c : result.cameras) names.push_back(c.name);

@@ -13,10 +13,12 @@
 #include "tripose/calib/synthetic_scene.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/json.h"
 #include "tripose/core/npy.h"
 #include "tripose/geometry/metrics.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
+#include "tripose/pipeline/calibrate.h"
 #include "tripose/pipeline/synthetic_capture_testing.h"
 
 namespace tripose {
@@ -192,6 +194,92 @@ int64_t CheckFiniteOrMissing(const std::string& out_dir) {
       missing += nan;
     }
   return missing;
+}
+
+// Cameras late by whole and fractional frames: calibrate measures the
+// offsets (--sync auto, the default) and writes them in cameras.json;
+// triangulate --cameras applies them, and the 3D is as good as from the
+// synchronised keypoints; with --sync none it is not. A --sync FILE gives
+// the offsets by hand.
+TEST(TriangulateSync, OffsetsAreMeasuredWrittenAndApplied) {
+  SyntheticSceneOptions so;
+  so.frames = 500;
+  so.noise_px = 2.0;
+  so.k1 = so.k2 = 0;
+  SyntheticScene scene;
+  const std::string sync_cap = testing::FreshTempDir("tri", "sync_ref");
+  testing::WriteSyntheticSceneCapture(sync_cap, so, /*ground_truth=*/false, &scene);
+  const std::string cap = testing::FreshTempDir("tri", "sync_late");
+  testing::WriteSyntheticSceneCapture(cap, so, /*ground_truth=*/false, &scene);
+  const std::vector<double> truth = {0, 6, -9.5, 14.3};
+  {
+    std::vector<double> neg;
+    for (double v : truth) neg.push_back(-v);
+    const MultiViewSequence late = ShiftSequences(std::vector<MultiViewSequence>{scene.sequence}, neg)[0];
+    for (int c = 0; c < 4; ++c)
+      WriteJointArray(JoinPath(cap, "walk/" + scene.cameras[c].name + ".npy"), late.kp2d_px[c]);
+  }
+  CalibrateOptions co;
+  co.capture_dir = cap;
+  co.out_path = JoinPath(cap, "cameras.json");
+  co.progress = false;
+  const CalibrateResult cr = RunCalibrateImpl(co);
+  const RigFile rig = ReadCamerasFile(co.out_path);
+  for (int c = 0; c < 4; ++c) EXPECT_NEAR(rig.cameras[c].time_offset_frames, truth[c], 0.1) << "camera " << c;
+  EXPECT_TRUE(rig.summary.contains("sync"));
+
+  auto triangulate = [&](const std::string& capture, const std::string& cameras, const std::string& sync,
+                         const std::string& out) {
+    TriangulateOptions to;
+    to.capture_dir = capture;
+    to.cameras_path = cameras;
+    to.out_dir = out;
+    to.sync = sync;
+    to.progress = false;
+    return RunTriangulateImpl(to);
+  };
+  // The synchronised reference with its own calibration.
+  CalibrateOptions cs = co;
+  cs.capture_dir = sync_cap;
+  cs.out_path = JoinPath(sync_cap, "cameras.json");
+  RunCalibrateImpl(cs);
+  const TriangulateResult ref = triangulate(sync_cap, cs.out_path, "auto", JoinPath(sync_cap, "tri"));
+  const TriangulateResult applied = triangulate(cap, co.out_path, "auto", JoinPath(cap, "tri"));
+  const TriangulateResult ignored = triangulate(cap, co.out_path, "none", JoinPath(cap, "tri_none"));
+  const double e_ref = MeanPMpjpeMm(ref.sequences[0].pose3d_world, scene.pose3d_world);
+  const double e_applied = MeanPMpjpeMm(applied.sequences[0].pose3d_world, scene.pose3d_world);
+  const double e_ignored = MeanPMpjpeMm(ignored.sequences[0].pose3d_world, scene.pose3d_world);
+  std::printf("[ P-MPJPE: synchronised %.2f mm, offsets applied %.2f mm, offsets ignored %.2f mm ]\n", e_ref,
+              e_applied, e_ignored);
+  EXPECT_LT(e_applied, 1.05 * e_ref);
+  EXPECT_GT(e_ignored, 2 * e_applied);
+  const Json rep = ReadJsonFile(JoinPath(cap, "tri/triangulation.json"));
+  EXPECT_NEAR(rep["time_offset_frames"]["cam2"].get<double>(), truth[2], 0.1);
+  EXPECT_EQ(ReadJsonFile(JoinPath(cap, "tri_none/triangulation.json"))["time_offset_frames"]["cam2"].get<double>(),
+            0.0);
+
+  // --sync FILE: the offsets by hand (relative to camera 0 after reading).
+  const std::string file = JoinPath(cap, "offsets.json");
+  WriteFileAtomic(file, "{\"cam0\": 1, \"cam1\": 7, \"cam2\": -8.5, \"cam3\": 15.3}");
+  CalibrateOptions cf = co;
+  cf.out_path = JoinPath(cap, "cameras_file.json");
+  cf.sync = file;
+  RunCalibrateImpl(cf);
+  const RigFile given = ReadCamerasFile(cf.out_path);
+  for (int c = 0; c < 4; ++c) EXPECT_NEAR(given.cameras[c].time_offset_frames, truth[c], 1e-9) << "camera " << c;
+  WriteFileAtomic(file, "{\"cam0\": 0, \"cam1\": 7, \"cam2\": -8.5}");
+  try {
+    RunCalibrateImpl(cf);
+    ADD_FAILURE() << "a file without cam3 was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no time offset for camera 'cam3'"), std::string::npos) << e.what();
+  }
+  WriteFileAtomic(file, "{\"cam0\": 0, \"cam1\": 7, \"cam2\": -8.5, \"cam3\": 1, \"camX\": 2}");
+  EXPECT_THROW(RunCalibrateImpl(cf), Error);
+  cf.sync = "sometimes";
+  EXPECT_THROW(RunCalibrateImpl(cf), Error);
+  std::filesystem::remove_all(cap);
+  std::filesystem::remove_all(sync_cap);
 }
 
 TEST(TriangulateRobustness, NanAndInfKeypoints) {
