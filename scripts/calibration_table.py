@@ -290,7 +290,8 @@ def rig_row(capture, cams_path, triang, ref_triang=None, offsets=None):
     """One case of the unknown-lens / time-offset rows: rotation and focal
     errors of CAMERAS against the truth, the time offsets against the true
     ones (max abs error, share of cameras exact to the whole frame), P-MPJPE
-    of TRIANG (and of REF_TRIANG on the same frames)."""
+    of TRIANG (and of REF_TRIANG on the same frames; with offsets, the frames
+    that every camera recorded)."""
     seqs, names, cap = seq_names(capture)
     errs = rotation_errors(cameras_of(cams_path), gt_cameras(capture), names)
     res = {"rot_median_deg": float(np.median(errs)), "rot_max_deg": float(np.max(errs)),
@@ -307,6 +308,12 @@ def rig_row(capture, cams_path, triang, ref_triang=None, offsets=None):
         gt = np.load(os.path.join(capture, gt_files[s])).astype(np.float64)
         pred = load_pose(triang, s)
         ok = complete(pred) & complete(gt)
+        if offsets is not None:
+            # Only the frames every camera recorded: camera c's frame f + o_c
+            # shows frame f, so f in [-min o, F - max o). Elsewhere a camera
+            # has no keypoints at all, in any calibration.
+            f = np.arange(pred.shape[0])
+            ok &= (f >= -min(offsets)) & (f < pred.shape[0] - max(offsets))
         if ref_triang:
             refp = load_pose(ref_triang, s)
             ok &= complete(refp)

@@ -90,6 +90,10 @@ struct SelfCalibrationOptions {
   // Default method: the camera parameters' covariance after the last BA
   // round (BundleAdjustmentSummary::rotation_sigma_deg, focal_sigma_rel).
   bool uncertainty = true;
+  // Default method with given focal lengths: also solve the last BA with
+  // the focal free, and warn when the keypoints pull a focal away by more
+  // than kFocalPullMin and 3 sigmas (result.focal_pull).
+  bool check_given_focal = true;
   SyncMode sync_mode = SyncMode::kNone;
   SyncOptions sync;                         // kAuto: the search (its fps from the capture)
   bool sync_subframe = true;                // kAuto: refine to sub-frame offsets
@@ -129,6 +133,9 @@ struct SelfCalibrationResult {
   // frames (1 + 2 sum of the residuals' autocorrelations); ba's sigmas
   // include it.
   double uncertainty_inflation = 1.0;
+  // check_given_focal: per camera, the focal change the keypoints ask for
+  // (fraction; NaN when not checked) and its 1 sigma.
+  std::vector<double> focal_pull, focal_pull_sigma;
   bool synced = false;  // time offsets were estimated or given (sync; cameras[c].time_offset_frames)
   SyncResult sync;
   int focal_passes = 0;                                   // whole solves after the search (0: no search)
@@ -164,8 +171,12 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
 //  - default method, >= 3 cameras: a camera whose pairs' mean inlier ratio
 //    is below 0.8 x the median of the other pairs' (its keypoints may follow
 //    another person, or its name/order may be wrong);
-//  - paper method: a pair solved from fewer than 10 frames;
+//  - paper method: a pair solved from fewer than 10 frames, a pair whose
+//    per-frame rotations spread by more than kMaxPaperSpreadDeg around
+//    their mean, a reprojection median above kMaxPaperReprojPx;
 //  - the metric scale from the H36M mean-bone prior (no bone lengths given).
+//  - default method, given focal lengths: one the keypoints pull away by
+//    more than kFocalPullMin and 3 sigmas (check_given_focal);
 //  - default method, from the BA covariance (scaled for errors that persist
 //    over frames): an estimated focal more uncertain than kMaxFocalSigma, a
 //    camera rotation more uncertain than kMaxRotationSigmaDeg or 3x the
@@ -173,6 +184,9 @@ bool TrySelfCalibrateNormalized(const std::vector<Camera>& intrinsics, const std
 constexpr int64_t kMinVarietyFrames = 200;
 constexpr double kMaxFocalSigma = 0.02;       // 1 sigma, fraction of the focal
 constexpr double kMaxRotationSigmaDeg = 1.0;  // 1 sigma, degrees
+constexpr double kFocalPullMin = 0.03;        // a given focal the keypoints move by more: a warning
+constexpr double kMaxPaperSpreadDeg = 5.0;    // paper method: per-frame rotations' median distance to their mean
+constexpr double kMaxPaperReprojPx = 20.0;    // paper method: reprojection median of the final rig
 std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& result,
                                              const std::vector<NormalizedSequence>& sequences,
                                              const SelfCalibrationOptions& options);

@@ -75,8 +75,9 @@ struct EpochRecord {
   int64_t global_step = 0;  // steps done when it ended
   double train_loss = 0;    // mean loss over its steps (a resumed epoch counts its earlier steps too)
   double lr = 0;
-  PoseErrorSummary val;  // NaN / frames 0 without validation data
-  bool best = false;     // the best validation MPJPE so far
+  PoseErrorSummary val;   // NaN / frames 0 without validation data
+  PoseErrorSummary eval;  // against the ground truth (TrainInputs::eval); NaN / frames 0 without
+  bool best = false;      // the best validation MPJPE so far
   double seconds = 0;
 };
 
@@ -98,10 +99,14 @@ struct TrainResult {
 
 struct TrainInputs {
   const WindowDataset* train = nullptr;     // required
-  const WindowDataset* val = nullptr;       // optional: validation every epoch
+  const WindowDataset* val = nullptr;       // optional: validation every epoch (selects best.pt)
   const UnpairedPoses* unpaired = nullptr;  // up3d: the unpaired motion
   Json data;                                // data description written to options.json ("data")
   Communicator* comm = nullptr;             // data-parallel group; null or size 1: this process alone
+  // Optional: scored every epoch and logged ("eval"), never used for
+  // selection: the ground truth in the weakly supervised modes, which must
+  // not choose their checkpoints by 3D labels.
+  const WindowDataset* eval = nullptr;
 };
 
 // What a step callback tells the trainer (as Ceres' IterationCallback).

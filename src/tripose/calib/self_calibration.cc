@@ -432,6 +432,28 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
     for (double& v : r.ba.rotation_sigma_deg) v *= k;
     for (double& v : r.ba.focal_sigma_rel) v *= k;
   }
+  // Given focal lengths, checked: the same problem with the focal free. A
+  // focal the keypoints pull away from (CalibrationWarnings) is a wrong
+  // calibration file or a zoomed lens.
+  if (o.uncertainty && o.check_given_focal && !o.ba.refine_focal && r.ba.success && o.ba_max_frames > 0) {
+    BAProblem probe = problem;
+    BundleAdjustmentOptions bo = o.ba;
+    bo.threads = o.threads;
+    bo.refine_focal = true;
+    bo.compute_covariance = true;
+    bo.max_iterations = std::min(bo.max_iterations, 30);
+    bo.loss_px = r.ba.loss_px;
+    const BundleAdjustmentSummary ps = BundleAdjust(bo, &probe);
+    if (ps.success) {
+      r.focal_pull.assign(C, std::numeric_limits<double>::quiet_NaN());
+      r.focal_pull_sigma.assign(C, std::numeric_limits<double>::quiet_NaN());
+      const double k = std::sqrt(r.uncertainty_inflation);
+      for (int c = 0; c < C; ++c) {
+        r.focal_pull[c] = probe.cameras[c].MeanFocal() / problem.cameras[c].MeanFocal() - 1.0;
+        if (c < static_cast<int>(ps.focal_sigma_rel.size())) r.focal_pull_sigma[c] = k * ps.focal_sigma_rel[c];
+      }
+    }
+  }
   r.timing.emplace_back("bundle_adjustment", Since(t0));
   t0 = Clock::now();
 
@@ -964,6 +986,24 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
       }
     }
   }
+  if (r.method == CalibrationMethod::kPaper) {
+    for (const PaperPairAggregate& a : r.paper_pairs)
+      if (a.frames_valid >= 10 && a.rotation_spread_deg > kMaxPaperSpreadDeg) {
+        std::ostringstream os;
+        os << std::fixed << std::setprecision(1) << "pair " << name(a.cam_a) << "-" << name(a.cam_b)
+           << ": its per-frame relative rotations lie a median " << a.rotation_spread_deg
+           << " deg from their mean: the frames disagree (noise, wrong detections) and the mean can be tens of "
+              "degrees off; use --method default";
+        w.push_back(os.str());
+      }
+    if (r.reproj_median_px > kMaxPaperReprojPx) {
+      std::ostringstream os;
+      os << std::fixed << std::setprecision(1) << "the rig reprojects the keypoints with a median error of "
+         << r.reproj_median_px << " px (more than " << kMaxPaperReprojPx
+         << "): the per-frame poses do not agree on one rig; use --method default";
+      w.push_back(os.str());
+    }
+  }
   if (r.method == CalibrationMethod::kPaper)
     for (const PaperPairAggregate& a : r.paper_pairs)
       if (a.frames_valid > 0 && a.frames_valid < 10) {
@@ -1013,6 +1053,21 @@ std::vector<std::string> CalibrationWarnings(const SelfCalibrationResult& r,
       } else if (std::isfinite(ref) && rs[c] > 3.0 * ref && rs[c] > 0.3) {
         os << "camera '" << name(c) << "': its rotation is uncertain to +-" << rs[c] << " deg against a median of "
            << ref << " deg for the others: it sees too little of the person, or its keypoints disagree";
+        w.push_back(os.str());
+      }
+    }
+    for (int c = 0; c < C && c < static_cast<int>(r.focal_pull.size()); ++c) {
+      const double pull = r.focal_pull[c], sig = c < static_cast<int>(r.focal_pull_sigma.size())
+                                                     ? r.focal_pull_sigma[c]
+                                                     : std::numeric_limits<double>::quiet_NaN();
+      if (!std::isfinite(pull) || !std::isfinite(sig)) continue;
+      if (std::abs(pull) > std::max(kFocalPullMin, 3.0 * sig)) {
+        std::ostringstream os;
+        os << std::fixed << std::setprecision(1) << "camera '" << name(c) << "': the keypoints prefer a focal "
+           << 100 * pull << "% " << (pull > 0 ? "longer" : "shorter") << " than the given "
+           << r.cameras[c].MeanFocal() << " px (+-" << 100 * sig
+           << "%, 1 sigma): the intrinsics may be wrong (another calibration, a zoomed lens); the rotations can be "
+              "degrees off. Check them, or pass --refine-focal";
         w.push_back(os.str());
       }
     }
@@ -1176,7 +1231,12 @@ Json SelfCalibrationResult::Summary() const {
                                      : Json(nullptr)},
           {"focal_sigma_rel", c < ba.focal_sigma_rel.size() && std::isfinite(ba.focal_sigma_rel[c])
                                   ? Json(ba.focal_sigma_rel[c])
-                                  : Json(nullptr)}};
+                                  : Json(nullptr)},
+          {"given_focal_pull", c < focal_pull.size() && std::isfinite(focal_pull[c]) ? Json(focal_pull[c])
+                                                                                     : Json(nullptr)},
+          {"given_focal_pull_sigma", c < focal_pull_sigma.size() && std::isfinite(focal_pull_sigma[c])
+                                         ? Json(focal_pull_sigma[c])
+                                         : Json(nullptr)}};
     j["per_camera"] = pc;
   }
   if (synced) j["sync"] = sync.ToJson(cameras);

@@ -267,6 +267,57 @@ TEST(SelfCalibrationFocal, AGuessedFocalIsRefinedByDefault) {
   EXPECT_TRUE(HasWarning(fixed, "camera 'cam0': its focal length is a guess"));
 }
 
+// The paper method on noisy keypoints: its per-frame rotations scatter, and
+// the result says so; on exact ones it does not.
+TEST(SelfCalibrationWarnings, PaperMethodSpreadIsSaid) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 5.0;
+  so.outlier_fraction = 0.02;
+  const SyntheticScene noisy = MakeSyntheticScene(so);
+  SelfCalibrationOptions o;
+  o.method = CalibrationMethod::kPaper;
+  o.paper.use_view_filter = false;
+  const SelfCalibrationResult r = SelfCalibrate(noisy.cameras, {noisy.sequence}, o);
+  double spread = 0;
+  for (const PaperPairAggregate& a : r.paper_pairs) spread = std::max(spread, a.rotation_spread_deg);
+  std::printf("[ paper method at 5 px + 2%%: largest per-frame rotation spread %.1f deg ]\n", spread);
+  EXPECT_TRUE(HasWarning(r, "per-frame relative rotations lie")) << r.Summary()["warnings"].dump();
+  so.noise_px = 0;
+  so.outlier_fraction = 0;
+  const SyntheticScene exact = MakeSyntheticScene(so);
+  const SelfCalibrationResult e = SelfCalibrate(exact.cameras, {exact.sequence}, o);
+  EXPECT_FALSE(HasWarning(e, "per-frame relative rotations lie"));
+  EXPECT_FALSE(HasWarning(e, "reprojects the keypoints with a median"));
+}
+
+// A given focal (not flagged as a guess) that is 10% long: the calibration
+// keeps it, and says that the keypoints ask for another one. The true focal
+// raises nothing.
+TEST(SelfCalibrationFocal, AWrongGivenFocalIsSaid) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 1.0;
+  so.k1 = so.k2 = 0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  std::vector<Camera> wrong = scene.cameras;
+  for (Camera& c : wrong) {
+    c.K(0, 0) *= 1.1;
+    c.K(1, 1) *= 1.1;
+  }
+  const SelfCalibrationResult bad = SelfCalibrate(wrong, {scene.sequence}, SelfCalibrationOptions());
+  const SelfCalibrationResult good = SelfCalibrate(scene.cameras, {scene.sequence}, SelfCalibrationOptions());
+  ASSERT_EQ(bad.focal_pull.size(), 4u);
+  ASSERT_EQ(good.focal_pull.size(), 4u);
+  std::printf("[ focal pull: 10%% long %.2f%% (+-%.2f%%), true %.2f%% (+-%.2f%%) ]\n", 100 * bad.focal_pull[1],
+              100 * bad.focal_pull_sigma[1], 100 * good.focal_pull[1], 100 * good.focal_pull_sigma[1]);
+  EXPECT_LT(bad.focal_pull[1], -0.05);  // towards the truth, 1/1.1 - 1 = -9.1%
+  EXPECT_LT(std::abs(good.focal_pull[1]), 0.01);
+  EXPECT_TRUE(HasWarning(bad, "the keypoints prefer a focal"));
+  EXPECT_FALSE(HasWarning(good, "the keypoints prefer a focal"));
+  EXPECT_FALSE(bad.focal_refined);  // kept as given
+}
+
 // Focal lengths far off (+50% on two cameras, -40% on the other two, no
 // distortion as an import from an image size has none): the search and the
 // passes find each camera's focal, and the rotations come back.

@@ -92,7 +92,7 @@ class Trainer {
   };
   std::vector<StepTerm> Losses(const std::vector<int64_t>& indices);
   std::vector<StepTerm> ZeroTerms() const;
-  PoseErrorSummary Validate();
+  PoseErrorSummary Validate(const WindowDataset& v);
   void Agreed(const std::string& what, const std::function<void()>& fn);
   std::vector<torch::Tensor> TrainedParameters() const;
   void SyncFromRankZero(bool parameters);
@@ -135,6 +135,9 @@ void Trainer::CheckInputs() const {
   if (in_.val)
     TRIPOSE_CHECK(in_.val->window() == want,
                   m << ": the validation windows have " << in_.val->window() << " frames, the model needs " << want);
+  if (in_.eval)
+    TRIPOSE_CHECK(in_.eval->window() == want,
+                  m << ": the evaluation windows have " << in_.eval->window() << " frames, the model needs " << want);
   if (ModeUsesTriangulation(mode_))
     TRIPOSE_CHECK(d.has_triangulation(), m << ": needs triangulated targets (--triangulation TRIANG_DIR)");
   if (ModeUsesRotations(mode_))
@@ -391,8 +394,7 @@ double Trainer::Step(const std::vector<int64_t>& batch, Json* terms) {
   return v;
 }
 
-PoseErrorSummary Trainer::Validate() {
-  const WindowDataset& v = *in_.val;
+PoseErrorSummary Trainer::Validate(const WindowDataset& v) {
   const int64_t N = v.size();
   // Data parallel: each rank predicts its slice, the slices are gathered.
   const int64_t lo = N * rank_ / world_, hi = N * (rank_ + 1) / world_;
@@ -498,6 +500,7 @@ TrainResult Trainer::Run() {
     resolved["train_samples"] = in_.train->size();
     resolved["val_samples"] = in_.val ? in_.val->size() : 0;
     resolved["val_reference"] = r.val_reference;
+    resolved["eval_samples"] = in_.eval ? in_.eval->size() : 0;  // ground truth, reported, not used for selection
     resolved["parameters"] = CountParameters(*nets_.lifter);
     Json par = {{"world_size", world_}};
     if (world_ > 1) {
@@ -566,7 +569,9 @@ TrainResult Trainer::Run() {
     rec.train_loss = st_.epoch_loss_n ? st_.epoch_loss_sum / st_.epoch_loss_n : kNaN;
     rec.lr = lr;
     rec.val.mpjpe_mm = rec.val.n_mpjpe_mm = rec.val.p_mpjpe_mm = kNaN;
-    if (in_.val) rec.val = Validate();
+    rec.eval.mpjpe_mm = rec.eval.n_mpjpe_mm = rec.eval.p_mpjpe_mm = kNaN;
+    if (in_.val) rec.val = Validate(*in_.val);
+    if (in_.eval) rec.eval = Validate(*in_.eval);
     rec.best = in_.val && std::isfinite(rec.val.mpjpe_mm) && !(rec.val.mpjpe_mm >= st_.best_val);
     if (rec.best) {
       st_.best_val = rec.val.mpjpe_mm;
@@ -574,9 +579,15 @@ TrainResult Trainer::Run() {
     }
     rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     char suffix[128];
-    if (in_.val)
+    if (in_.val && in_.eval)
+      std::snprintf(suffix, sizeof suffix, "loss %.5g  val MPJPE %.1f mm (%s), %.1f mm (ground truth, not used)",
+                    rec.train_loss, rec.val.mpjpe_mm, r.val_reference.c_str(), rec.eval.mpjpe_mm);
+    else if (in_.val)
       std::snprintf(suffix, sizeof suffix, "loss %.5g  val MPJPE %.1f mm (%s)", rec.train_loss, rec.val.mpjpe_mm,
                     r.val_reference.c_str());
+    else if (in_.eval)
+      std::snprintf(suffix, sizeof suffix, "loss %.5g  MPJPE %.1f mm (ground truth, not used)", rec.train_loss,
+                    rec.eval.mpjpe_mm);
     else
       std::snprintf(suffix, sizeof suffix, "loss %.5g", rec.train_loss);
     bar.Finish(suffix);
@@ -588,6 +599,7 @@ TrainResult Trainer::Run() {
                  {"best", rec.best},
                  {"seconds", rec.seconds}};
     if (in_.val) line["val"] = SummaryToJson(rec.val, r.val_reference);
+    if (in_.eval) line["eval"] = SummaryToJson(rec.eval, "ground_truth");
     log_.Add(line);
     // Position: this epoch done.
     ++st_.epoch;

@@ -175,29 +175,53 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   const WindowDataset& train = *train_data;
   log << "train: " << train.BriefReport() << "\n";
 
-  std::unique_ptr<WindowDataset> val;
+  // Validation selects best.pt. Supervised: against the ground truth. The
+  // weakly supervised modes never see 3D labels: against the triangulation;
+  // a ground truth, when the capture has one, is scored too (the "eval"
+  // records), never used to choose.
+  std::unique_ptr<WindowDataset> val, eval;
   std::string val_reference;
   if (!o.val_seqs.empty()) {
-    WindowDatasetOptions v;
-    v.capture_dir = o.capture;
-    v.sequences = o.val_seqs;
-    v.window = window;
-    v.min_view_joints = o.min_view_joints;
-    if (train.capture().has_ground_truth) {
-      v.load_ground_truth = true;  // evaluation only
+    const bool supervised = mode == TrainMode::kSupervised;
+    const bool gt = train.capture().has_ground_truth;
+    auto base = [&] {
+      WindowDatasetOptions v;
+      v.capture_dir = o.capture;
+      v.sequences = o.val_seqs;
+      v.window = window;
+      v.min_view_joints = o.min_view_joints;
+      return v;
+    };
+    if (supervised) {
+      WindowDatasetOptions v = base();
+      v.load_ground_truth = true;
       v.filter = SampleFilter::kValidGroundTruth;
       val_reference = "ground_truth";
+      agreed("loading the validation data", [&] { val = std::make_unique<WindowDataset>(v); });
     } else {
-      TRIPOSE_CHECK(!triang.empty(),
+      TRIPOSE_CHECK(!triang.empty() || gt,
                     "train: the capture has no ground truth, so validation scores against a "
                     "triangulation: give --triangulation TRIANG_DIR");
-      v.triangulation_dir = triang;
-      v.filter = SampleFilter::kValidTarget;
-      v.min_valid_joints = kNumJoints;
-      val_reference = "triangulation";
+      if (!triang.empty()) {
+        WindowDatasetOptions v = base();
+        v.triangulation_dir = triang;
+        v.filter = SampleFilter::kValidTarget;
+        v.min_valid_joints = kNumJoints;
+        val_reference = "triangulation";
+        agreed("loading the validation data", [&] { val = std::make_unique<WindowDataset>(v); });
+      } else {
+        log << "train: no triangulation to validate against (--mode " << TrainModeName(mode)
+            << "): no best.pt; infer uses last.pt\n";
+      }
+      if (gt) {
+        WindowDatasetOptions v = base();
+        v.load_ground_truth = true;
+        v.filter = SampleFilter::kValidGroundTruth;
+        agreed("loading the evaluation data", [&] { eval = std::make_unique<WindowDataset>(v); });
+        log << "train: evaluation " << eval->BriefReport() << " (ground truth: reported, not used to select)\n";
+      }
     }
-    agreed("loading the validation data", [&] { val = std::make_unique<WindowDataset>(v); });
-    log << "train: validation " << val->BriefReport() << " (scored against " << val_reference << ")\n";
+    if (val) log << "train: validation " << val->BriefReport() << " (scored against " << val_reference << ")\n";
   }
 
   UnpairedPoses unpaired;
@@ -211,6 +235,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   TrainInputs in;
   in.train = &train;
   in.val = val.get();
+  in.eval = eval.get();
   in.unpaired = mode == TrainMode::kUp3d ? &unpaired : nullptr;
   in.data = {{"capture", o.capture},
              {"triangulation", triang},

@@ -81,10 +81,11 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   const TrainCommandOptions o = Tiny("model_mv");
   const TrainResult r = RunTrainImpl(o);
   EXPECT_EQ(r.epochs_completed, 2);
-  EXPECT_EQ(r.val_reference, "ground_truth");
+  EXPECT_EQ(r.val_reference, "triangulation");  // a weak mode: never selected by the ground truth
   const Json opts = ReadJsonFile(JoinPath(o.train.out_dir, "options.json"));
   EXPECT_EQ(opts["data"]["cameras"], JoinPath(paths_.triangulation, "cameras.json"));
-  EXPECT_EQ(opts["val_reference"], "ground_truth");
+  EXPECT_EQ(opts["val_reference"], "triangulation");
+  EXPECT_GT(opts["eval_samples"].get<int64_t>(), 0);  // the ground truth is scored, as evaluation
 
   InferOptions io;
   io.model_dir = o.train.out_dir;
@@ -291,6 +292,41 @@ TEST_F(TrainCommandTest, InferRejectsATruncatedCheckpointClearly) {
   EXPECT_FALSE(PathExists(JoinPath(io.out_dir, "s0.npy")));
   io.checkpoint = "last";
   EXPECT_EQ(RunInferImpl(io).sequences.size(), 3u);
+}
+
+// Honest selection: a weakly supervised run chooses its checkpoints the
+// same with or without the capture's ground truth (the ground truth is only
+// reported); supervised selection uses it.
+TEST_F(TrainCommandTest, WeakModesSelectTheSameCheckpointsWithOrWithoutGroundTruth) {
+  testing::TinyCaptureSpec spec;
+  spec.with_ground_truth = false;
+  const auto nogt = testing::WriteTinyCapture(JoinPath(root_, "honest_nogt"), spec);
+  for (const char* mode : {"mv-triang", "mv"}) {
+    TrainCommandOptions a = Tiny(std::string("honest_gt_") + mode, mode);
+    a.train.epochs = 3;
+    TrainCommandOptions b = a;
+    b.capture = nogt.capture;
+    b.triangulation = nogt.triangulation;
+    b.train.out_dir = JoinPath(root_, std::string("honest_nogt_") + mode);
+    const TrainResult ra = RunTrainImpl(a), rb = RunTrainImpl(b);
+    EXPECT_EQ(ra.val_reference, "triangulation") << mode;
+    EXPECT_EQ(rb.val_reference, "triangulation") << mode;
+    EXPECT_EQ(ra.best_epoch, rb.best_epoch) << mode;
+    ASSERT_EQ(ra.epochs.size(), rb.epochs.size());
+    for (size_t e = 0; e < ra.epochs.size(); ++e) {
+      EXPECT_EQ(ra.epochs[e].val.mpjpe_mm, rb.epochs[e].val.mpjpe_mm) << mode << " epoch " << e;
+      EXPECT_EQ(ra.epochs[e].best, rb.epochs[e].best) << mode << " epoch " << e;
+      EXPECT_TRUE(std::isfinite(ra.epochs[e].eval.mpjpe_mm)) << mode;  // the ground truth, reported
+      EXPECT_FALSE(std::isfinite(rb.epochs[e].eval.mpjpe_mm)) << mode;
+    }
+    const LoadedLifter la = LoadLifter(a.train.out_dir, "best"), lb = LoadLifter(b.train.out_dir, "best");
+    const auto pa = la.model->parameters(), pb = lb.model->parameters();
+    ASSERT_EQ(pa.size(), pb.size());
+    for (size_t k = 0; k < pa.size(); ++k) EXPECT_TRUE(torch::equal(pa[k], pb[k])) << mode << " parameter " << k;
+  }
+  TrainCommandOptions s = Tiny("honest_sup", "supervised");
+  s.train.epochs = 1;
+  EXPECT_EQ(RunTrainImpl(s).val_reference, "ground_truth");
 }
 
 TEST_F(TrainCommandTest, ValidationFallsBackToTheTriangulationWithoutGroundTruth) {
