@@ -45,6 +45,10 @@ check config_syntax 2 "invalid TOML (line 1" -- "$T" calibrate cap --out c.json 
 # The configuration a command writes replays through the same checks.
 check config_replay 0 "" -- "$T" synth --config cap/synth_config.toml --out cap_replay
 cmp -s cap/builtin_walk/cam0.npy cap_replay/builtin_walk/cam0.npy || { echo "FAIL: replay differs"; fails=$((fails + 1)); }
+# calibrate's written configuration replays too (an unset --subject-height
+# was written as "" and refused).
+check calibrate_for_replay 0 "" -- "$T" calibrate cap --out cal.json --sync none --quiet
+check calibrate_replay 0 "" -- "$T" calibrate cap --config cal.json.config.toml --out cal_replay.json --quiet
 
 # Bounds before allocation.
 check synth_fps 1 "fps must be in \[0, 1000\] Hz" -- "$T" synth --builtin walk --fps 1e9 --out big

@@ -124,15 +124,22 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
 }
 
 std::string ResolvedConfig(const CLI::App& app) {
-  // CLI11 writes an unset repeatable flag as `name=""`, which reads back as
-  // one empty value; such lines are left out so that the file replays.
+  // CLI11 writes an unset repeatable flag, and an unset option without a
+  // default (--subject-height), as `name=""`, which reads back as one empty
+  // value (not a number); such lines are left out so that the file replays.
   std::istringstream in(app.config_to_str(true, false));
   std::string out, line;
   while (std::getline(in, line)) {
     const size_t eq = line.find('=');
+    // Positionals (CAPTURE) belong to the command line, not to the flags a
+    // --config file holds (the reader refuses them as unknown keys).
+    if (eq != std::string::npos) {
+      const CLI::Option* p = app.get_option_no_throw(line.substr(0, eq));
+      if (p && !p->nonpositional()) continue;
+    }
     if (eq != std::string::npos && line.compare(eq, std::string::npos, "=\"\"") == 0) {
       const CLI::Option* o = app.get_option_no_throw("--" + line.substr(0, eq));
-      if (o && o->get_items_expected_max() > 1) continue;
+      if (o && (o->get_items_expected_max() > 1 || (o->count() == 0 && o->get_default_str().empty()))) continue;
     }
     out += line + "\n";
   }
