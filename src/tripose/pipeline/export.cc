@@ -95,6 +95,15 @@ ExportResult RunExportImpl(const ExportOptions& o) {
       TomlCalibration calib;
       calib.cameras = rig.cameras;
       calib.has_metadata = true;
+      // [metadata] error: the calibration's own reprojection median (px),
+      // as Pose2Sim writes its board calibration's error; 0 when the
+      // cameras file does not say (a board rig imported as it is).
+      if (rig.summary.is_object() && rig.summary.contains("reprojection_px") &&
+          rig.summary["reprojection_px"].is_object() && rig.summary["reprojection_px"].contains("median") &&
+          rig.summary["reprojection_px"]["median"].is_number())
+        calib.error_px = rig.summary["reprojection_px"]["median"].get<double>();
+      else
+        r.notes.push_back("the cameras file has no reprojection error: the TOML's [metadata] error is 0");
       WriteCalibrationToml(out, calib);
       if (!rig.world.empty()) r.notes.push_back("the TOML's world frame is the rig's: " + rig.world);
     } else {

@@ -51,6 +51,7 @@ TEST(ExportCommand, WritesEveryFormatFromOneNpy) {
     c.cam_from_world_t = Eigen::Vector3d(0.5 * i, 0, 3);
     rig.cameras.push_back(c);
   }
+  rig.summary["reprojection_px"] = {{"median", 6.39}, {"p90", 12.0}};  // as calibrate writes it
   WriteCamerasFile(dir + "/cameras.json", rig);
 
   ExportOptions o;
@@ -76,6 +77,8 @@ TEST(ExportCommand, WritesEveryFormatFromOneNpy) {
   ASSERT_EQ(cams.size(), 2u);
   EXPECT_EQ(cams.at("cam1").width, 640);
   EXPECT_NEAR(cams.at("cam1").cam_from_world_t.x(), 0.5, 1e-15);
+  // [metadata] error is the calibration's reprojection median, not 0.
+  EXPECT_NEAR(toml::find<double>(toml::parse(dir + "/out/calib.toml"), "metadata", "error"), 6.39, 1e-12);
   EXPECT_NE(r.BriefReport().find("bvh"), std::string::npos);
 
   // The wide CSV layout and a forced format.
