@@ -69,6 +69,7 @@ struct RenderOptions {
   int stride = 1;             // render every stride-th frame
   double azimuth_deg = -60;   // view azimuth about the up axis, degrees
   double elevation_deg = 20;  // view elevation above the floor, degrees
+  bool progress = true;       // a progress bar on stderr while the video is written
   void Check() const;
 };
 

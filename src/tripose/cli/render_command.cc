@@ -48,7 +48,10 @@ int RunRender(int argc, char** argv) {
   app.add_option("--stride", o.stride, "render every n-th frame")->capture_default_str();
   app.add_option("--azimuth", o.azimuth_deg, "view azimuth about the up axis, degrees")->capture_default_str();
   app.add_option("--elevation", o.elevation_deg, "view elevation, degrees")->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress bar on stderr");
   return RunCommand(app, argc, argv, [&] {
+    o.progress = !quiet;
     o.up = ParseUpAxis(up, "render: --up");
     if (!gt_up.empty()) o.gt_up = ParseUpAxis(gt_up, "render: --gt-up");
     RenderResult r = RunRenderImpl(o);

@@ -22,6 +22,7 @@
 #include "tripose/core/statistics.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/progress.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/io/cameras_file.h"
@@ -491,6 +492,9 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
   };
   std::vector<bool> still_done(stills.size(), false);
   if (writer.isOpened()) {
+    ProgressOptions po;
+    if (!o.progress) po.style = ProgressOptions::Style::kSilent;
+    ProgressBar bar("render", std::max<int64_t>(1, (last + o.stride - 1) / o.stride), po);
     for (int64_t f = 0; f < last; f += o.stride) {
       const cv::Mat* bg = nullptr;
       if (panel2d && panel2d->video) {
@@ -504,6 +508,7 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
       draw_frame(f, bg);
       writer.write(frame);
       ++r.frames_rendered;
+      bar.Update(r.frames_rendered);
       const auto it = std::lower_bound(stills.begin(), stills.end(), f);
       if (it != stills.end() && *it == f) {
         write_still(f);

@@ -112,7 +112,11 @@ TEST(Render, VideoAndStillsOfPredictionGroundTruthAndRig) {
   o.stills_dir = in.dir + "/stills";
   o.still_frames = {0, 10, 29};
   o.panel_height = 360;
+  ::testing::internal::CaptureStderr();
   const RenderResult r = RunRenderImpl(o);
+  const std::string progress = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(progress.find("render"), std::string::npos) << progress;  // the progress bar
+  EXPECT_NE(progress.find("30/30"), std::string::npos) << progress;
   EXPECT_EQ(r.frames_in, 30);
   EXPECT_EQ(r.frames_rendered, 30);
   ASSERT_FALSE(r.video_path.empty());
