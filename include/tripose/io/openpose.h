@@ -25,6 +25,7 @@
 //   possible the format must be given.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -36,6 +37,8 @@ namespace tripose {
 struct OpenPoseOptions {
   std::string format = "auto";  // auto | body25 | body25b
   PersonSelectOptions select;
+  // Called after each file is read with (files read, files in all); null: none.
+  std::function<void(int64_t, int64_t)> progress;
 
   void Check() const;
 };

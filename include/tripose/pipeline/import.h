@@ -44,6 +44,7 @@ struct ImportOptions {
   double focal_px = 0.0;                  // px, fx = fy; without --calib (0: from the FoV)
   double fov_deg = 0.0;                   // degrees, horizontal; without --calib (0: 60 unless --focal)
   PersonSelectOptions select;             // main-person choice
+  bool progress = false;                  // a progress bar per camera on stderr while its files are read
 
   void Check() const;
 };

@@ -1,7 +1,7 @@
 // `tripose render`: pictures of a capture and of 3D pose sequences.
 //
 // Writes, from the same inputs:
-// - a video (--out .mp4 with OpenCV's 'mp4v' codec, or .avi with MJPG; when
+// - a video (--out .mp4 with H.264 'avc1', else 'mp4v', or .avi with MJPG; when
 //   an .mp4 cannot be opened the video falls back to MJPG in .avi beside it);
 // - PNG stills of chosen frames (--stills DIR);
 // - one self-contained HTML viewer (--html FILE) that plays the 3D sequences
@@ -57,7 +57,7 @@ struct RenderOptions {
   std::string video;             // optional video whose frames go under the 2D keypoints
   double min_confidence = 0.05;  // a 2D joint below this confidence is not drawn
   // outputs
-  std::string out;                    // video: .mp4 ('mp4v') or .avi (MJPG); empty: none
+  std::string out;                    // video: .mp4 (H.264 'avc1', else 'mp4v') or .avi (MJPG); empty: none
   std::string stills_dir;             // PNG stills here (frame_<n>.png); empty: none
   std::vector<int64_t> still_frames;  // frames for the stills (empty: first, middle, last)
   std::string html;                   // self-contained HTML viewer; empty: none
@@ -77,7 +77,7 @@ struct RenderResult {
   int64_t frames_in = 0;        // frames available in the inputs (the shortest)
   int64_t frames_rendered = 0;  // video frames written
   std::string video_path;       // the video as written (may be the .avi fallback), empty when none
-  std::string video_codec;      // "mp4v" or "MJPG"
+  std::string video_codec;      // "avc1", "mp4v" or "MJPG"
   std::vector<std::string> still_paths;
   std::string html_path;
   int frame_width = 0, frame_height = 0;  // video frame size, pixels

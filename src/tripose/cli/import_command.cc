@@ -56,7 +56,10 @@ int RunImport(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-gap", o.select.max_gap, "main person: frames after which the previous pick is forgotten")
       ->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress bars on stderr while the detector files are read");
   return RunCommand(app, argc, argv, [&] {
+    o.progress = !quiet;
     ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);
     o.camera_names = SplitComma(camera_names);
     o.config_toml = ResolvedConfig(app);

@@ -136,11 +136,14 @@ OpenPoseFormatGuess DetectOpenPoseFormat(const std::vector<DetectionFrame>& fram
 KeypointTrack ReadOpenPose(const std::string& dir, const OpenPoseOptions& options) {
   options.Check();
   std::vector<DetectionFrame> frames;
-  for (const auto& [path, number] : ListOpenPoseFiles(dir)) {
+  const auto files = ListOpenPoseFiles(dir);
+  const int64_t total = static_cast<int64_t>(files.size());
+  for (const auto& [path, number] : files) {
     DetectionFrame f;
     f.frame_number = number;
     f.people = ParseOpenPoseJson(ReadFile(path), path);
     frames.push_back(std::move(f));
+    if (options.progress) options.progress(static_cast<int64_t>(frames.size()), total);
   }
   KeypointFormat format = KeypointFormat::kBody25B;
   if (options.format == "auto") {

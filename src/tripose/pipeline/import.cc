@@ -5,12 +5,14 @@
 #include <filesystem>
 #include <iomanip>
 #include <limits>
+#include <memory>
 #include <set>
 #include <sstream>
 
 #include <toml.hpp>
 
 #include "tripose/core/error.h"
+#include "tripose/core/progress.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/safe_path.h"
@@ -287,7 +289,14 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
       OpenPoseOptions op;
       op.format = o.format;
       op.select = o.select;
+      std::unique_ptr<ProgressBar> bar;
+      if (o.progress)
+        op.progress = [&](int64_t done, int64_t total) {
+          if (!bar) bar = std::make_unique<ProgressBar>("import " + names[i], std::max<int64_t>(1, total));
+          bar->Update(done);
+        };
       tracks.push_back(ReadOpenPose(o.inputs[i], op));
+      if (bar) bar->Finish();
     } else {
       KeypointResultsOptions ro;
       ro.format = o.format;

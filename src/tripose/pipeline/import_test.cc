@@ -183,7 +183,13 @@ TEST(Import, NoCalibrationFovIntrinsicsAndFolderNames) {
   o.image_height = 800;
   o.fov_deg = 60;
   o.fps = 25;
+  o.progress = true;
+  ::testing::internal::CaptureStderr();
   const ImportSummary s = RunImportImpl(o);
+  const std::string progress = ::testing::internal::GetCapturedStderr();
+  // One progress bar per camera while its files are read.
+  EXPECT_NE(progress.find("import openpose_body25 "), std::string::npos) << progress;
+  EXPECT_NE(progress.find("import openpose_body25b"), std::string::npos) << progress;
   const Capture cap = ReadCapture(o.out);
   ASSERT_EQ(cap.cameras.size(), 2u);
   EXPECT_EQ(cap.cameras[0].name, "openpose_body25");

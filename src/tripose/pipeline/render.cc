@@ -450,16 +450,25 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
     };
     bool ok = false;
     if (Extension(o.out) == ".mp4") {
-      ok = try_open(o.out, "mp4v");
+      // H.264 ('avc1', FFmpeg's libx264) first: browsers and most players
+      // read it; MPEG-4 part 2 ('mp4v') they do not.
+      ok = try_open(o.out, "avc1");
+      if (!ok) {
+        ok = try_open(o.out, "mp4v");
+        if (ok)
+          std::cerr << "tripose render: this OpenCV/FFmpeg cannot write H.264 ('avc1'); wrote MPEG-4 part 2 ('mp4v'), "
+                       "which web browsers do not play\n";
+      }
       if (!ok) {
         const std::string avi = o.out.substr(0, o.out.size() - 4) + ".avi";
-        std::cerr << "tripose render: cannot write MP4 ('mp4v') with this OpenCV; writing MJPG to " << avi << "\n";
+        std::cerr << "tripose render: cannot write MP4 ('avc1' or 'mp4v') with this OpenCV; writing MJPG to " << avi
+                  << "\n";
         ok = try_open(avi, "MJPG");
       }
     } else {
       ok = try_open(o.out, "MJPG");
     }
-    TRIPOSE_CHECK(ok, o.out << ": OpenCV cannot open a video writer (mp4v/MJPG)");
+    TRIPOSE_CHECK(ok, o.out << ": OpenCV cannot open a video writer (avc1/mp4v/MJPG)");
   }
 
   // ---- frames

@@ -7,6 +7,8 @@
 #include <limits>
 #include <vector>
 
+#include <cstdio>
+
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -123,6 +125,16 @@ TEST(Render, VideoAndStillsOfPredictionGroundTruthAndRig) {
   EXPECT_TRUE(PathExists(r.video_path));
   EXPECT_EQ(r.frame_height, 360);
   EXPECT_EQ(r.frame_width, 2 * 480);
+  // H.264 where OpenCV's FFmpeg has an encoder for it (browsers play it), else mp4v.
+  std::printf("[ render: .mp4 written as '%s' ]\n", r.video_codec.c_str());
+  EXPECT_TRUE(r.video_codec == "avc1" || r.video_codec == "mp4v") << r.video_codec;
+  {
+    cv::VideoCapture cap(r.video_path);
+    const int fourcc = static_cast<int>(cap.get(cv::CAP_PROP_FOURCC));
+    const std::string tag{static_cast<char>(fourcc & 255), static_cast<char>((fourcc >> 8) & 255),
+                          static_cast<char>((fourcc >> 16) & 255), static_cast<char>((fourcc >> 24) & 255)};
+    EXPECT_EQ(tag, r.video_codec);
+  }
   cv::Mat f5;
   EXPECT_EQ(DecodedFrames(r.video_path, &f5, 5), 30);
   ASSERT_FALSE(f5.empty());

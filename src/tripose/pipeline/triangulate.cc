@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -336,6 +337,29 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     for (const Camera& c : result.cameras) cam_names.push_back(c.name);
     for (std::string& w : TriangulationWarnings(cam_names, cam_offered, cam_used, frames_all, frames_complete))
       warnings.push_back(std::move(w));
+  }
+  {
+    // Per camera: keypoints offered (confidence above the minimum, at joints
+    // seen twice), used, the share rejected as view outliers, the time
+    // offset applied.
+    Json pc = Json::object();
+    std::ostringstream table;
+    table << "[triangulate]   " << std::left << std::setw(20) << "camera" << std::right << std::setw(12) << "offered"
+          << std::setw(12) << "used" << std::setw(12) << "rejected" << std::setw(16) << "offset frames\n";
+    for (size_t c = 0; c < result.cameras.size(); ++c) {
+      const int64_t off = c < cam_offered.size() ? cam_offered[c] : 0, used = c < cam_used.size() ? cam_used[c] : 0;
+      const double rejected = off > 0 ? 1.0 - static_cast<double>(used) / off : 0.0;
+      pc[result.cameras[c].name] = {{"offered", off},
+                                    {"used", used},
+                                    {"rejected_share", rejected},
+                                    {"time_offset_frames", result.cameras[c].time_offset_frames}};
+      table << "[triangulate]   " << std::left << std::setw(20) << result.cameras[c].name << std::right
+            << std::setw(12) << off << std::setw(12) << used << std::setw(11) << std::fixed << std::setprecision(1)
+            << 100 * rejected << "%" << std::setw(15) << std::setprecision(2) << result.cameras[c].time_offset_frames
+            << "\n";
+    }
+    rep["per_camera"] = pc;
+    if (options.progress && !options.per_frame) std::cerr << table.str();
   }
   if (!warnings.empty()) rep["warnings"] = warnings;
   for (const std::string& w : warnings) std::cerr << "[triangulate] warning: " << w << "\n";

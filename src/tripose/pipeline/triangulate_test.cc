@@ -255,6 +255,13 @@ TEST(TriangulateSync, OffsetsAreMeasuredWrittenAndApplied) {
   EXPECT_GT(e_ignored, 2 * e_applied);
   const Json rep = ReadJsonFile(JoinPath(cap, "tri/triangulation.json"));
   EXPECT_NEAR(rep["time_offset_frames"]["cam2"].get<double>(), truth[2], 0.1);
+  EXPECT_NEAR(rep["per_camera"]["cam2"]["time_offset_frames"].get<double>(), truth[2], 0.1);
+  EXPECT_GT(rep["per_camera"]["cam2"]["offered"].get<int64_t>(), 1000);
+  EXPECT_LT(rep["per_camera"]["cam2"]["rejected_share"].get<double>(), 0.05);
+  // Ignoring the offsets, the late cameras' keypoints are rejected far more.
+  EXPECT_GT(ReadJsonFile(JoinPath(cap, "tri_none/triangulation.json"))["per_camera"]["cam2"]["rejected_share"]
+                .get<double>(),
+            rep["per_camera"]["cam2"]["rejected_share"].get<double>());
   EXPECT_EQ(ReadJsonFile(JoinPath(cap, "tri_none/triangulation.json"))["time_offset_frames"]["cam2"].get<double>(),
             0.0);
 
