@@ -63,7 +63,8 @@ struct RenderOptions {
   std::string html;                   // self-contained HTML viewer; empty: none
   std::string html_title = "TriPose viewer";
   // frames and look
-  double fps = 0;             // video frame rate; 0: the capture's fps, else 50
+  double fps = 0;             // video frame rate; 0: the capture's, the video's, or that of the capture
+                              // the --pose3d triangulation names, else 50
   int panel_height = 480;     // pixels
   int64_t max_frames = 0;     // 0: every frame
   int stride = 1;             // render every stride-th frame
@@ -78,6 +79,7 @@ struct RenderResult {
   int64_t frames_rendered = 0;  // video frames written
   std::string video_path;       // the video as written (may be the .avi fallback), empty when none
   std::string video_codec;      // "avc1", "mp4v" or "MJPG"
+  double fps = 0;               // the video's frame rate (before --stride)
   std::vector<std::string> still_paths;
   std::string html_path;
   int frame_width = 0, frame_height = 0;  // video frame size, pixels

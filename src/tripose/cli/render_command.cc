@@ -42,7 +42,10 @@ int RunRender(int argc, char** argv) {
       ->delimiter(',');
   app.add_option("--html", o.html, "write a self-contained HTML viewer of the 3D sequences here");
   app.add_option("--title", o.html_title, "title of the HTML viewer")->capture_default_str();
-  app.add_option("--fps", o.fps, "frames per second (0: the capture's fps, else 50)")->capture_default_str();
+  app.add_option("--fps", o.fps,
+                 "frames per second (0: the capture's, else the video's, else that of the capture the --pose3d "
+                 "triangulation names, else 50)")
+      ->capture_default_str();
   app.add_option("--height", o.panel_height, "panel height in pixels")->capture_default_str();
   app.add_option("--max-frames", o.max_frames, "render at most this many frames (0: all)")->capture_default_str();
   app.add_option("--stride", o.stride, "render every n-th frame")->capture_default_str();

@@ -22,6 +22,7 @@
 #include "tripose/core/statistics.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/json.h"
 #include "tripose/core/progress.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/core/skeleton.h"
@@ -383,7 +384,34 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
     }
     panel2d = std::move(p);
   }
-  const double fps = o.fps > 0 ? o.fps : (capture_fps > 0 ? capture_fps : 50.0);
+  // The frame rate: --fps, else the capture's, else the video's, else the
+  // capture that the --pose3d triangulation names (TRIANG/<seq>/... next to
+  // TRIANG/triangulation.json), else 50, said.
+  double fps = o.fps > 0 ? o.fps : capture_fps;
+  if (!(fps > 0) && panel2d && panel2d->video) {
+    const double v = panel2d->video->get(cv::CAP_PROP_FPS);
+    if (std::isfinite(v) && v > 0 && v <= 1000) fps = v;
+  }
+  if (!(fps > 0) && !o.pose3d.empty()) {
+    const std::filesystem::path tri = std::filesystem::path(o.pose3d).parent_path().parent_path() / "triangulation.json";
+    std::error_code ec;
+    if (std::filesystem::exists(tri, ec)) {
+      try {
+        const Json j = ReadJsonFile(tri.string());
+        if (j.contains("capture") && j["capture"].is_string()) fps = ReadCapture(j["capture"].get<std::string>()).fps;
+      } catch (const Error&) {
+        fps = 0;  // the capture moved: fall through to the default
+      }
+    }
+  }
+  if (!(fps > 0)) {
+    fps = 50.0;
+    r.fps = fps;
+    if (!o.out.empty())
+      std::cerr << "tripose render: no --fps, capture, video or triangulation tells the frame rate: the video plays "
+                   "at 50 fps\n";
+  }
+  r.fps = fps;
 
   // ---- frames: the shortest input
   int64_t frames = std::numeric_limits<int64_t>::max();

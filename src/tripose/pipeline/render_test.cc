@@ -172,6 +172,8 @@ TEST(Render, VideoAndStillsOfPredictionGroundTruthAndRig) {
   EXPECT_EQ(CountColour(missing, kRenderLeftBgr, 10), 0);
 }
 
+std::string MakeCapture2d(const std::string& dir, int width, int height, int64_t frames);
+
 TEST(Render, AviWithStride) {
   const Inputs in = MakeInputs(21);
   RenderOptions o;
@@ -183,6 +185,17 @@ TEST(Render, AviWithStride) {
   EXPECT_EQ(r.video_codec, "MJPG");
   EXPECT_EQ(r.frames_rendered, 11);
   EXPECT_EQ(DecodedFrames(r.video_path), 11);
+  EXPECT_EQ(r.fps, 50.0);  // nothing says otherwise
+
+  // A triangulation's pose: the frame rate of the capture it names.
+  const std::string tri = in.dir + "/tri";
+  MakeDirs(tri + "/walk");
+  const std::string cap = MakeCapture2d(in.dir + "/cap60", 320, 240, 21);
+  WriteFileAtomic(tri + "/triangulation.json", Json{{"capture", cap}}.dump());
+  std::filesystem::copy_file(in.pose3d, tri + "/walk/pose3d_world.npy");
+  o.pose3d = tri + "/walk/pose3d_world.npy";
+  o.out = in.dir + "/render60.avi";
+  EXPECT_EQ(RunRenderImpl(o).fps, 60.0);
 }
 
 // A capture with one camera whose keypoints are a 2D skeleton moving across the image.
