@@ -45,6 +45,12 @@ struct ImportOptions {
   double fov_deg = 0.0;                   // degrees, horizontal; without --calib (0: 60 unless --focal)
   PersonSelectOptions select;             // main-person choice
   bool progress = false;                  // a progress bar per camera on stderr while its files are read
+  // An existing capture in `out`: append = add this import as one more
+  // sequence (a session of several trials; the cameras must match by name,
+  // image size and intrinsics, the fps too); replace = overwrite it; neither:
+  // an error, so that a second import never replaces a trial without a word.
+  bool append = false;
+  bool replace = false;
 
   void Check() const;
 };
@@ -69,6 +75,7 @@ struct ImportSummary {
   std::string fps_source;         // "--fps", a Config.toml path, or "default"
   std::string intrinsics_source;  // the TOML path, or "--focal ...", "--fov ..."
   bool wrote_reference_cameras = false;
+  int appended_to = -1;  // --append: the sequences the capture had before; -1: a new capture
   std::vector<ImportCameraSummary> cameras;
   std::vector<std::string> warnings;
 

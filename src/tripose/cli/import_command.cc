@@ -58,6 +58,10 @@ int RunImport(int argc, char** argv) {
       ->capture_default_str();
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress bars on stderr while the detector files are read");
+  app.add_flag("--append", o.append,
+               "--out already holds a capture: add this import as another sequence (a session of several trials; "
+               "same cameras, intrinsics and fps), e.g. the static trial beside the balancing one");
+  app.add_flag("--replace", o.replace, "--out already holds a capture: overwrite it");
   return RunCommand(app, argc, argv, [&] {
     o.progress = !quiet;
     ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);

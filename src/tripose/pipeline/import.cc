@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -83,6 +84,7 @@ std::string Fixed(double x, int digits) {
 }  // namespace
 
 void ImportOptions::Check() const {
+  TRIPOSE_CHECK(!(append && replace), "import: give --append or --replace, not both");
   TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco",
                 "import: the detector must be openpose, alphapose or coco, got '" << detector << "'");
   TRIPOSE_CHECK(!inputs.empty(),
@@ -173,6 +175,7 @@ std::string ImportSummary::BriefReport() const {
   }
   os << "  wrote " << JoinPath(capture_dir, "capture.json");
   if (wrote_reference_cameras) os << " and " << JoinPath(capture_dir, "reference_cameras.json");
+  if (appended_to >= 0) os << " (sequence '" << sequence << "' added to the " << appended_to << " already there)";
   os << "\n";
   for (const std::string& w : warnings) os << "  warning: " << w << "\n";
   return os.str();
@@ -187,6 +190,7 @@ Json ImportSummary::ToJson() const {
   j["fps_source"] = fps_source;
   j["intrinsics_source"] = intrinsics_source;
   j["reference_cameras"] = wrote_reference_cameras ? Json("reference_cameras.json") : Json(nullptr);
+  if (appended_to >= 0) j["appended_to_sequences"] = appended_to;
   j["cameras"] = Json::array();
   for (const ImportCameraSummary& c : cameras) {
     Json cj;
@@ -213,6 +217,25 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   // The capture is written as a whole (core/output_folder.h): a re-import
   // killed half-way leaves the old capture, and one writer at a time.
   StagedFolder staged(o.out, "import", "capture.json");
+  // An existing capture: appended to, replaced on request, else an error.
+  std::optional<Capture> existing;
+  if (PathExists(JoinPath(o.out, "capture.json"))) {
+    if (o.append) {
+      existing = ReadCapture(o.out);
+      TRIPOSE_CHECK(!existing->has_ground_truth,
+                    "import --append: " << o.out << " is a synthetic capture with ground truth; append to an imported one");
+    } else {
+      TRIPOSE_CHECK(o.replace, "import: " << o.out << " already holds a capture (sequences: "
+                                          << [&] {
+                                               std::string names;
+                                               for (const CaptureSequence& q : ReadCapture(o.out).sequences)
+                                                 names += (names.empty() ? "" : ", ") + q.name;
+                                               return names;
+                                             }()
+                                          << "): --append adds this import as another sequence, --replace "
+                                             "overwrites it");
+    }
+  }
   const std::string out = staged.path();
   ImportSummary summary;
   summary.capture_dir = o.out;
@@ -400,11 +423,49 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   Capture cap;
   cap.fps = summary.fps;
   cap.cameras = cameras;
+  std::vector<std::vector<JointArray>> all_keypoints;
+  if (existing) {
+    // The session's cameras and frame rate are the capture's: this import
+    // must see the same ones.
+    TRIPOSE_CHECK(existing->cameras.size() == cameras.size(),
+                  "import --append: " << o.out << " has " << existing->cameras.size() << " cameras, this import "
+                                      << cameras.size());
+    for (size_t c = 0; c < cameras.size(); ++c) {
+      const Camera& a = existing->cameras[c];
+      const Camera& b = cameras[c];
+      TRIPOSE_CHECK(a.name == b.name, "import --append: camera " << c + 1 << " is '" << a.name << "' in " << o.out
+                                                                 << ", '" << b.name << "' here (same names, same order)");
+      TRIPOSE_CHECK(a.width == b.width && a.height == b.height && (a.K - b.K).norm() <= 1e-6 * a.K.norm() &&
+                        a.dist == b.dist,
+                    "import --append: camera '" << a.name << "' has other intrinsics than in " << o.out
+                                                << " (image size, K or distortion): one capture holds one rig");
+    }
+    TRIPOSE_CHECK(std::abs(existing->fps - summary.fps) <= 1e-9 * existing->fps,
+                  "import --append: " << o.out << " is at " << existing->fps << " fps, this import at " << summary.fps
+                                      << " (" << summary.fps_source << "); give --fps " << existing->fps);
+    TRIPOSE_CHECK(existing->SequenceIndex(summary.sequence) < 0,
+                  "import --append: " << o.out << " already has a sequence '" << summary.sequence
+                                      << "'; name this one with --sequence");
+    cap.cameras = existing->cameras;
+    for (size_t q = 0; q < existing->sequences.size(); ++q) {
+      cap.sequences.push_back(existing->sequences[q]);
+      std::vector<JointArray> kq;
+      for (size_t c = 0; c < cap.cameras.size(); ++c)
+        kq.push_back(existing->LoadKeypoints(static_cast<int>(q), static_cast<int>(c)));
+      all_keypoints.push_back(std::move(kq));
+    }
+    summary.appended_to = static_cast<int>(existing->sequences.size());
+  }
   CaptureSequence seq;
   seq.name = summary.sequence;
   seq.frames = frames;
   cap.sequences.push_back(seq);
-  WriteCapture(out, cap, {keypoints});
+  all_keypoints.push_back(keypoints);
+  WriteCapture(out, cap, all_keypoints);
+  if (existing && o.calib.empty() && PathExists(JoinPath(o.out, "reference_cameras.json"))) {
+    WriteCamerasFile(JoinPath(out, "reference_cameras.json"), ReadCamerasFile(JoinPath(o.out, "reference_cameras.json")));
+    summary.wrote_reference_cameras = true;
+  }
 
   if (!o.calib.empty()) {
     RigFile rig;
@@ -425,6 +486,14 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   record["detector"] = o.detector;
   record["inputs"] = o.inputs;
   record["calib"] = o.calib;
+  if (existing && PathExists(JoinPath(o.out, "import.json"))) {
+    // The earlier imports of the session, oldest first.
+    Json before = ReadJsonFile(JoinPath(o.out, "import.json"));
+    Json earlier = before.contains("earlier") && before["earlier"].is_array() ? before["earlier"] : Json::array();
+    before.erase("earlier");
+    earlier.push_back(before);
+    record["earlier"] = earlier;
+  }
   WriteJsonFile(JoinPath(out, "import.json"), record);
   if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(out, "import_config.toml"), o.config_toml);
   staged.Commit();

@@ -221,9 +221,18 @@ TEST(Import, NoCalibrationFovIntrinsicsAndFolderNames) {
   EXPECT_TRUE(padded_warning);
   EXPECT_FALSE(fs::exists(o.out + "/reference_cameras.json"));
 
-  // --focal instead; the default 60 degree guess warns.
+  // A second import into the same capture is refused, naming what is there.
   o.fov_deg = 0;
   o.focal_px = 1234.5;
+  try {
+    RunImportImpl(o);
+    ADD_FAILURE() << "a second import replaced the capture without a word";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("already holds a capture (sequences: import)"), std::string::npos)
+        << e.what();
+  }
+  // --focal instead (--replace); the default 60 degree guess warns.
+  o.replace = true;
   RunImportImpl(o);
   EXPECT_EQ(ReadCapture(o.out).cameras[0].K(0, 0), 1234.5);
   EXPECT_FALSE(ReadCapture(o.out).cameras[0].focal_is_guess);  // a given focal
@@ -261,10 +270,68 @@ TEST(Import, AlphaPoseAndCocoAlignByFrameNumber) {
   o.detector = "coco";
   o.inputs = {kFixtures + "/coco_results.json"};
   o.camera_names.clear();
+  o.replace = true;
   const ImportSummary c = RunImportImpl(o);
   EXPECT_EQ(c.first_frame, 5);
   EXPECT_EQ(c.frames, 4);  // 5..8
   EXPECT_EQ(ReadCapture(o.out).cameras[0].name, "coco_results");
+  fs::remove_all(o.out);
+}
+
+// A session of several trials: --append adds the static trial beside the
+// balancing one; the cameras and the fps must be the capture's.
+TEST(Import, AppendASecondTrialAsASequence) {
+  const std::string root = std::string(TRIPOSE_SHARED_DIR) + "/data/pose2sim/S00_Demo_Session";
+  if (!PathExists(root)) GTEST_SKIP() << "shared data absent: " << root;
+  const std::string part = root + "/S00_P00_SingleParticipant";
+  ImportOptions o;
+  o.detector = "openpose";
+  o.calib = root + "/S00_Calibration/Calib_qualisys.toml";
+  o.out = TempDir("append");
+  for (const char* c : {"cam01_json", "cam02_json", "cam03_json", "cam04_json"})
+    o.inputs.push_back(part + "/S00_P00_T01_BalancingTrial/pose-associated/" + c);
+  RunImportImpl(o);
+  ImportOptions b = o;
+  b.inputs.clear();
+  for (const char* c : {"cam01_json", "cam02_json", "cam03_json", "cam04_json"})
+    b.inputs.push_back(part + "/S00_P00_T00_StaticTrial/pose-associated/" + c);
+  b.append = true;
+  const ImportSummary s = RunImportImpl(b);
+  EXPECT_EQ(s.appended_to, 1);
+  const Capture cap = ReadCapture(o.out);
+  ASSERT_EQ(cap.sequences.size(), 2u);
+  EXPECT_EQ(cap.sequences[0].name, "S00_P00_T01_BalancingTrial");
+  EXPECT_EQ(cap.sequences[1].name, "S00_P00_T00_StaticTrial");
+  EXPECT_EQ(cap.sequences[0].frames, 100);  // the first trial is kept as it was
+  EXPECT_GT(cap.LoadKeypoints(1, 0).frames, 0);
+  EXPECT_TRUE(PathExists(JoinPath(o.out, "reference_cameras.json")));
+  const Json rec = ReadJsonFile(JoinPath(o.out, "import.json"));
+  ASSERT_TRUE(rec.contains("earlier"));
+  EXPECT_EQ(rec["earlier"].size(), 1u);
+  // The same trial again, other cameras, another frame rate: refused.
+  try {
+    RunImportImpl(b);
+    ADD_FAILURE() << "the same sequence was appended twice";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("already has a sequence 'S00_P00_T00_StaticTrial'"), std::string::npos)
+        << e.what();
+  }
+  ImportOptions c = b;
+  c.sequence = "other";
+  c.fps = 25;
+  EXPECT_THROW(RunImportImpl(c), Error);
+  c.fps = 0;
+  c.camera_names = {"a", "b", "c", "d"};
+  EXPECT_THROW(RunImportImpl(c), Error);
+  c.camera_names.clear();
+  c.calib.clear();
+  c.image_width = 1088;
+  c.image_height = 1920;  // a guessed focal: other intrinsics
+  EXPECT_THROW(RunImportImpl(c), Error);
+  EXPECT_EQ(ReadCapture(o.out).sequences.size(), 2u);  // nothing changed by the refusals
+  ImportOptions both = b;
+  both.replace = true;
+  EXPECT_THROW(RunImportImpl(both), Error);  // --append and --replace
   fs::remove_all(o.out);
 }
 
