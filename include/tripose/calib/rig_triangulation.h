@@ -34,8 +34,12 @@ struct RigTriangulationOptions {
   // noise); one far above it keeps wrong detections.
   bool auto_view_outlier = true;
   double view_outlier_sigmas = 4.0;
+  // A joint missing for at most this many consecutive frames between two
+  // triangulated ones is interpolated linearly (FillShortGaps; 0: none).
+  int fill_gap_frames = 2;
   void Check() const;
 };
+
 
 // The noise of the keypoints, px per coordinate, measured with the rig: on a
 // sample of joints (every frame of up to 2,000, each joint seen by >= 3
@@ -61,7 +65,9 @@ double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedS
 
 struct RigTriangulationStats {
   int64_t frames = 0;
-  int64_t frames_complete = 0;  // all 17 joints triangulated
+  int64_t frames_complete = 0;  // all 17 joints in the output (triangulated or interpolated)
+  int64_t frames_complete_triangulated = 0;  // all 17 joints triangulated
+  int64_t joints_interpolated = 0;           // short gaps filled (RigTriangulationOptions::fill_gap_frames)
   int64_t joints = 0, joints_triangulated = 0;
   double coverage = 0;                        // frames_complete / frames
   double joint_coverage = 0;                  // joints_triangulated / joints
@@ -89,6 +95,14 @@ struct RigTriangulation {
   // F frames with every joint missing (NaN, 0 views).
   static RigTriangulation Empty(int64_t frames);
 };
+
+// Interpolates, per joint, every run of at most max_gap_frames missing
+// frames that has a triangulated frame on both sides, linearly in time. An
+// interpolated joint keeps quality NaN and 0 views (it was not
+// triangulated); stats.joints_interpolated counts them, and frames_complete
+// and coverage count complete output poses (frames_complete_triangulated:
+// before the filling). Returns the joints filled.
+int64_t FillShortGaps(int max_gap_frames, RigTriangulation* tri);
 
 // In memory, from pixels: `rig` (calibrated cameras, in the order of
 // sequence.kp2d_px) and one (F,17,3) keypoint array per camera; the keypoints

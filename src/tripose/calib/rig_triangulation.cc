@@ -21,6 +21,46 @@ void RigTriangulationOptions::Check() const {
   TRIPOSE_CHECK(threads >= 1, "RigTriangulationOptions.threads: expected >= 1, got " << threads);
   TRIPOSE_CHECK(std::isfinite(view_outlier_sigmas) && view_outlier_sigmas > 0,
                 "RigTriangulationOptions.view_outlier_sigmas: expected a positive number, got " << view_outlier_sigmas);
+  TRIPOSE_CHECK(fill_gap_frames >= 0 && fill_gap_frames <= 1000,
+                "RigTriangulationOptions.fill_gap_frames: expected 0..1000, got " << fill_gap_frames);
+}
+
+int64_t FillShortGaps(int max_gap, RigTriangulation* tri) {
+  JointArray& p = tri->pose3d_world;
+  const int64_t F = p.frames;
+  auto present = [&](int64_t f, int j) {
+    return std::isfinite(p(f, j, 0)) && std::isfinite(p(f, j, 1)) && std::isfinite(p(f, j, 2));
+  };
+  auto complete = [&] {
+    int64_t n = 0;
+    for (int64_t f = 0; f < F; ++f) {
+      bool all = true;
+      for (int j = 0; j < kNumJoints && all; ++j) all = present(f, j);
+      n += all;
+    }
+    return n;
+  };
+  tri->stats.frames_complete_triangulated = complete();
+  int64_t filled = 0;
+  if (max_gap > 0)
+    for (int j = 0; j < kNumJoints; ++j) {
+      int64_t last = -1;  // last present frame
+      for (int64_t f = 0; f < F; ++f) {
+        if (!present(f, j)) continue;
+        const int64_t gap = last >= 0 ? f - last - 1 : 0;
+        if (gap > 0 && gap <= max_gap)
+          for (int64_t g = last + 1; g < f; ++g) {
+            const double a = static_cast<double>(g - last) / static_cast<double>(f - last);
+            for (int k = 0; k < 3; ++k) p(g, j, k) = static_cast<float>((1 - a) * p(last, j, k) + a * p(f, j, k));
+            ++filled;
+          }
+        last = f;
+      }
+    }
+  tri->stats.joints_interpolated = filled;
+  tri->stats.frames_complete = complete();
+  tri->stats.coverage = F > 0 ? static_cast<double>(tri->stats.frames_complete) / F : 0.0;
+  return filled;
 }
 
 RigTriangulation RigTriangulation::Empty(int64_t frames) {
@@ -37,6 +77,8 @@ Json RigTriangulationStats::ToJson() const {
   j["method"] = method;
   j["frames"] = frames;
   j["frames_complete"] = frames_complete;
+  j["frames_complete_triangulated"] = frames_complete_triangulated;
+  j["joints_interpolated"] = joints_interpolated;
   j["coverage"] = coverage;
   j["joints"] = joints;
   j["joints_triangulated"] = joints_triangulated;
@@ -64,6 +106,9 @@ std::string RigTriangulationStats::BriefReport() const {
     if (std::isfinite(noise_sigma_px)) os << ", noise sigma " << noise_sigma_px << " px";
     os << ")";
   }
+  if (joints_interpolated > 0)
+    os << "; " << joints_interpolated << " joints interpolated over short gaps (" << frames_complete_triangulated
+       << " frames complete before)";
   os << "; views used:";
   for (size_t k = 0; k < views_used_histogram.size(); ++k)
     if (views_used_histogram[k] > 0) os << " " << k << ":" << views_used_histogram[k];
@@ -104,6 +149,7 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
   }
   st.views_rejected = std::max<int64_t>(0, views_offered - used_views);
   st.coverage = st.frames ? static_cast<double>(st.frames_complete) / st.frames : 0.0;
+  st.frames_complete_triangulated = st.frames_complete;
   st.joint_coverage = st.joints ? static_cast<double>(st.joints_triangulated) / st.joints : 0.0;
   if (!q.empty()) {
     st.reproj_mean_px = sum / q.size();
@@ -211,6 +257,7 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
       out.stats.camera_offered[c] += cam_offered[t][c];
       out.stats.camera_used[c] += cam_used[t][c];
     }
+  FillShortGaps(options.fill_gap_frames, &out);
   return out;
 }
 

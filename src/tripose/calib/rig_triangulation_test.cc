@@ -44,10 +44,12 @@ TEST(RigTriangulation, NoiseEstimateFollowsTheKeypointNoise) {
 // accurate, and says what it used.
 TEST(RigTriangulation, AutomaticViewOutlierThresholdAtHighNoise) {
   const SyntheticScene s = Scene(10.0, 0.05, 3);
-  RigTriangulationOptions fixed;
+  // The threshold alone: no gap filling, which would hide the dropped joints.
+  RigTriangulationOptions fixed, automatic;
   fixed.auto_view_outlier = false;
+  fixed.fill_gap_frames = automatic.fill_gap_frames = 0;
   const RigTriangulation a = TriangulateSequence(s.cameras, s.sequence, fixed);
-  const RigTriangulation b = TriangulateSequence(s.cameras, s.sequence, RigTriangulationOptions());
+  const RigTriangulation b = TriangulateSequence(s.cameras, s.sequence, automatic);
   EXPECT_EQ(a.stats.view_outlier_px, 15.0);
   EXPECT_FALSE(a.stats.view_outlier_auto);
   EXPECT_TRUE(b.stats.view_outlier_auto);
@@ -91,6 +93,47 @@ TEST(RigTriangulation, WarningsNameACameraWhoseKeypointsAreRejected) {
       TriangulationWarnings(cams, t.stats.camera_offered, t.stats.camera_used, t.stats.frames, t.stats.frames_complete);
   ASSERT_EQ(tw.size(), 1u) << t.stats.ToJson().dump();
   EXPECT_NE(tw[0].find("camera 'cam3'"), std::string::npos) << tw[0];
+}
+
+}  // namespace
+}  // namespace tripose
+
+namespace tripose {
+namespace {
+
+// Short gaps are interpolated and marked; longer ones and the ends stay missing.
+TEST(RigTriangulationGaps, ShortGapsAreInterpolatedAndCounted) {
+  RigTriangulation t = RigTriangulation::Empty(10);
+  for (int64_t f = 0; f < 10; ++f)
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int k = 0; k < 3; ++k) t.pose3d_world(f, j, k) = static_cast<float>(f + 0.1 * k);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  auto drop = [&](int64_t f, int j) {
+    for (int k = 0; k < 3; ++k) t.pose3d_world(f, j, k) = nan;
+  };
+  drop(3, 0);                                    // gap of 1: filled
+  drop(5, 1), drop(6, 1);                        // gap of 2: filled
+  drop(2, 2), drop(3, 2), drop(4, 2);            // gap of 3: kept
+  drop(0, 3);                                    // at the start: kept
+  drop(9, 4);                                    // at the end: kept
+  const int64_t filled = FillShortGaps(2, &t);
+  EXPECT_EQ(filled, 3);
+  EXPECT_EQ(t.stats.joints_interpolated, 3);
+  EXPECT_FLOAT_EQ(t.pose3d_world(3, 0, 0), 3.f);
+  EXPECT_FLOAT_EQ(t.pose3d_world(5, 1, 2), 5.2f);
+  EXPECT_FLOAT_EQ(t.pose3d_world(6, 1, 0), 6.f);
+  EXPECT_TRUE(std::isnan(t.pose3d_world(3, 2, 0)));
+  EXPECT_TRUE(std::isnan(t.pose3d_world(0, 3, 0)));
+  EXPECT_TRUE(std::isnan(t.pose3d_world(9, 4, 0)));
+  EXPECT_EQ(t.views_used[3 * kNumJoints + 0], 0);  // not triangulated
+  EXPECT_TRUE(std::isnan(t.quality_px[3 * kNumJoints + 0]));
+  // Complete before: 1, 7, 8 (2-4 miss joint 2, 0 joint 3, 9
+  // joint 4, 3 joint 0, 5-6 joint 1); after: also 5 and 6.
+  EXPECT_EQ(t.stats.frames_complete, 5);               // 1, 5, 6, 7, 8
+  EXPECT_EQ(t.stats.frames_complete_triangulated, 3);  // 1, 7, 8
+  EXPECT_NEAR(t.stats.coverage, 0.5, 1e-12);
+  RigTriangulation u = t;
+  EXPECT_EQ(FillShortGaps(0, &u), 0);  // 0: no filling
 }
 
 }  // namespace

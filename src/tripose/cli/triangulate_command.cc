@@ -49,6 +49,11 @@ int RunTriangulate(int argc, char** argv) {
                  "--view-outlier-sigmas x the keypoint noise measured with the rig, at least 15 px; or a fixed "
                  "number of pixels")
       ->capture_default_str();
+  app.add_option("--fill-gaps", o.triangulation.fill_gap_frames,
+                 "a joint missing for at most this many frames between two triangulated ones is interpolated "
+                 "linearly (quality NaN, 0 views: not triangulated; counted as joints_interpolated); 0: no filling")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   app.add_option("--view-outlier-sigmas", o.triangulation.view_outlier_sigmas,
                  "--view-outlier-px auto: the threshold in noise sigmas")
       ->check(CLI::PositiveNumber)

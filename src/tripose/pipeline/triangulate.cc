@@ -65,7 +65,8 @@ std::string ShardReportName(int index, int count) {
 
 bool MergeTriangulationShards(const std::string& out_dir, int count) {
   // The fields that differ between the shards of one run.
-  static const std::vector<std::string> per_shard = {"sequences", "overall", "seconds", "shard", "merged", "warnings"};
+  static const std::vector<std::string> per_shard = {"sequences", "overall",  "seconds",   "shard",
+                                                     "merged",    "warnings", "per_camera"};
   std::vector<Json> reports;
   for (int i = 0; i < count; ++i) {
     const std::string path = JoinPath(out_dir, ShardReportName(i, count));
@@ -103,6 +104,22 @@ bool MergeTriangulationShards(const std::string& out_dir, int count) {
                        {"coverage", frames ? static_cast<double>(complete) / frames : 0.0}};
   merged["seconds"] = seconds;
   merged["shards"] = count;
+  // Per camera: the shards' counts summed.
+  if (reports[0].contains("per_camera")) {
+    Json pc = reports[0]["per_camera"];
+    for (auto it = pc.begin(); it != pc.end(); ++it) {
+      int64_t offered = 0, used = 0;
+      for (const Json& r : reports) {
+        const Json& c = r.at("per_camera").at(it.key());
+        offered += c.at("offered").get<int64_t>();
+        used += c.at("used").get<int64_t>();
+      }
+      it.value()["offered"] = offered;
+      it.value()["used"] = used;
+      it.value()["rejected_share"] = offered > 0 ? 1.0 - static_cast<double>(used) / offered : 0.0;
+    }
+    merged["per_camera"] = pc;
+  }
   // Each shard's warnings (about its sequences), once each, in shard order.
   Json warnings = Json::array();
   for (const Json& r : reports)
