@@ -155,11 +155,13 @@ SyncResult EstimateTimeOffsets(const std::vector<Camera>& intrinsics, const std:
   const auto t0 = std::chrono::steady_clock::now();
   const int C = static_cast<int>(intrinsics.size());
   TRIPOSE_CHECK(C >= 2, "time offsets: need at least 2 cameras, got " << C);
-  int64_t shortest = std::numeric_limits<int64_t>::max();
-  for (const NormalizedSequence& s : seqs) shortest = std::min(shortest, s.frames);
+  // The range: max_offset_s, and at most half the longest sequence (a short
+  // sequence beside it, such as a static trial, only drops out of the larger
+  // shifts).
+  int64_t longest = 0;
+  for (const NormalizedSequence& s : seqs) longest = std::max(longest, s.frames);
   SyncResult r;
-  r.max_shift = static_cast<int>(std::min<int64_t>(std::llround(o.max_offset_s * o.fps),
-                                                   std::max<int64_t>(0, shortest / 2)));
+  r.max_shift = static_cast<int>(std::min<int64_t>(std::llround(o.max_offset_s * o.fps), longest / 2));
   const int M = r.max_shift;
   for (int a = 0; a < C; ++a)
     for (int b = a + 1; b < C; ++b) {

@@ -48,6 +48,25 @@ TEST(Sync, WholeFrameOffsetsAreRecoveredExactly) {
   EXPECT_TRUE(r.AnyOffset());
 }
 
+// A session with a short trial beside a long one: the search range follows
+// the long one (it was limited by the shortest sequence, 6 frames here).
+TEST(Sync, AShortSequenceDoesNotNarrowTheSearch) {
+  const SyntheticScene scene = Scene(2.0);
+  const std::vector<double> truth = {0, 23, -41, 30};
+  MultiViewSequence longer = Unsynchronised(scene, truth), shorter = longer;
+  shorter.name = "static";
+  for (JointArray& a : shorter.kp2d_px) {
+    a.frames = 12;
+    a.data.resize(static_cast<size_t>(12) * kNumJoints * 3);
+  }
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(scene.cameras, {longer, shorter});
+  SyncOptions o;
+  o.fps = 50;
+  const SyncResult r = EstimateTimeOffsets(scene.cameras, norm, o);
+  EXPECT_EQ(r.max_shift, 100);
+  for (int c = 0; c < 4; ++c) EXPECT_EQ(r.offset_frames[c], truth[c]) << "camera " << c;
+}
+
 TEST(Sync, SubFrameOffsetsWithTheRig) {
   const SyntheticScene scene = Scene(2.0);
   const std::vector<double> truth = {0, 7.3, -12.6, 0.45};
