@@ -65,7 +65,7 @@ struct RenderOptions {
   // frames and look
   double fps = 0;             // video frame rate; 0: the capture's, the video's, or that of the capture
                               // the --pose3d triangulation names, else 50
-  int panel_height = 480;     // pixels
+  int panel_height = 0;       // pixels; 0: the 2D panel's image height, at most 1080 (480 without a 2D panel)
   int64_t max_frames = 0;     // 0: every frame
   int stride = 1;             // render every stride-th frame
   double azimuth_deg = -60;   // view azimuth about the up axis, degrees

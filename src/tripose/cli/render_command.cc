@@ -46,7 +46,9 @@ int RunRender(int argc, char** argv) {
                  "frames per second (0: the capture's, else the video's, else that of the capture the --pose3d "
                  "triangulation names, else 50)")
       ->capture_default_str();
-  app.add_option("--height", o.panel_height, "panel height in pixels")->capture_default_str();
+  app.add_option("--height", o.panel_height,
+                 "panel height in pixels (0: the 2D panel's image height, at most 1080; 480 without a 2D panel)")
+      ->capture_default_str();
   app.add_option("--max-frames", o.max_frames, "render at most this many frames (0: all)")->capture_default_str();
   app.add_option("--stride", o.stride, "render every n-th frame")->capture_default_str();
   app.add_option("--azimuth", o.azimuth_deg, "view azimuth about the up axis, degrees")->capture_default_str();

@@ -262,8 +262,8 @@ void RenderOptions::Check() const {
                 "render: --video draws 2D keypoints over its frames; give --capture (or --kp2d) too");
   TRIPOSE_CHECK(cameras.empty() || !pose3d.empty(),
                 "render: --cameras is drawn with --pose3d (same frame); give --pose3d");
-  TRIPOSE_CHECK(panel_height >= 64 && panel_height <= 4096,
-                "render: --height must be in [64, 4096], got " << panel_height);
+  TRIPOSE_CHECK(panel_height == 0 || (panel_height >= 64 && panel_height <= 4096),
+                "render: --height must be 0 (automatic) or in [64, 4096], got " << panel_height);
   TRIPOSE_CHECK(stride >= 1, "render: --stride must be >= 1, got " << stride);
   TRIPOSE_CHECK(max_frames >= 0, "render: --max-frames must be >= 0");
   TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "render: --fps must be >= 0");
@@ -440,7 +440,10 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
   if (o.out.empty() && o.stills_dir.empty()) return r;
 
   // ---- layout
-  const int H = Even(o.panel_height);
+  // Automatic height: the camera's own resolution for the 2D panel (so that
+  // a 1080x1920 camera is not drawn at 272x480), capped at 1080 px.
+  const int H = Even(o.panel_height > 0 ? o.panel_height
+                                        : (panel2d ? std::min(1080, std::max(64, panel2d->image_height)) : 480));
   int width2d = 0;
   if (panel2d) width2d = Even(double(H) * panel2d->image_width / panel2d->image_height);
   const int width3d = Even(H * 4.0 / 3.0);

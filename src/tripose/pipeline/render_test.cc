@@ -262,6 +262,18 @@ TEST(Render, KeypointsOverPose2SimVideo) {
   EXPECT_EQ(r.frames_in, 100);
   EXPECT_EQ(r.frames_rendered, 12);
   EXPECT_EQ(r.frame_width, 270);
+  {
+    // The automatic height: the camera's resolution, capped at 1080 px (the
+    // 1080x1920 camera was drawn at 270x480 before).
+    RenderOptions a = o;
+    a.panel_height = 0;
+    a.max_frames = 2;
+    a.stills_dir.clear();
+    a.out = dir + "/over_auto.mp4";
+    const RenderResult ra = RunRenderImpl(a);
+    EXPECT_EQ(ra.frame_height, 1080);
+    EXPECT_EQ(ra.frame_width, 608);  // 1080 x 1080 / 1920 = 607.5, even
+  }
   EXPECT_EQ(DecodedFrames(r.video_path), 12);
   // The still's background is frame 7 of the video.
   cv::VideoCapture cap(video);
