@@ -176,13 +176,7 @@ py::dict Triangulate(const py::list& keypoints, const py::list& cameras, double 
   RigTriangulation t;
   {
     py::gil_scoped_release release;
-    std::vector<double> off;
-    bool any = false;
-    for (const Camera& c : rig) {
-      off.push_back(c.time_offset_frames);
-      any = any || c.time_offset_frames != 0.0;
-    }
-    t = TriangulateSequence(rig, any ? ShiftSequences(seqs, off)[0] : seqs[0], o);
+    t = TriangulateSequence(rig, OnRigTimeline(rig, seqs)[0], o);
   }
   const int64_t F = t.pose3d_world.frames;
   py::array_t<float> quality({F, static_cast<int64_t>(kNumJoints)});

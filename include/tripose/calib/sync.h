@@ -96,4 +96,9 @@ std::vector<NormalizedSequence> ShiftSequences(const std::vector<NormalizedSeque
 std::vector<MultiViewSequence> ShiftSequences(const std::vector<MultiViewSequence>& sequences,
                                               const std::vector<double>& offset_frames);
 
+// The sequences on the rig's timeline: shifted by the cameras'
+// time_offset_frames, or returned as they are when every offset is 0.
+std::vector<MultiViewSequence> OnRigTimeline(const std::vector<Camera>& rig, std::vector<MultiViewSequence> sequences);
+bool AnyTimeOffset(const std::vector<Camera>& rig);
+
 }  // namespace tripose

@@ -240,15 +240,7 @@ TEST(SelfCalibrationFocal, AGuessedFocalIsRefinedByDefault) {
     c.K(1, 1) *= 1.1;
     c.focal_is_guess = true;
   }
-  auto max_rot_err = [&](const std::vector<Camera>& est) {
-    double worst = 0;
-    for (size_t a = 0; a < est.size(); ++a)
-      for (size_t b = a + 1; b < est.size(); ++b)
-        worst = std::max(
-            worst, RotationErrorDeg(est[b].cam_from_world_R * est[a].cam_from_world_R.transpose(),
-                                    scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose()));
-    return worst;
-  };
+  auto max_rot_err = [&](const std::vector<Camera>& est) { return Max(PairRotationErrors(est, scene.cameras)); };
   const SelfCalibrationResult refined = SelfCalibrate(guess, {scene.sequence}, SelfCalibrationOptions());
   SelfCalibrationOptions keep;
   keep.refine_guessed_focal = false;
@@ -335,14 +327,10 @@ TEST(SelfCalibrationFocal, FocalsFarOffAreEstimatedPerCamera) {
     guess[c].focal_is_guess = true;
   }
   const SelfCalibrationResult r = SelfCalibrate(guess, {scene.sequence}, SelfCalibrationOptions());
-  double worst_rot = 0, worst_focal = 0;
-  for (size_t a = 0; a < r.cameras.size(); ++a) {
+  const double worst_rot = Max(PairRotationErrors(r.cameras, scene.cameras));
+  double worst_focal = 0;
+  for (size_t a = 0; a < r.cameras.size(); ++a)
     worst_focal = std::max(worst_focal, std::abs(r.cameras[a].MeanFocal() / scene.cameras[a].MeanFocal() - 1));
-    for (size_t b = a + 1; b < r.cameras.size(); ++b)
-      worst_rot = std::max(
-          worst_rot, RotationErrorDeg(r.cameras[b].cam_from_world_R * r.cameras[a].cam_from_world_R.transpose(),
-                                      scene.cameras[b].cam_from_world_R * scene.cameras[a].cam_from_world_R.transpose()));
-  }
   std::printf("[ focals +50%%/-40%%: worst focal error %.3f%%, worst pair rotation %.4f deg, %d passes, model %s ]\n",
               100 * worst_focal, worst_rot, r.focal_passes, FocalModelName(r.focal_model_used));
   EXPECT_LT(worst_focal, 0.01);

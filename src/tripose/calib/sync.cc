@@ -325,19 +325,27 @@ SyncResult EstimateTimeOffsets(const std::vector<Camera>& intrinsics, const std:
 
 namespace {
 
+// Fractional frame t of a sequence of `frames`: the frame below it and the
+// weight of the one after (a < 1e-9: t is that frame). False outside.
+bool FrameAt(double t, int64_t frames, int64_t* f0, double* a) {
+  const double fl = std::floor(t + 1e-9);
+  *f0 = static_cast<int64_t>(fl);
+  *a = t - fl;
+  if (*a < 1e-9) *a = 0;
+  return *f0 >= 0 && *f0 < frames && (*a == 0 || *f0 + 1 < frames);
+}
+
 // Camera c's observation of joint j at fractional frame t of sequence s.
 bool Interpolate(const NormalizedSequence& s, double t, int j, int c, NormalizedObs* out) {
-  const double fl = std::floor(t + 1e-9);
-  const int64_t f0 = static_cast<int64_t>(fl);
-  const double a = t - fl;
-  if (f0 < 0 || f0 >= s.frames) return false;
+  int64_t f0 = 0;
+  double a = 0;
+  if (!FrameAt(t, s.frames, &f0, &a)) return false;
   const NormalizedObs& o0 = s.at(f0, j, c);
   if (!(o0.w > 0)) return false;
-  if (a < 1e-9) {
+  if (a == 0) {
     *out = o0;
     return true;
   }
-  if (f0 + 1 >= s.frames) return false;
   const NormalizedObs& o1 = s.at(f0 + 1, j, c);
   if (!(o1.w > 0)) return false;
   out->x = (1 - a) * o0.x + a * o1.x;
@@ -483,18 +491,15 @@ std::vector<MultiViewSequence> ShiftSequences(const std::vector<MultiViewSequenc
           float* q = b.at(f, j);
           q[0] = q[1] = nan;
           q[2] = 0.f;
-          const double t = f + off[c];
-          const double fl = std::floor(t + 1e-9);
-          const int64_t f0 = static_cast<int64_t>(fl);
-          const double w1 = t - fl;
-          if (f0 < 0 || f0 >= a.frames) continue;
+          int64_t f0 = 0;
+          double w1 = 0;
+          if (!FrameAt(f + off[c], a.frames, &f0, &w1)) continue;
           const float* p0 = a.at(f0, j);
           if (!(p0[2] > 0) || !std::isfinite(p0[0]) || !std::isfinite(p0[1])) continue;
-          if (w1 < 1e-9) {
+          if (w1 == 0) {
             q[0] = p0[0], q[1] = p0[1], q[2] = p0[2];
             continue;
           }
-          if (f0 + 1 >= a.frames) continue;
           const float* p1 = a.at(f0 + 1, j);
           if (!(p1[2] > 0) || !std::isfinite(p1[0]) || !std::isfinite(p1[1])) continue;
           q[0] = static_cast<float>((1 - w1) * p0[0] + w1 * p1[0]);
@@ -505,6 +510,19 @@ std::vector<MultiViewSequence> ShiftSequences(const std::vector<MultiViewSequenc
     }
   }
   return out;
+}
+
+bool AnyTimeOffset(const std::vector<Camera>& rig) {
+  for (const Camera& c : rig)
+    if (c.time_offset_frames != 0.0) return true;
+  return false;
+}
+
+std::vector<MultiViewSequence> OnRigTimeline(const std::vector<Camera>& rig, std::vector<MultiViewSequence> seqs) {
+  if (!AnyTimeOffset(rig)) return seqs;
+  std::vector<double> off;
+  for (const Camera& c : rig) off.push_back(c.time_offset_frames);
+  return ShiftSequences(seqs, off);
 }
 
 }  // namespace tripose

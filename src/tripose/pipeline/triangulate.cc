@@ -219,14 +219,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     if (!options.cameras_path.empty() && co.sync_mode == SyncMode::kGiven)
       for (size_t c = 0; c < result.cameras.size(); ++c)
         result.cameras[c].time_offset_frames = co.sync_offsets_frames[c];
-    std::vector<double> off;
-    bool any = false;
-    for (const Camera& c : result.cameras) {
-      off.push_back(c.time_offset_frames);
-      any = any || c.time_offset_frames != 0.0;
-    }
-    if (any) {
-      seqs = ShiftSequences(seqs, off);
+    if (AnyTimeOffset(result.cameras)) {
+      seqs = OnRigTimeline(result.cameras, std::move(seqs));
       if (options.progress) {
         std::ostringstream os;
         os << "[triangulate] time offsets applied (frames):";
