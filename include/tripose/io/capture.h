@@ -13,6 +13,7 @@
 #include "tripose/core/joint_array.h"
 #include "tripose/core/json.h"
 #include "tripose/geometry/camera.h"
+#include "tripose/io/people_tracking.h"
 
 namespace tripose {
 
@@ -32,6 +33,20 @@ struct CaptureSequence {
   int64_t frames = 0;
   // camera name -> keypoint file, relative to the capture directory.
   std::map<std::string, std::string> keypoint_files;
+  // Version 2: every person each camera sees (docs/capture_format.md
+  // "People"). camera name -> its tracks file and the tracks in it, in
+  // file order: track k holds rows [first_row, first_row + rows) of the
+  // sequence and the file's next `rows` entries.
+  struct TrackSpan {
+    int id = 0;
+    int64_t first_row = 0;
+    int64_t rows = 0;
+  };
+  struct PeopleFile {
+    std::string file;  // (N,17,3) float32 .npy, N = the sum of the spans' rows
+    std::vector<TrackSpan> spans;
+  };
+  std::map<std::string, PeopleFile> people_files;
 };
 
 struct Capture {
@@ -47,6 +62,11 @@ struct Capture {
   // Loads the (F,17,3) keypoints of one sequence seen by one camera. A camera
   // missing from the sequence gives all-NaN keypoints with confidence 0.
   JointArray LoadKeypoints(int sequence, int camera) const;
+  // True when some sequence lists people (version 2).
+  bool HasPeople() const;
+  // Every person track of one camera in one sequence (version 2); empty when
+  // the sequence lists none for that camera.
+  std::vector<PersonTrack> LoadPeople(int sequence, int camera) const;
 };
 
 struct GroundTruth {
@@ -54,6 +74,11 @@ struct GroundTruth {
   std::map<std::string, Camera> cameras;
   // sequence name -> (F,17,3) world poses in metres, world Z up.
   std::map<std::string, JointArray> poses3d_world;
+  // Several people (synth --people): sequence name -> per person (F,17,3)
+  // world poses, and camera name -> the true person of every row of that
+  // camera's people file (-1: a row without a detection, or a false one).
+  std::map<std::string, std::vector<JointArray>> people3d_world;
+  std::map<std::string, std::map<std::string, std::vector<int>>> track_people;
 };
 
 Capture ReadCapture(const std::string& dir);
@@ -63,9 +88,12 @@ GroundTruth ReadGroundTruth(const Capture& capture);
 // indexed [sequence][camera] in the order of capture.sequences / cameras.
 // Keypoint paths are "<seq>/<camera>.npy". When `gt` is given, its cameras'
 // extrinsics and poses are written as the ground_truth block
-// ("<seq>/gt_world.npy").
+// ("<seq>/gt_world.npy"). When `people` is given ([sequence][camera], every
+// track of that camera), the capture is version 2 with a people file
+// "<seq>/<camera>.people.npy" per camera that has tracks.
+using CapturePeople = std::vector<std::vector<std::vector<PersonTrack>>>;
 void WriteCapture(const std::string& dir, Capture capture, const std::vector<std::vector<JointArray>>& keypoints,
-                  const GroundTruth* gt = nullptr);
+                  const GroundTruth* gt = nullptr, const CapturePeople* people = nullptr);
 
 // Camera (de)serialisation shared by capture.json and cameras.json.
 Json CameraIntrinsicsToJson(const Camera& c);

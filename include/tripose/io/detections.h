@@ -25,6 +25,7 @@ namespace tripose {
 struct PersonDetection {
   std::vector<float> kp;  // K * 3: x px, y px, confidence (detector layout)
   double score = -1.0;    // the detector's person score when it gives one, else -1
+  int64_t source_id = -1; // the detector's track id (AlphaPose idx, OpenPose person_id) when >= 0
 };
 
 struct DetectionFrame {
@@ -58,6 +59,9 @@ struct KeypointTrack {
   std::vector<int64_t> frame_numbers;  // one per row, strictly increasing
   JointArray kp2d_px;                  // (rows, 17, 3) H36M-17: x px, y px, confidence
   TrackStats stats;
+  // Every detection read (the readers fill it; detector layout), for
+  // tracking every person (people_tracking.h).
+  std::vector<DetectionFrame> detections;
 };
 
 // Axis-aligned box of the present keypoints of a person (K*3 floats);

@@ -8,6 +8,7 @@
 
 #include <string>
 
+#include "tripose/calib/people_matching.h"
 #include "tripose/calib/self_calibration.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
@@ -30,17 +31,32 @@ struct CalibrateOptions {
   // and written in CAMERAS.json's summary; strict: then an Error (after the
   // file is written), so that scripts stop on a rig the tool cannot vouch for.
   bool strict = false;
+  PeopleMatchingOptions people;  // a capture with every person (version 2)
   void Check() const;  // throws Error on a bad value
 };
 
+// A capture with every person (version 2): the calibration's input is every
+// person seen by two or more cameras, matched across the cameras before
+// calibration (calib/people_matching.h), one sequence "<seq>.p<k>" each.
+struct CalibrationPeople {
+  bool used = false;                             // the capture has people
+  std::vector<std::string> sequences;            // capture sequence of each matching
+  std::vector<PeopleMatchingResult> matchings;   // per sequence with people
+  std::vector<std::string> warnings;             // e.g. a camera whose main pick is someone else
+  Json ToJson(const std::vector<Camera>& cameras) const;
+};
 struct CalibrateResult {
   RigFile rig;                  // cameras with extrinsics, scale source and summary
   SelfCalibrationResult calib;  // the full numerical outcome
+  CalibrationPeople people;     // a version 2 capture: who is who across cameras
 };
 
 // Loads every sequence's keypoints of `capture` into the calibration layer's
 // input (one JointArray per camera and sequence, in capture order).
 std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture);
+
+std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, const PeopleMatchingOptions& options,
+                                                        CalibrationPeople* people);
 
 // Resolves a --sync value for `capture` into calib's sync settings (mode,
 // given offsets in capture camera order, the capture's fps). A file that

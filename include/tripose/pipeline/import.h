@@ -22,6 +22,7 @@
 
 #include "tripose/core/json.h"
 #include "tripose/io/detections.h"
+#include "tripose/io/people_tracking.h"
 
 namespace tripose {
 
@@ -44,6 +45,10 @@ struct ImportOptions {
   double focal_px = 0.0;                  // px, fx = fy; without --calib (0: from the FoV)
   double fov_deg = 0.0;                   // degrees, horizontal; without --calib (0: 60 unless --focal)
   PersonSelectOptions select;             // main-person choice
+  // Every person (capture version 2): each camera's detections tracked over
+  // time (io/people_tracking.h); tracking.min_confidence is select's.
+  bool people = true;                     // false (--main-only): version 1, the main person only
+  TrackingOptions tracking;
   bool progress = false;                  // a progress bar per camera on stderr while its files are read
   // An existing capture in `out`: append = add this import as one more
   // sequence (a session of several trials; the cameras must match by name,
@@ -64,6 +69,10 @@ struct ImportCameraSummary {
   int64_t last_frame = 0;
   TrackStats stats;           // over the rows read
   double inside_image = 0.0;  // fraction of present joints inside [0,W)x[0,H)
+  TrackingStats tracking;     // every person (options.people)
+  // Rows where the main pick is another track than in the previous row
+  // where both had a pick: the main person changed identity.
+  int64_t main_track_changes = 0;
 };
 
 struct ImportSummary {

@@ -26,6 +26,10 @@ struct SynthOptions {
   RingRigOptions ring;               // --ring-radius, --ring-height, --focal, --image-size for ring:N
   SynthesizeOptions synth;           // --fps, --noise-px, --outliers, --dropouts, --max-frames, --seed
   bool no_distortion = false;        // --no-distortion: the rig's lenses without distortion
+  // --people N: every sequence is a scene of N people, the motions taken N
+  // at a time in order (their count must be a multiple of N); written as a
+  // capture with every person (version 2), synth/synthesize.h SynthesizeScene.
+  int people = 1;
   std::string out;                   // capture directory to write
   std::string config_toml;           // written as out/synth_config.toml with the capture (empty: none)
   void Check() const;

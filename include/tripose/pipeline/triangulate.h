@@ -12,6 +12,11 @@
 //   TRIANG_DIR/<seq>/quality.npy            float32 (F,17) mean reprojection error of
 //                                           the views used, px, NaN where missing
 //   TRIANG_DIR/<seq>/views_used.npy         float32 (F,17) number of views used (0: missing)
+//   TRIANG_DIR/<seq>/p<k>/...               a capture with every person (version 2): the same
+//                                           files for each person k seen by 2+ cameras, matched
+//                                           across the cameras with the rig, frame by frame
+//                                           (calib/people_matching.h); person 0 (the most
+//                                           detections) is also <seq>/ itself
 //
 // Methods (calib/rig_triangulation.h, calib/paper_method.h):
 //   default: per frame and joint, confidence-weighted DLT over every usable
@@ -64,6 +69,7 @@ struct TriangulateOptions {
   bool per_frame = false;                 // moving cameras: estimate the rig in every frame (default method;
                                           // no --cameras; only camera 0's pose3d_cam is written)
   bool write_camera_frames = true;        // also write <camera>.pose3d_cam.npy
+  PeopleMatchingOptions people;           // a capture with every person (version 2), matched with the rig
   bool progress = true;                   // progress lines on stderr
   bool strict = false;                    // any warning is an Error, after the outputs are written
   int shard_index = 0;                    // this process's shard of the sequences, [0, shard_count)
@@ -73,7 +79,8 @@ struct TriangulateOptions {
 };
 
 struct TriangulatedSequence {
-  std::string name;
+  std::string name;             // the capture's sequence
+  int person = -1;              // -1: the capture's main-person keypoints; k: person k (version 2)
   JointArray pose3d_world;      // (F,17,3) metres, NaN where missing
   JointArray quality_px;        // (F,17,1) reprojection px, NaN where missing
   JointArray views_used;        // (F,17,1) number of views used, 0 where missing

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "tripose/core/joint_array.h"
+#include "tripose/core/person_track.h"
 #include "tripose/geometry/camera.h"
 #include "tripose/io/motion.h"
 
@@ -65,6 +66,7 @@ struct SynthStats {
   int64_t outliers_swap = 0;
   int64_t outliers_uniform = 0;
   int64_t clean = 0;
+  int64_t occluded = 0;          // missing: behind a nearer person (scenes of several people)
   double clean_error_sq_sum = 0;  // sum of squared pixel errors (both coordinates) of clean points
   int64_t Visible() const { return observations - behind - outside; }
   int64_t Missing() const { return behind + outside + dropout_missing; }
@@ -80,6 +82,11 @@ struct SynthSequence {
   JointArray poses3d_world;         // (F,17,3) metres, world Z up, as placed in the rig
   std::vector<JointArray> kp2d_px;  // per camera (F,17,3): x px, y px, confidence
   SynthStats stats;
+  // A scene of several people (SynthesizeScene); empty otherwise.
+  std::vector<JointArray> people3d_world;         // per person (F,17,3)
+  std::vector<std::vector<PersonTrack>> tracks;   // per camera: the importer's tracker on the shuffled detections
+  std::vector<std::vector<int>> track_people;     // per camera: the true person of every track row (-1: none)
+  int64_t track_switches = 0;  // track rows whose true person differs from the track's previous row's
 };
 
 // Linear interpolation of the joint positions from fps_in to fps_out: output
@@ -95,8 +102,23 @@ JointArray ProjectJoints(const Camera& camera, const JointArray& poses3d_world);
 SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Camera>& rig,
                                  const SynthesizeOptions& options, int sequence_index = 0);
 
+// Several people in one scene: person k moves as people[k], its path centred
+// on the rig's focus point, turned by k x 360 / (N + 1) degrees about the
+// vertical and moved 0.8 m x (k - (N-1)/2) sideways, so that walking paths
+// cross. Each person is synthesised as above (own noise streams), cut to the
+// shortest. Then, per camera and frame: a joint farther than 0.2 m behind a
+// nearer person's pelvis depth and inside that person's 2D box (shrunk by
+// 15%) is occluded (missing); a person with fewer than 5 joints left is not
+// detected; the detections are shuffled (seeded) and tracked with the
+// importer's tracker (io/people_tracking.h). kp2d_px is person 0's
+// detections (a main pick that is right), poses3d_world person 0's poses.
+SynthSequence SynthesizeScene(const std::vector<MotionClip>& people, const std::vector<Camera>& rig,
+                              const SynthesizeOptions& options, int sequence_index = 0);
+
 // Writes a capture (io/capture.h) with the keypoints and a ground_truth block
-// (true extrinsics and world poses). All sequences must share one fps.
+// (true extrinsics and world poses). All sequences must share one fps. Scenes
+// of several people are written as a version 2 capture with every track and
+// the true person of every track row (ground_truth.people).
 void WriteSyntheticCapture(const std::string& dir, const std::vector<Camera>& rig,
                            const std::vector<SynthSequence>& sequences);
 

@@ -56,6 +56,23 @@ int RunImport(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-gap", o.select.max_gap, "main person: frames after which the previous pick is forgotten")
       ->capture_default_str();
+  bool main_only = false;
+  app.add_flag("--main-only", main_only,
+               "write only the main person per camera (capture version 1); by default every person is tracked and "
+               "kept (version 2: calibrate matches the people across cameras, triangulate writes each)");
+  app.add_option("--max-people", o.tracking.max_people,
+                 "everyone: detections kept per frame and camera (the largest x most confident); the rest are "
+                 "counted as dropped")
+      ->capture_default_str();
+  app.add_option("--track-gap", o.tracking.max_gap,
+                 "everyone: frames a person may go undetected and keep their track")
+      ->capture_default_str();
+  app.add_option("--track-gate", o.tracking.gate,
+                 "everyone: the most a detection may move from its track's prediction, as a share of the person's "
+                 "size (mean joint distance / box diagonal)")
+      ->capture_default_str();
+  app.add_flag("--no-detector-ids", [&](int64_t) { o.tracking.use_source_ids = false; },
+               "everyone: ignore the detector's own track ids (AlphaPose idx, OpenPose person_id)");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress bars on stderr while the detector files are read");
   app.add_flag("--append", o.append,
@@ -64,6 +81,7 @@ int RunImport(int argc, char** argv) {
   app.add_flag("--replace", o.replace, "--out already holds a capture: overwrite it");
   return RunCommand(app, argc, argv, [&] {
     o.progress = !quiet;
+    o.people = !main_only;
     ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);
     o.camera_names = SplitComma(camera_names);
     o.config_toml = ResolvedConfig(app);

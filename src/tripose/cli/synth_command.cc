@@ -83,6 +83,10 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-frames", o.synth.max_frames, "keep at most this many output frames per sequence (0 = all)")
       ->capture_default_str();
+  app.add_option("--people", o.people,
+                 "people per scene: the motions are taken this many at a time, one sequence each, with crossing "
+                 "paths, occlusion and shuffled detection order (a capture with every person, version 2)")
+      ->capture_default_str();
   app.add_option("--seed", o.synth.seed, "random seed (noise, outliers, dropouts, built-in subjects)")
       ->capture_default_str();
   app.add_flag("--no-center", no_center,

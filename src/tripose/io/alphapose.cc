@@ -8,7 +8,9 @@ KeypointTrack ReadAlphaPose(const std::string& path, const KeypointResultsOption
   options.Check();
   ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path, {KeypointFormat::kCoco17, KeypointFormat::kHalpe26},
                                          options.format);
-  return SelectMainPerson(r.frames, r.format, options.select, path);
+  KeypointTrack track = SelectMainPerson(r.frames, r.format, options.select, path);
+  track.detections = std::move(r.frames);
+  return track;
 }
 
 }  // namespace tripose

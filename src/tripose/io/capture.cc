@@ -6,6 +6,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/npy.h"
 #include "tripose/core/safe_path.h"
 
 namespace tripose {
@@ -31,6 +32,24 @@ Json Mat3ToJson(const Eigen::Matrix3d& m) {
   for (int r = 0; r < 3; ++r) j.push_back({m(r, 0), m(r, 1), m(r, 2)});
   return j;
 }
+
+// A non-finite coordinate or confidence makes the joint missing (NaN, NaN, 0);
+// confidences clamp to [0,1].
+void NormaliseMissing(JointArray* a) {
+  for (int64_t f = 0; f < a->frames; ++f)
+    for (int j = 0; j < a->joints; ++j) {
+      float* p = a->at(f, j);
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]) || p[2] <= 0.f) {
+        p[0] = p[1] = std::numeric_limits<float>::quiet_NaN();
+        p[2] = 0.f;
+      } else if (p[2] > 1.f) {
+        p[2] = 1.f;
+      }
+    }
+}
+
+// The most tracks one camera of one sequence may list.
+constexpr size_t kMaxTracksPerCamera = 1000000;
 
 }  // namespace
 
@@ -126,19 +145,44 @@ JointArray Capture::LoadKeypoints(int s, int c) const {
   JointArray a = ReadJointArray(path, 3);
   TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
                                              << seq.name << "' has " << seq.frames);
-  // Normalise the missing-joint convention: a non-finite coordinate or
-  // confidence makes the joint missing (NaN, NaN, 0); confidences clamp to [0,1].
-  for (int64_t f = 0; f < a.frames; ++f)
-    for (int j = 0; j < kNumJoints; ++j) {
-      float* p = a.at(f, j);
-      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]) || p[2] <= 0.f) {
-        p[0] = p[1] = std::numeric_limits<float>::quiet_NaN();
-        p[2] = 0.f;
-      } else if (p[2] > 1.f) {
-        p[2] = 1.f;
-      }
-    }
+  NormaliseMissing(&a);
   return a;
+}
+
+bool Capture::HasPeople() const {
+  for (const CaptureSequence& s : sequences)
+    if (!s.people_files.empty()) return true;
+  return false;
+}
+
+std::vector<PersonTrack> Capture::LoadPeople(int s, int c) const {
+  TRIPOSE_CHECK(s >= 0 && s < static_cast<int>(sequences.size()), "capture " << dir << ": no sequence " << s);
+  TRIPOSE_CHECK(c >= 0 && c < static_cast<int>(cameras.size()), "capture " << dir << ": no camera " << c);
+  const CaptureSequence& seq = sequences[s];
+  std::vector<PersonTrack> out;
+  auto it = seq.people_files.find(cameras[c].name);
+  if (it == seq.people_files.end()) return out;
+  const std::string where = "capture.json sequence '" + seq.name + "' people of camera '" + cameras[c].name + "'";
+  ResolveInputInside(dir, it->second.file, where);
+  const std::string path = JoinPath(dir, it->second.file);
+  JointArray a = ReadJointArray(path, 3);
+  int64_t total = 0;
+  for (const CaptureSequence::TrackSpan& t : it->second.spans) total += t.rows;
+  TRIPOSE_CHECK(a.frames == total, path << ": has " << a.frames << " rows but the tracks listed for it in capture.json"
+                                        << " hold " << total);
+  NormaliseMissing(&a);
+  int64_t offset = 0;
+  for (const CaptureSequence::TrackSpan& t : it->second.spans) {
+    PersonTrack p;
+    p.id = t.id;
+    p.first_row = t.first_row;
+    p.kp2d_px = JointArray(t.rows);
+    std::copy(a.data.begin() + offset * kNumJoints * 3, a.data.begin() + (offset + t.rows) * kNumJoints * 3,
+              p.kp2d_px.data.begin());
+    offset += t.rows;
+    out.push_back(std::move(p));
+  }
+  return out;
 }
 
 Capture ReadCapture(const std::string& dir) {
@@ -150,7 +194,8 @@ Capture ReadCapture(const std::string& dir) {
   TRIPOSE_CHECK(RequireString(j, "format", path) == "tripose-capture",
                 path << ": field 'format' must be \"tripose-capture\"");
   const double version = RequireNumber(j, "version", path);
-  TRIPOSE_CHECK(version == 1, path << ": unsupported capture version " << version << " (this build reads 1)");
+  TRIPOSE_CHECK(version == 1 || version == 2,
+                path << ": unsupported capture version " << version << " (this build reads 1 and 2)");
   if (j.contains("skeleton")) cap.skeleton = RequireString(j, "skeleton", path);
   TRIPOSE_CHECK(cap.skeleton == "h36m17", path << ": skeleton '" << cap.skeleton << "' is not supported (h36m17)");
   cap.fps = RequireNumber(j, "fps", path);
@@ -187,6 +232,41 @@ Capture ReadCapture(const std::string& dir) {
       TRIPOSE_CHECK(it.value().is_string(), w << ": keypoints path for camera '" << it.key() << "' must be a string");
       s.keypoint_files[it.key()] = it.value().get<std::string>();
       CheckRelativeInputPath(s.keypoint_files[it.key()], w + " keypoints of camera '" + it.key() + "'");
+    }
+    if (seqs[i].contains("people")) {
+      TRIPOSE_CHECK(version >= 2, w << ": 'people' needs capture version 2 (this file says " << version << ")");
+      const Json& pp = seqs[i]["people"];
+      TRIPOSE_CHECK(pp.is_object(), w << ": 'people' must map camera names to {file, tracks}");
+      for (auto it = pp.begin(); it != pp.end(); ++it) {
+        const std::string wc = w + " people of camera '" + it.key() + "'";
+        TRIPOSE_CHECK(names.count(it.key()), w << ": people for unknown camera '" << it.key() << "'");
+        CaptureSequence::PeopleFile pf;
+        pf.file = RequireString(it.value(), "file", wc);
+        CheckRelativeInputPath(pf.file, wc);
+        const Json& tr = RequireField(it.value(), "tracks", wc);
+        TRIPOSE_CHECK(tr.is_array() && tr.size() <= kMaxTracksPerCamera,
+                      wc << ": 'tracks' must be a list of [id, first_row, rows] (at most " << kMaxTracksPerCamera << ")");
+        std::set<int> ids;
+        for (size_t k = 0; k < tr.size(); ++k) {
+          const Json& t = tr[k];
+          const std::string wt = wc + " tracks[" + std::to_string(k) + "]";
+          TRIPOSE_CHECK(t.is_array() && t.size() == 3 && t[0].is_number_integer() && t[1].is_number_integer() &&
+                            t[2].is_number_integer(),
+                        wt << ": expected [id, first_row, rows], three integers");
+          CaptureSequence::TrackSpan span;
+          const int64_t id = t[0].get<int64_t>();
+          span.first_row = t[1].get<int64_t>();
+          span.rows = t[2].get<int64_t>();
+          TRIPOSE_CHECK(id >= 0 && id < 1000000000, wt << ": the id must be in [0, 1e9), got " << id);
+          span.id = static_cast<int>(id);
+          TRIPOSE_CHECK(ids.insert(span.id).second, wt << ": track id " << span.id << " is listed twice");
+          TRIPOSE_CHECK(span.rows >= 1 && span.first_row >= 0 && span.first_row <= s.frames - span.rows,
+                        wt << ": rows " << span.first_row << " + " << span.rows << " do not fit the sequence's "
+                           << s.frames << " frames");
+          pf.spans.push_back(span);
+        }
+        s.people_files[it.key()] = pf;
+      }
     }
     cap.sequences.push_back(s);
   }
@@ -235,15 +315,50 @@ GroundTruth ReadGroundTruth(const Capture& cap) {
       gt.poses3d_world[it.key()] = std::move(a);
     }
   }
+  if (g.contains("people")) {
+    TRIPOSE_CHECK(g["people"].is_object(), path << ": ground_truth.people must be an object");
+    for (auto it = g["people"].begin(); it != g["people"].end(); ++it) {
+      const std::string w = path + " ground_truth.people." + it.key();
+      const int si = cap.SequenceIndex(it.key());
+      TRIPOSE_CHECK(si >= 0, w << ": no such sequence");
+      if (it.value().contains("poses3d_world")) {
+        const Json& list = it.value()["poses3d_world"];
+        TRIPOSE_CHECK(list.is_array(), w << ".poses3d_world must be a list of paths");
+        for (const Json& rel : list) {
+          TRIPOSE_CHECK(rel.is_string(), w << ".poses3d_world entries must be paths");
+          ResolveInputInside(cap.dir, rel.get<std::string>(), w + ".poses3d_world");
+          JointArray a = ReadJointArray(JoinPath(cap.dir, rel.get<std::string>()), 3);
+          TRIPOSE_CHECK(a.frames == cap.sequences[si].frames, w << ": " << rel.get<std::string>() << " has "
+                                                               << a.frames << " frames, the sequence "
+                                                               << cap.sequences[si].frames);
+          gt.people3d_world[it.key()].push_back(std::move(a));
+        }
+      }
+      if (it.value().contains("track_people")) {
+        const Json& tp = it.value()["track_people"];
+        TRIPOSE_CHECK(tp.is_object(), w << ".track_people must map camera names to paths");
+        for (auto c = tp.begin(); c != tp.end(); ++c) {
+          TRIPOSE_CHECK(cap.CameraIndex(c.key()) >= 0 && c.value().is_string(),
+                        w << ".track_people: unknown camera '" << c.key() << "' or not a path");
+          ResolveInputInside(cap.dir, c.value().get<std::string>(), w + ".track_people");
+          const NpyArray a = ReadNpy(JoinPath(cap.dir, c.value().get<std::string>()));
+          std::vector<int>& labels = gt.track_people[it.key()][c.key()];
+          for (float v : a.AsFloat32()) labels.push_back(std::isfinite(v) ? static_cast<int>(v) : -1);
+        }
+      }
+    }
+  }
   return gt;
 }
 
 void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::vector<JointArray>>& keypoints,
-                  const GroundTruth* gt) {
+                  const GroundTruth* gt, const CapturePeople* people) {
   TRIPOSE_CHECK(keypoints.size() == cap.sequences.size(), "WriteCapture: keypoints must have one entry per sequence");
+  TRIPOSE_CHECK(!people || people->size() == cap.sequences.size(),
+                "WriteCapture: people must have one entry per sequence");
   Json j;
   j["format"] = "tripose-capture";
-  j["version"] = 1;
+  j["version"] = people ? 2 : 1;
   j["skeleton"] = "h36m17";
   j["fps"] = cap.fps;
   j["cameras"] = Json::array();
@@ -266,6 +381,35 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
       WriteJointArray(OutputPath(dir, {seq.name, cap.cameras[c].name + ".npy"}), a);
       sj["keypoints"][cap.cameras[c].name] = rel;
     }
+    if (people) {
+      TRIPOSE_CHECK((*people)[s].size() == cap.cameras.size(),
+                    "WriteCapture: sequence '" << seq.name << "' needs one list of tracks per camera");
+      sj["people"] = Json::object();
+      for (size_t c = 0; c < cap.cameras.size(); ++c) {
+        const std::vector<PersonTrack>& tracks = (*people)[s][c];
+        if (tracks.empty()) continue;
+        int64_t total = 0;
+        Json spans = Json::array();
+        std::set<int> ids;
+        for (const PersonTrack& t : tracks) {
+          TRIPOSE_CHECK(t.kp2d_px.frames >= 1 && t.first_row >= 0 && t.end_row() <= seq.frames && t.id >= 0 &&
+                            ids.insert(t.id).second,
+                        "WriteCapture: sequence '" << seq.name << "' camera '" << cap.cameras[c].name << "' track "
+                                                   << t.id << " does not fit the sequence or repeats an id");
+          spans.push_back({t.id, t.first_row, t.kp2d_px.frames});
+          total += t.kp2d_px.frames;
+        }
+        JointArray all(total);
+        int64_t offset = 0;
+        for (const PersonTrack& t : tracks) {
+          std::copy(t.kp2d_px.data.begin(), t.kp2d_px.data.end(), all.data.begin() + offset * kNumJoints * 3);
+          offset += t.kp2d_px.frames;
+        }
+        const std::string file = cap.cameras[c].name + ".people.npy";
+        WriteJointArray(OutputPath(dir, {seq.name, file}), all);
+        sj["people"][cap.cameras[c].name] = {{"file", seq.name + "/" + file}, {"tracks", spans}};
+      }
+    }
     j["sequences"].push_back(sj);
   }
   if (gt) {
@@ -282,6 +426,27 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
       const std::string rel = name + "/gt_world.npy";
       WriteJointArray(OutputPath(dir, {name, "gt_world.npy"}), a);
       g["poses3d_world"][name] = rel;
+    }
+    if (!gt->people3d_world.empty() || !gt->track_people.empty()) {
+      g["people"] = Json::object();
+      for (const auto& [name, poses] : gt->people3d_world) {
+        Json list = Json::array();
+        for (size_t k = 0; k < poses.size(); ++k) {
+          const std::string file = "gt_world.p" + std::to_string(k) + ".npy";
+          WriteJointArray(OutputPath(dir, {name, file}), poses[k]);
+          list.push_back(name + "/" + file);
+        }
+        g["people"][name]["poses3d_world"] = list;
+      }
+      for (const auto& [name, cams] : gt->track_people) {
+        g["people"][name]["track_people"] = Json::object();
+        for (const auto& [cam, labels] : cams) {
+          const std::string file = cam + ".people_truth.npy";
+          std::vector<float> v(labels.begin(), labels.end());
+          WriteNpyF32(OutputPath(dir, {name, file}), {static_cast<int64_t>(v.size())}, v);
+          g["people"][name]["track_people"][cam] = name + "/" + file;
+        }
+      }
     }
     j["ground_truth"] = g;
   }

@@ -275,5 +275,83 @@ TEST(CaptureIntegrity, SizesAreBoundedBeforeAnythingIsAllocated) {
   std::filesystem::remove_all(dir);
 }
 
+// Version 2: every person's tracks per camera, written and read back.
+TEST(CapturePeople, Version2RoundTripAndVersion1StaysReadable) {
+  const std::string dir = TempDir("people");
+  Capture cap;
+  cap.cameras = {TestCamera("a"), TestCamera("b")};
+  CaptureSequence seq;
+  seq.name = "s";
+  seq.frames = 10;
+  cap.sequences.push_back(seq);
+  JointArray kp(10, kNumJoints, 3, 0.5f);
+  PersonTrack t0, t1;
+  t0.id = 0;
+  t0.first_row = 0;
+  t0.kp2d_px = JointArray(10, kNumJoints, 3, 0.25f);
+  t1.id = 5;
+  t1.first_row = 4;
+  t1.kp2d_px = JointArray(3, kNumJoints, 3, 0.75f);
+  t1.kp2d_px(1, 2, 0) = std::numeric_limits<float>::quiet_NaN();  // missing: conf becomes 0
+  const CapturePeople people = {{{t0, t1}, {}}};
+  WriteCapture(dir, cap, {{kp, kp}}, nullptr, &people);
+  const Json j = ReadJsonFile(dir + "/capture.json");
+  EXPECT_EQ(j["version"], 2);
+  const Capture back = ReadCapture(dir);
+  EXPECT_TRUE(back.HasPeople());
+  const std::vector<PersonTrack> a = back.LoadPeople(0, 0);
+  ASSERT_EQ(a.size(), 2u);
+  EXPECT_EQ(a[0].id, 0);
+  EXPECT_EQ(a[1].id, 5);
+  EXPECT_EQ(a[1].first_row, 4);
+  EXPECT_EQ(a[1].end_row(), 7);
+  EXPECT_EQ(a[0].kp2d_px(9, 16, 2), 0.25f);
+  EXPECT_EQ(a[1].kp2d_px(0, 0, 1), 0.75f);
+  EXPECT_EQ(a[1].kp2d_px(1, 2, 2), 0.f);
+  EXPECT_TRUE(back.LoadPeople(0, 1).empty());  // camera b saw nobody
+  EXPECT_EQ(back.LoadKeypoints(0, 0)(3, 3, 0), 0.5f);
+
+  // Version 1 (no people) is still written and read.
+  const std::string v1 = TwoCameraCapture("people_v1", 4);
+  EXPECT_EQ(ReadJsonFile(v1 + "/capture.json")["version"], 1);
+  EXPECT_FALSE(ReadCapture(v1).HasPeople());
+  EXPECT_TRUE(ReadCapture(v1).LoadPeople(0, 0).empty());
+
+  // Bad people blocks name the field.
+  auto error_after = [&](const std::function<void(Json*)>& edit) {
+    Json e = j;
+    edit(&e);
+    WriteJsonFile(dir + "/capture.json", e);
+    std::string msg;
+    try {
+      const Capture c = ReadCapture(dir);
+      c.LoadPeople(0, 0);
+    } catch (const Error& err) {
+      msg = err.what();
+    }
+    WriteJsonFile(dir + "/capture.json", j);
+    return msg;
+  };
+  EXPECT_NE(error_after([](Json* e) { (*e)["version"] = 1; }).find("needs capture version 2"), std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["version"] = 3; }).find("unsupported capture version"), std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["a"]["tracks"][1] = {5, 8, 3}; })
+                .find("do not fit"),
+            std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["a"]["tracks"][1] = {0, 4, 3}; })
+                .find("listed twice"),
+            std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["a"]["tracks"][1] = {5, 4, 2}; })
+                .find("hold 12"),
+            std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["zz"] = (*e)["sequences"][0]["people"]["a"]; })
+                .find("unknown camera 'zz'"),
+            std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["a"]["file"] = "../x.npy"; }).find("people"),
+            std::string::npos);
+  EXPECT_NE(error_after([](Json* e) { (*e)["sequences"][0]["people"]["a"]["tracks"][0] = "x"; })
+                .find("[id, first_row, rows]"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace tripose

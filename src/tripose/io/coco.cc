@@ -92,6 +92,14 @@ ParsedResults ParseKeypointResults(const Json& doc, const std::string& name, con
       TRIPOSE_CHECK(e["score"].is_number(), w << ": score must be a number");
       d.score = e["score"].get<double>();
     }
+    if (e.contains("idx")) {  // AlphaPose's track id: a number or [number]
+      const Json* v = &e["idx"];
+      if (v->is_array() && !v->empty()) v = &(*v)[0];
+      if (v->is_number()) {
+        const double x = v->get<double>();
+        if (std::isfinite(x) && x >= 0 && x < 1e15 && x == std::floor(x)) d.source_id = static_cast<int64_t>(x);
+      }
+    }
     ++used;
     if (id.is_number_integer()) {
       TRIPOSE_CHECK(by_string.empty(), w << ": image_id mixes integers and strings");
@@ -127,7 +135,9 @@ KeypointTrack ReadCocoResults(const std::string& path, const KeypointResultsOpti
   TRIPOSE_CHECK(options.format == "auto" || options.format == "coco17",
                 path << ": COCO keypoint results are COCO-17 (--format coco17), got '" << options.format << "'");
   ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path, {KeypointFormat::kCoco17}, options.format);
-  return SelectMainPerson(r.frames, r.format, options.select, path);
+  KeypointTrack track = SelectMainPerson(r.frames, r.format, options.select, path);
+  track.detections = std::move(r.frames);
+  return track;
 }
 
 }  // namespace tripose

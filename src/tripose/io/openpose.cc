@@ -32,6 +32,26 @@ void OpenPoseOptions::Check() const {
   select.Check();
 }
 
+namespace {
+
+// A detector track id: a non-negative integer, or a list whose first entry
+// is one (OpenPose writes [-1], AlphaPose [0.0] or 0); anything else is -1.
+int64_t SourceId(const Json& person, const char* key) {
+  auto it = person.find(key);
+  if (it == person.end()) return -1;
+  const Json* v = &*it;
+  if (v->is_array()) {
+    if (v->empty()) return -1;
+    v = &(*v)[0];
+  }
+  if (!v->is_number()) return -1;
+  const double x = v->get<double>();
+  if (!std::isfinite(x) || x < 0 || x >= 1e15 || x != std::floor(x)) return -1;
+  return static_cast<int64_t>(x);
+}
+
+}  // namespace
+
 std::vector<PersonDetection> ParseOpenPoseJson(const std::string& text, const std::string& name) {
   const Json j = ParseJson(text, name);
   TRIPOSE_CHECK(j.is_object(), name << ": expected an OpenPose JSON object with a 'people' list");
@@ -58,6 +78,7 @@ std::vector<PersonDetection> ParseOpenPoseJson(const std::string& text, const st
                     name << ": people[" << p << "].pose_keypoints_2d[" << i << "] is not a finite number below 1e9");
       d.kp[i] = static_cast<float>(x);
     }
+    d.source_id = SourceId(person, "person_id");
     out.push_back(std::move(d));
   }
   return out;
@@ -151,7 +172,9 @@ KeypointTrack ReadOpenPose(const std::string& dir, const OpenPoseOptions& option
   } else {
     format = KeypointFormatFromName(options.format, dir);
   }
-  return SelectMainPerson(frames, format, options.select, dir);
+  KeypointTrack track = SelectMainPerson(frames, format, options.select, dir);
+  track.detections = std::move(frames);
+  return track;
 }
 
 }  // namespace tripose

@@ -17,6 +17,7 @@ void CalibrateOptions::Check() const {
   TRIPOSE_CHECK(PathExists(JoinPath(capture_dir, "capture.json")),
                 JoinPath(capture_dir, "capture.json") << ": not found (CAPTURE must be a capture directory)");
   calib.Check();
+  people.Check();
 }
 
 std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture) {
@@ -28,6 +29,90 @@ std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture) {
       m.kp2d_px.push_back(capture.LoadKeypoints(static_cast<int>(s), static_cast<int>(c)));
     out.push_back(std::move(m));
   }
+  return out;
+}
+
+Json CalibrationPeople::ToJson(const std::vector<Camera>& cameras) const {
+  Json j;
+  j["sequences"] = Json::array();
+  for (size_t i = 0; i < matchings.size(); ++i) {
+    Json m = matchings[i].ToJson(cameras);
+    m["sequence"] = sequences[i];
+    m["report"] = matchings[i].BriefReport();
+    j["sequences"].push_back(m);
+  }
+  j["warnings"] = warnings;
+  return j;
+}
+
+std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, const PeopleMatchingOptions& options,
+                                                        CalibrationPeople* people) {
+  CalibrationPeople local;
+  CalibrationPeople& cp = people ? *people : local;
+  cp = CalibrationPeople();
+  if (!capture.HasPeople()) return LoadMultiViewSequences(capture);
+  cp.used = true;
+  std::vector<MultiViewSequence> out;
+  const int nc = static_cast<int>(capture.cameras.size());
+  for (size_t s = 0; s < capture.sequences.size(); ++s) {
+    const CaptureSequence& seq = capture.sequences[s];
+    if (seq.people_files.empty()) {  // a version 1 sequence in a version 2 capture: its main person
+      MultiViewSequence m;
+      m.name = seq.name;
+      for (int c = 0; c < nc; ++c) m.kp2d_px.push_back(capture.LoadKeypoints(static_cast<int>(s), c));
+      out.push_back(std::move(m));
+      continue;
+    }
+    std::vector<std::vector<PersonTrack>> tracks(nc);
+    for (int c = 0; c < nc; ++c) tracks[c] = capture.LoadPeople(static_cast<int>(s), c);
+    PeopleMatchingResult r = MatchPeople(capture.cameras, tracks, seq.frames, /*calibrated=*/false, options);
+    for (const std::string& w : r.warnings) cp.warnings.push_back("sequence " + seq.name + ": " + w);
+    for (size_t k = 0; k < r.people.size(); ++k) {
+      if (r.people[k].cameras < 2) continue;
+      MultiViewSequence m;
+      m.name = seq.name + ".p" + std::to_string(k);
+      m.kp2d_px = PersonKeypoints(r.people[k], tracks, seq.frames);
+      out.push_back(std::move(m));
+    }
+    // The importer's main pick against the person matched across cameras:
+    // a camera whose pick follows someone else is said (its detections of
+    // the matched person are what calibration uses).
+    if (!r.people.empty() && r.people[0].cameras >= 2) {
+      const MatchedPerson& p0 = r.people[0];
+      for (int c = 0; c < nc; ++c) {
+        const JointArray main = capture.LoadKeypoints(static_cast<int>(s), c);
+        int64_t picked = 0, other = 0;
+        for (int64_t f = 0; f < main.frames; ++f) {
+          int joint = -1;
+          for (int j = 0; j < kNumJoints && joint < 0; ++j)
+            if (main(f, j, 2) > 0.f) joint = j;
+          if (joint < 0) continue;
+          ++picked;
+          const int t = p0.track_at[c][f];
+          bool same = false;
+          if (t >= 0) {
+            const PersonTrack& pt = tracks[c][t];
+            const float* q = pt.kp2d_px.at(f - pt.first_row, joint);
+            same = q[2] > 0.f && q[0] == main(f, joint, 0) && q[1] == main(f, joint, 1);
+          }
+          other += same ? 0 : 1;
+        }
+        if (picked > 0 && other > picked / 10)
+          cp.warnings.push_back("sequence " + seq.name + ", camera " + capture.cameras[c].name + ": in " +
+                                std::to_string(other) + " of " + std::to_string(picked) +
+                                " frames the importer's main pick is not the person matched across the cameras "
+                                "(person 0); calibration uses the matched people");
+      }
+    }
+    cp.sequences.push_back(seq.name);
+    cp.matchings.push_back(std::move(r));
+  }
+  TRIPOSE_CHECK(!out.empty(), "calibrate: " << capture.dir
+                                            << ": no person is seen by two or more cameras in any sequence "
+                                               "(people matching: "
+                                            << (cp.matchings.empty() ? std::string("no tracks")
+                                                                     : cp.matchings[0].BriefReport())
+                                            << ")");
   return out;
 }
 
@@ -90,7 +175,12 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   options.Check();
   if (!options.out_path.empty()) RemoveStaleTempSiblings(options.out_path);  // temp files of killed runs
   const Capture capture = ReadCapture(options.capture_dir);
-  const std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
+  CalibrateResult r;
+  const std::vector<MultiViewSequence> seqs = LoadCalibrationSequences(capture, options.people, &r.people);
+  if (options.progress && r.people.used)
+    for (size_t i = 0; i < r.people.matchings.size(); ++i)
+      std::cerr << "[calibrate] people in " << r.people.sequences[i] << ": " << r.people.matchings[i].BriefReport()
+                << "\n";
   SelfCalibrationOptions co = options.calib;
   ResolveSync(options.sync, capture, &co);
   if (options.progress && !co.log)
@@ -101,10 +191,11 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
     std::cerr << "[calibrate] " << capture.cameras.size() << " cameras, " << seqs.size() << " sequences, " << frames
               << " frames; method " << CalibrationMethodName(co.method) << "\n";
   }
-  CalibrateResult r;
   r.calib = SelfCalibrate(capture.cameras, seqs, co);
+  for (const std::string& w : r.people.warnings) r.calib.warnings.push_back("people: " + w);
   r.rig = RigFileFromCalibration(r.calib);
   r.rig.summary["capture"] = options.capture_dir;
+  if (r.people.used) r.rig.summary["people"] = r.people.ToJson(capture.cameras);
   if (!options.out_path.empty()) WriteCamerasFile(options.out_path, r.rig);
   if (options.progress) {
     std::cerr << "[calibrate] " << r.calib.BriefReport() << "\n";

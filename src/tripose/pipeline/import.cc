@@ -75,6 +75,30 @@ std::vector<std::string> DefaultCameraNames(const std::vector<std::string>& inpu
   return names;
 }
 
+// Rows where the main pick (keypoints `main`, one row per frame) comes from
+// another track than at the previous picked row.
+int64_t MainTrackChanges(const JointArray& main, const std::vector<PersonTrack>& tracks) {
+  int64_t changes = 0;
+  int previous = -1;
+  for (int64_t r = 0; r < main.frames; ++r) {
+    int joint = -1;
+    for (int j = 0; j < kNumJoints && joint < 0; ++j)
+      if (main(r, j, 2) > 0.f) joint = j;
+    if (joint < 0) continue;
+    int which = -1;
+    for (size_t k = 0; k < tracks.size() && which < 0; ++k) {
+      const PersonTrack& t = tracks[k];
+      if (r < t.first_row || r >= t.end_row()) continue;
+      const float* p = t.kp2d_px.at(r - t.first_row, joint);
+      if (p[2] > 0.f && p[0] == main(r, joint, 0) && p[1] == main(r, joint, 1)) which = static_cast<int>(k);
+    }
+    if (which < 0) continue;
+    if (previous >= 0 && which != previous) ++changes;
+    previous = which;
+  }
+  return changes;
+}
+
 std::string Fixed(double x, int digits) {
   std::ostringstream os;
   os << std::fixed << std::setprecision(digits) << x;
@@ -123,6 +147,7 @@ void ImportOptions::Check() const {
     TRIPOSE_CHECK(format == "auto" || format == "coco17",
                   "import coco: --format must be auto or coco17, got '" << format << "'");
   select.Check();
+  tracking.Check();
 }
 
 double FocalFromHorizontalFov(int image_width, double fov_deg) {
@@ -171,7 +196,13 @@ std::string ImportSummary::BriefReport() const {
      << "  intrinsics: " << intrinsics_source << "\n";
   for (const ImportCameraSummary& c : cameras) {
     os << "  " << c.name << " [" << c.format << "] " << c.source << "\n"
-       << "    " << c.stats.BriefReport() << ", inside image " << Fixed(100.0 * c.inside_image, 1) << "%\n";
+       << "    main person: " << c.stats.BriefReport() << ", inside image " << Fixed(100.0 * c.inside_image, 1)
+       << "%\n";
+    if (c.tracking.frames > 0) {
+      os << "    everyone: " << c.tracking.BriefReport();
+      if (c.main_track_changes > 0) os << "; the main pick changes track " << c.main_track_changes << " times";
+      os << "\n";
+    }
   }
   os << "  wrote " << JoinPath(capture_dir, "capture.json");
   if (wrote_reference_cameras) os << " and " << JoinPath(capture_dir, "reference_cameras.json");
@@ -206,6 +237,20 @@ Json ImportSummary::ToJson() const {
     cj["joints_present"] = c.stats.joints_present;
     cj["mean_confidence"] = c.stats.mean_confidence;
     cj["inside_image"] = c.inside_image;
+    if (c.tracking.frames > 0) {
+      const TrackingStats& t = c.tracking;
+      cj["people"] = {{"tracks", t.tracks},
+                      {"single_frame_tracks", t.single_frame_tracks},
+                      {"detections", t.detections},
+                      {"detections_dropped", t.detections_dropped},
+                      {"empty_detections", t.empty_detections},
+                      {"max_people_in_frame", t.max_people_in_frame},
+                      {"frames_with_several", t.frames_with_several},
+                      {"frames_without_people", t.frames_without_people},
+                      {"source_ids_used", t.source_ids_used},
+                      {"source_id_jumps", t.source_id_jumps},
+                      {"main_track_changes", c.main_track_changes}};
+    }
     j["cameras"].push_back(cj);
   }
   j["warnings"] = warnings;
@@ -341,6 +386,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   summary.frames = frames;
   summary.first_frame = first;
   std::vector<JointArray> keypoints;
+  std::vector<std::vector<PersonTrack>> people;  // per camera (options.people)
   std::set<int64_t> row_counts;
   for (size_t i = 0; i < n; ++i) {
     const KeypointTrack& t = tracks[i];
@@ -361,6 +407,23 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
       }
     }
     ImportCameraSummary cs;
+    if (o.people) {
+      // Everyone this camera saw, tracked over the capture's rows.
+      std::vector<TrackerFrame> tf;
+      for (const DetectionFrame& d : t.detections) {
+        TrackerFrame f;
+        f.row = d.frame_number - first;
+        for (const PersonDetection& p : d.people)
+          f.people.push_back({MapToH36m(t.format, p.kp, o.select.min_confidence), p.source_id});
+        tf.push_back(std::move(f));
+      }
+      TrackingOptions to = o.tracking;
+      to.min_confidence = o.select.min_confidence;
+      PeopleTracks pt = TrackPeople(tf, frames, to);
+      cs.tracking = pt.stats;
+      cs.main_track_changes = MainTrackChanges(a, pt.tracks);
+      people.push_back(std::move(pt.tracks));
+    }
     cs.name = cameras[i].name;
     cs.source = t.source;
     cs.format = KeypointFormatName(t.format);
@@ -424,6 +487,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   cap.fps = summary.fps;
   cap.cameras = cameras;
   std::vector<std::vector<JointArray>> all_keypoints;
+  CapturePeople all_people;
   if (existing) {
     // The session's cameras and frame rate are the capture's: this import
     // must see the same ones.
@@ -450,9 +514,13 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     for (size_t q = 0; q < existing->sequences.size(); ++q) {
       cap.sequences.push_back(existing->sequences[q]);
       std::vector<JointArray> kq;
-      for (size_t c = 0; c < cap.cameras.size(); ++c)
+      std::vector<std::vector<PersonTrack>> pq;
+      for (size_t c = 0; c < cap.cameras.size(); ++c) {
         kq.push_back(existing->LoadKeypoints(static_cast<int>(q), static_cast<int>(c)));
+        pq.push_back(existing->LoadPeople(static_cast<int>(q), static_cast<int>(c)));
+      }
       all_keypoints.push_back(std::move(kq));
+      all_people.push_back(std::move(pq));
     }
     summary.appended_to = static_cast<int>(existing->sequences.size());
   }
@@ -461,7 +529,10 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   seq.frames = frames;
   cap.sequences.push_back(seq);
   all_keypoints.push_back(keypoints);
-  WriteCapture(out, cap, all_keypoints);
+  const bool any_people = o.people || (existing && existing->HasPeople());
+  if (!o.people) people.assign(cameras.size(), {});
+  all_people.push_back(std::move(people));
+  WriteCapture(out, cap, all_keypoints, nullptr, any_people ? &all_people : nullptr);
   if (existing && o.calib.empty() && PathExists(JoinPath(o.out, "reference_cameras.json"))) {
     WriteCamerasFile(JoinPath(out, "reference_cameras.json"), ReadCamerasFile(JoinPath(o.out, "reference_cameras.json")));
     summary.wrote_reference_cameras = true;

@@ -41,6 +41,11 @@ void SynthOptions::Check() const {
     TRIPOSE_CHECK(!m.empty(), "synth: empty --motion");
     if (IsBuiltin(m)) check_action(m.substr(kBuiltinPrefix.size()));
   }
+  TRIPOSE_CHECK(people >= 1 && people <= 50, "synth: --people must be in [1, 50], got " << people);
+  TRIPOSE_CHECK(people == 1 || (motions.size() + builtin.size()) % static_cast<size_t>(people) == 0,
+                "synth --people " << people << ": give a multiple of " << people << " motions (got "
+                                  << motions.size() + builtin.size() << "); they are taken " << people
+                                  << " at a time, one scene each");
   load.Check();
   synth.Check();
   ring.Check();
@@ -54,8 +59,16 @@ std::string SynthSummary::BriefReport() const {
      << " frames at " << (sequences.empty() ? 0.0 : sequences.front().fps) << " fps, " << rig.size() << " cameras -> "
      << out << "\n";
   for (const SynthSequence& s : sequences)
+  {
     os << "  " << std::left << std::setw(20) << s.name << std::right << " " << std::setw(6) << s.poses3d_world.frames
        << " frames  " << s.source << "\n";
+    if (!s.tracks.empty()) {
+      int64_t tracks = 0;
+      for (const auto& t : s.tracks) tracks += static_cast<int64_t>(t.size());
+      os << "    " << s.people3d_world.size() << " people, " << tracks << " tracks over " << s.tracks.size()
+         << " cameras, " << s.track_switches << " identity switches inside tracks\n";
+    }
+  }
   os << "  " << stats.BriefReport() << "\n";
   return os.str();
 }
@@ -97,10 +110,20 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
     const int k = ++seen[name];
     c.name = k == 1 ? name : name + "_" + std::to_string(k);
   }
-  for (size_t i = 0; i < clips.size(); ++i) {
-    // Without --fps, sequences keep their own rate, which must then agree.
-    summary.sequences.push_back(SynthesizeSequence(clips[i], summary.rig, o.synth, static_cast<int>(i)));
-    summary.stats.Add(summary.sequences.back().stats);
+  if (o.people > 1) {
+    for (size_t i = 0; i < clips.size(); i += static_cast<size_t>(o.people)) {
+      const std::vector<MotionClip> scene(clips.begin() + static_cast<std::ptrdiff_t>(i),
+                                          clips.begin() + static_cast<std::ptrdiff_t>(i) + o.people);
+      summary.sequences.push_back(
+          SynthesizeScene(scene, summary.rig, o.synth, static_cast<int>(i / static_cast<size_t>(o.people))));
+      summary.stats.Add(summary.sequences.back().stats);
+    }
+  } else {
+    for (size_t i = 0; i < clips.size(); ++i) {
+      // Without --fps, sequences keep their own rate, which must then agree.
+      summary.sequences.push_back(SynthesizeSequence(clips[i], summary.rig, o.synth, static_cast<int>(i)));
+      summary.stats.Add(summary.sequences.back().stats);
+    }
   }
   WriteSyntheticCapture(staged.path(), summary.rig, summary.sequences);
   if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(staged.path(), "synth_config.toml"), o.config_toml);

@@ -42,6 +42,7 @@ void TriangulateOptions::Check() const {
   }
   calib.Check();
   triangulation.Check();
+  people.Check();
 }
 
 std::vector<int> AssignShards(const std::vector<int64_t>& frames, int count) {
@@ -146,6 +147,39 @@ std::vector<Camera> MatchRig(const RigFile& rig, const Capture& capture, const s
   return out;
 }
 
+// A camera's tracks on the rig's timeline (time offset in frames, calib/sync.h
+// convention), cropped to their detected rows. A track that no longer has
+// any keeps one missing row so that track indices stay.
+std::vector<PersonTrack> ShiftTracks(const std::vector<PersonTrack>& tracks, double offset, int64_t rows) {
+  if (offset == 0.0) return tracks;
+  std::vector<PersonTrack> out;
+  for (const PersonTrack& t : tracks) {
+    MultiViewSequence m;
+    m.kp2d_px.push_back(TrackOnSequence(t, rows));
+    const JointArray shifted = ShiftSequences({m}, {offset})[0].kp2d_px[0];
+    PersonTrack n;
+    n.id = t.id;
+    int64_t lo = rows, hi = -1;
+    for (int64_t r = 0; r < rows; ++r)
+      for (int j = 0; j < kNumJoints; ++j)
+        if (shifted(r, j, 2) > 0.f) {
+          lo = std::min(lo, r);
+          hi = std::max(hi, r);
+        }
+    if (hi < 0) {
+      n.first_row = 0;
+      n.kp2d_px = JointArray(1, kNumJoints, 3, std::numeric_limits<float>::quiet_NaN());
+      for (int j = 0; j < kNumJoints; ++j) n.kp2d_px(0, j, 2) = 0.f;
+    } else {
+      n.first_row = lo;
+      n.kp2d_px = JointArray(hi - lo + 1);
+      std::copy(shifted.at(lo, 0), shifted.at(hi + 1, 0), n.kp2d_px.data.begin());
+    }
+    out.push_back(std::move(n));
+  }
+  return out;
+}
+
 JointArray PerJoint(const std::vector<float>& v, int64_t frames) {
   JointArray a(frames, kNumJoints, 1);
   a.data = v;
@@ -197,7 +231,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   } else {
     if (options.progress)
       std::cerr << "[triangulate] no --cameras: self-calibrating (method " << CalibrationMethodName(co.method) << ")\n";
-    const SelfCalibrationResult cal = SelfCalibrate(capture.cameras, seqs, co);
+    CalibrationPeople cal_people;
+    const std::vector<MultiViewSequence> cal_seqs = LoadCalibrationSequences(capture, options.people, &cal_people);
+    SelfCalibrationResult cal = SelfCalibrate(capture.cameras, cal_seqs, co);
+    for (const std::string& w : cal_people.warnings) cal.warnings.push_back("people: " + w);
     result.cameras = cal.cameras;
     result.calibrated = true;
     calibration_summary = cal.Summary();
@@ -226,6 +263,59 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
         os << "[triangulate] time offsets applied (frames):";
         for (const Camera& c : result.cameras) os << " " << c.name << " " << c.time_offset_frames;
         std::cerr << os.str() << "\n";
+      }
+    }
+  }
+  // Every person (version 2): matched across the cameras with the rig,
+  // frame by frame. Person 0 takes the place of the main-person keypoints;
+  // the others are further entries.
+  std::vector<int> entry_seq, entry_person;
+  std::vector<std::string> entry_name;
+  for (size_t s = 0; s < seqs.size(); ++s) {
+    entry_seq.push_back(static_cast<int>(s));
+    entry_person.push_back(-1);
+    entry_name.push_back(seqs[s].name);
+  }
+  Json people_report = Json::object();
+  std::vector<std::string> people_warnings;
+  std::vector<Json> entry_extra(seqs.size(), Json::object());
+  if (!options.per_frame && capture.HasPeople()) {
+    const int nc = static_cast<int>(capture.cameras.size());
+    const size_t n_main = seqs.size();
+    for (size_t s = 0; s < n_main; ++s) {
+      const CaptureSequence& cs = capture.sequences[s];
+      if (cs.people_files.empty()) continue;
+      std::vector<std::vector<PersonTrack>> tracks(nc);
+      for (int c = 0; c < nc; ++c)
+        tracks[c] = ShiftTracks(capture.LoadPeople(static_cast<int>(s), c), result.cameras[c].time_offset_frames,
+                                cs.frames);
+      const PeopleMatchingResult m = MatchPeople(result.cameras, tracks, cs.frames, /*calibrated=*/true, options.people);
+      Json mj = m.ToJson(result.cameras);
+      mj["report"] = m.BriefReport();
+      people_report[cs.name] = mj;
+      for (const std::string& w : m.warnings) people_warnings.push_back("sequence " + cs.name + ": " + w);
+      if (options.progress) std::cerr << "[triangulate] people in " << cs.name << ": " << m.BriefReport() << "\n";
+      for (size_t k = 0; k < m.people.size(); ++k) {
+        const MatchedPerson& p = m.people[k];
+        if (p.cameras < 2) continue;
+        MultiViewSequence ps;
+        ps.name = cs.name;
+        ps.kp2d_px = PersonKeypoints(p, tracks, cs.frames);
+        const Json extra = {{"person", static_cast<int>(k)},
+                            {"person_rows", {p.first_row, p.end_row}},
+                            {"person_cameras", p.cameras},
+                            {"person_rows_two_views", p.rows_two_views}};
+        if (k == 0) {
+          seqs[s] = std::move(ps);
+          entry_person[s] = 0;
+          entry_extra[s] = extra;
+        } else {
+          seqs.push_back(std::move(ps));
+          entry_seq.push_back(static_cast<int>(s));
+          entry_person.push_back(static_cast<int>(k));
+          entry_name.push_back(cs.name + "/p" + std::to_string(k));
+          entry_extra.push_back(extra);
+        }
       }
     }
   }
@@ -262,43 +352,58 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     }
     TriangulatedSequence ts;
     ts.name = norm[s].name;
+    ts.person = entry_person[s];
     ts.pose3d_world = std::move(tri.pose3d_world);
     ts.quality_px = PerJoint(tri.quality_px, norm[s].frames);
     std::vector<float> views(tri.views_used.begin(), tri.views_used.end());
     ts.views_used = PerJoint(views, norm[s].frames);
     ts.stats = tri.stats;
-    frames_complete += ts.stats.frames_complete;
-    frames_all += ts.stats.frames;
+    if (ts.person <= 0) {  // the overall figures are the main person's
+      frames_complete += ts.stats.frames_complete;
+      frames_all += ts.stats.frames;
+    }
     for (size_t c = 0; c < ts.stats.camera_offered.size() && c < cam_offered.size(); ++c) {
       cam_offered[c] += ts.stats.camera_offered[c];
       cam_used[c] += ts.stats.camera_used[c];
     }
 
     Json sj = ts.stats.ToJson();
-    sj["name"] = ts.name;
+    sj["name"] = entry_name[s];
+    for (auto it = entry_extra[s].begin(); it != entry_extra[s].end(); ++it) sj[it.key()] = it.value();
+    if (ts.person >= 1) sj["sequence"] = ts.name;
     if (!out_dir.empty()) {
-      const std::string dir = OutputPath(out_dir, {ts.name});
-      MakeDirs(dir);
-      WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world);
-      WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
-      WriteNpyF32(JoinPath(dir, "views_used.npy"), {ts.views_used.frames, kNumJoints}, ts.views_used.data);
-      Json files = {{"pose3d_world", ts.name + "/pose3d_world.npy"},
-                    {"quality", ts.name + "/quality.npy"},
-                    {"views_used", ts.name + "/views_used.npy"}};
-      if (options.write_camera_frames) {
-        Json cams = Json::object();
-        for (size_t c = 0; c < result.cameras.size(); ++c) {
-          // Per frame, only camera 0's frame (the world of each frame) is known.
-          if (options.per_frame && c > 0) break;
-          const Camera& cam = result.cameras[c];
-          const std::string name = cam.name + ".pose3d_cam.npy";
-          WriteJointArray(OutputPath(dir, {name}),
-                          options.per_frame ? ts.pose3d_world : WorldToCamPoses(ts.pose3d_world, cam));
-          cams[cam.name] = ts.name + "/" + name;
+      // The folders of this entry: <seq>/ for the main person, <seq>/p<k>/
+      // for person k (person 0 both).
+      std::vector<std::vector<std::string>> places;
+      if (ts.person <= 0) places.push_back({ts.name});
+      if (ts.person >= 0) places.push_back({ts.name, "p" + std::to_string(ts.person)});
+      for (size_t pl = 0; pl < places.size(); ++pl) {
+        const std::string dir = places[pl].size() == 1 ? OutputPath(out_dir, {places[pl][0]})
+                                                       : OutputPath(out_dir, {places[pl][0], places[pl][1]});
+        std::string rel = places[pl][0];
+        for (size_t i = 1; i < places[pl].size(); ++i) rel += "/" + places[pl][i];
+        MakeDirs(dir);
+        WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world);
+        WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
+        WriteNpyF32(JoinPath(dir, "views_used.npy"), {ts.views_used.frames, kNumJoints}, ts.views_used.data);
+        Json files = {{"pose3d_world", rel + "/pose3d_world.npy"},
+                      {"quality", rel + "/quality.npy"},
+                      {"views_used", rel + "/views_used.npy"}};
+        if (options.write_camera_frames) {
+          Json cams = Json::object();
+          for (size_t c = 0; c < result.cameras.size(); ++c) {
+            // Per frame, only camera 0's frame (the world of each frame) is known.
+            if (options.per_frame && c > 0) break;
+            const Camera& cam = result.cameras[c];
+            const std::string name = cam.name + ".pose3d_cam.npy";
+            WriteJointArray(OutputPath(dir, {name}),
+                            options.per_frame ? ts.pose3d_world : WorldToCamPoses(ts.pose3d_world, cam));
+            cams[cam.name] = rel + "/" + name;
+          }
+          files["pose3d_cam"] = cams;
         }
-        files["pose3d_cam"] = cams;
+        sj[pl == 0 ? "files" : "person_files"] = files;
       }
-      sj["files"] = files;
     }
     seq_reports.push_back(sj);
     done += norm[s].frames;
@@ -372,6 +477,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     rep["per_camera"] = pc;
     if (options.progress && !options.per_frame) std::cerr << table.str();
   }
+  for (const std::string& w : people_warnings) warnings.push_back("people: " + w);
+  if (!people_report.empty()) rep["people"] = people_report;
   if (!warnings.empty()) rep["warnings"] = warnings;
   for (const std::string& w : warnings) std::cerr << "[triangulate] warning: " << w << "\n";
   result.warnings = warnings;
@@ -384,8 +491,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   if (options.shard_count > 1) {
     Json order = Json::array(), names = Json::array();
     for (size_t s = 0; s < norm.size(); ++s) {
-      order.push_back(norm[s].name);
-      if (mine[s]) names.push_back(norm[s].name);
+      order.push_back(entry_name[s]);
+      if (mine[s]) names.push_back(entry_name[s]);
     }
     rep["shard"] = {{"index", options.shard_index},
                     {"count", options.shard_count},
@@ -407,7 +514,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   }
   if (options.progress) {
     for (const TriangulatedSequence& ts : result.sequences)
-      std::cerr << "[triangulate] " << ts.name << ": " << ts.stats.BriefReport() << "\n";
+      std::cerr << "[triangulate] " << ts.name << (ts.person >= 1 ? " person " + std::to_string(ts.person) : "")
+                << ": " << ts.stats.BriefReport() << "\n";
     std::cerr << "[triangulate] done in " << rep["seconds"].get<double>() << " s";
     if (!options.out_dir.empty()) std::cerr << ", wrote " << options.out_dir;
     if (options.shard_count > 1)

@@ -11,6 +11,7 @@
 #include "tripose/core/error.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/io/capture.h"
+#include "tripose/io/people_tracking.h"
 #include "tripose/synth/rig.h"
 
 namespace tripose {
@@ -68,6 +69,7 @@ void SynthStats::Add(const SynthStats& o) {
   outliers_uniform += o.outliers_uniform;
   clean += o.clean;
   clean_error_sq_sum += o.clean_error_sq_sum;
+  occluded += o.occluded;
 }
 
 std::string SynthStats::BriefReport() const {
@@ -79,6 +81,7 @@ std::string SynthStats::BriefReport() const {
      << outliers_uniform << " uniform), " << 100.0 * (dropout_missing + dropout_degraded) / n << "% occluded ("
      << dropout_missing << " missing, " << dropout_degraded << " low confidence), " << 100.0 * (behind + outside) / n
      << "% out of view";
+  if (occluded) os << ", " << std::setprecision(1) << 100.0 * occluded / n << "% behind another person";
   return os.str();
 }
 
@@ -326,7 +329,173 @@ void WriteSyntheticCapture(const std::string& dir, const std::vector<Camera>& ri
     keypoints.push_back(s.kp2d_px);
     gt.poses3d_world[s.name] = s.poses3d_world;
   }
-  WriteCapture(dir, cap, keypoints, &gt);
+  bool any_people = false;
+  for (const SynthSequence& s : seqs) any_people = any_people || !s.tracks.empty();
+  CapturePeople people;
+  if (any_people) {
+    for (const SynthSequence& s : seqs) {
+      people.push_back(s.tracks.empty() ? std::vector<std::vector<PersonTrack>>(rig.size()) : s.tracks);
+      if (s.tracks.empty()) continue;
+      gt.people3d_world[s.name] = s.people3d_world;
+      for (size_t c = 0; c < rig.size(); ++c) gt.track_people[s.name][rig[c].name] = s.track_people[c];
+    }
+  }
+  WriteCapture(dir, cap, keypoints, &gt, any_people ? &people : nullptr);
+}
+
+SynthSequence SynthesizeScene(const std::vector<MotionClip>& people, const std::vector<Camera>& rig,
+                              const SynthesizeOptions& options, int sequence_index) {
+  TRIPOSE_CHECK(!people.empty(), "synth: a scene needs at least one person");
+  const int n = static_cast<int>(people.size());
+  const Eigen::Vector3d focus = RigFocusPoint(rig);
+  SynthesizeOptions o = options;
+  o.center_in_rig = false;
+  std::vector<SynthSequence> each;
+  for (int k = 0; k < n; ++k) {
+    MotionClip clip = people[k];
+    JointArray& p = clip.poses3d_world;
+    double mx = 0, my = 0;
+    int64_t cnt = 0;
+    for (int64_t f = 0; f < p.frames; ++f)
+      if (std::isfinite(p(f, kHip, 0)) && std::isfinite(p(f, kHip, 1))) {
+        mx += p(f, kHip, 0);
+        my += p(f, kHip, 1);
+        ++cnt;
+      }
+    if (cnt > 0) {
+      mx /= cnt;
+      my /= cnt;
+    }
+    const double angle = 2.0 * M_PI * k / (n + 1), ca = std::cos(angle), sa = std::sin(angle);
+    const double side = 0.8 * (k - 0.5 * (n - 1));
+    for (int64_t f = 0; f < p.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j) {
+        const double x = p(f, j, 0) - mx + side, y = p(f, j, 1) - my;
+        p(f, j, 0) = static_cast<float>(focus.x() + ca * x - sa * y);
+        p(f, j, 1) = static_cast<float>(focus.y() + sa * x + ca * y);
+      }
+    each.push_back(SynthesizeSequence(clip, rig, o, sequence_index * 64 + k));
+  }
+  int64_t frames = each[0].poses3d_world.frames;
+  for (const SynthSequence& e : each) {
+    TRIPOSE_CHECK(e.fps == each[0].fps, "synth: the people of a scene must share one frame rate (set --fps)");
+    frames = std::min(frames, e.poses3d_world.frames);
+  }
+  auto cut = [&](JointArray a) {
+    a.frames = frames;
+    a.data.resize(static_cast<size_t>(frames) * a.joints * a.channels);
+    return a;
+  };
+  SynthSequence out;
+  out.name = each[0].name;
+  out.fps = each[0].fps;
+  for (const SynthSequence& e : each) {
+    out.source += (out.source.empty() ? "" : " + ") + e.source;
+    out.people3d_world.push_back(cut(e.poses3d_world));
+    out.stats.Add(e.stats);
+  }
+  out.poses3d_world = out.people3d_world[0];
+  const size_t nc = rig.size();
+  out.tracks.resize(nc);
+  out.track_people.resize(nc);
+  for (size_t c = 0; c < nc; ++c) {
+    const Camera& cam = rig[c];
+    std::vector<JointArray> kp;
+    for (const SynthSequence& e : each) kp.push_back(cut(e.kp2d_px[c]));
+    std::seed_seq ss{static_cast<uint32_t>(options.seed), static_cast<uint32_t>(sequence_index),
+                     static_cast<uint32_t>(c), 0x9e0u};
+    std::mt19937_64 rng(ss);
+    std::vector<TrackerFrame> tf;
+    // Per frame: who is detected and what of them (after occlusion).
+    std::vector<std::vector<int>> present_people(static_cast<size_t>(frames));
+    for (int64_t f = 0; f < frames; ++f) {
+      std::vector<double> depth(n, std::numeric_limits<double>::infinity());
+      struct Box { double x0, y0, x1, y1; bool valid; };
+      std::vector<Box> box(n, Box{0, 0, 0, 0, false});
+      for (int k = 0; k < n; ++k) {
+        const float* h = out.people3d_world[k].at(f, kHip);
+        const Eigen::Vector3d pc = cam.WorldToCam({h[0], h[1], h[2]});
+        if (pc.allFinite() && pc.z() > 0.05) depth[k] = pc.z();
+        Box b{1e30, 1e30, -1e30, -1e30, false};
+        for (int j = 0; j < kNumJoints; ++j) {
+          const float* q = kp[k].at(f, j);
+          if (!(q[2] > 0.f)) continue;
+          b = {std::min(b.x0, double(q[0])), std::min(b.y0, double(q[1])), std::max(b.x1, double(q[0])),
+               std::max(b.y1, double(q[1])), true};
+        }
+        if (b.valid) {
+          const double sx = 0.15 * (b.x1 - b.x0) / 2, sy = 0.15 * (b.y1 - b.y0) / 2;
+          b = {b.x0 + sx, b.y0 + sy, b.x1 - sx, b.y1 - sy, true};
+        }
+        box[k] = b;
+      }
+      TrackerFrame frame;
+      frame.row = f;
+      for (int k = 0; k < n; ++k) {
+        float* row = kp[k].at(f, 0);
+        for (int j = 0; j < kNumJoints; ++j) {
+          float* q = row + 3 * j;
+          if (!(q[2] > 0.f)) continue;
+          const float* w = out.people3d_world[k].at(f, j);
+          const double zj = cam.WorldToCam({w[0], w[1], w[2]}).z();
+          for (int m = 0; m < n; ++m) {
+            if (m == k || !box[m].valid || !(zj > depth[m] + 0.2)) continue;
+            if (q[0] >= box[m].x0 && q[0] <= box[m].x1 && q[1] >= box[m].y0 && q[1] <= box[m].y1) {
+              q[0] = q[1] = std::numeric_limits<float>::quiet_NaN();
+              q[2] = 0.f;
+              ++out.stats.occluded;
+              break;
+            }
+          }
+        }
+        int visible = 0;
+        for (int j = 0; j < kNumJoints; ++j) visible += row[3 * j + 2] > 0.f ? 1 : 0;
+        if (visible < 5) {
+          for (int j = 0; j < kNumJoints; ++j) {
+            row[3 * j] = row[3 * j + 1] = std::numeric_limits<float>::quiet_NaN();
+            row[3 * j + 2] = 0.f;
+          }
+          continue;
+        }
+        TrackerDetection d;
+        d.kp.assign(row, row + 3 * kNumJoints);
+        frame.people.push_back(std::move(d));
+        present_people[f].push_back(k);
+      }
+      std::shuffle(frame.people.begin(), frame.people.end(), rng);
+      tf.push_back(std::move(frame));
+    }
+    out.kp2d_px.push_back(kp[0]);
+    TrackingOptions to;
+    to.use_source_ids = false;
+    out.tracks[c] = TrackPeople(tf, frames, to).tracks;
+    // The true person of every track row: the detection it copied.
+    for (const PersonTrack& t : out.tracks[c]) {
+      int previous = -1;
+      for (int64_t r = 0; r < t.kp2d_px.frames; ++r) {
+        const int64_t f = t.first_row + r;
+        int who = -1;
+        for (int k : present_people[f]) {
+          bool same = true, any = false;
+          for (int j = 0; j < kNumJoints && same; ++j) {
+            const float a = t.kp2d_px(r, j, 2), b = kp[k](f, j, 2);
+            if ((a > 0.f) != (b > 0.f)) same = false;
+            if (a > 0.f && b > 0.f) {
+              any = true;
+              same = t.kp2d_px(r, j, 0) == kp[k](f, j, 0) && t.kp2d_px(r, j, 1) == kp[k](f, j, 1);
+            }
+          }
+          if (same && any) who = k;
+        }
+        out.track_people[c].push_back(who);
+        if (who >= 0) {
+          if (previous >= 0 && who != previous) ++out.track_switches;
+          previous = who;
+        }
+      }
+    }
+  }
+  return out;
 }
 
 }  // namespace tripose

@@ -329,5 +329,58 @@ TEST(Synthesize, BadOptionsThrow) {
       Error);
 }
 
+// Several people: each person's detections are in the tracks, their true
+// person is known for every track row, and the capture holds them all.
+TEST(SynthesizeScene, ThreePeopleTrackedWithTheirTruth) {
+  const std::vector<Camera> rig = MakeRig("ring:4");
+  SynthesizeOptions o;
+  o.noise_px = 2.0;
+  o.max_frames = 300;
+  o.seed = 7;
+  const SynthSequence s = SynthesizeScene({Walk(6, 1), Walk(6, 2, "jog"), Walk(6, 3)}, rig, o);
+  ASSERT_EQ(s.people3d_world.size(), 3u);
+  EXPECT_EQ(s.poses3d_world.frames, 300);
+  // Person k's path is turned by k x 90 degrees: the mean walking directions differ.
+  ASSERT_EQ(s.tracks.size(), 4u);
+  ASSERT_EQ(s.kp2d_px.size(), 4u);
+  int64_t labelled = 0, rows = 0, present_rows = 0;
+  for (size_t c = 0; c < 4; ++c) {
+    EXPECT_GE(s.tracks[c].size(), 3u) << "camera " << c;
+    int64_t n = 0;
+    for (const PersonTrack& t : s.tracks[c]) n += t.kp2d_px.frames;
+    ASSERT_EQ(static_cast<int64_t>(s.track_people[c].size()), n);
+    size_t i = 0;
+    for (const PersonTrack& t : s.tracks[c])
+      for (int64_t r = 0; r < t.kp2d_px.frames; ++r, ++i) {
+        ++rows;
+        const bool detected = t.Detected(t.first_row + r);
+        present_rows += detected;
+        if (s.track_people[c][i] >= 0) {
+          ++labelled;
+          EXPECT_TRUE(detected);
+        }
+      }
+  }
+  EXPECT_EQ(labelled, present_rows);  // every detected row is one of the people
+  EXPECT_GT(present_rows, 0.8 * 3 * 4 * 300);
+  EXPECT_GT(s.stats.occluded, 0);  // the paths cross
+  // The tracker alone (no other camera) swaps people now and then where
+  // they overlap; calib/people_matching undoes it with the rig.
+  EXPECT_LE(s.track_switches, 12) << "identity switches inside tracks";
+  // Person 0's detections are the capture's main keypoints.
+  int64_t main_present = 0;
+  for (int64_t f = 0; f < 300; ++f) main_present += s.kp2d_px[0](f, 0, 2) > 0.f;
+  EXPECT_GT(main_present, 150);
+
+  const std::string dir = TempDir("scene");
+  WriteSyntheticCapture(dir, rig, {s});
+  const Capture cap = ReadCapture(dir);
+  EXPECT_TRUE(cap.HasPeople());
+  EXPECT_EQ(cap.LoadPeople(0, 2).size(), s.tracks[2].size());
+  const GroundTruth gt = ReadGroundTruth(cap);
+  ASSERT_EQ(gt.people3d_world.at(s.name).size(), 3u);
+  EXPECT_EQ(gt.track_people.at(s.name).at(rig[1].name), s.track_people[1]);
+}
+
 }  // namespace
 }  // namespace tripose
