@@ -7,11 +7,15 @@
 //    at least min_overlap_frames detected rows and min_correspondences
 //    joints (confidence >= min_confidence; up to max_frames rows spread
 //    evenly over the overlap). Each joint correspondence is a pair of
-//    undistorted normalised points.
+//    undistorted normalised points. Before calibration a candidate also
+//    needs min_distinct correspondences that differ from every other of
+//    their joint by 2 x the threshold in one of the views: a person who
+//    stands still gives about 17 and fits almost any epipolar geometry, so
+//    that such a pairing cannot be tested until the rig is known.
 // 2. The model. Uncalibrated: for the max_hypotheses candidates with the
 //    most correspondences, an essential-matrix RANSAC on that candidate's
-//    correspondences alone (threshold threshold_px / mean focal of the
-//    pair). Calibrated: the rig's E_ab = [t_ab]x R_ab, one model.
+//    correspondences alone (threshold: max(threshold_px, threshold_share x
+//    the person's size in px) / mean focal of the pair). Calibrated: the rig's E_ab = [t_ab]x R_ab, one model.
 // 3. Under a model every candidate gets its inlier share (weighted by the
 //    confidences; Sampson distance <= the threshold). Pairs with a share
 //    >= min_inlier_ratio are matchable; the pairing is the one-to-one
@@ -35,7 +39,9 @@
 //    again to the people by the median Sampson distance to the person's
 //    detections in the other cameras (Hungarian, gated by the threshold);
 //    this undoes identity switches inside one camera's tracks (two people
-//    crossing) and counts them.
+//    crossing) and counts them. A person whom no detection fits keeps their
+//    own (the triangulation's view RANSAC judges it), unless another person
+//    was given it.
 #pragma once
 
 #include <cstdint>
@@ -51,13 +57,21 @@ namespace tripose {
 struct PeopleMatchingOptions {
   int min_overlap_frames = 5;     // detected rows two tracks must share to be compared
   int min_correspondences = 60;   // joint correspondences a candidate needs
+  int min_distinct = 60;          // uncalibrated: of them at least this many 2 x threshold apart (a person who
+                                  // stands still fits almost any epipolar geometry and cannot be matched yet)
   int max_frames = 300;           // rows per candidate used, spread evenly over the overlap
   int max_hypotheses = 12;        // uncalibrated: candidates tried as the model, per camera pair
   int ransac_iterations = 300;    // uncalibrated: essential-matrix samples per hypothesis
-  double threshold_px = 10.0;     // Sampson inlier threshold, px (divided by the pair's mean focal)
-  double calibrated_threshold_px = 6.0;  // the same with the rig known (steps 3 and 5)
+  // Sampson inlier threshold: the larger of a distance in px and a share of
+  // the person's size (the larger median box diagonal of the two tracks,
+  // px): detector noise grows with the person's size in the image. Divided
+  // by the pair's mean focal.
+  double threshold_px = 10.0;
+  double threshold_share = 0.025;
+  double calibrated_threshold_px = 10.0;     // the same with the rig known (steps 3 and 5)
+  double calibrated_threshold_share = 0.02;
   double min_inlier_ratio = 0.5;  // a candidate with a smaller inlier share is never a match
-  double min_relative_ratio = 0.7;  // a join below this x the person's median share of earlier joins is refused
+  double min_relative_ratio = 0.6;  // a join below this x the person's median share of earlier joins is refused
   double min_confidence = 0.3;    // joints below this confidence are not used
   bool per_frame = true;          // calibrated: step 5
 
@@ -74,6 +88,7 @@ struct TrackMatch {
 struct CameraPairMatching {
   int cam_a = 0, cam_b = 0;
   int candidates = 0;   // track pairs compared
+  int static_candidates = 0;  // uncalibrated: pairs left out for too little motion (min_distinct)
   int hypotheses = 0;   // models tried
   std::vector<TrackMatch> matches;
 };

@@ -24,6 +24,8 @@ struct NormPoint {
 // A track in normalised coordinates: rows x 17.
 struct NormTrack {
   int64_t first_row = 0, end_row = 0;
+  double size_px = 0;          // median box diagonal over the detected rows
+  std::vector<float> row_size; // per row: the box diagonal, px (0: not detected)
   std::vector<NormPoint> pts;
   std::vector<char> detected;  // per row
   const NormPoint* row(int64_t r) const { return pts.data() + (r - first_row) * kNumJoints; }
@@ -36,6 +38,27 @@ NormTrack Normalise(const Camera& cam, const PersonTrack& t, double min_conf) {
   n.end_row = t.end_row();
   n.pts.resize(static_cast<size_t>(t.kp2d_px.frames) * kNumJoints);
   n.detected.assign(static_cast<size_t>(t.kp2d_px.frames), 0);
+  n.row_size.assign(static_cast<size_t>(t.kp2d_px.frames), 0.f);
+  std::vector<double> sizes;
+  for (int64_t r = 0; r < t.kp2d_px.frames; ++r) {
+    double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+    for (int j = 0; j < kNumJoints; ++j) {
+      const float* p = t.kp2d_px.at(r, j);
+      if (!(p[2] > 0.f) || !std::isfinite(p[0]) || !std::isfinite(p[1])) continue;
+      x0 = std::min(x0, double(p[0]));
+      x1 = std::max(x1, double(p[0]));
+      y0 = std::min(y0, double(p[1]));
+      y1 = std::max(y1, double(p[1]));
+    }
+    if (x1 >= x0) {
+      n.row_size[r] = static_cast<float>(std::hypot(x1 - x0, y1 - y0));
+      sizes.push_back(n.row_size[r]);
+    }
+  }
+  if (!sizes.empty()) {
+    std::nth_element(sizes.begin(), sizes.begin() + static_cast<std::ptrdiff_t>(sizes.size() / 2), sizes.end());
+    n.size_px = sizes[sizes.size() / 2];
+  }
   for (int64_t r = 0; r < t.kp2d_px.frames; ++r)
     for (int j = 0; j < kNumJoints; ++j) {
       const float* p = t.kp2d_px.at(r, j);
@@ -52,8 +75,30 @@ NormTrack Normalise(const Camera& cam, const PersonTrack& t, double min_conf) {
 struct Corr {
   std::vector<Eigen::Vector2d> xa, xb;
   std::vector<double> w;
+  std::vector<int> joint;
   int64_t rows = 0;  // shared detected rows
+  int distinct = 0;  // correspondences at least `spacing` apart from every other of their joint (in a or b)
 };
+
+// How many correspondences stay when those within `spacing` (normalised) of
+// an earlier one of the same joint, in both views, are dropped: a person
+// who stands still gives about 17, whatever the number of frames.
+int DistinctCount(const Corr& c, double spacing) {
+  std::vector<std::vector<int>> kept(kNumJoints);
+  int n = 0;
+  for (size_t i = 0; i < c.xa.size(); ++i) {
+    bool near = false;
+    for (int k : kept[c.joint[i]])
+      if ((c.xa[i] - c.xa[k]).norm() < spacing && (c.xb[i] - c.xb[k]).norm() < spacing) {
+        near = true;
+        break;
+      }
+    if (near) continue;
+    kept[c.joint[i]].push_back(static_cast<int>(i));
+    ++n;
+  }
+  return n;
+}
 
 Corr Correspondences(const NormTrack& a, const NormTrack& b, int max_frames) {
   Corr c;
@@ -72,6 +117,7 @@ Corr Correspondences(const NormTrack& a, const NormTrack& b, int max_frames) {
       c.xa.emplace_back(pa[j].x, pa[j].y);
       c.xb.emplace_back(pb[j].x, pb[j].y);
       c.w.push_back(std::min(pa[j].w, pb[j].w));
+      c.joint.push_back(j);
     }
   }
   return c;
@@ -80,6 +126,7 @@ Corr Correspondences(const NormTrack& a, const NormTrack& b, int max_frames) {
 struct Candidate {
   int ta = 0, tb = 0;
   Corr corr;
+  double threshold = 0;  // normalised: max(threshold_px, share x person size) / focal
 };
 
 // Weighted inliers and their share under E (threshold in normalised units).
@@ -201,6 +248,9 @@ void PeopleMatchingOptions::Check() const {
                     calibrated_threshold_px > 0,
                 "people matching: the thresholds must be positive pixels");
   TRIPOSE_CHECK(min_inlier_ratio > 0 && min_inlier_ratio <= 1, "people matching: min_inlier_ratio must be in (0, 1]");
+  TRIPOSE_CHECK(threshold_share >= 0 && calibrated_threshold_share >= 0 && threshold_share < 1 &&
+                    calibrated_threshold_share < 1,
+                "people matching: the threshold shares must be in [0, 1)");
   TRIPOSE_CHECK(min_relative_ratio >= 0 && min_relative_ratio <= 1,
                 "people matching: min_relative_ratio must be in [0, 1]");
   TRIPOSE_CHECK(min_confidence >= 0 && min_confidence < 1, "people matching: min_confidence must be in [0, 1)");
@@ -268,6 +318,7 @@ Json PeopleMatchingResult::ToJson(const std::vector<Camera>& cameras) const {
     j["pairs"].push_back({{"cameras", {cameras[pm.cam_a].name, cameras[pm.cam_b].name}},
                           {"candidates", pm.candidates},
                           {"hypotheses", pm.hypotheses},
+                          {"static_candidates", pm.static_candidates},
                           {"matches", m}});
   }
   j["warnings"] = warnings;
@@ -309,9 +360,23 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
         for (int k = 0; k < static_cast<int>(norm[b].size()); ++k) {
           if (!RangesOverlap(norm[a][i].first_row, norm[a][i].end_row, norm[b][k].first_row, norm[b][k].end_row))
             continue;
-          Candidate c{i, k, Correspondences(norm[a][i], norm[b][k], o.max_frames)};
+          Candidate c{i, k, Correspondences(norm[a][i], norm[b][k], o.max_frames), 0.0};
           if (c.corr.rows < o.min_overlap_frames || static_cast<int>(c.corr.xa.size()) < o.min_correspondences)
             continue;
+          const double size = std::max(norm[a][i].size_px, norm[b][k].size_px);
+          c.threshold = calibrated ? std::max(o.calibrated_threshold_px, o.calibrated_threshold_share * size) / focal
+                                   : std::max(o.threshold_px, o.threshold_share * size) / focal;
+          if (!calibrated) {
+            // Before calibration a pairing is only testable when the person
+            // moves: someone standing still fits almost any epipolar
+            // geometry. With the rig it is (the epipolar lines are known).
+            const double spacing = 2.0 * c.threshold;
+            c.corr.distinct = DistinctCount(c.corr, spacing);
+            if (c.corr.distinct < o.min_distinct) {
+              ++pm.static_candidates;
+              continue;
+            }
+          }
           cands.push_back(std::move(c));
         }
       pm.candidates = static_cast<int>(cands.size());
@@ -320,14 +385,11 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
         continue;
       }
       std::vector<Eigen::Matrix3d> models;
-      double th = 0;
       if (calibrated) {
         const Eigen::Matrix3d R = cameras[b].cam_from_world_R * cameras[a].cam_from_world_R.transpose();
         const Eigen::Vector3d t = cameras[b].cam_from_world_t - R * cameras[a].cam_from_world_t;
         models.push_back(EssentialFromPose(R, t.norm() > 0 ? Eigen::Vector3d(t.normalized()) : t));
-        th = o.calibrated_threshold_px / focal;
       } else {
-        th = o.threshold_px / focal;
         std::vector<int> order(cands.size());
         std::iota(order.begin(), order.end(), 0);
         std::sort(order.begin(), order.end(),
@@ -336,7 +398,7 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
         for (int h = 0; h < nh; ++h) {
           const Corr& c = cands[order[h]].corr;
           RansacOptions ro;
-          ro.threshold = th;
+          ro.threshold = cands[order[h]].threshold;
           ro.min_iterations = o.ransac_iterations;
           ro.max_iterations = o.ransac_iterations;
           ro.confidence = 0.999999;
@@ -349,7 +411,8 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
       double best = -1;
       std::vector<double> inl(cands.size()), ratio(cands.size());
       for (const Eigen::Matrix3d& E : models) {
-        for (size_t k = 0; k < cands.size(); ++k) ScoreUnder(E, cands[k].corr, th, &inl[k], &ratio[k]);
+        for (size_t k = 0; k < cands.size(); ++k)
+          ScoreUnder(E, cands[k].corr, cands[k].threshold, &inl[k], &ratio[k]);
         double score = 0;
         std::vector<TrackMatch> m = Pairing(cands, inl, ratio, static_cast<int>(norm[a].size()),
                                             static_cast<int>(norm[b].size()), norm[a], norm[b], o.min_inlier_ratio,
@@ -470,12 +533,20 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
               per_ref.push_back(distance(c, pc, c2, norm[c2][t2].row(r)));
             }
             const double m = MedianOf(&per_ref);
-            if (m <= o.calibrated_threshold_px) cost[static_cast<size_t>(i) * nd + d] = m;
+            const double gate =
+                std::max(o.calibrated_threshold_px, o.calibrated_threshold_share * norm[c][dets[d]].row_size[r - norm[c][dets[d]].first_row]);
+            if (m <= gate) cost[static_cast<size_t>(i) * nd + d] = m;
           }
         const std::vector<int> asg = MinCostAssignment(cost, nj, nd);
+        // A person no detection fits keeps theirs (the triangulation's view
+        // RANSAC judges it) unless another person took it.
+        std::vector<int> taken;
+        for (int i = 0; i < nj; ++i)
+          if (asg[i] >= 0) taken.push_back(dets[asg[i]]);
         for (int i = 0; i < nj; ++i) {
           int& slot = res.people[judged[i]].track_at[c][r];
-          const int now = asg[i] >= 0 ? dets[asg[i]] : -1;
+          int now = asg[i] >= 0 ? dets[asg[i]] : slot;
+          if (asg[i] < 0 && std::find(taken.begin(), taken.end(), slot) != taken.end()) now = -1;
           if (now == slot) continue;
           if (now >= 0) {
             ++res.per_frame_reassigned;

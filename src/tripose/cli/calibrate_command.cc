@@ -20,6 +20,7 @@ int RunCalibrate(int argc, char** argv) {
   app.add_option("CAPTURE", o.capture_dir, "capture directory (capture.json)")->required();
   app.add_option("--out", o.out_path, "CAMERAS.json to write")->required();
   AddCalibrationFlags(app, &f, &o.calib);
+  AddPeopleFlags(app, &o.people);
   app.add_option("--sync", o.sync,
                  "time offsets between the cameras: auto (estimated from the keypoints, whole frames over "
                  "--sync-max-s, then sub-frame; written to CAMERAS.json), none (the cameras are in sync), or a "

@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "tripose/calib/people_matching.h"
 #include "tripose/calib/self_calibration.h"
 #include "tripose/core/error.h"
 #include "tripose/core/split.h"
@@ -97,6 +98,23 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
 }
 
 // Applies the flags that need post-processing; call after parsing.
+// Flags of the people matching (captures with every person, version 2).
+inline void AddPeopleFlags(CLI::App& app, PeopleMatchingOptions* o) {
+  app.add_option("--people-threshold", o->threshold_px,
+                 "several people, before calibration: epipolar (Sampson) distance in px under which a joint of one "
+                 "camera's track agrees with another camera's track")
+      ->capture_default_str();
+  app.add_option("--people-rig-threshold", o->calibrated_threshold_px,
+                 "several people, with the rig known (triangulate): the same distance, px")
+      ->capture_default_str();
+  app.add_option("--people-min-inliers", o->min_inlier_ratio,
+                 "several people: the least share of a track pair's joints that must agree for the two tracks to be "
+                 "one person")
+      ->capture_default_str();
+  app.add_flag("--no-people-per-frame", [o](int64_t) { o->per_frame = false; },
+               "several people, with the rig known: keep each track whole (no frame-by-frame reassignment)");
+}
+
 inline void ResolveCalibrationFlags(const CalibrationFlags& f, SelfCalibrationOptions* o) {
   o->method = ParseCalibrationMethod(f.method, "--method");
   o->threads = f.threads;

@@ -28,6 +28,7 @@ int RunTriangulate(int argc, char** argv) {
   app.add_option("--cameras", o.cameras_path, "CAMERAS.json (tripose-cameras); default: self-calibrate first");
   app.add_option("--out", o.out_dir, "TRIANG_DIR to write")->required();
   AddCalibrationFlags(app, &f, &o.calib);
+  AddPeopleFlags(app, &o.people);
   app.add_option("--sync", o.sync,
                  "time offsets between the cameras: auto (with --cameras: the cameras file's offsets; without: "
                  "estimated from the keypoints), none (the cameras are in sync), or a JSON file {\"camera\": "

@@ -1,5 +1,6 @@
 #include "tripose/pipeline/calibrate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <map>
@@ -74,34 +75,51 @@ std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, 
       m.kp2d_px = PersonKeypoints(r.people[k], tracks, seq.frames);
       out.push_back(std::move(m));
     }
-    // The importer's main pick against the person matched across cameras:
-    // a camera whose pick follows someone else is said (its detections of
-    // the matched person are what calibration uses).
-    if (!r.people.empty() && r.people[0].cameras >= 2) {
-      const MatchedPerson& p0 = r.people[0];
+    // The importer's main pick per camera (capture version 1 keypoints)
+    // against the people matched across the cameras: the picks of every
+    // camera should be one person. A camera whose pick is mostly someone
+    // else than the other cameras' (the bug of a main-person choice that
+    // follows another participant) is said; calibration uses the matched
+    // people, not the picks.
+    {
+      std::vector<std::vector<int>> pick_person(nc);  // [camera][row]: matched person of the pick, -1
+      std::vector<int64_t> votes(r.people.size() + 1, 0);
       for (int c = 0; c < nc; ++c) {
         const JointArray main = capture.LoadKeypoints(static_cast<int>(s), c);
-        int64_t picked = 0, other = 0;
+        pick_person[c].assign(static_cast<size_t>(main.frames), -1);
         for (int64_t f = 0; f < main.frames; ++f) {
           int joint = -1;
           for (int j = 0; j < kNumJoints && joint < 0; ++j)
             if (main(f, j, 2) > 0.f) joint = j;
           if (joint < 0) continue;
-          ++picked;
-          const int t = p0.track_at[c][f];
-          bool same = false;
-          if (t >= 0) {
+          pick_person[c][f] = static_cast<int>(r.people.size());  // a pick, in no matched person yet
+          for (size_t k = 0; k < r.people.size(); ++k) {
+            if (r.people[k].cameras < 2) continue;
+            const int t = r.people[k].track_at[c][f];
+            if (t < 0) continue;
             const PersonTrack& pt = tracks[c][t];
             const float* q = pt.kp2d_px.at(f - pt.first_row, joint);
-            same = q[2] > 0.f && q[0] == main(f, joint, 0) && q[1] == main(f, joint, 1);
+            if (q[2] > 0.f && q[0] == main(f, joint, 0) && q[1] == main(f, joint, 1)) pick_person[c][f] = static_cast<int>(k);
           }
-          other += same ? 0 : 1;
+          ++votes[pick_person[c][f]];
+        }
+      }
+      votes.back() = 0;
+      const int majority = static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+      for (int c = 0; c < nc; ++c) {
+        int64_t picked = 0, other = 0;
+        for (int v : pick_person[c]) {
+          if (v < 0) continue;
+          ++picked;
+          other += v != majority ? 1 : 0;
         }
         if (picked > 0 && other > picked / 10)
           cp.warnings.push_back("sequence " + seq.name + ", camera " + capture.cameras[c].name + ": in " +
                                 std::to_string(other) + " of " + std::to_string(picked) +
-                                " frames the importer's main pick is not the person matched across the cameras "
-                                "(person 0); calibration uses the matched people");
+                                " frames the importer's main pick is another person than the other cameras' "
+                                "(matched across the cameras: person " + std::to_string(majority) +
+                                "); calibration uses the matched people, single-person tools reading the "
+                                "main keypoints would not");
       }
     }
     cp.sequences.push_back(seq.name);

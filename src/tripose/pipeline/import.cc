@@ -23,6 +23,7 @@
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
 #include "tripose/io/coco.h"
+#include "tripose/io/mmpose.h"
 #include "tripose/io/openpose.h"
 
 namespace tripose {
@@ -109,8 +110,8 @@ std::string Fixed(double x, int digits) {
 
 void ImportOptions::Check() const {
   TRIPOSE_CHECK(!(append && replace), "import: give --append or --replace, not both");
-  TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco",
-                "import: the detector must be openpose, alphapose or coco, got '" << detector << "'");
+  TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco" || detector == "mmpose",
+                "import: the detector must be openpose, alphapose, coco or mmpose, got '" << detector << "'");
   TRIPOSE_CHECK(!inputs.empty(),
                 "import: give one input per camera (a folder of JSON for openpose, a results file "
                 "for alphapose/coco)");
@@ -146,6 +147,9 @@ void ImportOptions::Check() const {
   if (detector == "coco")
     TRIPOSE_CHECK(format == "auto" || format == "coco17",
                   "import coco: --format must be auto or coco17, got '" << format << "'");
+  if (detector == "mmpose")
+    TRIPOSE_CHECK(format == "auto" || format == "coco17" || format == "halpe26",
+                  "import mmpose: --format must be auto, coco17 or halpe26, got '" << format << "'");
   select.Check();
   tracking.Check();
 }
@@ -331,7 +335,8 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     if (!o.calib.empty()) {
       for (const Camera& c : cameras) names.push_back(c.name);
     } else {
-      names = DefaultCameraNames(o.inputs, o.detector == "openpose");
+      names = DefaultCameraNames(o.inputs, o.detector == "openpose" ||
+                                               (o.detector == "mmpose" && fs::is_directory(o.inputs[0])));
     }
     for (size_t i = 0; i < names.size(); ++i) names[i] = MakeSafeName(names[i], "cam" + std::to_string(i + 1));
   }
@@ -369,7 +374,9 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
       KeypointResultsOptions ro;
       ro.format = o.format;
       ro.select = o.select;
-      tracks.push_back(o.detector == "alphapose" ? ReadAlphaPose(o.inputs[i], ro) : ReadCocoResults(o.inputs[i], ro));
+      tracks.push_back(o.detector == "alphapose" ? ReadAlphaPose(o.inputs[i], ro)
+                       : o.detector == "mmpose"  ? ReadMmpose(o.inputs[i], ro)
+                                                 : ReadCocoResults(o.inputs[i], ro));
     }
   }
 

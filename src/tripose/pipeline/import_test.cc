@@ -355,7 +355,7 @@ TEST(Import, BadOptionsAndInputsGiveOneLineErrors) {
   base.image_height = 480;
   ImportOptions o = base;
   o.detector = "mediapipe";
-  expect(o, "openpose, alphapose or coco");
+  expect(o, "openpose, alphapose, coco or mmpose");
   o = base;
   o.image_width = o.image_height = 0;
   expect(o, "--image-size");
