@@ -19,9 +19,10 @@
 // 3. Under a model every candidate gets its inlier share (weighted by the
 //    confidences; Sampson distance <= the threshold). Pairs with a share
 //    >= min_inlier_ratio are matchable; the pairing is the one-to-one
-//    assignment with the most inliers (Hungarian), plus tracks left over
-//    that are matchable to an assigned track they do not overlap in time
-//    (a person whose track broke in one camera). Its score is its total
+//    assignment with the most inliers (Hungarian), plus, strongest first,
+//    every other matchable pair whose tracks do not overlap in time with
+//    their other partners (a person whose track broke, in one camera or in
+//    both at different times). Its score is its total
 //    inlier count; the best model's pairing is the pair's matches. People
 //    who move independently fit one rig only when each is paired with
 //    themselves: a wrong pairing fits its own model at best and then

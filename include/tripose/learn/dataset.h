@@ -50,7 +50,13 @@ struct WindowDatasetOptions {
   std::vector<std::string> sequences;  // sequence names to use (non-empty)
   std::vector<std::string> cameras;    // camera names giving samples; empty: every camera
   int64_t window = 27;                 // frames per window (odd, >= 1)
-  std::string triangulation_dir;       // TRIANG_DIR; empty: no triangulated targets
+  // TRIANG_DIR; empty: no triangulated targets. For a capture with every
+  // person, the 2D of each person comes from the triangulation
+  // (<seq>[/p<k>]/<camera>.kp2d.npy, the matched tracks) and every person
+  // triangulated there gives samples (people = true; not with
+  // load_ground_truth, whose truth is the main person's).
+  std::string triangulation_dir;
+  bool people = true;
   std::string cameras_file;            // CAMERAS.json with cam_from_world R; empty: no rotations
   bool load_ground_truth = false;      // read ground_truth (supervised training / evaluation only)
   bool load_view_windows = false;      // also batch the windows of every view (camera-correction net)
@@ -112,7 +118,9 @@ class WindowDataset {
   bool has_ground_truth() const { return options_.load_ground_truth; }
   const WindowDatasetOptions& options() const { return options_; }
   const Capture& capture() const { return capture_; }
-  const std::vector<std::string>& sequence_names() const { return options_.sequences; }
+  // The dataset's sequences: the options' names, then "<seq>/p<k>" for every
+  // further person k the triangulation holds (a capture with every person).
+  const std::vector<std::string>& sequence_names() const { return entry_names_; }
   const SampleRef& sample(int64_t k) const { return samples_[static_cast<size_t>(k)]; }
   // cam_from_world rotation of capture camera c (identity without a rig).
   const Eigen::Matrix3d& rotation(int c) const { return rotations_[static_cast<size_t>(c)]; }
@@ -150,6 +158,7 @@ class WindowDataset {
   WindowDatasetOptions options_;
   Capture capture_;
   std::vector<int> seq_index_;  // dataset sequence -> capture sequence
+  std::vector<std::string> entry_names_;
   std::vector<int64_t> seq_frames_;
   std::vector<View> views_;  // [sequence][camera]
   std::vector<Eigen::Matrix3d> rotations_;

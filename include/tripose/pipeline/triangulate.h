@@ -16,7 +16,10 @@
 //                                           files for each person k seen by 2+ cameras, matched
 //                                           across the cameras with the rig, frame by frame
 //                                           (calib/people_matching.h); person 0 (the most
-//                                           detections) is also <seq>/ itself
+//                                           detections) is also <seq>/ itself; each such
+//                                           folder also has <camera>.kp2d.npy, the person's
+//                                           matched 2D (F,17,3) on the rig's timeline (the
+//                                           lifter's input for that person, learn/dataset.h)
 //
 // Methods (calib/rig_triangulation.h, calib/paper_method.h):
 //   default: per frame and joint, confidence-weighted DLT over every usable

@@ -181,16 +181,15 @@ std::vector<TrackMatch> Pairing(const std::vector<Candidate>& cands, const std::
   for (int k : order) {
     if (ratio[k] < min_ratio) continue;
     const Candidate& c = cands[k];
-    const bool a_free = partners_a[c.ta].empty(), b_free = partners_b[c.tb].empty();
-    if (!a_free && !b_free) continue;
+    if (std::find(partners_a[c.ta].begin(), partners_a[c.ta].end(), c.tb) != partners_a[c.ta].end()) continue;
+    // The pieces of one person's broken tracks: every partner a track gets
+    // must not overlap its other partners in time.
     bool ok = true;
-    if (a_free)
-      for (int other : partners_b[c.tb])
-        ok = ok && !RangesOverlap(ta[other].first_row, ta[other].end_row, ta[c.ta].first_row, ta[c.ta].end_row);
-    if (b_free)
-      for (int other : partners_a[c.ta])
-        ok = ok && !RangesOverlap(tb[other].first_row, tb[other].end_row, tb[c.tb].first_row, tb[c.tb].end_row);
-    if (ok && (a_free != b_free)) add(k);
+    for (int other : partners_b[c.tb])
+      ok = ok && !RangesOverlap(ta[other].first_row, ta[other].end_row, ta[c.ta].first_row, ta[c.ta].end_row);
+    for (int other : partners_a[c.ta])
+      ok = ok && !RangesOverlap(tb[other].first_row, tb[other].end_row, tb[c.tb].first_row, tb[c.tb].end_row);
+    if (ok) add(k);
   }
   *score = 0;
   for (const TrackMatch& m : out) *score += m.inliers;

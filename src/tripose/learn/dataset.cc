@@ -149,18 +149,43 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
     gt = ReadGroundTruth(capture_);
   }
 
-  const size_t S = options_.sequences.size();
-  views_.resize(S * V);
-  for (size_t s = 0; s < S; ++s) {
-    const std::string& name = options_.sequences[s];
+  // Entries: each sequence asked for, then its further people (p1, p2, ...)
+  // when the triangulation has them.
+  struct Entry {
+    std::string name, rel;  // rel: folder in the triangulation
+    int si = 0;
+    bool person = false;    // a further person: no ground truth
+  };
+  std::vector<Entry> entries;
+  for (const std::string& name : options_.sequences) {
     const int si = capture_.SequenceIndex(name);
     TRIPOSE_CHECK(si >= 0, cap_json << ": no sequence '" << name << "'");
+    entries.push_back({name, name, si, false});
+  }
+  // (Ground truth, for supervised training and evaluation, is the main
+  // person's only: a dataset that loads it has no further people.)
+  if (options_.people && !options_.load_ground_truth && !options_.triangulation_dir.empty() && capture_.HasPeople()) {
+    const size_t n = entries.size();
+    for (size_t e = 0; e < n; ++e)
+      for (int k = 1;; ++k) {
+        const std::string rel = entries[e].name + "/p" + std::to_string(k);
+        if (!PathExists(JoinPath(options_.triangulation_dir, rel + "/" + capture_.cameras[0].name + ".kp2d.npy")))
+          break;
+        entries.push_back({entries[e].name + "/p" + std::to_string(k), rel, entries[e].si, true});
+      }
+  }
+  const size_t S = entries.size();
+  views_.resize(S * V);
+  for (size_t s = 0; s < S; ++s) {
+    const std::string& name = entries[s].rel;
+    const int si = entries[s].si;
+    entry_names_.push_back(entries[s].name);
     seq_index_.push_back(si);
     const CaptureSequence& seq = capture_.sequences[si];
     const int64_t F = seq.frames;
     seq_frames_.push_back(F);
     const JointArray* gt_world = nullptr;
-    if (options_.load_ground_truth) {
+    if (options_.load_ground_truth && !entries[s].person) {
       auto it = gt.poses3d_world.find(name);
       TRIPOSE_CHECK(it != gt.poses3d_world.end(),
                     cap_json << ": ground_truth has no poses for sequence '" << name << "'");
@@ -169,9 +194,21 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
     for (int c = 0; c < V; ++c) {
       View& v = views_[s * V + c];
       const Camera& cam = capture_.cameras[c];
-      v.present = seq.keypoint_files.count(cam.name) > 0;
+      // The 2D: the person's matched keypoints when the triangulation has
+      // them (a capture with every person), else the capture's.
+      const std::string kp2d =
+          options_.triangulation_dir.empty() ? "" : JoinPath(options_.triangulation_dir, name + "/" + cam.name + ".kp2d.npy");
+      const bool matched = !kp2d.empty() && capture_.HasPeople() && PathExists(kp2d);
+      v.present = matched || (!entries[s].person && seq.keypoint_files.count(cam.name) > 0);
       if (!v.present) continue;
-      NormalizeKeypoints(capture_.LoadKeypoints(si, c), cam.width, cam.height, &v.xy, &v.mask);
+      if (matched) {
+        const JointArray k = ReadJointArray(kp2d, 3);
+        TRIPOSE_CHECK(k.frames == F, kp2d << ": has " << k.frames << " frames, sequence '" << entries[s].name << "' has "
+                                          << F);
+        NormalizeKeypoints(k, cam.width, cam.height, &v.xy, &v.mask);
+      } else {
+        NormalizeKeypoints(capture_.LoadKeypoints(si, c), cam.width, cam.height, &v.xy, &v.mask);
+      }
       v.centre_present.assign(F, 0);
       for (int64_t f = 0; f < F; ++f) {
         int n = 0;
@@ -230,7 +267,11 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
 
 std::string WindowDataset::BriefReport() const {
   std::ostringstream ss;
-  ss << size() << " samples from " << options_.sequences.size() << " sequence(s), " << num_views()
+  ss << size() << " samples from " << options_.sequences.size() << " sequence(s)"
+     << (entry_names_.size() > options_.sequences.size()
+             ? " and " + std::to_string(entry_names_.size() - options_.sequences.size()) + " further people"
+             : std::string())
+     << ", " << num_views()
      << " camera(s), window " << options_.window << ", filter " << SamplerName(options_.filter) << " (" << dropped_
      << " dropped)" << (has_triangulation() ? ", triangulated targets" : "")
      << (has_rotations() ? ", rig rotations" : "") << (has_ground_truth() ? ", ground truth" : "");

@@ -24,6 +24,9 @@
 #include "tripose/pipeline/import.h"
 #include "tripose/pipeline/synth.h"
 #include "tripose/pipeline/triangulate.h"
+#ifdef TRIPOSE_HAVE_TORCH
+#include "tripose/learn/dataset.h"
+#endif
 
 namespace tripose {
 namespace {
@@ -310,6 +313,29 @@ TEST(People, SyntheticThreePeopleCalibratedAndTriangulatedEach) {
     EXPECT_LT(best, 0.03);
   }
   EXPECT_EQ(used, (std::vector<int>{1, 1, 1}));
+  // Each person's matched 2D is written beside its 3D.
+  for (int k = 0; k < 3; ++k)
+    EXPECT_TRUE(PathExists(to.out_dir + "/" + ss.sequences[0].name + "/p" + std::to_string(k) + "/" + ss.rig[2].name +
+                           ".kp2d.npy"));
+#ifdef TRIPOSE_HAVE_TORCH
+  {
+    // Training samples from every person, each with its own 2D.
+    WindowDatasetOptions d;
+    d.capture_dir = so.out;
+    d.sequences = {ss.sequences[0].name};
+    d.triangulation_dir = to.out_dir;
+    d.filter = SampleFilter::kValidTarget;
+    const WindowDataset ds(d);
+    std::printf("dataset: %s\n", ds.BriefReport().c_str());
+    ASSERT_EQ(ds.sequence_names().size(), 3u);
+    EXPECT_EQ(ds.sequence_names()[1], ss.sequences[0].name + "/p1");
+    std::vector<int64_t> per(3, 0);
+    for (int64_t i = 0; i < ds.size(); ++i) ++per[ds.sample(i).sequence];
+    for (int k = 0; k < 3; ++k) EXPECT_GT(per[k], 100) << "person " << k;
+    d.people = false;
+    EXPECT_EQ(WindowDataset(d).sequence_names().size(), 1u);
+  }
+#endif
 
   // One camera's main pick follows another person (the version 1
   // keypoints of cam3 replaced by person 1's detections): said, and the

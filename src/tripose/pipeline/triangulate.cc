@@ -402,6 +402,17 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
           }
           files["pose3d_cam"] = cams;
         }
+        if (ts.person >= 0) {
+          // The person's 2D per camera as triangulated (the matched tracks,
+          // on the rig's timeline): the lifter's input for this person.
+          Json kp = Json::object();
+          for (size_t c = 0; c < result.cameras.size(); ++c) {
+            const std::string name = result.cameras[c].name + ".kp2d.npy";
+            WriteJointArray(OutputPath(dir, {name}), seqs[s].kp2d_px[c]);
+            kp[result.cameras[c].name] = rel + "/" + name;
+          }
+          files["kp2d"] = kp;
+        }
         sj[pl == 0 ? "files" : "person_files"] = files;
       }
     }
