@@ -9,7 +9,7 @@
 # one-person capture of the same length (the first person's motion alone),
 # run in the same script. Then the real Pose2Sim balancing trial's raw
 # multi-person OpenPose folders: the participant's matching, rotations
-# against the board, and the other people.
+# against the board, and the other people. About 2 minutes.
 #   bash scripts/bench_people.sh [BUILD_DIR]
 # Environment: OUT (default /tmp/tripose_bench_people), PYTHON (python3 with numpy).
 set -euo pipefail
@@ -66,6 +66,9 @@ scene() {  # NAME PEOPLE MOTION...
 scene two 2 "$CMU/asf_amc/01_01.amc" "$CMU/bvh/131_01.bvh"
 scene three 3 "$CMU/asf_amc/01_01.amc" "$CMU/bvh/131_01.bvh" "$CMU/bvh/131_03.bvh"
 scene three_b 3 "$CMU/asf_amc/09_12.amc" "$CMU/bvh/131_03.bvh" "$CMU/asf_amc/01_01.amc"
+# Procedural walkers (10 s) that leave some cameras' views and come back:
+# broken tracks in every camera.
+scene walkers 3 builtin:walk builtin:jog builtin:walk
 
 # The real trial: raw multi-person OpenPose folders.
 TRIAL="$P2S/S00_P00_SingleParticipant/S00_P00_T01_BalancingTrial"

@@ -35,14 +35,17 @@
 //    a camera that sees only someone else). A person is
 //    its tracks per camera; people are ordered by their detected (camera,
 //    row) count, most first (person 0 is the main person).
-// 5. Calibrated only, frame by frame: in every row where a person is seen by
-//    at least 3 cameras, each camera's detections of that row are assigned
-//    again to the people by the median Sampson distance to the person's
+// 5. Calibrated only, frame by frame: in every row, each camera's
+//    detections are assigned again to the people seen by at least two other
+//    cameras in that row, by the median Sampson distance to the person's
 //    detections in the other cameras (Hungarian, gated by the threshold);
-//    this undoes identity switches inside one camera's tracks (two people
+//    this undoes identity switches inside one camera's tracks (people
 //    crossing) and counts them. A person whom no detection fits keeps their
 //    own (the triangulation's view RANSAC judges it), unless another person
-//    was given it.
+//    was given it. A person seen by one other camera only keeps the
+//    detection when it fits that camera's, else it is left out (two views
+//    that disagree cannot say which is wrong, and a 3D point from them
+//    would look right).
 #pragma once
 
 #include <cstdint>

@@ -44,6 +44,10 @@ struct RenderOptions {
   // 3D inputs
   std::string pose3d;               // (F,17,3) .npy in metres (TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy)
   std::string pose3d_label = "3D";  // panel title
+  // Further people drawn in the --pose3d panel (same frame and up axis):
+  // (F,17,3) files such as TRIANG_DIR/<seq>/p1/pose3d_world.npy
+  // (--people adds every p<k>/, k >= 1, beside --pose3d's folder).
+  std::vector<std::string> people;
   UpAxis up = UpAxis::kZ;           // up axis of --pose3d and --cameras (io/export.h)
   std::string gt3d;                 // optional (F,17,3) .npy ground truth (e.g. CAPTURE/<seq>/gt_world.npy)
   std::string gt3d_label = "ground truth";

@@ -503,14 +503,31 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
     const int np = static_cast<int>(res.people.size());
     for (int64_t r = 0; r < rows; ++r) {
       for (int c = 0; c < nc; ++c) {
-        // The people that can be judged in this camera: seen in >= 2 others.
-        std::vector<int> judged;
+        // The people that can be judged in this camera: seen in another.
+        std::vector<int> judged, judged_refs;
         std::vector<int> fixed_tracks;
         for (int k = 0; k < np; ++k) {
           int refs = 0;
           for (int c2 = 0; c2 < nc; ++c2) refs += (c2 != c && res.people[k].track_at[c2][r] >= 0) ? 1 : 0;
           if (refs >= 2) {
             judged.push_back(k);
+            judged_refs.push_back(refs);
+          } else if (refs == 1 && res.people[k].track_at[c][r] >= 0) {
+            // Seen by one other camera only: a detection that does not fit
+            // that camera's is left out (two views that disagree cannot say
+            // which is wrong, and a 3D point from them would look right).
+            int c2 = 0;
+            while (c2 == c || res.people[k].track_at[c2][r] < 0) ++c2;
+            const int t = res.people[k].track_at[c][r], t2 = res.people[k].track_at[c2][r];
+            const double d = distance(c, norm[c][t].row(r), c2, norm[c2][t2].row(r));
+            const double gate = std::max(o.calibrated_threshold_px,
+                                         o.calibrated_threshold_share * norm[c][t].row_size[r - norm[c][t].first_row]);
+            if (d > gate) {
+              res.people[k].track_at[c][r] = -1;
+              ++res.per_frame_detached;
+            } else {
+              fixed_tracks.push_back(t);
+            }
           } else if (res.people[k].track_at[c][r] >= 0) {
             fixed_tracks.push_back(res.people[k].track_at[c][r]);
           }

@@ -1,5 +1,7 @@
+#include <filesystem>
 #include <iostream>
 
+#include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/cli/command.h"
 #include "tripose/cli/commands.h"
@@ -20,6 +22,13 @@ int RunRender(int argc, char** argv) {
   RenderOptions o;
   app.add_option("--pose3d", o.pose3d, "(F,17,3) .npy of 3D poses in metres (a triangulation or prediction)");
   app.add_option("--pose3d-label", o.pose3d_label, "title of its panel")->capture_default_str();
+  app.add_option("--person", o.people,
+                 "a further person's (F,17,3) .npy drawn in the --pose3d panel, same frame (repeatable), e.g. "
+                 "TRIANG/walk/p1/pose3d_world.npy");
+  bool all_people = false;
+  app.add_flag("--people", all_people,
+               "draw every further person triangulated beside --pose3d (its folder's p1/, p2/, ... "
+               "pose3d_world.npy; from a capture with every person)");
   std::string up = UpAxisName(o.up), gt_up;
   app.add_option("--up", up,
                  "up axis of --pose3d and --cameras: z (world), -y (a calibrated rig's world = camera 0, lifter "
@@ -59,6 +68,20 @@ int RunRender(int argc, char** argv) {
     o.progress = !quiet;
     o.up = ParseUpAxis(up, "render: --up");
     if (!gt_up.empty()) o.gt_up = ParseUpAxis(gt_up, "render: --gt-up");
+    if (all_people) {
+      TRIPOSE_CHECK(!o.pose3d.empty(), "render --people: needs --pose3d TRIANG/<seq>/pose3d_world.npy");
+      const std::string dir = std::filesystem::path(o.pose3d).parent_path().string();
+      int found = 0;
+      for (int k = 1;; ++k) {
+        const std::string p = JoinPath(JoinPath(dir, "p" + std::to_string(k)), "pose3d_world.npy");
+        if (!PathExists(p)) break;
+        o.people.push_back(p);
+        ++found;
+      }
+      TRIPOSE_CHECK(found > 0, "render --people: no " << JoinPath(dir, "p1/pose3d_world.npy")
+                                                       << " (the triangulation has one person; a capture with every "
+                                                          "person is imported without --main-only)");
+    }
     RenderResult r = RunRenderImpl(o);
     const std::string first =
         !o.out.empty() ? r.video_path : (!o.html.empty() ? o.html : JoinPath(o.stills_dir, "render"));

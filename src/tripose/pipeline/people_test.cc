@@ -14,6 +14,7 @@
 
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
@@ -22,6 +23,7 @@
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/calibrate.h"
 #include "tripose/pipeline/import.h"
+#include "tripose/pipeline/render.h"
 #include "tripose/pipeline/synth.h"
 #include "tripose/pipeline/triangulate.h"
 #ifdef TRIPOSE_HAVE_TORCH
@@ -249,7 +251,7 @@ TEST(People, MmposePredictionsImportEveryone) {
 TEST(People, SyntheticThreePeopleCalibratedAndTriangulatedEach) {
   SynthOptions so;
   so.builtin = {"walk", "jog", "walk"};
-  so.builtin_seconds = 4;  // longer, the walkers leave the ring's view and come back as new people
+  so.builtin_seconds = 8;  // the walkers leave some cameras' views and come back: broken tracks
   so.people = 3;
   so.rig = "ring:4";
   so.synth.noise_px = 2;
@@ -317,6 +319,35 @@ TEST(People, SyntheticThreePeopleCalibratedAndTriangulatedEach) {
   for (int k = 0; k < 3; ++k)
     EXPECT_TRUE(PathExists(to.out_dir + "/" + ss.sequences[0].name + "/p" + std::to_string(k) + "/" + ss.rig[2].name +
                            ".kp2d.npy"));
+  {
+    // Render and viewer draw every person in the 3D panel.
+    auto drawn = [&](const std::vector<std::string>& people) {
+      RenderOptions ro;
+      ro.pose3d = to.out_dir + "/" + ss.sequences[0].name + "/pose3d_world.npy";
+      ro.people = people;
+      ro.stills_dir = TempDir(people.empty() ? "stills_one" : "stills_all");
+      ro.still_frames = {50};
+      ro.html = ro.stills_dir + "/viewer.html";
+      ro.progress = false;
+      RunRenderImpl(ro);
+      const cv::Mat img = cv::imread(ro.stills_dir + "/frame_50.png");
+      EXPECT_FALSE(img.empty());
+      int64_t bright = 0;  // the joints are drawn in near-white
+      for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x) {
+          const cv::Vec3b v = img.at<cv::Vec3b>(y, x);
+          bright += v[0] > 200 && v[1] > 200 && v[2] > 200;
+        }
+      const bool listed = ReadFile(ro.html).find("person 2") != std::string::npos;
+      return std::make_pair(bright, listed);
+    };
+    const std::string base = to.out_dir + "/" + ss.sequences[0].name;
+    const auto one = drawn({});
+    const auto all = drawn({base + "/p1/pose3d_world.npy", base + "/p2/pose3d_world.npy"});
+    EXPECT_GT(all.first, one.first + one.first / 2) << one.first << " vs " << all.first;
+    EXPECT_FALSE(one.second);
+    EXPECT_TRUE(all.second);
+  }
 #ifdef TRIPOSE_HAVE_TORCH
   {
     // Training samples from every person, each with its own 2D.

@@ -176,6 +176,7 @@ class View3d {
 struct Panel3d {
   std::string label;
   JointArray pose;                   // display frame (Z up)
+  std::vector<JointArray> others;    // further people, display frame
   std::vector<CameraGlyph> cameras;  // display frame
   std::unique_ptr<View3d> view;
 };
@@ -198,6 +199,10 @@ void SetUpView(Panel3d& p, int width, int height, const RenderOptions& o) {
   for (int64_t f = 0; f < p.pose.frames; ++f)
     for (int j = 0; j < kNumJoints; ++j)
       if (FiniteJoint(p.pose, f, j)) pts.emplace_back(p.pose(f, j, 0), p.pose(f, j, 1), p.pose(f, j, 2));
+  for (const JointArray& a : p.others)
+    for (int64_t f = 0; f < a.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j)
+        if (FiniteJoint(a, f, j)) pts.emplace_back(a(f, j, 0), a(f, j, 1), a(f, j, 2));
   for (const CameraGlyph& g : p.cameras) pts.push_back(g.center);
   p.view = std::make_unique<View3d>(pts, width, height, o.azimuth_deg, o.elevation_deg, FloorOf(p.pose));
 }
@@ -253,6 +258,7 @@ std::string EncodePng(const cv::Mat& img, const std::string& where) {
 }  // namespace
 
 void RenderOptions::Check() const {
+  TRIPOSE_CHECK(people.empty() || !pose3d.empty(), "render: further people (--person, --people) need --pose3d");
   TRIPOSE_CHECK(!pose3d.empty() || !gt3d.empty() || !capture.empty() || !kp2d.empty(),
                 "render: nothing to draw; give --pose3d, --gt3d, or 2D keypoints (--capture or --kp2d)");
   TRIPOSE_CHECK(!out.empty() || !stills_dir.empty() || !html.empty(),
@@ -313,6 +319,12 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
     const JointArray raw = ReadJointArray(o.pose3d, 3);
     const Eigen::Matrix3d display_from_input = ZUpFromPoses(up, raw);
     p.pose = RotatePoses(raw, display_from_input);
+    for (const std::string& path : o.people) {
+      const JointArray other = ReadJointArray(path, 3);
+      TRIPOSE_CHECK(other.frames == raw.frames, path << ": has " << other.frames << " frames, --pose3d " << o.pose3d
+                                                     << " has " << raw.frames << " (people of one sequence)");
+      p.others.push_back(RotatePoses(other, display_from_input));
+    }
     if (!o.cameras.empty()) {
       const RigFile rig = ReadCamerasFile(o.cameras);
       // Frustum depth: a tenth of the rig's spread (at least 15 cm).
@@ -432,7 +444,11 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
     vi.fps = fps;
     vi.azimuth_deg = o.azimuth_deg;
     vi.elevation_deg = o.elevation_deg;
-    for (const Panel3d& p : panels3d) vi.sequences.push_back({p.label, p.pose});
+    for (const Panel3d& p : panels3d) {
+      vi.sequences.push_back({p.label, p.pose});
+      for (size_t k = 0; k < p.others.size(); ++k)
+        vi.sequences.push_back({p.label + ", person " + std::to_string(k + 1), p.others[k]});
+    }
     vi.cameras = panels3d.front().cameras;
     WriteFileAtomic(o.html, BuildViewerHtml(vi));
     r.html_path = o.html;
@@ -517,6 +533,7 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
       cv::Mat roi = frame(cv::Rect(x, 0, width3d, H));
       p.view->DrawGrid(roi);
       p.view->DrawCameras(roi, p.cameras);
+      for (const JointArray& other : p.others) p.view->DrawSkeleton(roi, other, f);
       p.view->DrawSkeleton(roi, p.pose, f);
       bool any = false;
       for (int j = 0; j < kNumJoints && !any; ++j) any = FiniteJoint(p.pose, f, j);
