@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tripose/core/joint_array.h"
@@ -89,5 +90,12 @@ KeypointTrack SelectMainPerson(const std::vector<DetectionFrame>& frames, Keypoi
 // group (0 when it has no digits). Throws Error naming `where` when the
 // numbers are not all distinct or a name has no digits.
 std::vector<int64_t> FrameNumbersFromNames(const std::vector<std::string>& names, const std::string& where);
+
+// The *.json files of a folder of per-frame detector files (OpenPose,
+// MMPose's --pred-out-dir), not recursive, as (path, frame number) in frame
+// order (FrameNumbersFromNames of the file stems). Throws Error naming `dir`
+// when it is not a folder (`what`: "a folder of OpenPose JSON files"), holds
+// no .json file, more than 10,000,000, or cannot be listed.
+std::vector<std::pair<std::string, int64_t>> ListJsonFrameFiles(const std::string& dir, const std::string& what);
 
 }  // namespace tripose

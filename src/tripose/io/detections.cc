@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cctype>
+#include <filesystem>
+#include <numeric>
 #include <iomanip>
 #include <limits>
 #include <set>
@@ -201,6 +203,35 @@ std::vector<int64_t> FrameNumbersFromNames(const std::vector<std::string>& names
         TRIPOSE_FAIL(where << ": cannot tell frame numbers apart in the names '" << names[i] << "' and '" << names[j]
                            << "'");
   TRIPOSE_FAIL(where << ": cannot tell frame numbers from the names (no digit group differs between all of them)");
+}
+
+std::vector<std::pair<std::string, int64_t>> ListJsonFrameFiles(const std::string& dir, const std::string& what) {
+  namespace fs = std::filesystem;
+  constexpr int64_t kMaxFiles = 10000000;
+  std::error_code ec;
+  TRIPOSE_CHECK(fs::is_directory(dir, ec), dir << ": not " << what);
+  std::vector<std::string> names;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    std::string e = it->path().extension().string();
+    std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (e != ".json") continue;
+    names.push_back(it->path().filename().string());
+    TRIPOSE_CHECK(static_cast<int64_t>(names.size()) <= kMaxFiles,
+                  dir << ": more than " << kMaxFiles << " .json files (frames) in the folder");
+  }
+  TRIPOSE_CHECK(!ec, dir << ": cannot list the folder (" << ec.message() << ")");
+  TRIPOSE_CHECK(!names.empty(), dir << ": no .json files in the folder");
+  std::sort(names.begin(), names.end());
+  std::vector<std::string> stems;
+  for (const std::string& n : names) stems.push_back(n.substr(0, n.size() - 5));
+  const std::vector<int64_t> numbers = FrameNumbersFromNames(stems, dir);
+  std::vector<size_t> order(names.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return numbers[a] < numbers[b]; });
+  std::vector<std::pair<std::string, int64_t>> out;
+  for (size_t i : order) out.emplace_back((fs::path(dir) / names[i]).string(), numbers[i]);
+  return out;
 }
 
 }  // namespace tripose

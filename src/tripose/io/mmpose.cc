@@ -25,11 +25,6 @@ struct Layout {
   int64_t people = 0;  // instances read
 };
 
-std::string LowerExtension(const std::filesystem::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
 // File name without folder and extension: the frame number of a layout-1 file.
 std::string Stem(const std::string& path) { return std::filesystem::path(BaseName(path)).stem().string(); }
@@ -230,37 +225,18 @@ namespace {
 
 // Layout 1: a folder of per-image files, one frame each.
 ParsedResults ReadMmposeFolder(const std::string& dir, const std::string& format) {
-  namespace fs = std::filesystem;
   Layout layout;
   layout.format = format;
   CheckFormatName(&layout, dir);
-  std::error_code ec;
-  std::vector<std::string> names;
-  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    if (!it->is_regular_file(ec)) continue;
-    if (LowerExtension(it->path()) != ".json") continue;
-    names.push_back(it->path().filename().string());
-    TRIPOSE_CHECK(static_cast<int64_t>(names.size()) <= kMaxFrames,
-                  dir << ": more than " << kMaxFrames << " .json files (frames) in the folder");
-  }
-  TRIPOSE_CHECK(!ec, dir << ": cannot list the folder (" << ec.message() << ")");
-  TRIPOSE_CHECK(!names.empty(), dir << ": no .json files in the folder");
-  std::sort(names.begin(), names.end());
-  std::vector<std::string> stems;
-  for (const std::string& n : names) stems.push_back(n.substr(0, n.size() - 5));
-  const std::vector<int64_t> numbers = FrameNumbersFromNames(stems, dir);
-  std::vector<size_t> order(names.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return numbers[a] < numbers[b]; });
+  const std::vector<std::pair<std::string, int64_t>> files = ListJsonFrameFiles(dir, "a folder of MMPose JSON files");
   ParsedResults out;
-  for (size_t i : order) {
-    const std::string path = JoinPath(dir, names[i]);
+  for (const auto& [path, number] : files) {
     const Json doc = ReadJsonFile(path);
     TRIPOSE_CHECK(doc.is_array() && !IsFrameList(doc),
                   path << ": expected a per-image list of instances (MMPoseInferencer pred_out_dir); a video's "
                           "frames or a demo's {meta_info, instance_info} file is read on its own, not as a folder");
     DetectionFrame frame;
-    frame.frame_number = numbers[i];
+    frame.frame_number = number;
     frame.people = ParseInstances(doc, path, &layout);
     out.frames.push_back(std::move(frame));
   }

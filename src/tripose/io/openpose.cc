@@ -18,12 +18,6 @@ namespace {
 constexpr int kOpenPoseKeypoints = 25;
 constexpr double kBody25ResidualThreshold = 0.1;
 
-std::string LowerExtension(const std::filesystem::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
-
 }  // namespace
 
 void OpenPoseOptions::Check() const {
@@ -85,27 +79,7 @@ std::vector<PersonDetection> ParseOpenPoseJson(const std::string& text, const st
 }
 
 std::vector<std::pair<std::string, int64_t>> ListOpenPoseFiles(const std::string& dir) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  TRIPOSE_CHECK(fs::is_directory(dir, ec), dir << ": not a folder of OpenPose JSON files");
-  std::vector<std::string> names;
-  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    if (!it->is_regular_file(ec)) continue;
-    if (LowerExtension(it->path()) != ".json") continue;
-    names.push_back(it->path().filename().string());
-  }
-  TRIPOSE_CHECK(!ec, dir << ": cannot list the folder (" << ec.message() << ")");
-  TRIPOSE_CHECK(!names.empty(), dir << ": no .json files in the folder");
-  std::sort(names.begin(), names.end());
-  std::vector<std::string> stems;
-  for (const std::string& n : names) stems.push_back(n.substr(0, n.size() - 5));
-  const std::vector<int64_t> numbers = FrameNumbersFromNames(stems, dir);
-  std::vector<size_t> order(names.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return numbers[a] < numbers[b]; });
-  std::vector<std::pair<std::string, int64_t>> out;
-  for (size_t i : order) out.emplace_back(JoinPath(dir, names[i]), numbers[i]);
-  return out;
+  return ListJsonFrameFiles(dir, "a folder of OpenPose JSON files");
 }
 
 OpenPoseFormatGuess DetectOpenPoseFormat(const std::vector<DetectionFrame>& frames, const std::string& where) {

@@ -8,6 +8,7 @@
 
 #include "tripose/core/assignment.h"
 #include "tripose/core/error.h"
+#include "tripose/io/detections.h"
 
 namespace tripose {
 
@@ -30,21 +31,9 @@ bool Present(const float* kp, int j, float min_confidence) {
   return kp[3 * j + 2] > min_confidence && std::isfinite(kp[3 * j]) && std::isfinite(kp[3 * j + 1]);
 }
 
-Box2 BoxOf(const float* kp, float min_confidence) {
-  Box2 b;
-  for (int j = 0; j < kNumJoints; ++j) {
-    if (!Present(kp, j, min_confidence)) continue;
-    const double x = kp[3 * j], y = kp[3 * j + 1];
-    if (!b.valid) {
-      b = {x, y, x, y, true};
-    } else {
-      b.x0 = std::min(b.x0, x);
-      b.x1 = std::max(b.x1, x);
-      b.y0 = std::min(b.y0, y);
-      b.y1 = std::max(b.y1, y);
-    }
-  }
-  return b;
+Box2 BoxOf(const std::vector<float>& kp) {
+  const Box b = PersonBox(kp);  // detections.h
+  return {b.x0, b.y0, b.x1, b.y1, b.valid};
 }
 
 struct ActiveTrack {
@@ -187,7 +176,7 @@ PeopleTracks TrackPeople(const std::vector<TrackerFrame>& frames, int64_t rows, 
     for (const TrackerDetection& d : frame.people) {
       TRIPOSE_CHECK(d.kp.size() == 3 * kNumJoints, "tracking: a detection must have 17 x 3 numbers");
       Det e{Clean(d.kp, options.min_confidence), {}, d.source_id, 0.0};
-      e.box = BoxOf(e.kp.data(), 0.f);
+      e.box = BoxOf(e.kp);
       if (!e.box.valid) {
         ++st.empty_detections;
         continue;
