@@ -14,8 +14,11 @@
 // track's last box, diagonal of the detection's box, 20 px). With fewer than 3
 // shared joints the box centres stand in. A pair with d > gate * (1 + 0.25 g)
 // (g: frames since the track was seen, minus one) is never assigned; among
-// the rest the assignment minimises the total cost (Hungarian). A detection
-// left over starts a track.
+// the rest, a matching cascade: the tracks seen in the previous frame are
+// assigned first (Hungarian, the most pairs, then the least total cost),
+// then those unseen for one frame on the detections left, and so on; so a
+// track back from an occlusion never takes the detection of a track that
+// saw it a frame ago. A detection left over starts a track.
 //
 // Detector ids. When a detection carries a detector track id (AlphaPose idx,
 // OpenPose person_id >= 0) and use_source_ids is set, a detection whose id is
@@ -37,7 +40,7 @@ namespace tripose {
 
 struct TrackingOptions {
   int max_gap = 10;           // frames a track may go unseen and continue (>= 0)
-  double gate = 0.6;          // unitless: most cost (mean joint distance / person size) of an assignment
+  double gate = 0.3;          // unitless: most cost (mean joint distance / person size) of an assignment
   int max_people = 100;       // detections kept per frame (>= 1)
   float min_confidence = 0.f; // keypoints with confidence <= this are missing, in [0, 1)
   bool use_source_ids = true; // follow the detector's track ids when they pass the gate

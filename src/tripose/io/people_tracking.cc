@@ -210,23 +210,61 @@ PeopleTracks TrackPeople(const std::vector<TrackerFrame>& frames, int64_t rows, 
     std::vector<char> by_id(static_cast<size_t>(nt) * nd, 0);
     // Per detection: a track with its detector id exists (1) and one passes the gate (2).
     std::vector<int> id_state(nd, 0);
+    // The gate widens with the frames a track went unseen.
+    auto gate_of = [&](int t) {
+      return options.gate * (1.0 + 0.25 * static_cast<double>(frame.row - active[t].last_row - 1));
+    };
     for (int t = 0; t < nt; ++t) {
-      const int64_t gap = frame.row - active[t].last_row - 1;
-      const double gate = options.gate * (1.0 + 0.25 * static_cast<double>(gap));
+      const double gate = gate_of(t);
       for (int d = 0; d < nd; ++d) {
         const double c = Cost(active[t], dets[d].kp, dets[d].box, frame.row);
         const bool same_id =
             options.use_source_ids && dets[d].source_id >= 0 && dets[d].source_id == active[t].source_id;
         if (same_id) id_state[d] = std::max(id_state[d], c <= gate ? 2 : 1);
         if (c <= gate) {
-          // A detector id that continues a track wins over any plain match.
-          cost[static_cast<size_t>(t) * nd + d] = same_id ? c - 1000.0 : c;
+          cost[static_cast<size_t>(t) * nd + d] = c;
           by_id[static_cast<size_t>(t) * nd + d] = same_id ? 1 : 0;
         }
       }
     }
     for (int d = 0; d < nd; ++d) st.source_id_jumps += id_state[d] == 1 ? 1 : 0;
-    const std::vector<int> assigned = MinCostAssignment(cost, nt, nd);
+    // A matching cascade: the tracks seen most recently choose first (a
+    // Hungarian among the tracks of one gap on the detections left), so
+    // that a track back from an occlusion never takes a detection from the
+    // track that saw it a frame ago.
+    std::vector<int> assigned(nt, -1);
+    {
+      std::vector<int64_t> gaps;
+      for (int t = 0; t < nt; ++t) gaps.push_back(frame.row - active[t].last_row - 1);
+      std::sort(gaps.begin(), gaps.end());
+      gaps.erase(std::unique(gaps.begin(), gaps.end()), gaps.end());
+      std::vector<char> used(nd, 0);
+      // A detector id that continues a track (within the gate) goes first.
+      for (int t = 0; t < nt; ++t)
+        for (int d = 0; d < nd && assigned[t] < 0; ++d)
+          if (by_id[static_cast<size_t>(t) * nd + d] && !used[d]) {
+            assigned[t] = d;
+            used[d] = 1;
+          }
+      for (int64_t gap : gaps) {
+        std::vector<int> group, free_dets;
+        for (int t = 0; t < nt; ++t)
+          if (assigned[t] < 0 && frame.row - active[t].last_row - 1 == gap) group.push_back(t);
+        for (int d = 0; d < nd; ++d)
+          if (!used[d]) free_dets.push_back(d);
+        if (free_dets.empty()) break;
+        std::vector<double> sub(group.size() * free_dets.size());
+        for (size_t i = 0; i < group.size(); ++i)
+          for (size_t k = 0; k < free_dets.size(); ++k)
+            sub[i * free_dets.size() + k] = cost[static_cast<size_t>(group[i]) * nd + free_dets[k]];
+        const std::vector<int> g = MinCostAssignment(sub, static_cast<int>(group.size()), static_cast<int>(free_dets.size()));
+        for (size_t i = 0; i < group.size(); ++i)
+          if (g[i] >= 0) {
+            assigned[group[i]] = free_dets[g[i]];
+            used[free_dets[g[i]]] = 1;
+          }
+      }
+    }
     std::vector<char> taken(nd, 0);
     for (int t = 0; t < nt; ++t) {
       const int d = assigned[t];

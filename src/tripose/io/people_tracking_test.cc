@@ -51,6 +51,59 @@ TEST(PeopleTracking, TwoPeopleCrossingInShuffledOrderKeepTheirTracks) {
   EXPECT_EQ(out.stats.detections, 2 * rows);
 }
 
+// A walks right and is seen every frame; B, hidden behind A for 4 frames,
+// was last seen where A now is. Both tracks pass the gate for A's
+// detection; A's own track (seen a frame ago) keeps it, and B's track does
+// not take a far detection of someone entering instead (a cost-sum
+// Hungarian over every track would: two fair pairs beat one close pair).
+TEST(PeopleTracking, ATrackBackFromAnOcclusionNeverTakesTheDetectionOfTheTrackSeenAFrameAgo) {
+  std::vector<TrackerFrame> frames;
+  for (int r = 0; r < 40; ++r) {
+    TrackerFrame f;
+    f.row = r;
+    f.people.push_back(Person(300 + 6.0 * r, 400));                     // A
+    if (r < 20) f.people.push_back(Person(440 - 2.0 * r, 400));          // B, then hidden
+    if (r >= 24) f.people.push_back(Person(300 + 6.0 * r + 160, 400));   // C enters beside A
+    frames.push_back(f);
+  }
+  const PeopleTracks out = TrackPeople(frames, 40);
+  // A keeps one track over every row, moving right 6 px a frame.
+  const PersonTrack* a = nullptr;
+  for (const PersonTrack& t : out.tracks)
+    if (t.first_row == 0 && t.kp2d_px.frames == 40) a = &t;
+  ASSERT_NE(a, nullptr) << out.stats.BriefReport();
+  for (int r = 1; r < 40; ++r) ASSERT_NEAR(PelvisX(*a, r) - PelvisX(*a, r - 1), 6.0, 1e-3) << "row " << r;
+  // B's track ends where B was hidden; C is a track of its own.
+  for (const PersonTrack& t : out.tracks) {
+    if (&t == a) continue;
+    for (int64_t r = 0; r < t.kp2d_px.frames; ++r) {
+      const float x = t.kp2d_px(r, 0, 0);
+      if (!std::isfinite(x)) continue;
+      const int64_t row = t.first_row + r;
+      const bool is_b = row < 20 && std::abs(x - (440 - 2.0 * row)) < 1e-3;
+      const bool is_c = row >= 24 && std::abs(x - (460 + 6.0 * row)) < 1e-3;
+      EXPECT_TRUE(t.first_row < 20 ? is_b : is_c) << "track from row " << t.first_row << " at row " << row;
+    }
+  }
+}
+
+// A person leaving the image and another appearing 160 px away 3 frames
+// later (a person size is about 330 px) are two tracks, not one that jumps.
+TEST(PeopleTracking, SomeoneEnteringNearWhereAnotherLeftIsANewTrack) {
+  std::vector<TrackerFrame> frames;
+  for (int r = 0; r < 30; ++r) {
+    TrackerFrame f;
+    f.row = r;
+    if (r < 15) f.people.push_back(Person(900 + 5.0 * r, 400));
+    if (r >= 18) f.people.push_back(Person(815 + 5.0 * (r - 18), 400));
+    frames.push_back(f);
+  }
+  const PeopleTracks out = TrackPeople(frames, 30);
+  ASSERT_EQ(out.tracks.size(), 2u) << out.stats.BriefReport();
+  EXPECT_EQ(out.tracks[0].kp2d_px.frames, 15);
+  EXPECT_EQ(out.tracks[1].first_row, 18);
+}
+
 TEST(PeopleTracking, GapsUpToMaxGapContinueATrackLongerOnesStartANewOne) {
   std::vector<TrackerFrame> frames;
   for (int r = 0; r < 60; ++r) {
