@@ -97,6 +97,16 @@ struct TrcOptions {
 std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& options);
 
 // ---------------------------------------------------------------- BVH
+// C3D (io/c3d.h): the 17 joints as points labelled with the TRC's marker
+// names, millimetres, Z up (the lab convention of C3D files; OpenSim's C3D
+// reader and Mokka take it as it is), floating point, no analog data; a
+// missing joint is an invalid point (residual -1).
+struct C3dExportOptions {
+  double fps = 50;
+  UpAxis input_up = UpAxis::kZ;  // up axis of the input poses; the file is Z up
+};
+std::string PosesToC3d(const JointArray& pose3d, const C3dExportOptions& options);
+
 struct BvhExportOptions {
   double fps = 50;                  // frames/s: "Frame Time: 1/fps"
   UpAxis input_up = UpAxis::kZ;     // up axis of the input poses; the BVH is Y up, facing +Z

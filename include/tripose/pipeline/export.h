@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "tripose/core/filtering.h"
 #include "tripose/io/export.h"
 
 namespace tripose {
@@ -17,7 +18,7 @@ namespace tripose {
 struct ExportOptions {
   std::string poses;  // (F,17,3) .npy in metres: TRIANG_DIR/<seq>/pose3d_world.npy, PRED_DIR/<seq>.npy, gt_world.npy
   std::vector<std::string> outs;  // output files; format from the extension: .csv .json .trc .bvh .toml
-  std::string format;   // force one format for every output: csv | json | trc | bvh | toml ("": from the extension)
+  std::string format;   // force one format for every output: csv | json | trc | c3d | bvh | toml ("": from the extension)
   std::string cameras;  // CAMERAS.json, for the .toml output
   std::string csv_layout = "long";   // long (one row per frame and joint) | wide (one row per frame)
   double fps = 0;                    // frames/s; 0: the fps of --capture, else 50
@@ -25,13 +26,24 @@ struct ExportOptions {
   UpAxis up = UpAxis::kZ;            // up axis of the poses (and of nothing else), io/export.h
   std::string frame_label;           // JSON "frame" field (default: "input, <up> up")
   double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
+  // Gap filling and low-pass before writing (core/filtering.h; tripose
+  // filter): off unless filter.cutoff_hz > 0 or filter.fill_gaps > 0.
+  // filter.fps is ignored: the export's fps is used.
+  PoseFilterOptions filter = [] {
+    PoseFilterOptions f;
+    f.cutoff_hz = 0;
+    f.fill_gaps = 0;
+    return f;
+  }();
   void Check() const;
 };
 
 struct ExportResult {
   std::vector<std::pair<std::string, std::string>> written;  // (path, format)
   int64_t frames = 0;
-  int64_t frames_with_missing = 0;  // frames where at least one joint is NaN
+  int64_t frames_with_missing = 0;  // frames where at least one joint is NaN (after any gap filling)
+  bool filtered = false;            // gap filling / low-pass applied (options.filter)
+  PoseFilterStats filter;
   double fps = 0;
   bool has_bvh = false;
   BvhExportSummary bvh;

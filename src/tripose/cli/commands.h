@@ -17,6 +17,7 @@ int RunCalibrateCommand(int argc, char** argv);
 int RunTriangulateCommand(int argc, char** argv);
 int RunEvalCommand(int argc, char** argv);
 int RunExportCommand(int argc, char** argv);
+int RunFilterCommand(int argc, char** argv);
 int RunRenderCommand(int argc, char** argv);
 int RunDemoCommand(int argc, char** argv);
 int RunTrainCommand(int argc, char** argv);

@@ -48,6 +48,7 @@ const std::vector<Command>& Commands() {
       {"demo", "the whole method on built-in data: synth, calibrate, triangulate, train, infer, eval", TRIPOSE_DEMO_FN},
       {"eval", "score predicted 3D poses (and a rig) against ground truth", tripose::RunEvalCommand},
       {"export", "export 3D poses (CSV, JSON, TRC, BVH) and cameras (Pose2Sim TOML)", tripose::RunExportCommand},
+      {"filter", "fill short gaps and low-pass 3D poses (zero-lag Butterworth, as Pose2Sim)", tripose::RunFilterCommand},
       {"import", "import OpenPose / AlphaPose / COCO keypoints into a capture", tripose::RunImportCommand},
       {"infer", "lift a camera's 2D keypoints to root-relative 3D with a trained model",
        TRIPOSE_LEARN_FN(tripose::RunInferCommand)},

@@ -1,5 +1,7 @@
 #include "tripose/io/export.h"
 
+#include "tripose/io/c3d.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -347,6 +349,30 @@ void TrcOptions::Check() const {
   TRIPOSE_CHECK(!file_name.empty() && file_name.find_first_of("\t\n\r") == std::string::npos,
                 "trc export: file_name must be non-empty without tabs or line breaks");
   TRIPOSE_CHECK(orig_start_frame >= 0, "trc export: orig_start_frame must be >= 0");
+}
+
+// ---------------------------------------------------------------- C3D
+
+std::string PosesToC3d(const JointArray& pose3d, const C3dExportOptions& o) {
+  TRIPOSE_CHECK(o.fps > 0 && std::isfinite(o.fps), "c3d export: fps must be > 0, got " << o.fps);
+  CheckPoses(pose3d, "c3d export");
+  const Mat3 A = ZUpFromPoses(o.input_up, pose3d);
+  C3dPoints c;
+  c.frame_rate = o.fps;
+  c.units = "mm";
+  const auto& names = H36mJointNames();
+  c.labels.assign(names.begin(), names.begin() + kNumJoints);
+  c.frames = pose3d.frames;
+  c.xyz.assign(static_cast<size_t>(pose3d.frames * kNumJoints * 3), std::numeric_limits<float>::quiet_NaN());
+  for (int64_t f = 0; f < pose3d.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j) {
+      const Vec3 p = JointAt(pose3d, f, j);
+      if (!IsFinite(p)) continue;
+      const Vec3 q = 1000.0 * (A * p);
+      float* out = c.xyz.data() + (f * kNumJoints + j) * 3;
+      for (int k = 0; k < 3; ++k) out[k] = static_cast<float>(q[k]);
+    }
+  return WriteC3d(c);
 }
 
 std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& o) {

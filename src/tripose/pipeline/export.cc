@@ -26,7 +26,7 @@ std::string Lower(std::string s) {
 }  // namespace
 
 std::string ExportFormatOf(const std::string& path, const std::string& forced) {
-  static const std::vector<std::string> kFormats = {"csv", "json", "trc", "bvh", "toml"};
+  static const std::vector<std::string> kFormats = {"csv", "json", "trc", "c3d", "bvh", "toml"};
   std::string f = Lower(forced);
   if (f.empty()) {
     const std::string base = BaseName(path);
@@ -36,7 +36,7 @@ std::string ExportFormatOf(const std::string& path, const std::string& forced) {
     f = Lower(base.substr(dot + 1));
   }
   TRIPOSE_CHECK(std::find(kFormats.begin(), kFormats.end(), f) != kFormats.end(),
-                path << ": unknown export format '" << f << "'; expected csv, json, trc, bvh or toml");
+                path << ": unknown export format '" << f << "'; expected csv, json, trc, c3d, bvh or toml");
   return f;
 }
 
@@ -47,7 +47,7 @@ void ExportOptions::Check() const {
     const std::string f = ExportFormatOf(o, format);
     (f == "toml" ? need_cameras : need_poses) = true;
   }
-  TRIPOSE_CHECK(!need_poses || !poses.empty(), "export: a .csv/.json/.trc/.bvh output needs the poses (.npy) argument");
+  TRIPOSE_CHECK(!need_poses || !poses.empty(), "export: a .csv/.json/.trc/.c3d/.bvh output needs the poses (.npy) argument");
   TRIPOSE_CHECK(!need_cameras || !cameras.empty(), "export: a .toml output needs --cameras CAMERAS.json");
   TRIPOSE_CHECK(csv_layout == "long" || csv_layout == "wide",
                 "export: --csv-layout must be long or wide, got '" << csv_layout << "'");
@@ -79,6 +79,13 @@ ExportResult RunExportImpl(const ExportOptions& o) {
     poses = ReadJointArray(o.poses, 3);
     TRIPOSE_CHECK(poses.frames > 0, o.poses << ": no frames");
     r.frames = poses.frames;
+    if (o.filter.cutoff_hz > 0 || o.filter.fill_gaps > 0) {
+      PoseFilterOptions fo = o.filter;
+      fo.fps = r.fps;
+      poses = FilterPoses(poses, fo, &r.filter);
+      r.filtered = true;
+      r.notes.push_back("filtered: " + fo.Describe() + "; " + r.filter.BriefReport());
+    }
     for (int64_t f = 0; f < poses.frames; ++f) {
       bool missing = false;
       for (int j = 0; j < kNumJoints && !missing; ++j)
@@ -119,6 +126,11 @@ ExportResult RunExportImpl(const ExportOptions& o) {
         t.input_up = up;
         t.file_name = BaseName(out);
         WriteFileAtomic(out, PosesToTrc(poses, t));
+      } else if (f == "c3d") {
+        C3dExportOptions c;
+        c.fps = r.fps;
+        c.input_up = up;
+        WriteFileAtomic(out, PosesToC3d(poses, c));
       } else if (f == "bvh") {
         BvhExportOptions b;
         b.fps = r.fps;

@@ -19,6 +19,8 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/temp_dir_testing.h"
 #include "tripose/core/joint_array.h"
+#include "tripose/pipeline/filter.h"
+#include "tripose/io/c3d.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/export_testing.h"
@@ -34,6 +36,64 @@ size_t CountLines(const std::string& s) {
   size_t n = 0;
   for (char c : s) n += c == '\n';
   return n;
+}
+
+TEST(ExportCommand, C3dAndFilteringBeforeWriting) {
+  const std::string dir = TempDir();
+  JointArray poses = MakeExportTestMotion(40, 25);
+  for (int64_t f = 10; f < 13; ++f)
+    for (int c = 0; c < 3; ++c) poses(f, kHead, c) = std::numeric_limits<float>::quiet_NaN();
+  WriteJointArray(dir + "/walk.npy", poses);
+  ExportOptions o;
+  o.poses = dir + "/walk.npy";
+  o.fps = 25;
+  o.outs = {dir + "/walk.c3d"};
+  ExportResult r = RunExportImpl(o);
+  EXPECT_FALSE(r.filtered);
+  EXPECT_EQ(r.frames_with_missing, 3);
+  C3dPoints c = ReadC3d(ReadFile(dir + "/walk.c3d"), "walk.c3d");
+  EXPECT_EQ(c.frames, 40);
+  EXPECT_EQ(c.points(), kNumJoints);
+  EXPECT_TRUE(std::isnan(c.xyz[(11 * kNumJoints + kHead) * 3]));
+  // Input Z up, file Z up, millimetres.
+  EXPECT_NEAR(c.xyz[(5 * kNumJoints + 0) * 3 + 2], 1000.0 * poses(5, 0, 2), 1e-2);
+  o.filter.fill_gaps = 5;
+  o.filter.cutoff_hz = 4;
+  r = RunExportImpl(o);
+  EXPECT_TRUE(r.filtered);
+  EXPECT_EQ(r.filter.gaps_filled, 1);
+  EXPECT_EQ(r.frames_with_missing, 0);
+  c = ReadC3d(ReadFile(dir + "/walk.c3d"), "walk.c3d");
+  EXPECT_FALSE(std::isnan(c.xyz[(11 * kNumJoints + kHead) * 3]));
+  o.filter.cutoff_hz = 20;  // above fps / 2
+  EXPECT_THROW(RunExportImpl(o), Error);
+}
+
+TEST(FilterCommand, WritesTheFilteredPosesAndAReportAndNeverTheInput) {
+  const std::string dir = TempDir();
+  JointArray poses = MakeExportTestMotion(60, 30);
+  for (int64_t f = 20; f < 24; ++f)
+    for (int c = 0; c < 3; ++c) poses(f, 3, c) = std::numeric_limits<float>::quiet_NaN();
+  WriteJointArray(dir + "/p.npy", poses);
+  FilterOptions o;
+  o.poses = dir + "/p.npy";
+  o.out = dir + "/p.f.npy";
+  o.filter.fps = 30;
+  const FilterResult r = RunFilterImpl(o);
+  EXPECT_EQ(r.stats.gaps_filled, 1);
+  EXPECT_EQ(r.stats.samples_filled, 4);
+  const JointArray out = ReadJointArray(dir + "/p.f.npy");
+  EXPECT_EQ(out.frames, 60);
+  EXPECT_FALSE(std::isnan(out(21, 3, 0)));
+  const Json rep = ParseJson(ReadFile(dir + "/p.f.npy.filter.json"), "filter.json");
+  EXPECT_EQ(rep["gaps_filled"], 1);
+  EXPECT_EQ(rep["interpolation"], "linear");
+  o.out = dir + "/./p.npy";
+  EXPECT_THROW(RunFilterImpl(o), Error);
+  EXPECT_TRUE(std::isnan(ReadJointArray(dir + "/p.npy")(21, 3, 0))) << "the input was overwritten";
+  o.out = dir + "/q.npy";
+  o.filter.fps = 0;
+  EXPECT_THROW(RunFilterImpl(o), Error);  // no fps, no capture
 }
 
 TEST(ExportCommand, WritesEveryFormatFromOneNpy) {
