@@ -14,6 +14,8 @@
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/calibrate.h"
 #include "tripose/pipeline/eval.h"
+#include "tripose/pipeline/export.h"
+#include "tripose/pipeline/render.h"
 #include "tripose/pipeline/triangulate.h"
 #include "tripose/synth/procedural_motion.h"
 #include "tripose/synth/rig.h"
@@ -178,6 +180,39 @@ Json RunDemoImpl(const DemoOptions& in) {
                             {"mpjpe_mm", er.overall.mpjpe_mm},
                             {"coverage", er.coverage},
                             {"seconds", Since(t)}};
+  {
+    // What the triangulation looks like, and files other tools read: a PNG
+    // still of the held-out take's 3D skeleton with the rig and the truth,
+    // the HTML viewer, and TRC / C3D exports (world = camera 0: -y up).
+    const std::string views = JoinPath(o.out_dir, "views");
+    MakeDirs(views);
+    const std::string pose3d = JoinPath(JoinPath(to.out_dir, heldout), "pose3d_world.npy");
+    const JointArray tri = ReadJointArray(pose3d, 3);
+    RenderOptions ro;
+    ro.pose3d = pose3d;
+    ro.pose3d_label = "triangulated";
+    ro.up = UpAxis::kNegY;  // the self-calibrated world is camera 0's frame
+    ro.cameras = co.out_path;
+    ro.stills_dir = views;
+    ro.still_frames = {tri.frames / 2};
+    ro.html = JoinPath(views, heldout + ".html");
+    ro.html_title = "TriPose demo: " + heldout;
+    ro.fps = 50;
+    ro.progress = false;
+    const RenderResult rr = RunRenderImpl(ro);
+    ExportOptions xo;
+    xo.poses = pose3d;
+    xo.capture = capture_dir;
+    xo.up = UpAxis::kNegY;
+    xo.outs = {JoinPath(views, heldout + ".trc"), JoinPath(views, heldout + ".c3d")};
+    RunExportImpl(xo);
+    std::cout << "  views of " << heldout << ":";
+    for (const std::string& p : rr.still_paths) std::cout << " " << p;
+    std::cout << " " << rr.html_path;
+    for (const std::string& p : xo.outs) std::cout << " " << p;
+    std::cout << std::endl;
+    summary["views"] = {{"stills", rr.still_paths}, {"html", rr.html_path}, {"exports", xo.outs}};
+  }
 
 #ifdef TRIPOSE_HAVE_TORCH
   if (o.train) {
@@ -274,7 +309,9 @@ Json RunDemoImpl(const DemoOptions& in) {
   const std::string summary_path = JoinPath(o.out_dir, "demo_summary.json");
   WriteJsonFile(summary_path, summary);
   std::cout << "\nDone in " << std::setprecision(0) << Since(t_all) << " s. Outputs in " << o.out_dir
-            << "/: capture/, cameras.json, triangulation/, model/, pred/, eval_*.json, demo_summary.json" << std::endl;
+            << "/: capture/, cameras.json, triangulation/, views/ (PNG still, HTML viewer, TRC, C3D), model/, pred/, "
+               "eval_*.json, demo_summary.json"
+            << std::endl;
   return summary;
 }
 

@@ -28,6 +28,16 @@ TEST(Demo, QuickRunPrintsAndWritesEveryStep) {
   EXPECT_LT(s["calibrate"]["rotation_error_median_deg"].get<double>(), 0.5);
   EXPECT_LT(s["triangulate"]["p_mpjpe_mm"].get<double>(), 30.0);
   EXPECT_GT(s["triangulate"]["coverage"].get<double>(), 0.9);
+  // The views: a PNG still, the HTML viewer, TRC and C3D exports, all written.
+  ASSERT_TRUE(s.contains("views"));
+  ASSERT_EQ(s["views"]["stills"].size(), 1u);
+  for (const std::string& p : {s["views"]["stills"][0].get<std::string>(), s["views"]["html"].get<std::string>(),
+                              s["views"]["exports"][0].get<std::string>(), s["views"]["exports"][1].get<std::string>()}) {
+    ASSERT_TRUE(PathExists(p)) << p;
+    EXPECT_GT(std::filesystem::file_size(p), 1000u) << p;
+  }
+  EXPECT_EQ(ReadFile(s["views"]["stills"][0].get<std::string>()).substr(1, 3), "PNG");
+  EXPECT_EQ(ReadFile(s["views"]["exports"][0].get<std::string>()).substr(0, 12), "PathFileType");
 #ifdef TRIPOSE_HAVE_TORCH
   ASSERT_TRUE(s.contains("lifter"));
   EXPECT_TRUE(s["train"]["stopped_by_time_budget"].get<bool>());
