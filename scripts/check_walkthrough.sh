@@ -21,7 +21,11 @@ for f in balancing/capture.json cameras.json triangulation/triangulation.json \
     triangulation/S00_P00_T01_BalancingTrial/pose3d_world.npy balancing.trc balancing.bvh balancing.csv \
     Calib_tripose.toml model/options.json model/last.pt pred/S00_P00_T01_BalancingTrial.npy \
     pred_mono/S00_P00_T01_BalancingTrial.npy pred_mono/capture/capture.json \
-    cam01_2d.mp4 balancing_3d.mp4 balancing.html triangulation_from_config/triangulation.json; do
+    cam01_2d.mp4 balancing_3d.mp4 balancing.html triangulation_from_config/triangulation.json \
+    balancing.filtered.npy balancing.filtered.npy.filter.json balancing_filtered.trc balancing.c3d \
+    session/session.json session/Calib_tripose.toml \
+    session/S00_P00_T01_BalancingTrial/S00_P00_T01_BalancingTrial.trc \
+    session/S00_P00_T00_StaticTrial/S00_P00_T00_StaticTrial.c3d; do
   [ -s "$W/$f" ] || { echo "check_walkthrough: $W/$f missing or empty" >&2; exit 1; }
 done
 echo "check_walkthrough: every block ran and every promised file exists ($(( $(date +%s) - start )) s)"

@@ -53,6 +53,8 @@ const std::vector<Command>& Commands() {
       {"infer", "lift a camera's 2D keypoints to root-relative 3D with a trained model",
        TRIPOSE_LEARN_FN(tripose::RunInferCommand)},
       {"render", "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", tripose::RunRenderCommand},
+      {"session", "a Pose2Sim-like project folder: import, calibrate pooled, triangulate, filter, export per trial",
+       tripose::RunSessionCommand},
       {"synth", "synthesize a capture with ground truth from mocap or built-in motion", tripose::RunSynthCommand},
       {"train", "train a 2D-to-3D lifter (supervised, multi-view weak supervision, up3d)",
        TRIPOSE_LEARN_FN(tripose::RunTrainCommand)},

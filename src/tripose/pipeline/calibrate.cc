@@ -106,7 +106,11 @@ std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, 
       }
       votes.back() = 0;
       const int majority = static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());
-      for (int c = 0; c < nc; ++c) {
+      // No pick in a person matched across cameras (e.g. a person standing
+      // still, not matched before calibration): nothing to compare with;
+      // the matching's own warnings say that no track was matched.
+      const bool any_matched = votes[static_cast<size_t>(majority)] > 0;
+      for (int c = 0; c < nc && any_matched; ++c) {
         int64_t picked = 0, other = 0;
         for (int v : pick_person[c]) {
           if (v < 0) continue;
