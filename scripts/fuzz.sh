@@ -30,7 +30,7 @@ TORCH=OFF
 [ "${FUZZ_TORCH:-0}" = 1 ] && TORCH=ON
 if [ $TORCH = ON ]; then BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz-torch}; else BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz}; fi
 SECS=${FUZZ_SECONDS:-60}
-ALL="core_npy io_capture io_cameras_file io_openpose io_coco io_alphapose io_mmpose io_c3d io_bvh io_asf io_amc io_calibration_toml io_joint_map io_config_toml"
+ALL="core_npy io_capture io_cameras_file io_openpose io_coco io_alphapose io_mmpose io_deeplabcut io_c3d io_bvh io_asf io_amc io_calibration_toml io_joint_map io_config_toml"
 [ $TORCH = ON ] && ALL="$ALL learn_checkpoint"
 TARGETS=${FUZZ_TARGETS:-$ALL}
 start=$(date +%s)
@@ -63,6 +63,7 @@ seed io_joint_map "$FIX/fuzz/joint_map/map.json"
 seed io_coco "$FIX/import/coco_results.json"
 seed io_mmpose "$FIX/import/mmpose_video.json"
 seed io_c3d "$FIX/fuzz/c3d/small.c3d"
+seed io_deeplabcut "$FIX/import/deeplabcut_multi.csv"
 seed io_alphapose "$FIX/import/alphapose_coco17.json" "$FIX/import/alphapose_halpe26.json"
 seed io_calibration_toml "$FIX/import/calib_two_cameras.toml"
 seed io_config_toml "$FIX/fuzz/config/config.toml"

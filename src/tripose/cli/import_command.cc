@@ -12,19 +12,20 @@ namespace tripose {
 int RunImport(int argc, char** argv) {
   CLI::App app{
       "Import 2D detector output into a capture: OpenPose JSON folders (BODY_25 / BODY_25B), AlphaPose "
-      "results (COCO-17 / HALPE-26), COCO-style keypoint results or MMPose/RTMPose predictions (COCO-17, "
-      "HALPE-26, the body of COCO-WholeBody), one input per camera, every person tracked, mapped to the "
+      "results (COCO-17 / HALPE-26), COCO-style keypoint results, MMPose/RTMPose predictions (COCO-17, "
+      "HALPE-26, the body of COCO-WholeBody) or DeepLabCut CSVs (single or multi-animal, body parts with COCO-17 "
+      "names), one input per camera, every person tracked, mapped to the "
       "H36M-17 skeleton (docs/skeletons.md). Intrinsics come from a Pose2Sim/anipose TOML (--calib), or "
       "from --image-size with --focal or --fov. See docs/import.md.",
       "import"};
   ImportOptions o;
   std::string image_size, camera_names;
-  app.add_option("detector", o.detector, "openpose | alphapose | coco | mmpose")
+  app.add_option("detector", o.detector, "openpose | alphapose | coco | mmpose | deeplabcut")
       ->required()
-      ->check(CLI::IsMember({"openpose", "alphapose", "coco", "mmpose"}));
+      ->check(CLI::IsMember({"openpose", "alphapose", "coco", "mmpose", "deeplabcut"}));
   app.add_option("inputs", o.inputs,
                  "one input per camera: a folder of per-frame JSON (openpose; mmpose --pred-out-dir) or a results "
-                 "JSON (alphapose, coco; mmpose --save-predictions or a video's prediction list), "
+                 "JSON (alphapose, coco; mmpose --save-predictions or a video's prediction list), a .csv (deeplabcut), "
                  "in the order of the calibration's cameras")
       ->required();
   app.add_option("--out", o.out, "capture directory to write")->required();
@@ -36,7 +37,7 @@ int RunImport(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--format", o.format,
                  "detector skeleton: auto, body25, body25b (openpose); auto, coco17, halpe26 (alphapose, mmpose); auto, "
-                 "coco17 (coco)")
+                 "coco17 (coco, deeplabcut)")
       ->capture_default_str();
   app.add_option("--fps", o.fps,
                  "frame rate; 0: [project] frame_rate of a Pose2Sim Config.toml at or above the inputs, else 30")

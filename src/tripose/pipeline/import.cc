@@ -23,6 +23,7 @@
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
 #include "tripose/io/coco.h"
+#include "tripose/io/deeplabcut.h"
 #include "tripose/io/mmpose.h"
 #include "tripose/io/openpose.h"
 
@@ -110,8 +111,10 @@ std::string Fixed(double x, int digits) {
 
 void ImportOptions::Check() const {
   TRIPOSE_CHECK(!(append && replace), "import: give --append or --replace, not both");
-  TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco" || detector == "mmpose",
-                "import: the detector must be openpose, alphapose, coco or mmpose, got '" << detector << "'");
+  TRIPOSE_CHECK(detector == "openpose" || detector == "alphapose" || detector == "coco" || detector == "mmpose" ||
+                    detector == "deeplabcut",
+                "import: the detector must be openpose, alphapose, coco, mmpose or deeplabcut, got '" << detector
+                                                                                                   << "'");
   TRIPOSE_CHECK(!inputs.empty(),
                 "import: give one input per camera (a folder of JSON for openpose, a results file "
                 "for alphapose/coco)");
@@ -147,6 +150,9 @@ void ImportOptions::Check() const {
   if (detector == "coco")
     TRIPOSE_CHECK(format == "auto" || format == "coco17",
                   "import coco: --format must be auto or coco17, got '" << format << "'");
+  if (detector == "deeplabcut")
+    TRIPOSE_CHECK(format == "auto" || format == "coco17",
+                  "import deeplabcut: --format must be auto or coco17, got '" << format << "'");
   if (detector == "mmpose")
     TRIPOSE_CHECK(format == "auto" || format == "coco17" || format == "halpe26",
                   "import mmpose: --format must be auto, coco17 or halpe26, got '" << format << "'");
@@ -374,9 +380,10 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
       KeypointResultsOptions ro;
       ro.format = o.format;
       ro.select = o.select;
-      tracks.push_back(o.detector == "alphapose" ? ReadAlphaPose(o.inputs[i], ro)
-                       : o.detector == "mmpose"  ? ReadMmpose(o.inputs[i], ro)
-                                                 : ReadCocoResults(o.inputs[i], ro));
+      tracks.push_back(o.detector == "alphapose"    ? ReadAlphaPose(o.inputs[i], ro)
+                       : o.detector == "mmpose"     ? ReadMmpose(o.inputs[i], ro)
+                       : o.detector == "deeplabcut" ? ReadDeepLabCut(o.inputs[i], ro)
+                                                    : ReadCocoResults(o.inputs[i], ro));
     }
   }
 

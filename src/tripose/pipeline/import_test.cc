@@ -275,6 +275,16 @@ TEST(Import, AlphaPoseAndCocoAlignByFrameNumber) {
   EXPECT_EQ(c.first_frame, 5);
   EXPECT_EQ(c.frames, 4);  // 5..8
   EXPECT_EQ(ReadCapture(o.out).cameras[0].name, "coco_results");
+
+  // DeepLabCut: a multi-animal CSV keeps both individuals (capture v2).
+  o.detector = "deeplabcut";
+  o.inputs = {kFixtures + "/deeplabcut_multi.csv"};
+  const ImportSummary d = RunImportImpl(o);
+  EXPECT_EQ(d.first_frame, 10);
+  EXPECT_EQ(d.frames, 6);
+  EXPECT_EQ(d.cameras[0].format, "coco17");
+  EXPECT_EQ(d.cameras[0].tracking.tracks, 2) << d.cameras[0].tracking.BriefReport();
+  EXPECT_EQ(d.cameras[0].tracking.source_ids_used, 9);  // 11 detections, the first of each track starts it
   fs::remove_all(o.out);
 }
 
@@ -355,7 +365,7 @@ TEST(Import, BadOptionsAndInputsGiveOneLineErrors) {
   base.image_height = 480;
   ImportOptions o = base;
   o.detector = "mediapipe";
-  expect(o, "openpose, alphapose, coco or mmpose");
+  expect(o, "openpose, alphapose, coco, mmpose or deeplabcut");
   o = base;
   o.image_width = o.image_height = 0;
   expect(o, "--image-size");
