@@ -58,6 +58,7 @@ struct RenderOptions {
   std::string seq;               // its sequence (empty: the first)
   std::string camera;            // its camera (empty: the first)
   std::string kp2d;              // or an (F,17,3) keypoint .npy (x px, y px, confidence)
+  bool people_2d = true;         // --capture with every person (version 2): the camera's other tracks in grey
   std::string video;             // optional video whose frames go under the 2D keypoints
   double min_confidence = 0.05;  // a 2D joint below this confidence is not drawn
   // outputs

@@ -25,6 +25,9 @@ int RunRender(int argc, char** argv) {
   app.add_option("--person", o.people,
                  "a further person's (F,17,3) .npy drawn in the --pose3d panel, same frame (repeatable), e.g. "
                  "TRIANG/walk/p1/pose3d_world.npy");
+  app.add_flag("--main-only-2d", [&](int64_t) { o.people_2d = false; },
+               "the 2D panel draws only the capture's main person (by default a capture with every person also "
+               "shows the camera's other tracked people, in grey, with their track ids)");
   bool all_people = false;
   app.add_flag("--people", all_people,
                "draw every further person triangulated beside --pose3d (its folder's p1/, p2/, ... "

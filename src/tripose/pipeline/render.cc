@@ -219,11 +219,39 @@ void Title(cv::Mat& img, const std::string& text, int line) {
 struct Panel2d {
   std::string label;
   JointArray kp2d;  // (F,17,3) x px, y px, confidence
+  // The camera's other tracked people (capture version 2), drawn in grey
+  // under the main person, with their track ids.
+  std::vector<PersonTrack> others;
   int image_width = 0, image_height = 0;
   std::unique_ptr<cv::VideoCapture> video;
   int64_t video_frames = -1;  // -1: unknown
   int64_t video_pos = 0;      // index of the next frame the capture returns
 };
+
+// One 2D skeleton (17 x 3 floats); grey: another person than the main one.
+void DrawSkeleton2d(cv::Mat& panel, const float* kp, double sx, double sy, double min_conf, bool grey,
+                    const std::string& tag) {
+  std::array<cv::Point2f, kNumJoints> px;
+  std::array<bool, kNumJoints> ok{};
+  for (int j = 0; j < kNumJoints; ++j) {
+    const float* k = kp + 3 * j;
+    ok[j] = std::isfinite(k[0]) && std::isfinite(k[1]) && std::isfinite(k[2]) && k[2] >= min_conf;
+    if (ok[j]) px[j] = cv::Point2f(static_cast<float>(k[0] * sx), static_cast<float>(k[1] * sy));
+  }
+  const int thick = std::max(2, panel.rows / 160);
+  const cv::Scalar kGrey(150, 150, 150);
+  for (const auto& [a, b] : H36mBones())
+    if (ok[a] && ok[b]) cv::line(panel, px[a], px[b], grey ? kGrey : BoneColour(b), grey ? std::max(1, thick - 1) : thick, cv::LINE_AA);
+  for (int j = 0; j < kNumJoints; ++j)
+    if (ok[j]) cv::circle(panel, px[j], grey ? thick : thick + 1, grey ? kGrey : cv::Scalar(235, 235, 235), cv::FILLED, cv::LINE_AA);
+  if (!tag.empty())
+    for (int j = 0; j < kNumJoints; ++j)
+      if (ok[j]) {
+        cv::putText(panel, tag, px[j] + cv::Point2f(6.f, -6.f), cv::FONT_HERSHEY_SIMPLEX, std::max(0.4, panel.rows / 1400.0),
+                    kGrey, 1, cv::LINE_AA);
+        break;
+      }
+}
 
 void Draw2d(cv::Mat& panel, const Panel2d& p, int64_t f, double min_conf, const cv::Mat* background) {
   if (background && !background->empty()) {
@@ -233,18 +261,17 @@ void Draw2d(cv::Mat& panel, const Panel2d& p, int64_t f, double min_conf, const 
   }
   const double s = double(panel.rows) / p.image_height;
   const double sx = double(panel.cols) / p.image_width;
-  std::array<cv::Point2f, kNumJoints> px;
-  std::array<bool, kNumJoints> ok{};
-  for (int j = 0; j < kNumJoints; ++j) {
-    const float* k = p.kp2d.at(f, j);
-    ok[j] = std::isfinite(k[0]) && std::isfinite(k[1]) && std::isfinite(k[2]) && k[2] >= min_conf;
-    if (ok[j]) px[j] = cv::Point2f(static_cast<float>(k[0] * sx), static_cast<float>(k[1] * s));
+  const float* main = p.kp2d.at(f, 0);
+  for (const PersonTrack& t : p.others) {
+    if (f < t.first_row || f >= t.first_row + t.kp2d_px.frames) continue;
+    const float* k = t.kp2d_px.at(f - t.first_row, 0);
+    // The main person's own detection is drawn below, in colour.
+    bool same = true;
+    for (int i = 0; i < 3 * kNumJoints && same; ++i)
+      same = (std::isnan(k[i]) && std::isnan(main[i])) || k[i] == main[i];
+    if (!same) DrawSkeleton2d(panel, k, sx, s, min_conf, true, "track " + std::to_string(t.id));
   }
-  const int thick = std::max(2, panel.rows / 160);
-  for (const auto& [a, b] : H36mBones())
-    if (ok[a] && ok[b]) cv::line(panel, px[a], px[b], BoneColour(b), thick, cv::LINE_AA);
-  for (int j = 0; j < kNumJoints; ++j)
-    if (ok[j]) cv::circle(panel, px[j], thick + 1, cv::Scalar(235, 235, 235), cv::FILLED, cv::LINE_AA);
+  DrawSkeleton2d(panel, main, sx, s, min_conf, false, "");
 }
 
 // ---------------------------------------------------------------- writing
@@ -356,6 +383,7 @@ RenderResult RunRenderImpl(const RenderOptions& o) {
       TRIPOSE_CHECK(c >= 0 && c < static_cast<int>(cap.cameras.size()),
                     o.capture << ": no camera '" << o.camera << "' in capture.json");
       p.kp2d = cap.LoadKeypoints(s, c);
+      if (o.people_2d && cap.HasPeople()) p.others = cap.LoadPeople(s, c);
       p.image_width = cap.cameras[c].width;
       p.image_height = cap.cameras[c].height;
       p.label = cap.sequences[s].name + " / " + cap.cameras[c].name;

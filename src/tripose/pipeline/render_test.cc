@@ -23,6 +23,7 @@
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
 #include "tripose/io/export_testing.h"
+#include "tripose/pipeline/synth.h"
 
 namespace tripose {
 namespace {
@@ -241,6 +242,33 @@ TEST(Render, KeypointsOnBlankCanvas) {
   EXPECT_GT(StdDev(still), 3.0);
   EXPECT_GT(CountColour(still, kRenderLeftBgr), 20);
   EXPECT_GT(CountColour(still, kRenderRightBgr), 20);
+}
+
+// A capture with every person: the 2D panel draws the camera's other
+// tracked people in grey (150, 150, 150) with their track ids, and only the
+// main person with --main-only-2d.
+TEST(Render, TwoDPanelShowsTheOtherTrackedPeople) {
+  const std::string dir = TempDir();
+  SynthOptions so;
+  so.builtin = {"walk", "jog"};
+  so.builtin_seconds = 1.0;
+  so.people = 2;
+  so.rig = "ring:4";
+  so.out = dir + "/cap";
+  RunSynthImpl(so);
+  RenderOptions o;
+  o.capture = so.out;
+  o.stills_dir = dir + "/all";
+  o.still_frames = {10};
+  o.progress = false;
+  const cv::Mat all = cv::imread(RunRenderImpl(o).still_paths.at(0), cv::IMREAD_COLOR);
+  o.people_2d = false;
+  o.stills_dir = dir + "/main";
+  const cv::Mat main = cv::imread(RunRenderImpl(o).still_paths.at(0), cv::IMREAD_COLOR);
+  const std::array<uint8_t, 3> grey = {150, 150, 150};
+  EXPECT_GT(CountColour(all, grey, 6), 50);
+  EXPECT_LT(CountColour(main, grey, 6), CountColour(all, grey, 6) / 5);
+  EXPECT_GT(CountColour(main, kRenderLeftBgr), 20);
 }
 
 TEST(Render, KeypointsOverPose2SimVideo) {
