@@ -63,6 +63,12 @@ struct Camera {
 // three NaN.
 JointArray WorldToCamPoses(const JointArray& world, const Camera& cam);
 
+// Gauge-free rig comparison: for every pair (i < j) of `estimated` whose two
+// cameras `reference` also has (matched by name), the angle in degrees
+// between the relative rotations R_j R_i^T of the two rigs.
+std::vector<double> RelativeRotationErrorsDeg(const std::vector<Camera>& estimated,
+                                              const std::vector<Camera>& reference);
+
 // A detection this far beyond an image edge, as a share of the image size,
 // is not a detection of anything in view: readers treat it as missing.
 constexpr double kOutsideImageMargin = 0.25;

@@ -21,7 +21,9 @@
 //
 // The world is the self-calibrated one (camera 0's frame); the TRC/C3D are
 // levelled from the person's posture (--up auto, io/export.h), as the
-// walkthrough does.
+// walkthrough does. That vertical can be tens of degrees off for a person
+// who leans (21 deg on the Pose2Sim balancing trial): every run says so in
+// a warning (stderr and session.json), since the files look right.
 #pragma once
 
 #include <string>
@@ -54,6 +56,7 @@ struct SessionTrial {
 struct SessionResult {
   std::vector<SessionTrial> trials;
   std::vector<std::string> steps_run, steps_skipped;
+  std::vector<std::string> warnings;  // printed, and in session.json
   Json summary;       // OUT/session.json
   std::string table;  // the printed table
 };

@@ -1,5 +1,7 @@
 #include "tripose/geometry/camera.h"
 
+#include "tripose/geometry/rotation.h"
+
 #include <cmath>
 #include <limits>
 
@@ -73,6 +75,24 @@ JointArray WorldToCamPoses(const JointArray& world, const Camera& cam) {
       }
       const Eigen::Vector3d q = cam.WorldToCam(Eigen::Vector3d(p[0], p[1], p[2]));
       for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(q[k]);
+    }
+  return out;
+}
+
+std::vector<double> RelativeRotationErrorsDeg(const std::vector<Camera>& estimated,
+                                              const std::vector<Camera>& reference) {
+  auto find = [&](const std::string& name) -> const Camera* {
+    for (const Camera& c : reference)
+      if (c.name == name) return &c;
+    return nullptr;
+  };
+  std::vector<double> out;
+  for (size_t i = 0; i < estimated.size(); ++i)
+    for (size_t j = i + 1; j < estimated.size(); ++j) {
+      const Camera *ri = find(estimated[i].name), *rj = find(estimated[j].name);
+      if (!ri || !rj) continue;
+      out.push_back(RotationErrorDeg(estimated[j].cam_from_world_R * estimated[i].cam_from_world_R.transpose(),
+                                     rj->cam_from_world_R * ri->cam_from_world_R.transpose()));
     }
   return out;
 }

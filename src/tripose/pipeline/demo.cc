@@ -138,13 +138,7 @@ Json RunDemoImpl(const DemoOptions& in) {
   co.calib.threads = o.threads;
   co.progress = false;
   CalibrateResult cr = RunCalibrateImpl(co);
-  std::vector<double> rot_err;
-  for (size_t i = 0; i < rig.size(); ++i)
-    for (size_t j = i + 1; j < rig.size(); ++j) {
-      const Eigen::Matrix3d est = cr.rig.cameras[j].cam_from_world_R * cr.rig.cameras[i].cam_from_world_R.transpose();
-      const Eigen::Matrix3d tru = rig[j].cam_from_world_R * rig[i].cam_from_world_R.transpose();
-      rot_err.push_back(RotationErrorDeg(est, tru));
-    }
+  std::vector<double> rot_err = RelativeRotationErrorsDeg(cr.rig.cameras, rig);
   std::sort(rot_err.begin(), rot_err.end());
   const double rot_med = 0.5 * (rot_err[(rot_err.size() - 1) / 2] + rot_err[rot_err.size() / 2]);
   std::cout << std::setprecision(3) << "  relative rotation error over " << rot_err.size() << " pairs: median "

@@ -112,14 +112,12 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
 
   if (!o.cameras.empty()) {
     const RigFile rig = ReadCamerasFile(o.cameras);
-    for (size_t i = 0; i < rig.cameras.size(); ++i)
-      for (size_t j = i + 1; j < rig.cameras.size(); ++j) {
-        auto gi = gt.cameras.find(rig.cameras[i].name), gj = gt.cameras.find(rig.cameras[j].name);
-        if (gi == gt.cameras.end() || gj == gt.cameras.end()) continue;
-        const Eigen::Matrix3d est = rig.cameras[j].cam_from_world_R * rig.cameras[i].cam_from_world_R.transpose();
-        const Eigen::Matrix3d tru = gj->second.cam_from_world_R * gi->second.cam_from_world_R.transpose();
-        r.pair_rotation_error_deg.push_back(RotationErrorDeg(est, tru));
-      }
+    std::vector<Camera> truth;
+    for (const auto& [name, cam] : gt.cameras) {
+      truth.push_back(cam);
+      truth.back().name = name;
+    }
+    r.pair_rotation_error_deg = RelativeRotationErrorsDeg(rig.cameras, truth);
     if (!r.pair_rotation_error_deg.empty()) {
       std::vector<double> v = r.pair_rotation_error_deg;
       std::sort(v.begin(), v.end());

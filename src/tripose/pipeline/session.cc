@@ -13,7 +13,8 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
-#include "tripose/geometry/rotation.h"
+#include "tripose/core/statistics.h"
+#include "tripose/geometry/camera.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/calibrate.h"
@@ -224,9 +225,8 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     MakeDirs(dir);
     Json files = xo.outs;
     if (o.force || Stale(xo.outs[0], tri_json) || Stale(xo.outs[1], tri_json)) {
-      const ExportResult xr = RunExportImpl(xo);
+      RunExportImpl(xo);
       r.steps_run.push_back("export " + stem);
-      (void)xr;
     } else {
       r.steps_skipped.push_back("export " + stem);
     }
@@ -260,25 +260,12 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
   tab << std::fixed;
   const std::string ref_path = JoinPath(capture_dir, "reference_cameras.json");
   if (PathExists(ref_path)) {
-    const RigFile ref = ReadCamerasFile(ref_path);
-    std::vector<double> err;
-    for (size_t i = 0; i < rig.cameras.size(); ++i)
-      for (size_t j = i + 1; j < rig.cameras.size(); ++j) {
-        const Camera *ri = nullptr, *rj = nullptr;
-        for (const Camera& c : ref.cameras) {
-          if (c.name == rig.cameras[i].name) ri = &c;
-          if (c.name == rig.cameras[j].name) rj = &c;
-        }
-        if (!ri || !rj) continue;
-        err.push_back(RotationErrorDeg(rig.cameras[j].cam_from_world_R * rig.cameras[i].cam_from_world_R.transpose(),
-                                       rj->cam_from_world_R * ri->cam_from_world_R.transpose()));
-      }
+    std::vector<double> err = RelativeRotationErrorsDeg(rig.cameras, ReadCamerasFile(ref_path).cameras);
     if (!err.empty()) {
-      std::sort(err.begin(), err.end());
-      const double med = 0.5 * (err[(err.size() - 1) / 2] + err[err.size() / 2]);
-      calj["rotation_vs_toml_deg"] = {{"median", med}, {"max", err.back()}, {"pairs", err.size()}};
+      const double med = Median(err), worst = *std::max_element(err.begin(), err.end());
+      calj["rotation_vs_toml_deg"] = {{"median", med}, {"max", worst}, {"pairs", err.size()}};
       tab << "calibration: relative rotations against the TOML's extrinsics: median " << std::setprecision(2) << med
-          << ", max " << err.back() << " deg over " << err.size() << " pairs\n";
+          << ", max " << worst << " deg over " << err.size() << " pairs\n";
     }
   }
   if (calj.contains("reprojection_px") && calj["reprojection_px"].contains("median"))
@@ -296,6 +283,12 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
         << std::setw(8) << pt["people"].get<int>() << std::setw(9) << std::setprecision(1)
         << 100.0 * pt.value("coverage", 0.0) << "%  " << pt["files"].size() << " in " << JoinPath(out, t.name) << "\n";
   }
+  r.warnings.push_back(
+      "the TRC/C3D vertical is levelled from each person's posture (mean hip-to-neck direction, export --up auto), "
+      "not measured: for a person who leans it can be tens of degrees off (21 deg on the Pose2Sim balancing trial "
+      "against the board), and the floor is not at 0; the world of cameras.json and triangulation/ is camera 0's "
+      "frame");
+  for (const std::string& w : r.warnings) tab << "warning: " << w << "\n";
   r.table = tab.str();
   r.summary = {{"format", "tripose-session"},
                {"version", 1},
@@ -306,6 +299,7 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
                {"filter", o.filter.cutoff_hz > 0 || o.filter.fill_gaps > 0 ? filter_said.Describe() : "none"},
                {"calibration", calj},
                {"trials", trials},
+               {"warnings", r.warnings},
                {"steps_run", r.steps_run},
                {"steps_skipped", r.steps_skipped}};
   WriteJsonFile(JoinPath(out, "session.json"), r.summary);

@@ -62,6 +62,11 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
   }
   EXPECT_TRUE(PathExists(JoinPath(o.out, "Calib_tripose.toml")));
   EXPECT_TRUE(r.steps_skipped.empty());
+  // The posture-levelled vertical is not measured: said in the output and the JSON.
+  ASSERT_EQ(r.summary["warnings"].size(), 1u);
+  EXPECT_NE(r.summary["warnings"][0].get<std::string>().find("levelled from each person's posture"), std::string::npos);
+  EXPECT_NE(r.table.find("warning: the TRC/C3D vertical"), std::string::npos);
+  EXPECT_NE(ReadFile(JoinPath(o.out, "session.json")).find("levelled from each person's posture"), std::string::npos);
   // Again: every step is up to date.
   const SessionResult again = RunSessionImpl(o);
   EXPECT_TRUE(again.steps_run.empty()) << again.steps_run.size() << " steps ran again";
