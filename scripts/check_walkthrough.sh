@@ -28,4 +28,19 @@ for f in balancing/capture.json cameras.json triangulation/triangulation.json \
     session/S00_P00_T00_StaticTrial/S00_P00_T00_StaticTrial.c3d; do
   [ -s "$W/$f" ] || { echo "check_walkthrough: $W/$f missing or empty" >&2; exit 1; }
 done
+# The session's world against the board calibration (scripts/check_world.py,
+# numpy): the vertical within 2 deg, the TRC through the TOML within the
+# calibration's reprojection + 1 px.
+PY=""
+for cand in python3 /usr/bin/python3; do
+  if "$cand" -c "import numpy" 2>/dev/null; then PY=$cand; break; fi
+done
+if [ -n "$PY" ]; then
+  "$PY" scripts/check_world.py $W/session ../shared/data/pose2sim/S00_Demo_Session/S00_Calibration/Calib_qualisys.toml \
+      --max-vertical-deg 2 --max-reproj-over-calib-px 1 >$W/check_world.json ||
+    { cat $W/check_world.json; echo "check_walkthrough: the session's world fails its bounds" >&2; exit 1; }
+  echo "check_walkthrough: session world within bounds ($W/check_world.json)"
+else
+  echo "check_walkthrough: no python3 with numpy; the world check is skipped"
+fi
 echo "check_walkthrough: every block ran and every promised file exists ($(( $(date +%s) - start )) s)"

@@ -12,17 +12,20 @@
 //         in a frame keeps its value of the previous frame (the first solved
 //         value for leading frames); BvhExportSummary counts the filled values.
 //
-// Axes. Our world poses (capture ground truth, synth) are Z up. The rig's
-// world from `tripose calibrate` is camera 0 (x right, y down, z forward),
-// and lifter predictions are in a camera frame: both are "-y up". CSV and
+// Axes. Our world poses (capture ground truth, synth) are Z up, and so is
+// the gravity world of `tripose calibrate --world ...` / `tripose session`
+// (calib/world_frame.h). The rig's world from `tripose calibrate --world
+// camera0` (the default) is camera 0 (x right, y down, z forward), and lifter
+// predictions are in a camera frame: both are "-y up". CSV and
 // JSON keep the input frame. TRC and BVH are written Y up (OpenSim, Pose2Sim
 // and BVH convention) with YUpFromInput():
 //   up "z"  : (X,Y,Z) = (y, z, x)   Pose2Sim's zup2yup (X->Y, Y->Z, Z->X);
 //   up "-y" : (X,Y,Z) = (x, -y, -z) a half turn about x (camera frame);
 //   up "y"  : unchanged.
 //   up "auto": estimated from the poses (LevelingZUp), then as "z".
-// All are proper rotations (det +1), so handedness is kept. A self-calibrated
-// rig's world is only as level as camera 0: "auto" levels it from the person.
+// All are proper rotations (det +1), so handedness is kept. A camera-0 world
+// is only as level as camera 0: "auto" levels it from the person's posture
+// (tens of degrees off for one who leans; --world measures the vertical).
 #pragma once
 
 #include <array>

@@ -1,15 +1,20 @@
 // `tripose calibrate CAPTURE --out CAMERAS.json [--method paper|default]`:
 // self-calibrates a rig from the capture's 2D keypoints, confidences and
 // intrinsics (never its ground truth) and writes a tripose-cameras file
-// (io/cameras_file.h) whose world is camera 0 and whose translations are in
-// metres (scale from the bone-length prior). The method itself lives in
-// calib/self_calibration.h; this is the file-level job around it.
+// (io/cameras_file.h) whose translations are in metres (scale from the
+// bone-length prior). Its world is camera 0's frame, or with --world a
+// gravity-aligned one with the floor at Z = 0 (calib/world_frame.h: the
+// calibration sequences are triangulated with the new rig and the vertical
+// and floor measured on them; the cameras file says which in "world" and
+// summary.world). The method itself lives in calib/self_calibration.h; this
+// is the file-level job around it.
 #pragma once
 
 #include <string>
 
 #include "tripose/calib/people_matching.h"
 #include "tripose/calib/self_calibration.h"
+#include "tripose/calib/world_frame.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
 
@@ -32,6 +37,10 @@ struct CalibrateOptions {
   // file is written), so that scripts stop on a rig the tool cannot vouch for.
   bool strict = false;
   PeopleMatchingOptions people;  // a capture with every person (version 2)
+  // The world of the cameras file: camera0 | auto | static[:TRIAL] | motion
+  // | up:X,Y,Z (ParseWorldSpec).
+  std::string world = "camera0";
+  double ankle_height_m = 0;  // > 0: the ankle keypoint's height above the floor (WorldFrameOptions)
   void Check() const;  // throws Error on a bad value
 };
 
@@ -49,6 +58,7 @@ struct CalibrateResult {
   RigFile rig;                  // cameras with extrinsics, scale source and summary
   SelfCalibrationResult calib;  // the full numerical outcome
   CalibrationPeople people;     // a version 2 capture: who is who across cameras
+  WorldFrame world;             // rig.cameras are calib.cameras moved into it
 };
 
 // Loads every sequence's keypoints of `capture` into the calibration layer's

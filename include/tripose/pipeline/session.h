@@ -19,11 +19,15 @@
 // stopped picks up where it was; --force redoes every step. A trial folder
 // that appears later is imported and everything after it redone.
 //
-// The world is the self-calibrated one (camera 0's frame); the TRC/C3D are
-// levelled from the person's posture (--up auto, io/export.h), as the
-// walkthrough does. That vertical can be tens of degrees off for a person
-// who leans (21 deg on the Pose2Sim balancing trial): every run says so in
-// a warning (stderr and session.json), since the files look right.
+// The world (--world, calib/world_frame.h) is gravity-aligned by default:
+// +Z up, the floor at Z = 0, from the shanks of a trial whose name contains
+// "static" (Pose2Sim's static trial), else from the pelvis over the
+// supporting foot. cameras.json, Calib_tripose.toml, triangulation/ and the
+// TRC/C3D all share it, so the TRC reprojects through the TOML. The floor is
+// the still ankles less an ankle height (0.12 of the leg, from CMU mocap) (the H36M-17 joints
+// have no heel or toe); a vertical estimated from motion, and --world
+// camera0 (TRC/C3D levelled from posture, the floor not at 0), are said in a
+// warning (stderr and session.json).
 #pragma once
 
 #include <string>
@@ -41,6 +45,8 @@ struct SessionOptions {
   std::string pose_folder = "pose";  // each trial's folder of <camera>_json folders
   double fps = 0;                    // 0: as import (Pose2Sim Config.toml frame_rate, else 30)
   PoseFilterOptions filter;          // filter.fps ignored (the capture's); cutoff 0: no low-pass
+  std::string world = "auto";        // the world of every output (ParseWorldSpec)
+  double ankle_height_m = 0;         // > 0: ankle keypoint above the floor, m (else 0.12 of the leg)
   bool force = false;                // redo every step
   int threads = 2;
   bool progress = true;

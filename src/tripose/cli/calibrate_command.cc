@@ -27,6 +27,11 @@ int RunCalibrate(int argc, char** argv) {
                  "JSON file {\"camera\": frames, ...} or a cameras file; camera c's frame f + offset shows camera "
                  "0's frame f")
       ->capture_default_str();
+  app.add_option("--world", o.world, "the world of CAMERAS.json: " + WorldSpecHelp())->capture_default_str();
+  app.add_option("--ankle-height", o.ankle_height_m,
+                 "with --world: the ankle keypoint's height above the floor in metres (0: 0.12 of the measured "
+                 "hip-to-ankle leg, the median of CMU mocap takes)")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress lines on stderr (warnings are still printed)");
   app.add_flag("--strict", o.strict,
                "exit non-zero when the calibration has warnings (too little motion, a camera that disagrees with "

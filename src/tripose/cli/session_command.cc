@@ -2,6 +2,7 @@
 
 #include "tripose/cli/command.h"
 #include "tripose/cli/commands.h"
+#include "tripose/calib/world_frame.h"
 #include "tripose/pipeline/session.h"
 
 namespace tripose {
@@ -38,6 +39,13 @@ int RunSession(int argc, char** argv) {
   app.add_option("--fill-gaps", o.filter.fill_gaps, "fill gaps of at most this many frames per joint (0: none)")
       ->capture_default_str();
   app.add_option("--interpolation", interpolation, "how gaps are filled: linear or cubic")->capture_default_str();
+  app.add_option("--world", o.world,
+                 "the world of cameras.json, the triangulations and every export: " + WorldSpecHelp())
+      ->capture_default_str();
+  app.add_option("--ankle-height", o.ankle_height_m,
+                 "with --world: the ankle keypoint's height above the floor in metres (0: 0.12 of the measured "
+                 "hip-to-ankle leg, the median of CMU mocap takes)")
+      ->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads for calibration and triangulation")->capture_default_str();
   app.add_flag("--force", o.force, "redo every step, even those whose outputs are up to date");
   bool quiet = false;

@@ -10,6 +10,8 @@
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
+#include "tripose/calib/rig_triangulation.h"
+#include "tripose/calib/sync.h"
 
 namespace tripose {
 
@@ -19,6 +21,9 @@ void CalibrateOptions::Check() const {
                 JoinPath(capture_dir, "capture.json") << ": not found (CAPTURE must be a capture directory)");
   calib.Check();
   people.Check();
+  ParseWorldSpec(world, "--world");
+  TRIPOSE_CHECK(std::isfinite(ankle_height_m) && ankle_height_m >= 0 && ankle_height_m < 0.5,
+                "calibrate: --ankle-height must be in [0, 0.5) m");
 }
 
 std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture) {
@@ -216,6 +221,29 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   r.calib = SelfCalibrate(capture.cameras, seqs, co);
   for (const std::string& w : r.people.warnings) r.calib.warnings.push_back("people: " + w);
   r.rig = RigFileFromCalibration(r.calib);
+  WorldFrameOptions wo = ParseWorldSpec(options.world, "--world");
+  if (wo.mode != WorldFrameMode::kCamera0) {
+    // Every sequence's main person (the importer's pick per camera; a
+    // still person is not matched across cameras before calibration, so the
+    // calibration's own sequences may lack a static trial), triangulated
+    // with the rig, gives the vertical and the floor.
+    wo.fps = capture.fps > 0 ? capture.fps : 30.0;
+    wo.ankle_height_m = options.ankle_height_m;
+    RigTriangulationOptions to;
+    to.threads = co.threads;
+    std::vector<WorldPoses> poses;
+    for (MultiViewSequence& s : OnRigTimeline(r.calib.cameras, LoadMultiViewSequences(capture))) {
+      RigTriangulation t = TriangulateSequence(r.calib.cameras, s, to);
+      poses.push_back({s.name, std::move(t.pose3d_world)});
+    }
+    r.world = EstimateWorldFrame(poses, r.calib.cameras, wo);
+    r.rig.cameras = CamerasInWorld(r.calib.cameras, r.world);
+    r.rig.world = r.world.Describe();
+    for (const std::string& w : r.world.warnings) r.calib.warnings.push_back("world: " + w);
+    r.rig.summary["warnings"] = r.calib.warnings;
+    if (options.progress) std::cerr << "[calibrate] " << r.world.BriefReport() << "\n";
+  }
+  r.rig.summary["world"] = r.world.ToJson();
   r.rig.summary["capture"] = options.capture_dir;
   if (r.people.used) r.rig.summary["people"] = r.people.ToJson(capture.cameras);
   if (!options.out_path.empty()) WriteCamerasFile(options.out_path, r.rig);

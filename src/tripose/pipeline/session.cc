@@ -14,6 +14,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/statistics.h"
+#include "tripose/calib/world_frame.h"
 #include "tripose/geometry/camera.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
@@ -102,6 +103,7 @@ void SessionOptions::Check() const {
   TRIPOSE_CHECK(std::isfinite(fps) && fps >= 0, "session: --fps must be >= 0");
   TRIPOSE_CHECK(threads >= 1 && threads <= 256, "session: --threads must be in [1, 256]");
   TRIPOSE_CHECK(filter.fill_gaps >= 0, "session: --fill-gaps must be >= 0");
+  ParseWorldSpec(world, "session: --world");
   TRIPOSE_CHECK(std::isfinite(filter.cutoff_hz) && filter.cutoff_hz >= 0, "session: --filter-cutoff must be >= 0");
 }
 
@@ -186,6 +188,8 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     co.out_path = cameras;
     co.calib.threads = o.threads;
     co.progress = o.progress;
+    co.world = o.world;
+    co.ankle_height_m = o.ankle_height_m;
     say("calibrate from " + std::to_string(capture.sequences.size()) + " trial(s) pooled");
     RunCalibrateImpl(co);
     r.steps_run.push_back("calibrate");
@@ -209,6 +213,9 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
   }
 
   // 4. filter and export per trial and person; the cameras as a TOML.
+  const RigFile rig = ReadCamerasFile(cameras);
+  const bool gravity = rig.summary.is_object() && rig.summary.contains("world") &&
+                       rig.summary["world"].value("aligned", false);
   const std::vector<Entry> entries = TriangulatedEntries(tri_dir);
   Json trials = Json::array();
   std::map<std::string, Json> per_trial;
@@ -219,7 +226,7 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     ExportOptions xo;
     xo.poses = e.pose3d;
     xo.capture = capture_dir;
-    xo.up = UpAxis::kAuto;
+    xo.up = gravity ? UpAxis::kZ : UpAxis::kAuto;
     xo.filter = o.filter;
     xo.outs = {JoinPath(dir, stem + ".trc"), JoinPath(dir, stem + ".c3d")};
     MakeDirs(dir);
@@ -251,7 +258,6 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
   }
 
   // 5. the summary.
-  const RigFile rig = ReadCamerasFile(cameras);
   PoseFilterOptions filter_said = o.filter;
   filter_said.fps = capture.fps;
   Json calj = {{"cameras", cameras}, {"toml", toml}, {"trials_pooled", capture.sequences.size()}};
@@ -283,11 +289,24 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
         << std::setw(8) << pt["people"].get<int>() << std::setw(9) << std::setprecision(1)
         << 100.0 * pt.value("coverage", 0.0) << "%  " << pt["files"].size() << " in " << JoinPath(out, t.name) << "\n";
   }
-  r.warnings.push_back(
-      "the TRC/C3D vertical is levelled from each person's posture (mean hip-to-neck direction, export --up auto), "
-      "not measured: for a person who leans it can be tens of degrees off (21 deg on the Pose2Sim balancing trial "
-      "against the board), and the floor is not at 0; the world of cameras.json and triangulation/ is camera 0's "
-      "frame");
+  if (gravity) {
+    const Json& wj = rig.summary["world"];
+    calj["world"] = wj;
+    tab << "world: " << rig.world << "; vertical from " << wj.value("source", std::string()) << "\n";
+    for (const Json& w : wj.value("warnings", Json::array())) r.warnings.push_back("world: " + w.get<std::string>());
+    std::ostringstream fl;
+    fl << std::setprecision(3) << "the floor is the still ankles less an ankle height of "
+       << wj.value("ankle_height_m", 0.0)
+       << " m (" << (o.ankle_height_m > 0 ? "given" : "0.12 of the leg, the median of CMU mocap takes")
+       << "): the H36M-17 joints have no heel or toe, so the floor is good to a few cm (give --ankle-height)";
+    r.warnings.push_back(fl.str());
+  } else {
+    r.warnings.push_back(
+        "--world camera0: the TRC/C3D vertical is levelled from each person's posture (mean hip-to-neck "
+        "direction, export --up auto), not measured: for a person who leans it can be tens of degrees off (21 deg "
+        "on the Pose2Sim balancing trial against the board), and the floor is not at 0; the world of cameras.json "
+        "and triangulation/ is camera 0's frame");
+  }
   for (const std::string& w : r.warnings) tab << "warning: " << w << "\n";
   r.table = tab.str();
   r.summary = {{"format", "tripose-session"},

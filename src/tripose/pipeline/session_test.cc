@@ -1,5 +1,6 @@
 #include "tripose/pipeline/session.h"
 
+#include <cmath>
 #include <filesystem>
 #include <thread>
 
@@ -10,7 +11,10 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
 #include "tripose/core/temp_dir_testing.h"
+#include "tripose/core/statistics.h"
 #include "tripose/io/c3d.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/io/capture.h"
 
 namespace tripose {
 namespace {
@@ -53,20 +57,55 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
   EXPECT_EQ(r.summary["calibration"]["trials_pooled"], 2);
   const double median = r.summary["calibration"]["rotation_vs_toml_deg"]["median"].get<double>();
   EXPECT_LT(median, 2.0);
+  // One world for everything: gravity-aligned from the static trial's shanks.
+  const Json& world = r.summary["calibration"]["world"];
+  EXPECT_EQ(world["method"], "static");
+  const RigFile rig = ReadCamerasFile(JoinPath(o.out, "cameras.json"));
+  const RigFile board = ReadCamerasFile(JoinPath(JoinPath(o.out, "capture"), "reference_cameras.json"));
+  ASSERT_EQ(rig.cameras.size(), board.cameras.size());
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    // Our +Z seen in the board's world (the same physical camera in both).
+    const Eigen::Vector3d z =
+        board.cameras[c].cam_from_world_R.transpose() * rig.cameras[c].cam_from_world_R * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(std::acos(std::min(1.0, z.z())) * 180 / M_PI, 2.0) << rig.cameras[c].name;
+  }
+  const double calib_px = rig.summary["reprojection_px"]["median"].get<double>();
   for (const SessionTrial& t : r.trials) {
     const std::string trc = JoinPath(JoinPath(o.out, t.name), t.name + ".trc");
     ASSERT_TRUE(PathExists(trc)) << trc;
     EXPECT_EQ(ReadFile(trc).substr(0, 12), "PathFileType");
     const C3dPoints c = ReadC3d(ReadFile(JoinPath(JoinPath(o.out, t.name), t.name + ".c3d")), "c3d");
-    EXPECT_GT(c.frames, 0);
+    ASSERT_GT(c.frames, 0);
+    // The export (filtered, in mm, Z up) reprojects through the exported
+    // cameras onto the detections as well as the calibration did (+1 px).
+    std::vector<double> err;
+    const Capture cap = ReadCapture(JoinPath(o.out, "capture"));
+    const int seq = cap.SequenceIndex(t.name);
+    for (size_t cam = 0; cam < rig.cameras.size(); ++cam) {
+      const JointArray kp = cap.LoadKeypoints(seq, static_cast<int>(cam));
+      for (int64_t f = 0; f < std::min<int64_t>(kp.frames, c.frames); ++f)
+        for (int j = 0; j < kNumJoints; ++j) {
+          const float* x = &c.xyz[(f * c.points() + j) * 3];
+          if (kp(f, j, 2) < 0.3f || !std::isfinite(x[0])) continue;
+          const Eigen::Vector2d uv = rig.cameras[cam].Project(Eigen::Vector3d(x[0], x[1], x[2]) / 1000.0);
+          err.push_back((uv - Eigen::Vector2d(kp(f, j, 0), kp(f, j, 1))).norm());
+        }
+    }
+    ASSERT_GT(err.size(), 100u);
+    EXPECT_LT(Median(err), calib_px + 1.0) << t.name;
+    // The floor: the ankles stand above Z = 0, not tens of cm off.
+    float lowest = 1e9f;
+    for (int64_t f = 0; f < c.frames; ++f)
+      for (int j : {kRFoot, kLFoot}) lowest = std::min(lowest, c.xyz[(f * c.points() + j) * 3 + 2]);
+    EXPECT_GT(lowest, 20.f) << t.name;   // mm
+    EXPECT_LT(lowest, 200.f) << t.name;
   }
   EXPECT_TRUE(PathExists(JoinPath(o.out, "Calib_tripose.toml")));
   EXPECT_TRUE(r.steps_skipped.empty());
-  // The posture-levelled vertical is not measured: said in the output and the JSON.
+  // What the world cannot vouch for (the floor from ankles only) is said.
   ASSERT_EQ(r.summary["warnings"].size(), 1u);
-  EXPECT_NE(r.summary["warnings"][0].get<std::string>().find("levelled from each person's posture"), std::string::npos);
-  EXPECT_NE(r.table.find("warning: the TRC/C3D vertical"), std::string::npos);
-  EXPECT_NE(ReadFile(JoinPath(o.out, "session.json")).find("levelled from each person's posture"), std::string::npos);
+  EXPECT_NE(r.summary["warnings"][0].get<std::string>().find("ankle height"), std::string::npos);
+  EXPECT_NE(ReadFile(JoinPath(o.out, "session.json")).find("no heel or toe"), std::string::npos);
   // Again: every step is up to date.
   const SessionResult again = RunSessionImpl(o);
   EXPECT_TRUE(again.steps_run.empty()) << again.steps_run.size() << " steps ran again";
@@ -77,6 +116,24 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
   EXPECT_EQ(std::count(third.steps_run.begin(), third.steps_run.end(), "triangulate"), 1);
   EXPECT_EQ(std::count(third.steps_run.begin(), third.steps_run.end(), "calibrate"), 0);
   for (const std::string& s : third.steps_run) EXPECT_NE(s.rfind("import", 0), 0u) << s;
+  fs::remove_all(o.out);
+}
+
+TEST(Session, Camera0WorldSaysTheVerticalIsLevelledFromPosture) {
+  const std::string root = std::string(TRIPOSE_SHARED_DIR) + "/data/pose2sim/S00_Demo_Session";
+  if (!PathExists(root)) GTEST_SKIP() << "shared data absent: " << root;
+  SessionOptions o;
+  o.dir = root;
+  o.out = testing::NewTempDir("session_p2s_cam0");
+  o.progress = false;
+  o.world = "camera0";
+  const SessionResult r = RunSessionImpl(o);
+  EXPECT_FALSE(r.summary["calibration"].contains("world"));
+  ASSERT_EQ(r.summary["warnings"].size(), 1u);
+  EXPECT_NE(r.summary["warnings"][0].get<std::string>().find("levelled from each person's posture"), std::string::npos);
+  EXPECT_NE(r.table.find("warning: --world camera0"), std::string::npos);
+  o.world = "sideways";
+  EXPECT_NE(testing::ErrorOf([&] { (void)RunSessionImpl(o); }).find("--world"), std::string::npos);
   fs::remove_all(o.out);
 }
 
