@@ -9,7 +9,9 @@
 #     the ankles' lowest points against Pose2Sim's own TRC in the board world;
 #  2. six CMU takes synthesised on a ring of 4 cameras (2 px noise, 30 fps),
 #     self-calibrated with --world motion, against the true cameras
-#     (scripts/world_vs_truth.py).
+#     (scripts/world_vs_truth.py). Their floor errors are NOT independent:
+#     the default ankle height (0.12 of the leg) is the median of these six
+#     takes; their verticals are.
 # About 2 minutes.
 #   bash scripts/bench_world.sh [BUILD_DIR]
 # Environment: OUT (default /tmp/tripose_bench_world), PYTHON (python3 with numpy).
@@ -49,7 +51,9 @@ for t, v in r["trials"].items():
           f"(Pose2Sim's {100*min(v['reference_lowest_m']['RAnkle'], v['reference_lowest_m']['LAnkle']):.1f} cm, "
           f"heels {100*min(v['reference_lowest_m']['RHeel'], v['reference_lowest_m']['LHeel']):.1f}, "
           f"big toes {100*min(v['reference_lowest_m']['RBigToe'], v['reference_lowest_m']['LBigToe']):.1f}): "
-          f"floor {100*v['floor_error_m']:+.1f} cm")
+          f"ankles vs Pose2Sim's {100*v['floor_error_m']:+.1f} cm"
+          + (f"; feet's lowest points {100*v['feet_lowest_ours_m']:+.1f} cm" if 'feet_lowest_ours_m' in v else "")
+          + f"; {v['markers']} markers, Pose2Sim's missing: {v.get('reference_markers_missing')}")
 PYEOF
 done
 echo "== CMU takes, ring of 4, 2 px, --world motion, against the true cameras"

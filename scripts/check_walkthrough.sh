@@ -25,7 +25,9 @@ for f in balancing/capture.json cameras.json triangulation/triangulation.json \
     balancing.filtered.npy balancing.filtered.npy.filter.json balancing_filtered.trc balancing.c3d \
     session/session.json session/Calib_tripose.toml \
     session/S00_P00_T01_BalancingTrial/S00_P00_T01_BalancingTrial.trc \
-    session/S00_P00_T00_StaticTrial/S00_P00_T00_StaticTrial.c3d; do
+    session/S00_P00_T00_StaticTrial/S00_P00_T00_StaticTrial.c3d \
+    session/S00_P00_T00_StaticTrial/S00_P00_T00_StaticTrial_h36m.trc \
+    triangulation/S00_P00_T01_BalancingTrial/keypoints_full.npy; do
   [ -s "$W/$f" ] || { echo "check_walkthrough: $W/$f missing or empty" >&2; exit 1; }
 done
 # The session's world against the board calibration (scripts/check_world.py,

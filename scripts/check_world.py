@@ -124,12 +124,17 @@ def main():
     ok = True
     for tr in session["trials"]:
         trial = tr["trial"]
-        trc = [f for f in tr["files"] if f.endswith(".trc") and not f.endswith(tuple(f"_p{k}.trc" for k in range(1, 9)))]
+        trc = [f for f in tr["files"] if f.endswith(".trc") and not f.endswith(tuple(f"_p{k}.trc" for k in range(1, 9)))
+               and not f.endswith("_h36m.trc")]
         mk, P = read_trc(trc[0])
         W = np.stack([P[..., 2], P[..., 0], P[..., 1]], -1)  # TRC Y up -> TOML Z up
         err = []
         for n in names:
+            full = os.path.join(a.out, "capture", trial, n + ".full.npy")
             kp = np.load(os.path.join(a.out, "capture", trial, n + ".npy"))
+            if kp.shape[1] != len(mk) and os.path.exists(full):
+                kp = np.load(full)  # the detector's own keypoints, in the TRC's marker order
+            assert kp.shape[1] == len(mk), f"{trc[0]}: {len(mk)} markers, 2D has {kp.shape[1]}"
             F = min(len(kp), len(W))
             uv = project(ours_toml[n], W[:F].reshape(-1, 3)).reshape(F, -1, 2)
             ok2 = (kp[:F, :, 2] > 0.3) & np.all(np.isfinite(uv), -1) & np.all(np.isfinite(kp[:F, :, :2]), -1)
@@ -140,6 +145,10 @@ def main():
         ank = W[:, [ia, il]]
         t_rep["ankle_lowest_ours_m"] = float(np.nanmin(ank[..., 2]) * s)
         t_rep["ankle_lowest_in_board_m"] = float(np.nanmin((s * ank.reshape(-1, 3) @ R.T + t)[:, 2]))
+        feet = [mk.index(m) for m in ("RHeel", "LHeel", "RBigToe", "LBigToe", "RSmallToe", "LSmallToe") if m in mk]
+        if feet:
+            t_rep["feet_lowest_ours_m"] = float(np.nanmin(W[:, feet, 2]) * s)
+            t_rep["feet_lowest_in_board_m"] = float(np.nanmin((s * W[:, feet].reshape(-1, 3) @ R.T + t)[:, 2]))
         if trial in refs:
             rmk, RP = read_trc(refs[trial])
             low = {}
@@ -147,8 +156,9 @@ def main():
                 if m in rmk:
                     low[m] = float(np.nanmin(RP[:, rmk.index(m), 1]))
             t_rep["reference_lowest_m"] = low
+            t_rep["reference_markers_missing"] = [m for m in rmk if m not in mk]
             ref_ank = min(low.get("RAnkle", np.inf), low.get("LAnkle", np.inf))
-            t_rep["floor_error_m"] = t_rep["ankle_lowest_ours_m"] - ref_ank
+            t_rep["floor_error_m"] = t_rep["ankle_lowest_ours_m"] - ref_ank  # same ankles, ours vs Pose2Sim's heights
             if a.max_floor_m is not None and abs(t_rep["floor_error_m"]) > a.max_floor_m:
                 ok = False
         if a.max_reproj_over_calib_px is not None and calib_px is not None and \

@@ -111,6 +111,15 @@ int64_t FillShortGaps(int max_gap_frames, RigTriangulation* tri);
 RigTriangulation TriangulateSequence(const std::vector<Camera>& rig, const MultiViewSequence& sequence,
                                      const RigTriangulationOptions& options, InputStats* input = nullptr);
 
+// Any keypoint layout: one (F,K,3) px array per camera (a detector's own
+// keypoints, e.g. heels and toes), each keypoint triangulated on its own
+// exactly as TriangulateSequence does a joint (blocks of 17, the rest of a
+// block missing), on the rig's timeline (the cameras' time offsets).
+// Returns (F,K,3) metres, NaN where missing; *stats (optional): per block.
+JointArray TriangulateKeypoints(const std::vector<Camera>& rig, const std::vector<JointArray>& kp_px,
+                                const RigTriangulationOptions& options,
+                                std::vector<RigTriangulationStats>* stats = nullptr);
+
 // `rig` in the order of the sequence's cameras (any world frame).
 RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const NormalizedSequence& sequence,
                                     const RigTriangulationOptions& options);

@@ -26,7 +26,12 @@
 //            with the feet's spread; when they hardly travel (< 0.5 m) it
 //            says it can be several degrees off.
 //   up       given by hand, as a direction in camera 0's frame.
-// The floor: the heights of the still ankles (weighted median of the
+// The floor, with the detector's heel and toe keypoints (WorldPoses::feet):
+// the lowest of them on each still foot (weighted median of the stiller
+// half), so the feet's lowest keypoints stand at Z = 0. Those keypoints sit
+// on the shoe, a few cm above the sole (Pose2Sim's own triangulation of its
+// demo: big toes 2.7 to 3.3 cm above the board), so the true floor is about
+// that much lower. Without them, the floor: the heights of the still ankles (weighted median of the
 // stiller half) less the ankle keypoint's height above the floor, 0.12 of
 // the median hip-to-ankle leg by default: the median over six CMU mocap
 // takes (131_01, 131_02, 002_01, 005_02, 01_01, 09_12; 0.085 to 0.126) of
@@ -82,6 +87,11 @@ std::string WorldSpecHelp();  // one line for --help
 struct WorldPoses {
   std::string name;    // the sequence
   JointArray pose3d;   // (F,17,3) metres in the rig's frame (camera 0), NaN where missing
+  // Optional: the detector's foot keypoints (heels, big and small toes) as
+  // (F,n,3) metres in the same frame, and the side of each (0 right, 1
+  // left). When given, the floor is the lowest of them on each still foot.
+  JointArray feet = JointArray(0);
+  std::vector<int> feet_side;
 };
 
 struct WorldFrame {
@@ -100,6 +110,7 @@ struct WorldFrame {
   std::array<double, 2> feet_spread_m{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
   double support_vs_result_deg = std::numeric_limits<double>::quiet_NaN();
   bool ankle_given = false;     // ankle_height_m was given, not a ratio of the leg
+  bool floor_from_feet = false; // the floor came from heel/toe keypoints (ankle_height_m is then measured)
   int64_t floor_samples = 0;                                               // still ankles that gave the floor
   double floor_spread_m = std::numeric_limits<double>::quiet_NaN();       // MAD of their heights
   std::vector<std::string> warnings;  // what the estimate cannot vouch for

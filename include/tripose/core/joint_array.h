@@ -32,6 +32,9 @@ struct JointArray {
 // Reads an (F,17,3) .npy (float32 or float64) and checks the shape; the
 // message names the file. `channels` is the expected last dimension.
 JointArray ReadJointArray(const std::string& path, int channels = 3);
+// Reads an (F,J,channels) .npy with any number of joints J >= 1 (a
+// detector's own keypoint layout); `joints` > 0 requires exactly that many.
+JointArray ReadKeypointArray(const std::string& path, int joints = 0, int channels = 3);
 void WriteJointArray(const std::string& path, const JointArray& a);
 
 }  // namespace tripose

@@ -47,6 +47,11 @@ struct CaptureSequence {
     std::vector<TrackSpan> spans;
   };
   std::map<std::string, PeopleFile> people_files;
+  // The main person's keypoints in the detector's own layout, as imported
+  // (docs/capture_format.md "Full keypoints"): the format (coco17, body25,
+  // body25b, halpe26) and camera name -> (F,K,3) file. Empty: none.
+  std::string full_format;
+  std::map<std::string, std::string> full_files;
 };
 
 struct Capture {
@@ -62,6 +67,10 @@ struct Capture {
   // Loads the (F,17,3) keypoints of one sequence seen by one camera. A camera
   // missing from the sequence gives all-NaN keypoints with confidence 0.
   JointArray LoadKeypoints(int sequence, int camera) const;
+  // The (F,K,3) full keypoints of one sequence and camera (K of the
+  // sequence's full_format); frames = 0 when the sequence has none, all
+  // missing when the camera is not in it.
+  JointArray LoadFullKeypoints(int sequence, int camera) const;
   // True when some sequence lists people (version 2).
   bool HasPeople() const;
   // Every person track of one camera in one sequence (version 2); empty when
@@ -92,8 +101,11 @@ GroundTruth ReadGroundTruth(const Capture& capture);
 // track of that camera), the capture is version 2 with a people file
 // "<seq>/<camera>.people.npy" per camera that has tracks.
 using CapturePeople = std::vector<std::vector<std::vector<PersonTrack>>>;
+// When `full` is given ([sequence][camera]; an empty list for a sequence
+// without), a sequence with a full_format gets "<seq>/<camera>.full.npy".
 void WriteCapture(const std::string& dir, Capture capture, const std::vector<std::vector<JointArray>>& keypoints,
-                  const GroundTruth* gt = nullptr, const CapturePeople* people = nullptr);
+                  const GroundTruth* gt = nullptr, const CapturePeople* people = nullptr,
+                  const std::vector<std::vector<JointArray>>* full = nullptr);
 
 // Camera (de)serialisation shared by capture.json and cameras.json.
 Json CameraIntrinsicsToJson(const Camera& c);

@@ -59,6 +59,9 @@ struct KeypointTrack {
   KeypointFormat format = KeypointFormat::kCoco17;
   std::vector<int64_t> frame_numbers;  // one per row, strictly increasing
   JointArray kp2d_px;                  // (rows, 17, 3) H36M-17: x px, y px, confidence
+  // The same main pick in the detector's own layout (rows, K, 3), K =
+  // KeypointCount(format); a keypoint that is not present is (NaN, NaN, 0).
+  JointArray kp_full_px;
   TrackStats stats;
   // Every detection read (the readers fill it; detector layout), for
   // tracking every person (people_tracking.h).

@@ -71,7 +71,9 @@ enum class CsvLayout {
 };
 // Frames are numbered from 0; time_s = frame / fps. Values in metres with 6
 // decimals (micrometres), missing joints as empty cells.
-std::string PosesToCsv(const JointArray& pose3d, double fps, CsvLayout layout);
+// marker_names: as TrcOptions::marker_names (empty: H36M-17).
+std::string PosesToCsv(const JointArray& pose3d, double fps, CsvLayout layout,
+                       const std::vector<std::string>& marker_names = {});
 
 // {"format":"tripose-poses3d","version":1,"skeleton":"h36m17","joints":[..],
 //  "parents":[..],"units":"m","fps":..,"frame":<frame>,"frames":F,
@@ -84,6 +86,10 @@ struct TrcOptions {
   UpAxis input_up = UpAxis::kZ;         // up axis of the input poses; the file is Y up
   std::string file_name = "poses.trc";  // written on the PathFileType line
   int64_t orig_start_frame = 0;  // OrigDataStartFrame: index of the first frame in the source (Pose2Sim writes 0)
+  // Empty: the poses are (F,17,3) H36M, named by H36mJointNames(); else one
+  // name per joint of (F,J,3) poses (a detector's keypoints, e.g.
+  // Pose2SimMarkerNames()), and input_up may not be auto.
+  std::vector<std::string> marker_names;
   void Check() const;
 };
 // The TRC text (tab separated, '\n' line ends):
@@ -107,6 +113,7 @@ std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& options);
 struct C3dExportOptions {
   double fps = 50;
   UpAxis input_up = UpAxis::kZ;  // up axis of the input poses; the file is Z up
+  std::vector<std::string> marker_names;  // as TrcOptions::marker_names
 };
 std::string PosesToC3d(const JointArray& pose3d, const C3dExportOptions& options);
 

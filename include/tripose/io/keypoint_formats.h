@@ -43,6 +43,10 @@ KeypointFormat KeypointFormatFromName(const std::string& name, const std::string
 int KeypointCount(KeypointFormat f);
 // The detector's keypoint names in its own order (size KeypointCount(f)).
 const std::vector<std::string>& KeypointNames(KeypointFormat f);
+// The keypoints' marker names in Pose2Sim's skeletons and OpenSim marker
+// sets (docs/skeletons.md): KeypointNames() but BODY_25B's UpperNeck ->
+// "Neck", HeadTop -> "Head", and BODY_25's MidHip -> "CHip".
+const std::vector<std::string>& Pose2SimMarkerNames(KeypointFormat f);
 // Index of a keypoint by name in a format; -1 when the format lacks it.
 int KeypointIndex(KeypointFormat f, const std::string& name);
 

@@ -24,6 +24,11 @@ struct ExportOptions {
   double fps = 0;                    // frames/s; 0: the fps of --capture, else 50
   std::string capture;               // optional capture directory whose fps is used
   UpAxis up = UpAxis::kZ;            // up axis of the poses (and of nothing else), io/export.h
+  // Empty: the poses are H36M-17. A detector format (coco17, body25,
+  // body25b, halpe26): they are that detector's (F,K,3) keypoints (a
+  // triangulation's keypoints_full.npy), written to TRC/C3D/CSV with
+  // Pose2Sim's marker names (io/keypoint_formats.h Pose2SimMarkerNames).
+  std::string keypoints;
   std::string frame_label;           // JSON "frame" field (default: "input, <up> up")
   double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
   // Gap filling and low-pass before writing (core/filtering.h; tripose
@@ -48,6 +53,7 @@ struct ExportResult {
   bool has_bvh = false;
   BvhExportSummary bvh;
   std::vector<std::string> notes;  // e.g. the world frame of a TOML
+  std::vector<std::string> markers;  // --keypoints: the marker names written
   std::string BriefReport() const;
 };
 

@@ -10,7 +10,10 @@
 //   3. triangulate every trial and person (OUT/triangulation);
 //   4. per trial and person: filter (Butterworth, gap filling) and export
 //      OUT/<trial>/<trial>.trc and .c3d (person k > 0: <trial>_p<k>.*), and
-//      the cameras as OUT/Calib_tripose.toml;
+//      the cameras as OUT/Calib_tripose.toml. The main person's TRC/C3D
+//      hold the detector's every keypoint with Pose2Sim's marker names
+//      (heels, toes...: what OpenSim's IK setups read) when the import kept
+//      them, and the H36M-17 joints go to <trial>_h36m.*;
 //   5. a summary table (printed and OUT/session.json): per trial frames,
 //      people, coverage, files; the calibration's reprojection and, when
 //      the TOML had extrinsics, the rotations against them.

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "tripose/calib/parallel.h"
+#include "tripose/calib/sync.h"
 #include "tripose/core/error.h"
 #include "tripose/core/statistics.h"
 #include "tripose/geometry/triangulation.h"
@@ -355,6 +356,51 @@ RigTriangulation TriangulateSequence(const std::vector<Camera>& rig, const Multi
                                      const RigTriangulationOptions& options, InputStats* input) {
   const std::vector<NormalizedSequence> norm = NormalizeSequences(rig, {sequence}, input);
   return TriangulateWithRig(rig, norm.front(), options);
+}
+
+JointArray TriangulateKeypoints(const std::vector<Camera>& rig, const std::vector<JointArray>& kp_px,
+                                const RigTriangulationOptions& options, std::vector<RigTriangulationStats>* stats) {
+  TRIPOSE_CHECK(!kp_px.empty() && kp_px.size() == rig.size(),
+                "TriangulateKeypoints: one keypoint array per camera (" << rig.size() << "), got " << kp_px.size());
+  const int64_t frames = kp_px[0].frames;
+  const int k = kp_px[0].joints;
+  for (const JointArray& a : kp_px)
+    TRIPOSE_CHECK(a.frames == frames && a.joints == k && a.channels == 3 && k >= 1,
+                  "TriangulateKeypoints: every camera's keypoints must be (" << frames << "," << k << ",3)");
+  JointArray out(frames, k, 3, std::numeric_limits<float>::quiet_NaN());
+  if (stats) stats->clear();
+  for (int b0 = 0; b0 < k; b0 += kNumJoints) {
+    MultiViewSequence block;
+    block.name = "keypoints " + std::to_string(b0);
+    for (const JointArray& a : kp_px) {
+      JointArray q(frames, kNumJoints, 3, std::numeric_limits<float>::quiet_NaN());
+      for (int64_t f = 0; f < frames; ++f)
+        for (int j = 0; j < kNumJoints; ++j) {
+          float* d = q.at(f, j);
+          if (b0 + j < k) {
+            const float* src = a.at(f, b0 + j);
+            d[0] = src[0];
+            d[1] = src[1];
+            d[2] = src[2];
+          } else {
+            d[2] = 0.f;
+          }
+        }
+      block.kp2d_px.push_back(std::move(q));
+    }
+    std::vector<MultiViewSequence> on_rig = OnRigTimeline(rig, {std::move(block)});
+    RigTriangulation t = TriangulateSequence(rig, on_rig[0], options);
+    for (int64_t f = 0; f < frames; ++f)
+      for (int j = 0; j < kNumJoints && b0 + j < k; ++j) {
+        const float* p = t.pose3d_world.at(f, j);
+        float* d = out.at(f, b0 + j);
+        d[0] = p[0];
+        d[1] = p[1];
+        d[2] = p[2];
+      }
+    if (stats) stats->push_back(t.stats);
+  }
+  return out;
 }
 
 }  // namespace tripose

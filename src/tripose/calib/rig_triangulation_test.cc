@@ -136,5 +136,39 @@ TEST(RigTriangulationGaps, ShortGapsAreInterpolatedAndCounted) {
   EXPECT_EQ(FillShortGaps(0, &u), 0);  // 0: no filling
 }
 
+// A detector layout of 25 keypoints (two blocks of 17): each keypoint is
+// one of the scene's joints, in another order, one of them never seen; the
+// triangulation puts each on its joint's true position.
+TEST(RigTriangulationKeypoints, AnyLayoutIsTriangulatedKeypointByKeypoint) {
+  const SyntheticScene s = Scene(0.5, 0.0);
+  constexpr int kKeypoints = 25;
+  std::vector<int> source(kKeypoints);
+  for (int k = 0; k < kKeypoints; ++k) source[k] = (k * 7) % kNumJoints;  // every joint, some twice
+  std::vector<JointArray> kp;
+  for (const JointArray& cam : s.sequence.kp2d_px) {
+    JointArray a(cam.frames, kKeypoints, 3);
+    for (int64_t f = 0; f < cam.frames; ++f)
+      for (int k = 0; k < kKeypoints; ++k)
+        for (int c = 0; c < 3; ++c) a(f, k, c) = cam(f, source[k], c);
+    for (int64_t f = 0; f < cam.frames; ++f) {  // keypoint 24: never detected
+      a(f, 24, 0) = a(f, 24, 1) = std::nanf("");
+      a(f, 24, 2) = 0.f;
+    }
+    kp.push_back(std::move(a));
+  }
+  std::vector<RigTriangulationStats> stats;
+  const JointArray out = TriangulateKeypoints(s.cameras, kp, RigTriangulationOptions(), &stats);
+  ASSERT_EQ(out.joints, kKeypoints);
+  EXPECT_EQ(stats.size(), 2u);
+  double worst = 0;
+  for (int64_t f = 0; f < out.frames; ++f)
+    for (int k = 0; k < 24; ++k)
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(double(out(f, k, c)) - s.pose3d_world(f, source[k], c)));
+  EXPECT_LT(worst, 0.02);  // metres, at 0.5 px
+  for (int64_t f = 0; f < out.frames; ++f) EXPECT_TRUE(std::isnan(out(f, 24, 0)));
+  kp.pop_back();
+  EXPECT_THROW(TriangulateKeypoints(s.cameras, kp, RigTriangulationOptions()), Error);
+}
+
 }  // namespace
 }  // namespace tripose

@@ -144,6 +144,11 @@ std::string WorldFrame::BriefReport() const {
   os.precision(3);
   os << "world: +Z up from " << source;
   if (std::isfinite(vertical_spread_deg)) os << " (per-frame spread " << vertical_spread_deg << " deg)";
+  if (floor_from_feet) {
+    os << "; floor from " << floor_samples << " still feet (their lowest heel or toe keypoint; the ankles stand "
+       << ankle_height_m << " m above it)";
+    return os.str();
+  }
   os << "; floor from " << floor_samples << " still ankle samples less an ankle height of " << ankle_height_m
      << " m (";
   if (ankle_given)
@@ -173,6 +178,9 @@ Json WorldFrame::ToJson() const {
   j["leg_length_m"] = num(leg_length_m);
   j["floor_samples"] = floor_samples;
   j["floor_spread_m"] = num(floor_spread_m);
+  j["floor_from"] = floor_from_feet ? "feet: the lowest heel or toe keypoint of each still foot"
+                                    : (ankle_given ? "ankles less the given ankle height"
+                                                   : "ankles less 0.12 of the hip-to-ankle leg");
   j["feet_spread_m"] = {num(feet_spread_m[0]), num(feet_spread_m[1])};
   j["support_vs_result_deg"] = num(support_vs_result_deg);
   j["warnings"] = warnings;
@@ -388,7 +396,45 @@ WorldFrame EstimateWorldFrame(const std::vector<WorldPoses>& sequences, const st
   w.floor_spread_m = Median(dev);
   w.leg_length_m = Median(legs);
   w.ankle_height_m = options.ankle_height_m > 0 ? options.ankle_height_m : options.ankle_height_ratio * w.leg_length_m;
-  const double floor_level = ankle_level - w.ankle_height_m;
+  double floor_level = ankle_level - w.ankle_height_m;
+  // With the detector's foot keypoints (heels, toes): the floor is where
+  // the lowest point of each still foot stands, no ankle height assumed.
+  {
+    std::vector<std::pair<double, double>> foot;  // (height of a foot's lowest point, stillness)
+    for (const WorldPoses& s : sequences) {
+      if (s.feet.frames != s.pose3d.frames || s.feet_side.size() != static_cast<size_t>(s.feet.joints)) continue;
+      for (int64_t f = 0; f < s.feet.frames; ++f)
+        for (int side = 0; side < 2; ++side) {
+          double low = std::numeric_limits<double>::infinity(), speed = 0;
+          for (int j = 0; j < s.feet.joints; ++j) {
+            if (s.feet_side[j] != side) continue;
+            const Eigen::Vector3d p = Joint(s.feet, f, j);
+            const double sp = SpeedPerFrame(s.feet, f, j);
+            if (!Finite(p) || !std::isfinite(sp)) continue;
+            if (up.dot(p) < low) {
+              low = up.dot(p);
+              speed = sp;
+            }
+          }
+          if (std::isfinite(low)) foot.push_back({low, still / (speed + still)});
+        }
+    }
+    if (foot.size() >= 10) {
+      std::vector<double> st;
+      for (const auto& h : foot) st.push_back(h.second);
+      const double m = Median(st);
+      std::vector<std::pair<double, double>> planted_feet;
+      for (const auto& h : foot)
+        if (h.second >= m) planted_feet.push_back(h);
+      floor_level = WeightedMedian(planted_feet);
+      std::vector<double> d;
+      for (const auto& h : planted_feet) d.push_back(std::abs(h.first - floor_level));
+      w.floor_spread_m = Median(d);
+      w.floor_samples = static_cast<int64_t>(planted_feet.size());
+      w.floor_from_feet = true;
+      w.ankle_height_m = ankle_level - floor_level;  // measured, as it came out
+    }
+  }
 
   // Heading: camera 0's view direction (its z axis in the rig), horizontal.
   const Eigen::Matrix3d& R0 = rig[0].cam_from_world_R;

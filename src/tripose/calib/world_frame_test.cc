@@ -58,6 +58,13 @@ struct Scene {
   Eigen::Vector3d UpInRig() const { return Q * Eigen::Vector3d::UnitZ(); }
 };
 
+WorldPoses Seq(const std::string& name, JointArray poses) {
+  WorldPoses w;
+  w.name = name;
+  w.pose3d = std::move(poses);
+  return w;
+}
+
 void Put(JointArray* a, int64_t f, int j, const Eigen::Vector3d& p) {
   for (int k = 0; k < 3; ++k) (*a)(f, j, k) = static_cast<float>(p[k]);
 }
@@ -104,7 +111,7 @@ TEST(WorldFrame, StaticTrialGivesTheVerticalFloorAndACameraTransformThatProjects
   const auto pose = StandingPose();
   // The static trial, and a second trial where the person leans 25 deg
   // forward from the ankles (a posture-based vertical would follow it).
-  WorldPoses st{"S00_StaticTrial", JointArray(60)}, lean{"S01_Balancing", JointArray(60)};
+  WorldPoses st = Seq("S00_StaticTrial", JointArray(60)), lean = Seq("S01_Balancing", JointArray(60));
   const Eigen::Matrix3d tilt = Eigen::AngleAxisd(25 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
   for (int64_t f = 0; f < 60; ++f)
     for (int j = 0; j < kNumJoints; ++j) {
@@ -154,7 +161,7 @@ TEST(WorldFrame, MotionFindsTheVerticalOfABalancingPersonWhosePostureLeans) {
   // planted foot sways +-6 deg about it and the trunk leans 20 deg.
   const Scene s;
   const auto pose = StandingPose();
-  WorldPoses b{"balance", JointArray(300)};
+  WorldPoses b = Seq("balance", JointArray(300));
   const Eigen::Vector3d a = pose[kRFoot];
   for (int64_t f = 0; f < 300; ++f) {
     const double t = f / 30.0;
@@ -184,10 +191,33 @@ TEST(WorldFrame, MotionFindsTheVerticalOfABalancingPersonWhosePostureLeans) {
   EXPECT_NEAR(w.ToWorld(s.ToRig(a)).z(), kAnkle, 0.02);
 }
 
+TEST(WorldFrame, HeelAndToeKeypointsPutTheFloorUnderTheFeet) {
+  // Heels and toes 2 cm above the floor (on the shoe); ankles 10.4 cm: the
+  // floor is the feet's lowest points, not ankles less a ratio of the leg.
+  const Scene s;
+  const auto pose = StandingPose();
+  WorldPoses st = Seq("static", JointArray(30));
+  st.feet = JointArray(30, 4, 3);
+  st.feet_side = {0, 0, 1, 1};
+  const Eigen::Vector3d lift(0, 0, 0.01);  // the ankles stand 1 cm higher than StandingPose puts them
+  for (int64_t f = 0; f < 30; ++f) {
+    for (int j = 0; j < kNumJoints; ++j) Put(&st.pose3d, f, j, s.ToRig(pose[j] + lift));
+    Put(&st.feet, f, 0, s.ToRig(Eigen::Vector3d(-0.05, -0.1, 0.02)));  // right heel
+    Put(&st.feet, f, 1, s.ToRig(Eigen::Vector3d(0.15, -0.12, 0.025)));  // right big toe
+    Put(&st.feet, f, 2, s.ToRig(Eigen::Vector3d(-0.05, 0.1, 0.02)));
+    Put(&st.feet, f, 3, s.ToRig(Eigen::Vector3d(0.15, 0.12, 0.025)));
+  }
+  const WorldFrame w = EstimateWorldFrame({st}, {RigCamera(s)}, ParseWorldSpec("static"));
+  ASSERT_TRUE(w.floor_from_feet);
+  EXPECT_NEAR(w.ToWorld(s.ToRig(Eigen::Vector3d(-0.05, -0.1, 0.02))).z(), 0.0, 1e-3);
+  EXPECT_NEAR(w.ankle_height_m, kAnkle + 0.01 - 0.02, 1e-3);  // measured: ankle above the heel
+  EXPECT_EQ(w.ToJson()["floor_from"].get<std::string>().rfind("feet", 0), 0u);
+}
+
 TEST(WorldFrame, GivenUpAndCamera0AndMissingStaticTrial) {
   const Scene s;
   const auto pose = StandingPose();
-  WorldPoses p{"walk", JointArray(10)};
+  WorldPoses p = Seq("walk", JointArray(10));
   for (int64_t f = 0; f < 10; ++f)
     for (int j = 0; j < kNumJoints; ++j) Put(&p.pose3d, f, j, s.ToRig(pose[j]));
   const std::vector<Camera> rig = {RigCamera(s)};
@@ -199,7 +229,7 @@ TEST(WorldFrame, GivenUpAndCamera0AndMissingStaticTrial) {
   EXPECT_FALSE(EstimateWorldFrame({p}, rig, ParseWorldSpec("camera0")).aligned);
   EXPECT_THROW(EstimateWorldFrame({p}, rig, ParseWorldSpec("static")), Error);
   EXPECT_THROW(EstimateWorldFrame({p}, rig, ParseWorldSpec("static:nope")), Error);
-  WorldPoses empty{"x", JointArray(5, kNumJoints, 3, std::nanf(""))};
+  WorldPoses empty = Seq("x", JointArray(5, kNumJoints, 3, std::nanf("")));
   EXPECT_THROW(EstimateWorldFrame({empty}, rig, ParseWorldSpec("motion")), Error);
 }
 

@@ -26,9 +26,14 @@ int RunExport(int argc, char** argv) {
   app.add_option("--capture", o.capture, "capture directory to take the fps from");
   std::string up = UpAxisName(o.up);
   app.add_option("--up", up,
-                 "up axis of the poses: z (world, synth, ground truth), -y (camera frame: a calibrated rig's "
-                 "world = camera 0, lifter predictions), y, or auto (level from the person's mean Hip->Neck direction)")
+                 "up axis of the poses: z (world, synth, ground truth, a rig calibrated with --world), -y (camera "
+                 "frame: a rig calibrated with --world camera0, lifter predictions), y, or auto (level from the "
+                 "person's mean Hip->Neck direction)")
       ->capture_default_str();
+  app.add_option("--keypoints", o.keypoints,
+                 "the poses are a detector's keypoints in its own layout (a triangulation's keypoints_full.npy): "
+                 "coco17, body25, body25b or halpe26; written to .trc/.c3d/.csv with Pose2Sim's marker names "
+                 "(heels, toes, eyes...: every marker of Pose2Sim's OpenSim setups)");
   app.add_option("--frame-label", o.frame_label, "the JSON 'frame' field (default: 'input, <up> up')");
   app.add_option("--bvh-units-per-metre", o.bvh_units_per_metre, "BVH length unit per metre (100: centimetres)")
       ->capture_default_str();

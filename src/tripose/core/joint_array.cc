@@ -21,6 +21,19 @@ JointArray ReadJointArray(const std::string& path, int channels) {
   return out;
 }
 
+JointArray ReadKeypointArray(const std::string& path, int joints, int channels) {
+  NpyArray a = ReadNpy(path);
+  TRIPOSE_CHECK(a.shape.size() == 3 && a.shape[1] >= 1 && a.shape[2] == channels && (joints <= 0 || a.shape[1] == joints),
+                path << ": expected an array of shape (F," << (joints > 0 ? std::to_string(joints) : std::string("J"))
+                     << "," << channels << "), got rank " << a.shape.size());
+  JointArray out;
+  out.frames = a.shape[0];
+  out.joints = static_cast<int>(a.shape[1]);
+  out.channels = channels;
+  out.data = a.AsFloat32();
+  return out;
+}
+
 void WriteJointArray(const std::string& path, const JointArray& a) {
   TRIPOSE_CHECK(static_cast<int64_t>(a.data.size()) == a.frames * a.joints * a.channels,
                 path << ": JointArray data size does not match its shape");

@@ -8,6 +8,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
 #include "tripose/core/safe_path.h"
+#include "tripose/io/keypoint_formats.h"
 
 namespace tripose {
 
@@ -185,6 +186,36 @@ std::vector<PersonTrack> Capture::LoadPeople(int s, int c) const {
   return out;
 }
 
+JointArray Capture::LoadFullKeypoints(int s, int c) const {
+  TRIPOSE_CHECK(s >= 0 && s < static_cast<int>(sequences.size()), "capture " << dir << ": no sequence " << s);
+  TRIPOSE_CHECK(c >= 0 && c < static_cast<int>(cameras.size()), "capture " << dir << ": no camera " << c);
+  const CaptureSequence& seq = sequences[s];
+  if (seq.full_format.empty()) return JointArray(0);
+  const int k = KeypointCount(KeypointFormatFromName(seq.full_format));
+  auto it = seq.full_files.find(cameras[c].name);
+  if (it == seq.full_files.end()) {
+    JointArray a(seq.frames, k, 3, std::numeric_limits<float>::quiet_NaN());
+    for (int64_t f = 0; f < a.frames; ++f)
+      for (int j = 0; j < k; ++j) a(f, j, 2) = 0.f;
+    return a;
+  }
+  ResolveInputInside(dir, it->second,
+                     "capture.json sequence '" + seq.name + "' full keypoints of camera '" + cameras[c].name + "'");
+  const std::string path = JoinPath(dir, it->second);
+  JointArray a = ReadKeypointArray(path, k, 3);
+  TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
+                                             << seq.name << "' has " << seq.frames);
+  for (int64_t f = 0; f < a.frames; ++f)
+    for (int j = 0; j < k; ++j) {
+      float* q = a.at(f, j);
+      if (!(std::isfinite(q[0]) && std::isfinite(q[1]) && std::isfinite(q[2]) && q[2] > 0.f)) {
+        q[0] = q[1] = std::numeric_limits<float>::quiet_NaN();
+        q[2] = 0.f;
+      }
+    }
+  return a;
+}
+
 Capture ReadCapture(const std::string& dir) {
   const std::string path = JoinPath(dir, "capture.json");
   const Json j = ReadJsonFile(path);
@@ -266,6 +297,20 @@ Capture ReadCapture(const std::string& dir) {
           pf.spans.push_back(span);
         }
         s.people_files[it.key()] = pf;
+      }
+    }
+    if (seqs[i].contains("keypoints_full")) {
+      const std::string wf = w + " keypoints_full";
+      const Json& kf = seqs[i]["keypoints_full"];
+      TRIPOSE_CHECK(kf.is_object(), wf << ": expected {\"format\": ..., \"files\": {camera: path}}");
+      s.full_format = KeypointFormatName(KeypointFormatFromName(RequireString(kf, "format", wf), wf + " format"));
+      const Json& files = RequireField(kf, "files", wf);
+      TRIPOSE_CHECK(files.is_object(), wf << ": 'files' must map camera names to .npy paths");
+      for (auto it = files.begin(); it != files.end(); ++it) {
+        TRIPOSE_CHECK(names.count(it.key()), wf << ": unknown camera '" << it.key() << "'");
+        TRIPOSE_CHECK(it.value().is_string(), wf << ": the path of camera '" << it.key() << "' must be a string");
+        s.full_files[it.key()] = it.value().get<std::string>();
+        CheckRelativeInputPath(s.full_files[it.key()], wf + " of camera '" + it.key() + "'");
       }
     }
     cap.sequences.push_back(s);
@@ -352,7 +397,9 @@ GroundTruth ReadGroundTruth(const Capture& cap) {
 }
 
 void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::vector<JointArray>>& keypoints,
-                  const GroundTruth* gt, const CapturePeople* people) {
+                  const GroundTruth* gt, const CapturePeople* people,
+                  const std::vector<std::vector<JointArray>>* full) {
+  TRIPOSE_CHECK(!full || full->size() == cap.sequences.size(), "WriteCapture: full must have one entry per sequence");
   TRIPOSE_CHECK(keypoints.size() == cap.sequences.size(), "WriteCapture: keypoints must have one entry per sequence");
   TRIPOSE_CHECK(!people || people->size() == cap.sequences.size(),
                 "WriteCapture: people must have one entry per sequence");
@@ -409,6 +456,22 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
         WriteJointArray(OutputPath(dir, {seq.name, file}), all);
         sj["people"][cap.cameras[c].name] = {{"file", seq.name + "/" + file}, {"tracks", spans}};
       }
+    }
+    if (full && !(*full)[s].empty() && !seq.full_format.empty()) {
+      const int k = KeypointCount(KeypointFormatFromName(seq.full_format));
+      TRIPOSE_CHECK((*full)[s].size() == cap.cameras.size(),
+                    "WriteCapture: sequence '" << seq.name << "' needs one full keypoint array per camera");
+      Json files = Json::object();
+      for (size_t c = 0; c < cap.cameras.size(); ++c) {
+        const JointArray& a = (*full)[s][c];
+        TRIPOSE_CHECK(a.frames == seq.frames && a.joints == k && a.channels == 3,
+                      "WriteCapture: sequence '" << seq.name << "' camera '" << cap.cameras[c].name
+                                                 << "': full keypoints must be (" << seq.frames << "," << k << ",3)");
+        const std::string file = cap.cameras[c].name + ".full.npy";
+        WriteJointArray(OutputPath(dir, {seq.name, file}), a);
+        files[cap.cameras[c].name] = seq.name + "/" + file;
+      }
+      sj["keypoints_full"] = {{"format", seq.full_format}, {"files", files}};
     }
     j["sequences"].push_back(sj);
   }

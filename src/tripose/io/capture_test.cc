@@ -353,5 +353,45 @@ TEST(CapturePeople, Version2RoundTripAndVersion1StaysReadable) {
             std::string::npos);
 }
 
+// The main pick in the detector's own layout round-trips through
+// capture.json ("keypoints_full"), and a bad format is an error.
+TEST(CaptureFullKeypoints, WrittenReadAndChecked) {
+  const std::string d = TempDir("full");
+  Capture cap;
+  cap.fps = 30;
+  cap.cameras = {TestCamera("a"), TestCamera("b")};
+  CaptureSequence seq;
+  seq.name = "t";
+  seq.frames = 3;
+  seq.full_format = "body25b";
+  cap.sequences = {seq};
+  std::vector<std::vector<JointArray>> kp = {{JointArray(3), JointArray(3)}};
+  std::vector<std::vector<JointArray>> full = {{JointArray(3, 25, 3, 1.f), JointArray(3, 25, 3, 2.f)}};
+  full[0][1](2, 24, 2) = 0.f;  // not detected: read back as (NaN, NaN, 0)
+  WriteCapture(d, cap, kp, nullptr, nullptr, &full);
+  const Capture back = ReadCapture(d);
+  ASSERT_EQ(back.sequences[0].full_format, "body25b");
+  const JointArray b = back.LoadFullKeypoints(0, 1);
+  ASSERT_EQ(b.joints, 25);
+  EXPECT_EQ(b(1, 3, 0), 2.f);
+  EXPECT_TRUE(std::isnan(b(2, 24, 0)));
+  EXPECT_EQ(b(2, 24, 2), 0.f);
+  // Wrong shapes are refused on write; an unknown format on read.
+  std::vector<std::vector<JointArray>> bad = {{JointArray(3, 17, 3), JointArray(3, 25, 3)}};
+  EXPECT_THROW(WriteCapture(d, cap, kp, nullptr, nullptr, &bad), Error);
+  std::string text = ReadFile(JoinPath(d, "capture.json"));
+  const size_t at = text.find("\"body25b\"");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 9, "\"body99\"");
+  WriteFileAtomic(JoinPath(d, "capture.json"), text);
+  EXPECT_NE(testing::ErrorOf([&] { (void)ReadCapture(d); }).find("body99"), std::string::npos);
+  // A sequence without: frames = 0.
+  seq.full_format.clear();
+  cap.sequences = {seq};
+  WriteCapture(d, cap, kp);
+  EXPECT_EQ(ReadCapture(d).LoadFullKeypoints(0, 0).frames, 0);
+  std::filesystem::remove_all(d);
+}
+
 }  // namespace
 }  // namespace tripose

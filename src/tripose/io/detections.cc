@@ -68,6 +68,9 @@ KeypointTrack SelectMainPerson(const std::vector<DetectionFrame>& frames, Keypoi
   track.source = source;
   track.format = format;
   track.kp2d_px = JointArray(static_cast<int64_t>(frames.size()));
+  track.kp_full_px = JointArray(static_cast<int64_t>(frames.size()), k, 3, std::numeric_limits<float>::quiet_NaN());
+  for (int64_t r = 0; r < track.kp_full_px.frames; ++r)
+    for (int i = 0; i < k; ++i) track.kp_full_px(r, i, 2) = 0.f;
   Box previous;
   int64_t previous_frame = 0;
   bool have_previous = false;
@@ -114,6 +117,14 @@ KeypointTrack SelectMainPerson(const std::vector<DetectionFrame>& frames, Keypoi
       continue;
     }
     MapToH36m(format, frame.people[best].kp.data(), out, options.min_confidence);
+    for (int i = 0; i < k; ++i)
+      if (KeypointPresent(frame.people[best].kp.data(), i, options.min_confidence)) {
+        float* q = track.kp_full_px.at(static_cast<int64_t>(r), i);
+        const float* src = frame.people[best].kp.data() + 3 * i;
+        q[0] = src[0];
+        q[1] = src[1];
+        q[2] = std::clamp(src[2], 0.f, 1.f);
+      }
     ++track.stats.frames_with_person;
     if (continuity && BoxIoU(best_box, previous) < 0.1) ++track.stats.jumps;
     previous = best_box;

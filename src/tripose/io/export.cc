@@ -43,6 +43,25 @@ void CheckPoses(const JointArray& pose3d, const char* what) {
   TRIPOSE_CHECK(pose3d.frames > 0, what << ": the pose sequence has no frames");
 }
 
+// The marker names of a TRC/C3D export: the H36M names for (F,17,3) poses,
+// else `given` (one per joint; the up axis must then be given, not auto).
+std::vector<std::string> MarkerNames(const JointArray& pose3d, const std::vector<std::string>& given, UpAxis up,
+                                     const char* what) {
+  TRIPOSE_CHECK(pose3d.channels == 3 && static_cast<int64_t>(pose3d.data.size()) == pose3d.frames * pose3d.joints * 3,
+                what << ": poses must be (F,J,3)");
+  TRIPOSE_CHECK(pose3d.frames > 0, what << ": the pose sequence has no frames");
+  if (given.empty()) {
+    CheckPoses(pose3d, what);
+    const auto& h = H36mJointNames();
+    return std::vector<std::string>(h.begin(), h.end());
+  }
+  TRIPOSE_CHECK(static_cast<int>(given.size()) == pose3d.joints,
+                what << ": " << given.size() << " marker names for " << pose3d.joints << " joints");
+  TRIPOSE_CHECK(up != UpAxis::kAuto, what << ": --up auto needs the H36M-17 joints; give the up axis");
+  return given;
+}
+
+
 // "%.6f", with an empty string for a non-finite value.
 std::string Fixed6(double v) {
   if (!std::isfinite(v)) return std::string();
@@ -276,16 +295,17 @@ JointArray RotatePoses(const JointArray& pose3d, const Eigen::Matrix3d& R) {
 
 // ---------------------------------------------------------------- CSV / JSON
 
-std::string PosesToCsv(const JointArray& pose3d, double fps, CsvLayout layout) {
-  CheckPoses(pose3d, "csv export");
+std::string PosesToCsv(const JointArray& pose3d, double fps, CsvLayout layout,
+                       const std::vector<std::string>& marker_names) {
+  const std::vector<std::string> names = MarkerNames(pose3d, marker_names, UpAxis::kZ, "csv export");
+  const int nj = pose3d.joints;
   TRIPOSE_CHECK(fps > 0 && std::isfinite(fps), "csv export: fps must be > 0, got " << fps);
-  const auto& names = H36mJointNames();
   std::ostringstream os;
   if (layout == CsvLayout::kLong) {
     os << "frame,time_s,joint,name,x_m,y_m,z_m\n";
     for (int64_t f = 0; f < pose3d.frames; ++f) {
       const std::string t = FixedN(f / fps, 6);
-      for (int j = 0; j < kNumJoints; ++j) {
+      for (int j = 0; j < nj; ++j) {
         const Vec3 p = JointAt(pose3d, f, j);
         const bool ok = IsFinite(p);
         os << f << ',' << t << ',' << j << ',' << names[j] << ',' << (ok ? Fixed6(p.x()) : "") << ','
@@ -294,11 +314,11 @@ std::string PosesToCsv(const JointArray& pose3d, double fps, CsvLayout layout) {
     }
   } else {
     os << "frame,time_s";
-    for (int j = 0; j < kNumJoints; ++j) os << ',' << names[j] << "_x," << names[j] << "_y," << names[j] << "_z";
+    for (int j = 0; j < nj; ++j) os << ',' << names[j] << "_x," << names[j] << "_y," << names[j] << "_z";
     os << '\n';
     for (int64_t f = 0; f < pose3d.frames; ++f) {
       os << f << ',' << FixedN(f / fps, 6);
-      for (int j = 0; j < kNumJoints; ++j) {
+      for (int j = 0; j < nj; ++j) {
         const Vec3 p = JointAt(pose3d, f, j);
         const bool ok = IsFinite(p);
         for (int c = 0; c < 3; ++c) os << ',' << (ok ? Fixed6(p[c]) : "");
@@ -355,21 +375,21 @@ void TrcOptions::Check() const {
 
 std::string PosesToC3d(const JointArray& pose3d, const C3dExportOptions& o) {
   TRIPOSE_CHECK(o.fps > 0 && std::isfinite(o.fps), "c3d export: fps must be > 0, got " << o.fps);
-  CheckPoses(pose3d, "c3d export");
-  const Mat3 A = ZUpFromPoses(o.input_up, pose3d);
+  const std::vector<std::string> names = MarkerNames(pose3d, o.marker_names, o.input_up, "c3d export");
+  const int nj = pose3d.joints;
+  const Mat3 A = o.marker_names.empty() ? ZUpFromPoses(o.input_up, pose3d) : ZUpFromInput(o.input_up);
   C3dPoints c;
   c.frame_rate = o.fps;
   c.units = "mm";
-  const auto& names = H36mJointNames();
-  c.labels.assign(names.begin(), names.begin() + kNumJoints);
+  c.labels = names;
   c.frames = pose3d.frames;
-  c.xyz.assign(static_cast<size_t>(pose3d.frames * kNumJoints * 3), std::numeric_limits<float>::quiet_NaN());
+  c.xyz.assign(static_cast<size_t>(pose3d.frames * nj * 3), std::numeric_limits<float>::quiet_NaN());
   for (int64_t f = 0; f < pose3d.frames; ++f)
-    for (int j = 0; j < kNumJoints; ++j) {
+    for (int j = 0; j < nj; ++j) {
       const Vec3 p = JointAt(pose3d, f, j);
       if (!IsFinite(p)) continue;
       const Vec3 q = 1000.0 * (A * p);
-      float* out = c.xyz.data() + (f * kNumJoints + j) * 3;
+      float* out = c.xyz.data() + (f * nj + j) * 3;
       for (int k = 0; k < 3; ++k) out[k] = static_cast<float>(q[k]);
     }
   return WriteC3d(c);
@@ -377,9 +397,9 @@ std::string PosesToC3d(const JointArray& pose3d, const C3dExportOptions& o) {
 
 std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& o) {
   o.Check();
-  CheckPoses(pose3d, "trc export");
-  const Mat3 A = YUpFromPoses(o.input_up, pose3d);
-  const auto& names = H36mJointNames();
+  const std::vector<std::string> names = MarkerNames(pose3d, o.marker_names, o.input_up, "trc export");
+  const int nj = pose3d.joints;
+  const Mat3 A = o.marker_names.empty() ? YUpFromPoses(o.input_up, pose3d) : YUpFromInput(o.input_up);
   // The rate as written: integers without decimals, else 6 significant decimals.
   const std::string rate = (std::abs(o.fps - std::round(o.fps)) < 1e-9)
                                ? std::to_string(static_cast<int64_t>(std::round(o.fps)))
@@ -387,17 +407,17 @@ std::string PosesToTrc(const JointArray& pose3d, const TrcOptions& o) {
   std::ostringstream os;
   os << "PathFileType\t4\t(X/Y/Z)\t" << o.file_name << '\n';
   os << "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n";
-  os << rate << '\t' << rate << '\t' << pose3d.frames << '\t' << kNumJoints << "\tm\t" << rate << '\t'
+  os << rate << '\t' << rate << '\t' << pose3d.frames << '\t' << nj << "\tm\t" << rate << '\t'
      << o.orig_start_frame << '\t' << pose3d.frames << '\n';
   os << "Frame#\tTime\t";
-  for (int j = 0; j < kNumJoints; ++j) os << names[j] << "\t\t\t";
+  for (int j = 0; j < nj; ++j) os << names[j] << "\t\t\t";
   os << '\n';
   os << "\t\t";
-  for (int j = 1; j <= kNumJoints; ++j) os << 'X' << j << "\tY" << j << "\tZ" << j << '\t';
+  for (int j = 1; j <= nj; ++j) os << 'X' << j << "\tY" << j << "\tZ" << j << '\t';
   os << '\n';
   for (int64_t f = 0; f < pose3d.frames; ++f) {
     os << (f + 1) << '\t' << FixedN(f / o.fps, 6) << '\t';
-    for (int j = 0; j < kNumJoints; ++j) {
+    for (int j = 0; j < nj; ++j) {
       const Vec3 p = JointAt(pose3d, f, j);
       if (IsFinite(p)) {
         const Vec3 q = A * p;

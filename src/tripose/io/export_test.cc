@@ -17,6 +17,8 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/io/bvh.h"
+#include "tripose/io/c3d.h"
+#include "tripose/io/keypoint_formats.h"
 #include "tripose/io/export_testing.h"
 
 namespace tripose {
@@ -160,6 +162,33 @@ TEST(TrcExport, HeaderAndAxesFollowPose2SimAndOpenSim) {
   EXPECT_TRUE(std::isnan(trc.xyz[4][kRWrist].x()));
   EXPECT_TRUE(std::isnan(trc.xyz[7][kHip].y()));
   EXPECT_TRUE(std::isfinite(trc.xyz[7][kRHip].y()));
+}
+
+// A detector's keypoints go out under the given marker names; auto up
+// (which needs the H36M joints) and a name count that does not match are
+// refused.
+TEST(TrcExport, DetectorKeypointsWithPose2SimMarkerNames) {
+  JointArray p(2, 25, 3, 0.5f);
+  p(1, 24, 0) = std::nanf("");
+  TrcOptions o;
+  o.fps = 60;
+  o.marker_names = Pose2SimMarkerNames(KeypointFormat::kBody25B);
+  const std::string trc = PosesToTrc(p, o);
+  EXPECT_NE(trc.find("\t2\t25\tm\t"), std::string::npos);
+  EXPECT_NE(trc.find("\tNeck\t\t\tHead\t\t\tLBigToe"), std::string::npos);
+  EXPECT_EQ(trc.find("UpperNeck"), std::string::npos);
+  C3dExportOptions c;
+  c.marker_names = o.marker_names;
+  const C3dPoints back = ReadC3d(PosesToC3d(p, c), "c3d");
+  ASSERT_EQ(back.points(), 25);
+  EXPECT_EQ(back.labels[17], "Neck");
+  EXPECT_EQ(back.labels[24], "RHeel");
+  o.input_up = UpAxis::kAuto;
+  EXPECT_THROW(PosesToTrc(p, o), Error);
+  o.input_up = UpAxis::kZ;
+  o.marker_names.pop_back();
+  EXPECT_THROW(PosesToTrc(p, o), Error);
+  EXPECT_THROW(PosesToTrc(p, TrcOptions()), Error);  // 25 joints without names
 }
 
 TEST(TrcExport, CameraFrameInputIsTurnedYUp) {

@@ -191,6 +191,27 @@ const std::vector<std::string>& KeypointNames(KeypointFormat f) {
   return Coco17Names();
 }
 
+const std::vector<std::string>& Pose2SimMarkerNames(KeypointFormat f) {
+  // Pose2Sim's skeletons name the keypoints as the detectors do but for
+  // BODY_25B's UpperNeck and HeadTop ("Neck", "Head") and BODY_25's MidHip
+  // ("CHip"); COCO-17 and HALPE-26 keep their names.
+  static const std::array<std::vector<std::string>, 4> names = [] {
+    std::array<std::vector<std::string>, 4> n;
+    for (KeypointFormat g : {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B,
+                             KeypointFormat::kHalpe26}) {
+      std::vector<std::string> v = KeypointNames(g);
+      for (std::string& s : v) {
+        if (g == KeypointFormat::kBody25B && s == "UpperNeck") s = "Neck";
+        if (g == KeypointFormat::kBody25B && s == "HeadTop") s = "Head";
+        if (g == KeypointFormat::kBody25 && s == "MidHip") s = "CHip";
+      }
+      n[static_cast<size_t>(g)] = v;
+    }
+    return n;
+  }();
+  return names[static_cast<size_t>(f)];
+}
+
 int KeypointIndex(KeypointFormat f, const std::string& name) {
   const auto& names = KeypointNames(f);
   for (size_t i = 0; i < names.size(); ++i)

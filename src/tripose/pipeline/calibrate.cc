@@ -12,6 +12,7 @@
 #include "tripose/core/json.h"
 #include "tripose/calib/rig_triangulation.h"
 #include "tripose/calib/sync.h"
+#include "tripose/io/keypoint_formats.h"
 
 namespace tripose {
 
@@ -232,9 +233,35 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
     RigTriangulationOptions to;
     to.threads = co.threads;
     std::vector<WorldPoses> poses;
-    for (MultiViewSequence& s : OnRigTimeline(r.calib.cameras, LoadMultiViewSequences(capture))) {
-      RigTriangulation t = TriangulateSequence(r.calib.cameras, s, to);
-      poses.push_back({s.name, std::move(t.pose3d_world)});
+    std::vector<MultiViewSequence> main = OnRigTimeline(r.calib.cameras, LoadMultiViewSequences(capture));
+    for (size_t q = 0; q < main.size(); ++q) {
+      RigTriangulation t = TriangulateSequence(r.calib.cameras, main[q], to);
+      WorldPoses wp;
+      wp.name = main[q].name;
+      wp.pose3d = std::move(t.pose3d_world);
+      // The detector's heels and toes, when imported, put the floor.
+      const CaptureSequence& cs = capture.sequences[q];
+      if (!cs.full_format.empty()) {
+        const KeypointFormat kf = KeypointFormatFromName(cs.full_format);
+        std::vector<int> idx;
+        for (const char* n : {"RHeel", "RBigToe", "RSmallToe", "LHeel", "LBigToe", "LSmallToe"}) {
+          const int i = KeypointIndex(kf, n);
+          if (i < 0) continue;
+          idx.push_back(i);
+          wp.feet_side.push_back(n[0] == 'R' ? 0 : 1);
+        }
+        if (!idx.empty()) {
+          std::vector<JointArray> full;
+          for (size_t c = 0; c < capture.cameras.size(); ++c)
+            full.push_back(capture.LoadFullKeypoints(static_cast<int>(q), static_cast<int>(c)));
+          const JointArray full3d = TriangulateKeypoints(r.calib.cameras, full, to);
+          wp.feet = JointArray(full3d.frames, static_cast<int>(idx.size()), 3);
+          for (int64_t f = 0; f < full3d.frames; ++f)
+            for (size_t k = 0; k < idx.size(); ++k)
+              for (int ch = 0; ch < 3; ++ch) wp.feet(f, static_cast<int>(k), ch) = full3d(f, idx[k], ch);
+        }
+      }
+      poses.push_back(std::move(wp));
     }
     r.world = EstimateWorldFrame(poses, r.calib.cameras, wo);
     r.rig.cameras = CamerasInWorld(r.calib.cameras, r.world);

@@ -13,6 +13,7 @@
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/capture.h"
+#include "tripose/io/keypoint_formats.h"
 
 namespace tripose {
 
@@ -53,6 +54,16 @@ void ExportOptions::Check() const {
                 "export: --csv-layout must be long or wide, got '" << csv_layout << "'");
   TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps), "export: --fps must be >= 0, got " << fps);
   TRIPOSE_CHECK(bvh_units_per_metre > 0, "export: --bvh-units-per-metre must be > 0");
+  if (!keypoints.empty()) {
+    KeypointFormatFromName(keypoints, "export: --keypoints");
+    TRIPOSE_CHECK(up != UpAxis::kAuto, "export: --keypoints needs the up axis given (z, y or -y), not auto");
+    for (const std::string& o : outs) {
+      const std::string f = ExportFormatOf(o, format);
+      TRIPOSE_CHECK(f == "trc" || f == "c3d" || f == "csv" || f == "toml",
+                    o << ": a detector's keypoints (--keypoints) go to .trc, .c3d or .csv; .json and .bvh take the "
+                         "H36M-17 poses");
+    }
+  }
 }
 
 std::string ExportResult::BriefReport() const {
@@ -76,7 +87,13 @@ ExportResult RunExportImpl(const ExportOptions& o) {
   bool loaded = false;
   auto load = [&] {
     if (loaded) return;
-    poses = ReadJointArray(o.poses, 3);
+    if (o.keypoints.empty()) {
+      poses = ReadJointArray(o.poses, 3);
+    } else {
+      const KeypointFormat kf = KeypointFormatFromName(o.keypoints, "export: --keypoints");
+      poses = ReadKeypointArray(o.poses, KeypointCount(kf), 3);
+      r.markers = Pose2SimMarkerNames(kf);
+    }
     TRIPOSE_CHECK(poses.frames > 0, o.poses << ": no frames");
     r.frames = poses.frames;
     if (o.filter.cutoff_hz > 0 || o.filter.fill_gaps > 0) {
@@ -88,7 +105,7 @@ ExportResult RunExportImpl(const ExportOptions& o) {
     }
     for (int64_t f = 0; f < poses.frames; ++f) {
       bool missing = false;
-      for (int j = 0; j < kNumJoints && !missing; ++j)
+      for (int j = 0; j < poses.joints && !missing; ++j)
         for (int c = 0; c < 3; ++c) missing = missing || !std::isfinite(poses(f, j, c));
       r.frames_with_missing += missing;
     }
@@ -116,7 +133,7 @@ ExportResult RunExportImpl(const ExportOptions& o) {
     } else {
       load();
       if (f == "csv") {
-        WriteFileAtomic(out, PosesToCsv(poses, r.fps, o.csv_layout == "wide" ? CsvLayout::kWide : CsvLayout::kLong));
+        WriteFileAtomic(out, PosesToCsv(poses, r.fps, o.csv_layout == "wide" ? CsvLayout::kWide : CsvLayout::kLong, r.markers));
       } else if (f == "json") {
         const std::string frame = o.frame_label.empty() ? "input, " + UpAxisName(up) + " up" : o.frame_label;
         WriteFileAtomic(out, PosesToJson(poses, r.fps, frame).dump() + "\n");
@@ -125,11 +142,13 @@ ExportResult RunExportImpl(const ExportOptions& o) {
         t.fps = r.fps;
         t.input_up = up;
         t.file_name = BaseName(out);
+        t.marker_names = r.markers;
         WriteFileAtomic(out, PosesToTrc(poses, t));
       } else if (f == "c3d") {
         C3dExportOptions c;
         c.fps = r.fps;
         c.input_up = up;
+        c.marker_names = r.markers;
         WriteFileAtomic(out, PosesToC3d(poses, c));
       } else if (f == "bvh") {
         BvhExportOptions b;

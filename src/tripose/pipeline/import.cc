@@ -400,6 +400,13 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   summary.frames = frames;
   summary.first_frame = first;
   std::vector<JointArray> keypoints;
+  // The main pick in the detector's own layout, per camera, when every
+  // camera has one format (capture "keypoints_full").
+  std::vector<JointArray> full_keypoints;
+  bool keep_full = !tracks.empty();
+  for (const KeypointTrack& t : tracks)
+    keep_full = keep_full && t.format == tracks[0].format && t.kp_full_px.frames == static_cast<int64_t>(t.frame_numbers.size()) &&
+                t.kp_full_px.joints == KeypointCount(t.format);
   std::vector<std::vector<PersonTrack>> people;  // per camera (options.people)
   std::set<int64_t> row_counts;
   for (size_t i = 0; i < n; ++i) {
@@ -419,6 +426,16 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
         ++present;
         if (p[0] >= 0 && p[1] >= 0 && p[0] < cameras[i].width && p[1] < cameras[i].height) ++inside;
       }
+    }
+    if (keep_full) {
+      const int k = t.kp_full_px.joints;
+      JointArray fa(frames, k, 3, std::numeric_limits<float>::quiet_NaN());
+      for (int64_t f = 0; f < frames; ++f)
+        for (int j = 0; j < k; ++j) fa(f, j, 2) = 0.f;
+      for (size_t r = 0; r < t.frame_numbers.size(); ++r)
+        std::copy(t.kp_full_px.at(static_cast<int64_t>(r), 0), t.kp_full_px.at(static_cast<int64_t>(r), 0) + 3 * k,
+                  fa.at(t.frame_numbers[r] - first, 0));
+      full_keypoints.push_back(std::move(fa));
     }
     ImportCameraSummary cs;
     if (o.people) {
@@ -500,7 +517,7 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   Capture cap;
   cap.fps = summary.fps;
   cap.cameras = cameras;
-  std::vector<std::vector<JointArray>> all_keypoints;
+  std::vector<std::vector<JointArray>> all_keypoints, all_full;
   CapturePeople all_people;
   if (existing) {
     // The session's cameras and frame rate are the capture's: this import
@@ -527,12 +544,15 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
     cap.cameras = existing->cameras;
     for (size_t q = 0; q < existing->sequences.size(); ++q) {
       cap.sequences.push_back(existing->sequences[q]);
-      std::vector<JointArray> kq;
+      std::vector<JointArray> kq, fq;
       std::vector<std::vector<PersonTrack>> pq;
       for (size_t c = 0; c < cap.cameras.size(); ++c) {
         kq.push_back(existing->LoadKeypoints(static_cast<int>(q), static_cast<int>(c)));
         pq.push_back(existing->LoadPeople(static_cast<int>(q), static_cast<int>(c)));
+        if (!existing->sequences[q].full_format.empty())
+          fq.push_back(existing->LoadFullKeypoints(static_cast<int>(q), static_cast<int>(c)));
       }
+      all_full.push_back(std::move(fq));
       all_keypoints.push_back(std::move(kq));
       all_people.push_back(std::move(pq));
     }
@@ -541,12 +561,14 @@ ImportSummary RunImportImpl(const ImportOptions& o) {
   CaptureSequence seq;
   seq.name = summary.sequence;
   seq.frames = frames;
+  if (keep_full) seq.full_format = KeypointFormatName(tracks[0].format);
   cap.sequences.push_back(seq);
   all_keypoints.push_back(keypoints);
+  all_full.push_back(keep_full ? full_keypoints : std::vector<JointArray>());
   const bool any_people = o.people || (existing && existing->HasPeople());
   if (!o.people) people.assign(cameras.size(), {});
   all_people.push_back(std::move(people));
-  WriteCapture(out, cap, all_keypoints, nullptr, any_people ? &all_people : nullptr);
+  WriteCapture(out, cap, all_keypoints, nullptr, any_people ? &all_people : nullptr, &all_full);
   if (existing && o.calib.empty() && PathExists(JoinPath(o.out, "reference_cameras.json"))) {
     WriteCamerasFile(JoinPath(out, "reference_cameras.json"), ReadCamerasFile(JoinPath(o.out, "reference_cameras.json")));
     summary.wrote_reference_cameras = true;

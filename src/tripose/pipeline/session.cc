@@ -72,6 +72,7 @@ struct Entry {
   std::string sequence;
   int person = -1;
   std::string pose3d;  // absolute path
+  std::string full, full_format;  // the detector's own keypoints (keypoints_full.npy), when triangulated
   double coverage = 0;
   int64_t frames = 0;
 };
@@ -88,6 +89,10 @@ std::vector<Entry> TriangulatedEntries(const std::string& tri_dir) {
     e.coverage = e.frames > 0 ? static_cast<double>(s.value("frames_complete", int64_t{0})) / e.frames : 0.0;
     const Json& files = s.at("files");
     e.pose3d = JoinPath(tri_dir, files.at("pose3d_world").get<std::string>());
+    if (files.contains("keypoints_full")) {
+      e.full = JoinPath(tri_dir, files["keypoints_full"].at("file").get<std::string>());
+      e.full_format = files["keypoints_full"].at("format").get<std::string>();
+    }
     out.push_back(e);
   }
   return out;
@@ -223,19 +228,35 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     const std::string dir = JoinPath(out, e.sequence);
     // The main person (-1 in a one-person capture, 0 with every person) keeps the trial's name.
     const std::string stem = e.sequence + (e.person >= 1 ? "_p" + std::to_string(e.person) : "");
+    // The detector's every keypoint with Pose2Sim's marker names is the
+    // trial's TRC/C3D (what OpenSim's IK setups read); the H36M-17 joints
+    // go beside it as <stem>_h36m.* . Without them, the H36M-17 joints are
+    // the trial's files.
+    std::vector<ExportOptions> jobs;
     ExportOptions xo;
-    xo.poses = e.pose3d;
     xo.capture = capture_dir;
     xo.up = gravity ? UpAxis::kZ : UpAxis::kAuto;
     xo.filter = o.filter;
-    xo.outs = {JoinPath(dir, stem + ".trc"), JoinPath(dir, stem + ".c3d")};
+    const bool full = !e.full.empty() && gravity;
+    xo.poses = e.pose3d;
+    xo.outs = {JoinPath(dir, stem + (full ? "_h36m" : "") + ".trc"), JoinPath(dir, stem + (full ? "_h36m" : "") + ".c3d")};
+    jobs.push_back(xo);
+    if (full) {
+      xo.poses = e.full;
+      xo.keypoints = e.full_format;
+      xo.outs = {JoinPath(dir, stem + ".trc"), JoinPath(dir, stem + ".c3d")};
+      jobs.push_back(xo);
+    }
     MakeDirs(dir);
-    Json files = xo.outs;
-    if (o.force || Stale(xo.outs[0], tri_json) || Stale(xo.outs[1], tri_json)) {
-      RunExportImpl(xo);
-      r.steps_run.push_back("export " + stem);
-    } else {
-      r.steps_skipped.push_back("export " + stem);
+    Json files = Json::array();
+    for (const ExportOptions& job : jobs) {
+      for (const std::string& f : job.outs) files.push_back(f);
+      if (o.force || Stale(job.outs[0], tri_json) || Stale(job.outs[1], tri_json)) {
+        RunExportImpl(job);
+        r.steps_run.push_back("export " + BaseName(job.outs[0]));
+      } else {
+        r.steps_skipped.push_back("export " + BaseName(job.outs[0]));
+      }
     }
     Json& pt = per_trial[e.sequence];
     if (pt.is_null()) pt = {{"trial", e.sequence}, {"people", 0}, {"files", Json::array()}};
@@ -294,12 +315,17 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     calj["world"] = wj;
     tab << "world: " << rig.world << "; vertical from " << wj.value("source", std::string()) << "\n";
     for (const Json& w : wj.value("warnings", Json::array())) r.warnings.push_back("world: " + w.get<std::string>());
-    std::ostringstream fl;
-    fl << std::setprecision(3) << "the floor is the still ankles less an ankle height of "
-       << wj.value("ankle_height_m", 0.0)
-       << " m (" << (o.ankle_height_m > 0 ? "given" : "0.12 of the leg, the median of CMU mocap takes")
-       << "): the H36M-17 joints have no heel or toe, so the floor is good to a few cm (give --ankle-height)";
-    r.warnings.push_back(fl.str());
+    if (wj.value("floor_from", std::string()).rfind("feet", 0) != 0) {
+      std::ostringstream fl;
+      fl << std::setprecision(3) << "the floor is the still ankles less an ankle height of "
+         << wj.value("ankle_height_m", 0.0)
+         << " m (" << (o.ankle_height_m > 0 ? "given" : "0.12 of the leg, the median of CMU mocap takes")
+         << "): the detections have no heel or toe, so the floor is good to a few cm (give --ankle-height)";
+      r.warnings.push_back(fl.str());
+    } else {
+      tab << "world: floor at the lowest heel/toe keypoint of the still feet (" << wj.value("floor_samples", 0)
+          << " samples)\n";
+    }
   } else {
     r.warnings.push_back(
         "--world camera0: the TRC/C3D vertical is levelled from each person's posture (mean hip-to-neck "

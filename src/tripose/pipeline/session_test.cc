@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <sstream>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -74,17 +75,40 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
     const std::string trc = JoinPath(JoinPath(o.out, t.name), t.name + ".trc");
     ASSERT_TRUE(PathExists(trc)) << trc;
     EXPECT_EQ(ReadFile(trc).substr(0, 12), "PathFileType");
+    // Every marker of Pose2Sim's own TRC of the trial (its OpenSim IK
+    // setup's BODY_25B markers) is in ours.
+    const std::string text = ReadFile(trc);
+    std::istringstream lines(text);
+    std::string header;
+    for (int i = 0; i < 4; ++i) std::getline(lines, header);
+    const std::string ref_trc = root + "/S00_P00_SingleParticipant/" + t.name + "/pose-3d/" + t.name +
+                                (t.name.find("Static") != std::string::npos ? "_0-12.trc" : "_0-100.trc");
+    ASSERT_TRUE(PathExists(ref_trc)) << ref_trc;
+    std::istringstream ref_lines(ReadFile(ref_trc));
+    std::string ref_header;
+    for (int i = 0; i < 4; ++i) std::getline(ref_lines, ref_header);
+    std::istringstream names(ref_header);
+    int markers = 0;
+    for (std::string n; std::getline(names, n, '\t');) {
+      if (n.empty() || n == "Frame#" || n == "Time") continue;
+      ++markers;
+      EXPECT_NE(header.find("\t" + n + "\t"), std::string::npos) << n << " missing from " << trc;
+    }
+    EXPECT_EQ(markers, 21);
     const C3dPoints c = ReadC3d(ReadFile(JoinPath(JoinPath(o.out, t.name), t.name + ".c3d")), "c3d");
     ASSERT_GT(c.frames, 0);
+    ASSERT_EQ(c.points(), 25);  // BODY_25B
+    EXPECT_TRUE(PathExists(JoinPath(JoinPath(o.out, t.name), t.name + "_h36m.trc")));
     // The export (filtered, in mm, Z up) reprojects through the exported
     // cameras onto the detections as well as the calibration did (+1 px).
     std::vector<double> err;
     const Capture cap = ReadCapture(JoinPath(o.out, "capture"));
     const int seq = cap.SequenceIndex(t.name);
     for (size_t cam = 0; cam < rig.cameras.size(); ++cam) {
-      const JointArray kp = cap.LoadKeypoints(seq, static_cast<int>(cam));
+      const JointArray kp = cap.LoadFullKeypoints(seq, static_cast<int>(cam));
+      ASSERT_EQ(kp.joints, 25);
       for (int64_t f = 0; f < std::min<int64_t>(kp.frames, c.frames); ++f)
-        for (int j = 0; j < kNumJoints; ++j) {
+        for (int j = 0; j < kp.joints; ++j) {
           const float* x = &c.xyz[(f * c.points() + j) * 3];
           if (kp(f, j, 2) < 0.3f || !std::isfinite(x[0])) continue;
           const Eigen::Vector2d uv = rig.cameras[cam].Project(Eigen::Vector3d(x[0], x[1], x[2]) / 1000.0);
@@ -93,19 +117,17 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
     }
     ASSERT_GT(err.size(), 100u);
     EXPECT_LT(Median(err), calib_px + 1.0) << t.name;
-    // The floor: the ankles stand above Z = 0, not tens of cm off.
+    // The floor: the feet's lowest points (heels, toes) at 0 +- 2 cm.
     float lowest = 1e9f;
     for (int64_t f = 0; f < c.frames; ++f)
-      for (int j : {kRFoot, kLFoot}) lowest = std::min(lowest, c.xyz[(f * c.points() + j) * 3 + 2]);
-    EXPECT_GT(lowest, 20.f) << t.name;   // mm
-    EXPECT_LT(lowest, 200.f) << t.name;
+      for (int j = 19; j < 25; ++j) lowest = std::min(lowest, c.xyz[(f * c.points() + j) * 3 + 2]);
+    EXPECT_NEAR(lowest, 0.f, 20.f) << t.name;  // mm
   }
   EXPECT_TRUE(PathExists(JoinPath(o.out, "Calib_tripose.toml")));
   EXPECT_TRUE(r.steps_skipped.empty());
-  // What the world cannot vouch for (the floor from ankles only) is said.
-  ASSERT_EQ(r.summary["warnings"].size(), 1u);
-  EXPECT_NE(r.summary["warnings"][0].get<std::string>().find("ankle height"), std::string::npos);
-  EXPECT_NE(ReadFile(JoinPath(o.out, "session.json")).find("no heel or toe"), std::string::npos);
+  // The floor came from the heels and toes: nothing to warn about.
+  EXPECT_EQ(world["floor_from"].get<std::string>().rfind("feet", 0), 0u);
+  EXPECT_TRUE(r.summary["warnings"].empty()) << r.summary["warnings"].dump();
   // Again: every step is up to date.
   const SessionResult again = RunSessionImpl(o);
   EXPECT_TRUE(again.steps_run.empty()) << again.steps_run.size() << " steps ran again";

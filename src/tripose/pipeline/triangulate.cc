@@ -18,6 +18,7 @@
 #include "tripose/core/progress.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
+#include "tripose/io/keypoint_formats.h"
 #include "tripose/calib/sync.h"
 #include "tripose/pipeline/calibrate.h"
 
@@ -412,6 +413,27 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
             kp[result.cameras[c].name] = rel + "/" + name;
           }
           files["kp2d"] = kp;
+        }
+        // The detector's own keypoints (heels, toes, eyes...; capture
+        // keypoints_full, the importer's main pick) triangulated with the
+        // rig, for exports with every marker.
+        const int cs = entry_seq[s];
+        if (pl == 0 && ts.person <= 0 && !options.per_frame && co.method != CalibrationMethod::kPaper && cs >= 0 &&
+            cs < static_cast<int>(capture.sequences.size()) && !capture.sequences[cs].full_format.empty()) {
+          std::vector<JointArray> full;
+          for (size_t c = 0; c < result.cameras.size(); ++c)
+            full.push_back(capture.LoadFullKeypoints(cs, static_cast<int>(c)));
+          const JointArray full3d = TriangulateKeypoints(result.cameras, full, to);
+          WriteJointArray(JoinPath(dir, "keypoints_full.npy"), full3d);
+          const KeypointFormat kf = KeypointFormatFromName(capture.sequences[cs].full_format);
+          int64_t present = 0;
+          for (int64_t f = 0; f < full3d.frames; ++f)
+            for (int j = 0; j < full3d.joints; ++j) present += std::isfinite(full3d(f, j, 0)) ? 1 : 0;
+          files["keypoints_full"] = {
+              {"file", rel + "/keypoints_full.npy"},
+              {"format", KeypointFormatName(kf)},
+              {"markers", Pose2SimMarkerNames(kf)},
+              {"coverage", full3d.frames > 0 ? static_cast<double>(present) / (full3d.frames * full3d.joints) : 0.0}};
         }
         sj[pl == 0 ? "files" : "person_files"] = files;
       }

@@ -459,7 +459,7 @@ TEST(TriangulateIntegrity, AStoppedReRunLeavesTheOldCompleteResult) {
     std::copy(a.data.begin(), a.data.begin() + b.data.size(), b.data.begin());
     short_kp.push_back(b);
   }
-  c.sequences = {CaptureSequence{"a_short", 10, {}, {}}, CaptureSequence{"b_long", 2000, {}, {}}};
+  c.sequences = {CaptureSequence{"a_short", 10, {}, {}, {}, {}}, CaptureSequence{"b_long", 2000, {}, {}, {}, {}}};
   tripose::WriteCapture(cap, c, {short_kp, long_kp});
   RigFile rig;
   rig.cameras = scene.cameras;
