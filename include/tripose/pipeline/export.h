@@ -31,6 +31,7 @@ struct ExportOptions {
   std::string keypoints;
   std::string frame_label;           // JSON "frame" field (default: "input, <up> up")
   double bvh_units_per_metre = 100;  // BVH length unit: 100 = centimetres, 1 = metres
+  bool progress = false;             // a progress bar on stderr, one step per output file
   // Gap filling and low-pass before writing (core/filtering.h; tripose
   // filter): off unless filter.cutoff_hz > 0 or filter.fill_gaps > 0.
   // filter.fps is ignored: the export's fps is used.

@@ -48,7 +48,10 @@ int RunExport(int argc, char** argv) {
                  "empty TRC cells / NaN)")
       ->capture_default_str();
   app.add_option("--interpolation", interpolation, "how --fill-gaps fills: linear, or cubic (a natural cubic spline through the filtered samples)")->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress bar on stderr");
   return RunCommand(app, argc, argv, [&] {
+    o.progress = !quiet;
     o.up = ParseUpAxis(up, "export: --up");
     o.filter.interpolation = ParseGapInterpolation(interpolation, "export: --interpolation");
     ExportResult r = RunExportImpl(o);

@@ -10,6 +10,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/joint_array.h"
 #include "tripose/core/json.h"
+#include "tripose/core/progress.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/capture.h"
@@ -112,8 +113,12 @@ ExportResult RunExportImpl(const ExportOptions& o) {
     loaded = true;
   };
 
+  ProgressOptions po;
+  if (!o.progress) po.style = ProgressOptions::Style::kSilent;
+  ProgressBar bar("export", static_cast<int64_t>(o.outs.size()), po);
   for (const std::string& out : o.outs) {
     const std::string f = ExportFormatOf(out, o.format);
+    bar.Update(static_cast<int64_t>(r.written.size()), f + " " + BaseName(out));
     if (f == "toml") {
       const RigFile rig = ReadCamerasFile(o.cameras);
       TomlCalibration calib;
@@ -162,7 +167,9 @@ ExportResult RunExportImpl(const ExportOptions& o) {
       }
     }
     r.written.emplace_back(out, f);
+    bar.Update(static_cast<int64_t>(r.written.size()), f + " " + BaseName(out));
   }
+  bar.Finish();
   return r;
 }
 
