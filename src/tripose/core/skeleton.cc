@@ -11,8 +11,8 @@ namespace tripose {
 
 const std::array<const char*, kNumJoints>& H36mJointNames() {
   static const std::array<const char*, kNumJoints> names = {
-      "Hip",  "RHip", "RKnee",     "RFoot",  "LHip",   "LKnee",     "LFoot",  "Spine", "Thorax",
-      "Neck", "Head", "LShoulder", "LElbow", "LWrist", "RShoulder", "RElbow", "RWrist"};
+      "Hip",      "RHip", "RKnee",     "RAnkle", "LHip",   "LKnee",     "LAnkle", "Spine", "Thorax",
+      "NeckNose", "Head", "LShoulder", "LElbow", "LWrist", "RShoulder", "RElbow", "RWrist"};
   return names;
 }
 
@@ -45,6 +45,11 @@ int H36mJointIndex(const std::string& name) {
   const std::string n = lower(name);
   for (int j = 0; j < kNumJoints; ++j)
     if (lower(H36mJointNames()[j]) == n) return j;
+  // The names before they were made honest (joint maps written with them
+  // keep working): the ankles were "RFoot"/"LFoot", H36M's Neck/Nose "Neck".
+  if (n == "rfoot") return kRFoot;
+  if (n == "lfoot") return kLFoot;
+  if (n == "neck" || n == "neck/nose") return kNeck;
   return -1;
 }
 

@@ -58,5 +58,18 @@ TEST(Skeleton, BoneLengthsForAHeightScaleTheMeansUniformly) {
   EXPECT_THROW(BoneLengthsForHeight(std::nan("")), Error);
 }
 
+// The names say what the joints are: ankles, and H36M's Neck/Nose joint
+// (a detector's nose, a mocap skull base) never the detector's neck; the
+// old names still resolve.
+TEST(Skeleton, HonestJointNamesAndTheOldOnesAsAliases) {
+  EXPECT_STREQ(H36mJointNames()[kRFoot], "RAnkle");
+  EXPECT_STREQ(H36mJointNames()[kLFoot], "LAnkle");
+  EXPECT_STREQ(H36mJointNames()[kNeck], "NeckNose");
+  for (const char* n : {"Neck", "RAnkle", "RFoot", "lfoot", "NeckNose", "Neck/Nose"}) EXPECT_GE(H36mJointIndex(n), 0) << n;
+  EXPECT_EQ(H36mJointIndex("RFoot"), kRFoot);
+  EXPECT_EQ(H36mJointIndex("Neck"), kNeck);
+  EXPECT_EQ(H36mJointIndex("Nose"), -1);
+}
+
 }  // namespace
 }  // namespace tripose
