@@ -209,6 +209,12 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
     for (size_t i = 0; i < r.people.matchings.size(); ++i)
       std::cerr << "[calibrate] people in " << r.people.sequences[i] << ": " << r.people.matchings[i].BriefReport()
                 << "\n";
+  // A named static trial must exist before the calibration runs.
+  const WorldFrameOptions world_options = ParseWorldSpec(options.world, "--world");
+  if (world_options.mode == WorldFrameMode::kStatic && !world_options.static_sequence.empty())
+    TRIPOSE_CHECK(capture.SequenceIndex(world_options.static_sequence) >= 0,
+                  "--world static:" << world_options.static_sequence << ": " << options.capture_dir
+                                    << " has no such sequence");
   SelfCalibrationOptions co = options.calib;
   ResolveSync(options.sync, capture, &co);
   if (options.progress && !co.log)
@@ -263,7 +269,16 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
       }
       poses.push_back(std::move(wp));
     }
-    r.world = EstimateWorldFrame(poses, r.calib.cameras, wo);
+    // What the poses cannot give (no legs in view, no static trial with
+    // --world static) is a warning, not a lost calibration: the cameras
+    // stay in camera 0's frame and the file says so.
+    try {
+      r.world = EstimateWorldFrame(poses, r.calib.cameras, wo);
+    } catch (const Error& e) {
+      r.world = WorldFrame();
+      r.calib.warnings.push_back(std::string("world: not levelled, the cameras stay in camera 0's frame: ") +
+                                 e.what());
+    }
     r.rig.cameras = CamerasInWorld(r.calib.cameras, r.world);
     r.rig.world = r.world.Describe();
     for (const std::string& w : r.world.warnings) r.calib.warnings.push_back("world: " + w);
@@ -271,6 +286,8 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
     if (options.progress) std::cerr << "[calibrate] " << r.world.BriefReport() << "\n";
   }
   r.rig.summary["world"] = r.world.ToJson();
+  r.rig.summary["world_spec"] = options.world;
+  r.rig.summary["ankle_height_m_given"] = options.ankle_height_m;
   r.rig.summary["capture"] = options.capture_dir;
   if (r.people.used) r.rig.summary["people"] = r.people.ToJson(capture.cameras);
   if (!options.out_path.empty()) WriteCamerasFile(options.out_path, r.rig);

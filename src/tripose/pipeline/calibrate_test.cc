@@ -3,7 +3,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <cmath>
 #include <limits>
+#include <sstream>
 
 #include <cstdio>
 
@@ -11,6 +13,7 @@
 
 #include "tripose/calib/synthetic_scene.h"
 #include "tripose/core/error.h"
+#include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/pipeline/import.h"
@@ -125,6 +128,41 @@ TEST(CalibrateCommand, BadInputGivesAClearError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/capture/capture.json"), std::string::npos) << e.what();
   }
+}
+
+// --world: the cameras move into the gravity world (here the up given by
+// hand: the true one in camera 0's frame) without changing how they see
+// each other; a named static trial the capture lacks is refused up front.
+TEST(CalibrateCommand, WorldGivenByHandLevelsTheCamerasAndAMissingStaticTrialIsAnError) {
+  SyntheticSceneOptions so;
+  so.frames = 150;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("world", so, &scene);
+  CalibrateOptions o;
+  o.capture_dir = cap;
+  o.out_path = JoinPath(cap, "out/cameras.json");
+  o.progress = false;
+  const Eigen::Vector3d up = scene.cameras[0].cam_from_world_R * Eigen::Vector3d::UnitZ();  // in camera 0's frame
+  std::ostringstream spec;
+  spec.precision(17);
+  spec << "up:" << up.x() << "," << up.y() << "," << up.z();
+  o.world = spec.str();
+  RunCalibrateImpl(o);
+  const RigFile rig = ReadCamerasFile(o.out_path);
+  EXPECT_EQ(rig.world.rfind("gravity", 0), 0u) << rig.world;
+  EXPECT_EQ(rig.summary["world"]["method"], "up");
+  EXPECT_EQ(rig.summary["world_spec"], o.world);
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const Eigen::Vector3d z =
+        scene.cameras[c].cam_from_world_R.transpose() * rig.cameras[c].cam_from_world_R * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(std::acos(std::min(1.0, z.z())) * 180 / M_PI, 0.5) << c;  // rotation errors are ~0.1 deg
+  }
+  EXPECT_LT(MaxPairError(rig.cameras, scene.cameras), 0.2);
+  o.world = "static:no_such_trial";
+  EXPECT_NE(testing::ErrorOf([&] { RunCalibrateImpl(o); }).find("has no such sequence"), std::string::npos);
+  o.world = "sideways";
+  EXPECT_NE(testing::ErrorOf([&] { RunCalibrateImpl(o); }).find("--world"), std::string::npos);
 }
 
 TEST(CalibrateCommand, CommandLine) {

@@ -186,8 +186,15 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
   }
   const Capture capture = ReadCapture(capture_dir);
 
-  // 2. calibrate from every trial pooled.
-  if (o.force || imported || Stale(cameras, capture_json)) {
+  // 2. calibrate from every trial pooled (again when the world asked for
+  // is not the one the cameras file was made with).
+  bool world_changed = false;
+  if (PathExists(cameras)) {
+    const Json s = ReadCamerasFile(cameras).summary;
+    world_changed = !s.is_object() || s.value("world_spec", std::string()) != o.world ||
+                    s.value("ankle_height_m_given", 0.0) != o.ankle_height_m;
+  }
+  if (o.force || imported || world_changed || Stale(cameras, capture_json)) {
     CalibrateOptions co;
     co.capture_dir = capture_dir;
     co.out_path = cameras;

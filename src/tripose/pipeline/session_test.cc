@@ -138,6 +138,11 @@ TEST(Session, Pose2SimDemoFromDetectionsToATrcPerTrialThenResumes) {
   EXPECT_EQ(std::count(third.steps_run.begin(), third.steps_run.end(), "triangulate"), 1);
   EXPECT_EQ(std::count(third.steps_run.begin(), third.steps_run.end(), "calibrate"), 0);
   for (const std::string& s : third.steps_run) EXPECT_NE(s.rfind("import", 0), 0u) << s;
+  // Another world asked for: the calibration (and all after it) runs again.
+  o.world = "motion";
+  const SessionResult fourth = RunSessionImpl(o);
+  EXPECT_EQ(std::count(fourth.steps_run.begin(), fourth.steps_run.end(), "calibrate"), 1);
+  EXPECT_EQ(fourth.summary["calibration"]["world"]["method"], "motion");
   fs::remove_all(o.out);
 }
 
