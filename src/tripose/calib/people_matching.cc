@@ -590,12 +590,28 @@ PeopleMatchingResult MatchPeople(const std::vector<Camera>& cameras, const std::
       for (int t : p.track_at[c])
         if (t >= 0) used[c][t] = 1;
   }
+  std::vector<std::string> lone;  // cameras none of whose tracks is matched
+  int64_t tracks_all = 0, cameras_with_tracks = 0;
   for (int c = 0; c < nc; ++c) {
     const int64_t n = std::count(used[c].begin(), used[c].end(), 0);
     res.tracks_unmatched += n;
+    tracks_all += static_cast<int64_t>(norm[c].size());
+    cameras_with_tracks += norm[c].empty() ? 0 : 1;
     if (!norm[c].empty() && n == static_cast<int64_t>(norm[c].size()))
-      res.warnings.push_back("camera " + cameras[c].name + ": none of its " + std::to_string(norm[c].size()) +
-                             " tracks matches a person seen by another camera");
+      lone.push_back("camera " + cameras[c].name + ": none of its " + std::to_string(norm[c].size()) +
+                     " tracks matches a person seen by another camera");
+  }
+  if (cameras_with_tracks >= 2 && static_cast<int64_t>(lone.size()) == cameras_with_tracks) {
+    // Nobody matched anywhere: one sentence, not one per camera.
+    res.warnings.push_back(
+        "no person is matched across the cameras (" + std::to_string(tracks_all) + " tracks in " +
+        std::to_string(cameras_with_tracks) + " cameras)" +
+        (calibrated ? ": check the calibration and the time offsets"
+                    : ": before calibration only motion tells people apart (a person standing still, e.g. a "
+                      "static trial, cannot be matched yet), so this sequence gives the calibration nothing; "
+                      "triangulate matches them with the calibrated rig"));
+  } else {
+    for (std::string& w : lone) res.warnings.push_back(std::move(w));
   }
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;

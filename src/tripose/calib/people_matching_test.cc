@@ -133,6 +133,30 @@ TEST(PeopleMatching, ACameraThatOnlySeesSomeoneElseIsReported) {
   EXPECT_EQ(r.tracks_unmatched, 1);
 }
 
+// A person standing still (the same pose every frame, as in a static trial)
+// cannot be matched before calibration: one warning for the sequence that
+// says why, not one per camera.
+TEST(PeopleMatching, AStillPersonBeforeCalibrationIsOneWarningThatSaysWhy) {
+  const TwoPeople s = MakeTwoPeople();
+  JointArray still(s.rows);
+  for (int64_t f = 0; f < s.rows; ++f)
+    std::copy(s.a.at(0, 0), s.a.at(0, 0) + 3 * kNumJoints, still.at(f, 0));
+  std::mt19937 rng(5);
+  std::vector<std::vector<PersonTrack>> tracks(4);
+  for (int c = 0; c < 4; ++c) tracks[c].push_back(Project(s.cameras[c], still, 0, s.rows, 0, &rng));
+  std::vector<Camera> intrinsics = s.cameras;
+  for (Camera& c : intrinsics) {
+    c.cam_from_world_R.setIdentity();
+    c.cam_from_world_t.setZero();
+  }
+  const PeopleMatchingResult r = MatchPeople(intrinsics, tracks, s.rows, false);
+  ASSERT_EQ(r.tracks_unmatched, 4) << r.BriefReport();
+  ASSERT_EQ(r.warnings.size(), 1u) << r.BriefReport();
+  EXPECT_NE(r.warnings[0].find("no person is matched across the cameras (4 tracks in 4 cameras)"), std::string::npos)
+      << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("standing still"), std::string::npos);
+}
+
 TEST(PeopleMatching, WithTheRigUndoesAnIdentitySwitchFrameByFrame) {
   const TwoPeople s = MakeTwoPeople();
   std::mt19937 rng(5);
