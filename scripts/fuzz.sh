@@ -68,7 +68,7 @@ seed io_alphapose "$FIX/import/alphapose_coco17.json" "$FIX/import/alphapose_hal
 seed io_calibration_toml "$FIX/import/calib_two_cameras.toml"
 seed io_config_toml "$FIX/fuzz/config/config.toml"
 mkdir -p "$SEEDS/io_openpose"
-for d in openpose_body25 openpose_body25b; do
+for d in openpose_body25 openpose_body25b openpose_blazepose; do
   cp "$(ls "$FIX/import/$d"/*.json | head -1)" "$SEEDS/io_openpose/$d.one.json"
   first=1
   for f in "$FIX/import/$d"/*.json; do

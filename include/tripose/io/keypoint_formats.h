@@ -8,6 +8,9 @@
 //            COCO keypoints, then UpperNeck 17, HeadTop 18, then the feet)
 //   halpe26  HALPE-26 (AlphaPose / MMPose full body: COCO-17, then Head 17,
 //            Neck 18, Hip 19, then the feet)
+//   blazepose MediaPipe BlazePose's 33 landmarks (as Pose2Sim's MediaPipe
+//            converter writes them into OpenPose JSON: pixels, visibility
+//            as the confidence), named as Pose2Sim names them
 //
 // A keypoint is present when its x and y are finite and its confidence is
 // finite and > min_confidence; otherwise it is missing. Every H36M joint has a
@@ -33,9 +36,9 @@
 
 namespace tripose {
 
-enum class KeypointFormat { kCoco17, kBody25, kBody25B, kHalpe26 };
+enum class KeypointFormat { kCoco17, kBody25, kBody25B, kHalpe26, kBlazePose33 };
 
-// "coco17", "body25", "body25b", "halpe26".
+// "coco17", "body25", "body25b", "halpe26", "blazepose".
 const char* KeypointFormatName(KeypointFormat f);
 // Accepts the names above and the common spellings (coco, coco_17, body_25,
 // BODY_25B, halpe, halpe_26; case-insensitive). Throws Error naming `where`.

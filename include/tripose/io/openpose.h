@@ -1,5 +1,7 @@
 // OpenPose output: a folder of per-frame JSON files (--write_json), one
-// folder per camera, BODY_25 or BODY_25B (keypoint_formats.h).
+// folder per camera, BODY_25 or BODY_25B (keypoint_formats.h), or
+// MediaPipe BlazePose's 33 landmarks in the same JSON (99 numbers per
+// person, as Pose2Sim's MediaPipe converter writes them; found by the count).
 //
 //   {"version":1.3,"people":[{"person_id":[-1],"pose_keypoints_2d":[x,y,c, ...75 numbers], ...}]}
 //
@@ -35,7 +37,7 @@
 namespace tripose {
 
 struct OpenPoseOptions {
-  std::string format = "auto";  // auto | body25 | body25b
+  std::string format = "auto";  // auto | body25 | body25b | blazepose
   PersonSelectOptions select;
   // Called after each file is read with (files read, files in all); null: none.
   std::function<void(int64_t, int64_t)> progress;

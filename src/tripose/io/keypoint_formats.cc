@@ -56,6 +56,17 @@ const std::vector<std::string>& Halpe26Names() {
   return n;
 }
 
+// MediaPipe BlazePose's landmark order, under Pose2Sim's names (foot_index
+// is the big toe).
+const std::vector<std::string>& BlazePose33Names() {
+  static const std::vector<std::string> n = {
+      "Nose",   "LEyeInner", "LEye",   "LEyeOuter", "REyeInner", "REye",      "REyeOuter", "LEar",   "REar",
+      "LMouth", "RMouth",    "LShoulder", "RShoulder", "LElbow",  "RElbow",    "LWrist",    "RWrist", "LPinky",
+      "RPinky", "LIndex",    "RIndex", "LThumb",    "RThumb",    "LHip",      "RHip",      "LKnee",  "RKnee",
+      "LAnkle", "RAnkle",    "LHeel",  "RHeel",     "LBigToe",   "RBigToe"};
+  return n;
+}
+
 // Builds the rules of one format from keypoint names.
 class RuleBuilder {
  public:
@@ -160,6 +171,8 @@ const char* KeypointFormatName(KeypointFormat f) {
       return "body25b";
     case KeypointFormat::kHalpe26:
       return "halpe26";
+    case KeypointFormat::kBlazePose33:
+      return "blazepose";
   }
   return "?";
 }
@@ -172,7 +185,9 @@ KeypointFormat KeypointFormatFromName(const std::string& name, const std::string
   if (n == "body25") return KeypointFormat::kBody25;
   if (n == "body25b") return KeypointFormat::kBody25B;
   if (n == "halpe26" || n == "halpe") return KeypointFormat::kHalpe26;
-  TRIPOSE_FAIL(where << ": unknown keypoint format '" << name << "' (expected coco17, body25, body25b or halpe26)");
+  if (n == "blazepose" || n == "blazepose33" || n == "mediapipe") return KeypointFormat::kBlazePose33;
+  TRIPOSE_FAIL(where << ": unknown keypoint format '" << name
+                     << "' (expected coco17, body25, body25b, halpe26 or blazepose)");
 }
 
 int KeypointCount(KeypointFormat f) { return static_cast<int>(KeypointNames(f).size()); }
@@ -187,6 +202,8 @@ const std::vector<std::string>& KeypointNames(KeypointFormat f) {
       return Body25BNames();
     case KeypointFormat::kHalpe26:
       return Halpe26Names();
+    case KeypointFormat::kBlazePose33:
+      return BlazePose33Names();
   }
   return Coco17Names();
 }
@@ -195,10 +212,10 @@ const std::vector<std::string>& Pose2SimMarkerNames(KeypointFormat f) {
   // Pose2Sim's skeletons name the keypoints as the detectors do but for
   // BODY_25B's UpperNeck and HeadTop ("Neck", "Head") and BODY_25's MidHip
   // ("CHip"); COCO-17 and HALPE-26 keep their names.
-  static const std::array<std::vector<std::string>, 4> names = [] {
-    std::array<std::vector<std::string>, 4> n;
+  static const std::array<std::vector<std::string>, 5> names = [] {
+    std::array<std::vector<std::string>, 5> n;
     for (KeypointFormat g : {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B,
-                             KeypointFormat::kHalpe26}) {
+                             KeypointFormat::kHalpe26, KeypointFormat::kBlazePose33}) {
       std::vector<std::string> v = KeypointNames(g);
       for (std::string& s : v) {
         if (g == KeypointFormat::kBody25B && s == "UpperNeck") s = "Neck";
@@ -220,9 +237,10 @@ int KeypointIndex(KeypointFormat f, const std::string& name) {
 }
 
 const std::array<JointRule, kNumJoints>& H36mRules(KeypointFormat f) {
-  static const std::array<std::array<JointRule, kNumJoints>, 4> all = {
+  static const std::array<std::array<JointRule, kNumJoints>, 5> all = {
       RuleBuilder(KeypointFormat::kCoco17).Build(), RuleBuilder(KeypointFormat::kBody25).Build(),
-      RuleBuilder(KeypointFormat::kBody25B).Build(), RuleBuilder(KeypointFormat::kHalpe26).Build()};
+      RuleBuilder(KeypointFormat::kBody25B).Build(), RuleBuilder(KeypointFormat::kHalpe26).Build(),
+      RuleBuilder(KeypointFormat::kBlazePose33).Build()};
   return all[static_cast<int>(f)];
 }
 

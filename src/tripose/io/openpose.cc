@@ -16,13 +16,14 @@ namespace tripose {
 namespace {
 
 constexpr int kOpenPoseKeypoints = 25;
+constexpr int kBlazePoseKeypoints = 33;
 constexpr double kBody25ResidualThreshold = 0.1;
 
 }  // namespace
 
 void OpenPoseOptions::Check() const {
-  TRIPOSE_CHECK(format == "auto" || format == "body25" || format == "body25b",
-                "openpose: --format must be auto, body25 or body25b, got '" << format << "'");
+  TRIPOSE_CHECK(format == "auto" || format == "body25" || format == "body25b" || format == "blazepose",
+                "openpose: --format must be auto, body25, body25b or blazepose, got '" << format << "'");
   select.Check();
 }
 
@@ -59,9 +60,10 @@ std::vector<PersonDetection> ParseOpenPoseJson(const std::string& text, const st
     if (it == person.end() || it->is_null()) continue;
     TRIPOSE_CHECK(it->is_array(), name << ": people[" << p << "].pose_keypoints_2d must be a list of numbers");
     if (it->empty()) continue;
-    TRIPOSE_CHECK(it->size() == 3 * kOpenPoseKeypoints,
+    TRIPOSE_CHECK(it->size() == 3 * kOpenPoseKeypoints || it->size() == 3 * kBlazePoseKeypoints,
                   name << ": people[" << p << "].pose_keypoints_2d has " << it->size()
-                       << " numbers, expected 75 (25 keypoints x (x, y, confidence): BODY_25 or BODY_25B)");
+                       << " numbers, expected 75 (25 keypoints x (x, y, confidence): BODY_25 or BODY_25B) or 99 "
+                          "(MediaPipe BlazePose's 33, as Pose2Sim's converter writes them)");
     PersonDetection d;
     d.kp.resize(it->size());
     for (size_t i = 0; i < it->size(); ++i) {
@@ -140,12 +142,26 @@ KeypointTrack ReadOpenPose(const std::string& dir, const OpenPoseOptions& option
     frames.push_back(std::move(f));
     if (options.progress) options.progress(static_cast<int64_t>(frames.size()), total);
   }
+  // One layout per folder: 25 keypoints (BODY_25 / BODY_25B, told apart
+  // by DetectOpenPoseFormat) or BlazePose's 33.
+  size_t numbers = 0;
+  for (const DetectionFrame& f : frames)
+    for (const PersonDetection& p : f.people) {
+      TRIPOSE_CHECK(numbers == 0 || p.kp.size() == numbers,
+                    dir << ": frame " << f.frame_number << " has a person with " << p.kp.size() / 3
+                        << " keypoints, earlier ones had " << numbers / 3 << " (one detector per folder)");
+      numbers = p.kp.size();
+    }
+  const bool blaze = numbers == 3 * kBlazePoseKeypoints;
   KeypointFormat format = KeypointFormat::kBody25B;
   if (options.format == "auto") {
-    format = DetectOpenPoseFormat(frames, dir).format;
+    format = blaze ? KeypointFormat::kBlazePose33 : DetectOpenPoseFormat(frames, dir).format;
   } else {
     format = KeypointFormatFromName(options.format, dir);
   }
+  TRIPOSE_CHECK(numbers == 0 || static_cast<size_t>(3 * KeypointCount(format)) == numbers,
+                dir << ": --format " << KeypointFormatName(format) << " has " << KeypointCount(format)
+                    << " keypoints, the files have " << numbers / 3);
   KeypointTrack track = SelectMainPerson(frames, format, options.select, dir);
   track.detections = std::move(frames);
   return track;

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
+#include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
 
@@ -86,6 +87,32 @@ TEST(OpenPose, Body25FixtureAutoDetectedAndMapped) {
   EXPECT_FLOAT_EQ(t.kp2d_px(3, kThorax, 2), std::min(kp3[3 * 2 + 2], kp3[3 * 5 + 2]));
   EXPECT_EQ(t.stats.frames_with_person, 3);
   EXPECT_EQ(t.stats.multi_person_frames, 1);
+}
+
+// MediaPipe BlazePose's 33 landmarks in OpenPose JSON (Pose2Sim's
+// converter): found by the keypoint count, mapped by name, every landmark
+// kept in the full keypoints (heels, big toes), and a wrong --format refused.
+TEST(OpenPose, BlazePoseFixtureByItsCountWithEveryLandmarkKept) {
+  const std::string dir = kFixtures + "/openpose_blazepose";
+  const KeypointTrack t = ReadOpenPose(dir);
+  EXPECT_EQ(t.format, KeypointFormat::kBlazePose33);
+  ASSERT_EQ(t.kp2d_px.frames, 2);
+  const auto kp0 = RawPerson(dir + "/cam01_000000000000_keypoints.json", 0);
+  ASSERT_EQ(kp0.size(), 99u);
+  const std::vector<std::pair<int, int>> direct = {{kRHip, 24},  {kRKnee, 26},      {kRFoot, 28},
+                                                   {kLHip, 23},  {kLKnee, 25},      {kLFoot, 27},
+                                                   {kNeck, 0},   {kLShoulder, 11},  {kRWrist, 16}};
+  for (auto [joint, index] : direct) ExpectFrom(t.kp2d_px, 0, joint, kp0, index);
+  EXPECT_FLOAT_EQ(t.kp2d_px(0, kHip, 0), 0.5f * (kp0[3 * 23] + kp0[3 * 24]));
+  EXPECT_FLOAT_EQ(t.kp2d_px(0, kThorax, 1), 0.5f * (kp0[3 * 11 + 1] + kp0[3 * 12 + 1]));
+  ASSERT_EQ(t.kp_full_px.joints, 33);
+  EXPECT_EQ(Pose2SimMarkerNames(KeypointFormat::kBlazePose33)[29], "LHeel");
+  EXPECT_FLOAT_EQ(t.kp_full_px(0, 29, 0), kp0[3 * 29]);  // LHeel
+  EXPECT_TRUE(std::isnan(t.kp_full_px(1, 29, 0)));        // frame 1 lacks it
+  EXPECT_EQ(t.kp_full_px(1, 29, 2), 0.f);
+  OpenPoseOptions o;
+  o.format = "body25b";
+  EXPECT_NE(testing::ErrorOf([&] { (void)ReadOpenPose(dir, o); }).find("the files have 33"), std::string::npos);
 }
 
 TEST(OpenPose, Body25BFixtureSortedByNumberWithHeadTop) {
