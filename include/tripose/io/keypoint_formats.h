@@ -8,6 +8,12 @@
 //            COCO keypoints, then UpperNeck 17, HeadTop 18, then the feet)
 //   halpe26  HALPE-26 (AlphaPose / MMPose full body: COCO-17, then Head 17,
 //            Neck 18, Hip 19, then the feet)
+//   coco133  COCO-WholeBody (MMPose RTMW / DWPose / wholebody RTMPose,
+//            AlphaPose): COCO-17, the feet 17-22 (LBigToe, LSmallToe, LHeel,
+//            RBigToe, RSmallToe, RHeel), the face 23-90 (Face0..Face67), the
+//            left hand 91-111 and the right hand 112-132 (LHand0..LHand20,
+//            the wrist first; Pose2Sim's LThumb, LIndex, LPinky are the
+//            thumb, index and pinky knuckles LHand2, LHand5, LHand17)
 //   blazepose MediaPipe BlazePose's 33 landmarks (as Pose2Sim's MediaPipe
 //            converter writes them into OpenPose JSON: pixels, visibility
 //            as the confidence), named as Pose2Sim names them
@@ -36,9 +42,9 @@
 
 namespace tripose {
 
-enum class KeypointFormat { kCoco17, kBody25, kBody25B, kHalpe26, kBlazePose33 };
+enum class KeypointFormat { kCoco17, kBody25, kBody25B, kHalpe26, kBlazePose33, kCocoWholeBody133 };
 
-// "coco17", "body25", "body25b", "halpe26", "blazepose".
+// "coco17", "body25", "body25b", "halpe26", "blazepose", "coco133".
 const char* KeypointFormatName(KeypointFormat f);
 // Accepts the names above and the common spellings (coco, coco_17, body_25,
 // BODY_25B, halpe, halpe_26; case-insensitive). Throws Error naming `where`.

@@ -36,7 +36,7 @@ int RunImport(int argc, char** argv) {
                  "metres per translation unit of the TOML (Pose2Sim: 1; anipose in mm: 0.001)")
       ->capture_default_str();
   app.add_option("--format", o.format,
-                 "detector skeleton: auto, body25, body25b, blazepose (openpose; MediaPipe BlazePose's 33 landmarks as Pose2Sim's converter writes them); auto, coco17, halpe26 (alphapose, mmpose); auto, "
+                 "detector skeleton: auto, body25, body25b, blazepose (openpose; MediaPipe BlazePose's 33 landmarks as Pose2Sim's converter writes them); auto, coco17, halpe26, coco133 (alphapose, mmpose; coco133 = COCO-WholeBody); auto, "
                  "coco17 (coco, deeplabcut)")
       ->capture_default_str();
   app.add_option("--fps", o.fps,

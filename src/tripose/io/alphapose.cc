@@ -6,7 +6,7 @@ namespace tripose {
 
 KeypointTrack ReadAlphaPose(const std::string& path, const KeypointResultsOptions& options) {
   options.Check();
-  ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path, {KeypointFormat::kCoco17, KeypointFormat::kHalpe26},
+  ParsedResults r = ParseKeypointResults(ReadJsonFile(path), path, {KeypointFormat::kCoco17, KeypointFormat::kHalpe26, KeypointFormat::kCocoWholeBody133},
                                          options.format);
   KeypointTrack track = SelectMainPerson(r.frames, r.format, options.select, path);
   track.detections = std::move(r.frames);

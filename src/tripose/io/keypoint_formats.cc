@@ -67,6 +67,24 @@ const std::vector<std::string>& BlazePose33Names() {
   return n;
 }
 
+// COCO-WholeBody: the body, the feet, 68 face points, two 21-point hands
+// (wrist, then thumb, index, middle, ring, pinky from the knuckle out); the
+// knuckles Pose2Sim marks carry its names.
+const std::vector<std::string>& CocoWholeBody133Names() {
+  static const std::vector<std::string> n = [] {
+    std::vector<std::string> v = Coco17Names();
+    for (const char* s : {"LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"}) v.push_back(s);
+    for (int i = 0; i < 68; ++i) v.push_back("Face" + std::to_string(i));
+    for (const char* side : {"L", "R"})
+      for (int i = 0; i < 21; ++i) {
+        const std::string s(side);
+        v.push_back(i == 2 ? s + "Thumb" : i == 5 ? s + "Index" : i == 17 ? s + "Pinky" : s + "Hand" + std::to_string(i));
+      }
+    return v;
+  }();
+  return n;
+}
+
 // Builds the rules of one format from keypoint names.
 class RuleBuilder {
  public:
@@ -173,6 +191,8 @@ const char* KeypointFormatName(KeypointFormat f) {
       return "halpe26";
     case KeypointFormat::kBlazePose33:
       return "blazepose";
+    case KeypointFormat::kCocoWholeBody133:
+      return "coco133";
   }
   return "?";
 }
@@ -186,8 +206,10 @@ KeypointFormat KeypointFormatFromName(const std::string& name, const std::string
   if (n == "body25b") return KeypointFormat::kBody25B;
   if (n == "halpe26" || n == "halpe") return KeypointFormat::kHalpe26;
   if (n == "blazepose" || n == "blazepose33" || n == "mediapipe") return KeypointFormat::kBlazePose33;
+  if (n == "coco133" || n == "cocowholebody" || n == "wholebody" || n == "cocowholebody133")
+    return KeypointFormat::kCocoWholeBody133;
   TRIPOSE_FAIL(where << ": unknown keypoint format '" << name
-                     << "' (expected coco17, body25, body25b, halpe26 or blazepose)");
+                     << "' (expected coco17, body25, body25b, halpe26, blazepose or coco133)");
 }
 
 int KeypointCount(KeypointFormat f) { return static_cast<int>(KeypointNames(f).size()); }
@@ -204,6 +226,8 @@ const std::vector<std::string>& KeypointNames(KeypointFormat f) {
       return Halpe26Names();
     case KeypointFormat::kBlazePose33:
       return BlazePose33Names();
+    case KeypointFormat::kCocoWholeBody133:
+      return CocoWholeBody133Names();
   }
   return Coco17Names();
 }
@@ -212,10 +236,11 @@ const std::vector<std::string>& Pose2SimMarkerNames(KeypointFormat f) {
   // Pose2Sim's skeletons name the keypoints as the detectors do but for
   // BODY_25B's UpperNeck and HeadTop ("Neck", "Head") and BODY_25's MidHip
   // ("CHip"); COCO-17 and HALPE-26 keep their names.
-  static const std::array<std::vector<std::string>, 5> names = [] {
-    std::array<std::vector<std::string>, 5> n;
+  static const std::array<std::vector<std::string>, 6> names = [] {
+    std::array<std::vector<std::string>, 6> n;
     for (KeypointFormat g : {KeypointFormat::kCoco17, KeypointFormat::kBody25, KeypointFormat::kBody25B,
-                             KeypointFormat::kHalpe26, KeypointFormat::kBlazePose33}) {
+                             KeypointFormat::kHalpe26, KeypointFormat::kBlazePose33,
+                             KeypointFormat::kCocoWholeBody133}) {
       std::vector<std::string> v = KeypointNames(g);
       for (std::string& s : v) {
         if (g == KeypointFormat::kBody25B && s == "UpperNeck") s = "Neck";
@@ -237,10 +262,10 @@ int KeypointIndex(KeypointFormat f, const std::string& name) {
 }
 
 const std::array<JointRule, kNumJoints>& H36mRules(KeypointFormat f) {
-  static const std::array<std::array<JointRule, kNumJoints>, 5> all = {
-      RuleBuilder(KeypointFormat::kCoco17).Build(), RuleBuilder(KeypointFormat::kBody25).Build(),
-      RuleBuilder(KeypointFormat::kBody25B).Build(), RuleBuilder(KeypointFormat::kHalpe26).Build(),
-      RuleBuilder(KeypointFormat::kBlazePose33).Build()};
+  static const std::array<std::array<JointRule, kNumJoints>, 6> all = {
+      RuleBuilder(KeypointFormat::kCoco17).Build(),      RuleBuilder(KeypointFormat::kBody25).Build(),
+      RuleBuilder(KeypointFormat::kBody25B).Build(),     RuleBuilder(KeypointFormat::kHalpe26).Build(),
+      RuleBuilder(KeypointFormat::kBlazePose33).Build(), RuleBuilder(KeypointFormat::kCocoWholeBody133).Build()};
   return all[static_cast<int>(f)];
 }
 

@@ -29,17 +29,22 @@ struct Layout {
 // File name without folder and extension: the frame number of a layout-1 file.
 std::string Stem(const std::string& path) { return std::filesystem::path(BaseName(path)).stem().string(); }
 
-constexpr const char* kExpected = "17 (coco17), 26 (halpe26) or 133 (COCO-WholeBody, read as coco17)";
+constexpr const char* kExpected = "17 (coco17), 26 (halpe26) or 133 (coco133, COCO-WholeBody)";
 
 void Resolve(Layout* layout, int64_t count, const std::string& w) {
   if (layout->format == "auto") {
     TRIPOSE_CHECK(count == 17 || count == 26 || count == kWholeBodyKeypoints,
                   w << ": field 'keypoints' has " << count << " keypoints, expected " << kExpected);
-    layout->resolved = count == 26 ? KeypointFormat::kHalpe26 : KeypointFormat::kCoco17;
+    layout->resolved = count == 26                    ? KeypointFormat::kHalpe26
+                       : count == kWholeBodyKeypoints ? KeypointFormat::kCocoWholeBody133
+                                                      : KeypointFormat::kCoco17;
   } else if (layout->resolved == KeypointFormat::kCoco17) {
     TRIPOSE_CHECK(count == 17 || count == kWholeBodyKeypoints,
                   w << ": field 'keypoints' has " << count
-                    << " keypoints, format coco17 takes 17 (COCO-17) or 133 (COCO-WholeBody)");
+                    << " keypoints, format coco17 takes 17 (COCO-17) or 133 (COCO-WholeBody's body)");
+  } else if (layout->resolved == KeypointFormat::kCocoWholeBody133) {
+    TRIPOSE_CHECK(count == kWholeBodyKeypoints,
+                  w << ": field 'keypoints' has " << count << " keypoints, format coco133 takes 133");
   } else {
     TRIPOSE_CHECK(count == 26, w << ": field 'keypoints' has " << count << " keypoints, format halpe26 takes 26");
   }
@@ -172,8 +177,9 @@ std::vector<DetectionFrame> ParseFrames(const Json& list, const std::string& whe
 void CheckFormatName(Layout* layout, const std::string& name) {
   if (layout->format == "auto") return;
   const KeypointFormat f = KeypointFormatFromName(layout->format, name);
-  TRIPOSE_CHECK(f == KeypointFormat::kCoco17 || f == KeypointFormat::kHalpe26,
-                name << ": format " << layout->format << " is not read here (expected auto, coco17 or halpe26)");
+  TRIPOSE_CHECK(f == KeypointFormat::kCoco17 || f == KeypointFormat::kHalpe26 || f == KeypointFormat::kCocoWholeBody133,
+                name << ": format " << layout->format
+                     << " is not read here (expected auto, coco17, halpe26 or coco133)");
   layout->format = KeypointFormatName(f);
   layout->resolved = f;
 }

@@ -181,34 +181,53 @@ TEST(Mmpose, InferencerVideoFrameListHalpe26) {
   fs::remove_all(d);
 }
 
-TEST(Mmpose, WholeBody133ReadAsCoco17Body) {
+// COCO-WholeBody (RTMW, DWPose): all 133 keypoints by default (the feet put
+// the floor and go to the TRC), its COCO-17 body alone with --format coco17.
+TEST(Mmpose, WholeBody133KeptWholeOrReadAsItsCoco17Body) {
   const Json w = Instance(133, 50, 20, 1.0);
   Json doc;
   doc["meta_info"] = MetaInfo(133);
   doc["instance_info"] = Json::array({Frame(1, {w}), Frame(2, {Instance(133, 52, 21, 1.0)})});
-  for (const char* format : {"auto", "coco17"}) {
-    const ParsedResults r = ParseMmposeJson(doc, "results_rtmw.json", format);
-    EXPECT_EQ(r.format, KeypointFormat::kCoco17) << format;
+  {
+    const ParsedResults r = ParseMmposeJson(doc, "results_rtmw.json", "auto");
+    EXPECT_EQ(r.format, KeypointFormat::kCocoWholeBody133);
+    ASSERT_EQ(r.frames[0].people[0].kp.size(), 399u);
+    EXPECT_FLOAT_EQ(r.frames[0].people[0].kp[3 * 19], X(w, 19));  // LHeel
+    EXPECT_EQ(KeypointNames(KeypointFormat::kCocoWholeBody133)[19], "LHeel");
+    EXPECT_EQ(KeypointNames(KeypointFormat::kCocoWholeBody133)[93], "LThumb");
+    EXPECT_EQ(KeypointNames(KeypointFormat::kCocoWholeBody133)[129], "RPinky");
+    EXPECT_EQ(KeypointNames(KeypointFormat::kCocoWholeBody133)[132], "RHand20");
+  }
+  {
+    const ParsedResults r = ParseMmposeJson(doc, "results_rtmw.json", "coco17");
+    EXPECT_EQ(r.format, KeypointFormat::kCoco17);
     ASSERT_EQ(r.frames.size(), 2u);
     const PersonDetection& p = r.frames[0].people[0];
-    ASSERT_EQ(p.kp.size(), 51u) << format;
+    ASSERT_EQ(p.kp.size(), 51u);
     for (int i = 0; i < 17; ++i) {
       EXPECT_FLOAT_EQ(p.kp[3 * i], X(w, i));
       EXPECT_FLOAT_EQ(p.kp[3 * i + 1], Y(w, i));
       EXPECT_FLOAT_EQ(p.kp[3 * i + 2], S(w, i));
     }
   }
-  try {
-    ParseMmposeJson(doc, "results_rtmw.json", "halpe26");
-    ADD_FAILURE() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("133 keypoints"), std::string::npos) << e.what();
+  for (const char* bad : {"halpe26"}) {
+    try {
+      ParseMmposeJson(doc, "results_rtmw.json", bad);
+      ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("133 keypoints"), std::string::npos) << e.what();
+    }
   }
+  Json small;
+  small["instance_info"] = Json::array({Frame(1, {Instance(17, 50, 20, 1.0)})});
+  EXPECT_THROW(ParseMmposeJson(small, "results.json", "coco133"), Error);
   const std::string d = TempDir("wholebody");
   WriteJsonFile(d + "/results_rtmw.json", doc);
   const KeypointTrack t = ReadMmpose(d + "/results_rtmw.json");
-  EXPECT_EQ(t.format, KeypointFormat::kCoco17);
+  EXPECT_EQ(t.format, KeypointFormat::kCocoWholeBody133);
   ExpectPelvisIsMidHips(t, 0, w);
+  ASSERT_EQ(t.kp_full_px.joints, 133);
+  EXPECT_FLOAT_EQ(t.kp_full_px(0, 22, 0), X(w, 22));  // RHeel kept
   fs::remove_all(d);
 }
 
