@@ -214,6 +214,29 @@ TEST(WorldFrame, HeelAndToeKeypointsPutTheFloorUnderTheFeet) {
   EXPECT_EQ(w.ToJson()["floor_from"].get<std::string>().rfind("feet", 0), 0u);
 }
 
+// A "static" trial in which the person walks: its shanks may lean, and the
+// estimate says so instead of passing for a measured vertical.
+TEST(WorldFrame, AStaticTrialThatIsNotStillIsSaid) {
+  const Scene s;
+  const auto pose = StandingPose();
+  WorldPoses st = Seq("S00_StaticTrial", JointArray(30));
+  for (int64_t f = 0; f < 30; ++f)
+    for (int j = 0; j < kNumJoints; ++j) Put(&st.pose3d, f, j, s.ToRig(pose[j] + Eigen::Vector3d(0.04 * f, 0, 0)));
+  WorldFrameOptions o = ParseWorldSpec("auto");
+  o.fps = 30;  // 1.2 m/s
+  const WorldFrame w = EstimateWorldFrame({st}, {RigCamera(s)}, o);
+  EXPECT_EQ(w.method, "static");
+  bool said = false;
+  for (const std::string& m : w.warnings) said = said || m.find("is not still") != std::string::npos;
+  EXPECT_TRUE(said);
+  // Standing still: no such warning.
+  WorldPoses still = Seq("S00_StaticTrial", JointArray(30));
+  for (int64_t f = 0; f < 30; ++f)
+    for (int j = 0; j < kNumJoints; ++j) Put(&still.pose3d, f, j, s.ToRig(pose[j]));
+  for (const std::string& m : EstimateWorldFrame({still}, {RigCamera(s)}, o).warnings)
+    EXPECT_EQ(m.find("is not still"), std::string::npos) << m;
+}
+
 TEST(WorldFrame, GivenUpAndCamera0AndMissingStaticTrial) {
   const Scene s;
   const auto pose = StandingPose();

@@ -49,6 +49,14 @@ void NormaliseMissing(JointArray* a) {
     }
 }
 
+// F frames of `joints` keypoints, every one missing (NaN, NaN, 0).
+JointArray AllMissing(int64_t frames, int joints) {
+  JointArray a(frames, joints, 3, std::numeric_limits<float>::quiet_NaN());
+  for (int64_t f = 0; f < frames; ++f)
+    for (int j = 0; j < joints; ++j) a(f, j, 2) = 0.f;
+  return a;
+}
+
 // The most tracks one camera of one sequence may list.
 constexpr size_t kMaxTracksPerCamera = 1000000;
 
@@ -134,12 +142,7 @@ JointArray Capture::LoadKeypoints(int s, int c) const {
   TRIPOSE_CHECK(c >= 0 && c < static_cast<int>(cameras.size()), "capture " << dir << ": no camera " << c);
   const CaptureSequence& seq = sequences[s];
   auto it = seq.keypoint_files.find(cameras[c].name);
-  if (it == seq.keypoint_files.end()) {
-    JointArray a(seq.frames, kNumJoints, 3, std::numeric_limits<float>::quiet_NaN());
-    for (int64_t f = 0; f < a.frames; ++f)
-      for (int j = 0; j < kNumJoints; ++j) a(f, j, 2) = 0.f;
-    return a;
-  }
+  if (it == seq.keypoint_files.end()) return AllMissing(seq.frames, kNumJoints);
   const std::string path = JoinPath(dir, it->second);
   ResolveInputInside(dir, it->second,
                      "capture.json sequence '" + seq.name + "' keypoints of camera '" + cameras[c].name + "'");
@@ -193,26 +196,14 @@ JointArray Capture::LoadFullKeypoints(int s, int c) const {
   if (seq.full_format.empty()) return JointArray(0);
   const int k = KeypointCount(KeypointFormatFromName(seq.full_format));
   auto it = seq.full_files.find(cameras[c].name);
-  if (it == seq.full_files.end()) {
-    JointArray a(seq.frames, k, 3, std::numeric_limits<float>::quiet_NaN());
-    for (int64_t f = 0; f < a.frames; ++f)
-      for (int j = 0; j < k; ++j) a(f, j, 2) = 0.f;
-    return a;
-  }
+  if (it == seq.full_files.end()) return AllMissing(seq.frames, k);
   ResolveInputInside(dir, it->second,
                      "capture.json sequence '" + seq.name + "' full keypoints of camera '" + cameras[c].name + "'");
   const std::string path = JoinPath(dir, it->second);
   JointArray a = ReadKeypointArray(path, k, 3);
   TRIPOSE_CHECK(a.frames == seq.frames, path << ": has " << a.frames << " frames but capture.json says sequence '"
                                              << seq.name << "' has " << seq.frames);
-  for (int64_t f = 0; f < a.frames; ++f)
-    for (int j = 0; j < k; ++j) {
-      float* q = a.at(f, j);
-      if (!(std::isfinite(q[0]) && std::isfinite(q[1]) && std::isfinite(q[2]) && q[2] > 0.f)) {
-        q[0] = q[1] = std::numeric_limits<float>::quiet_NaN();
-        q[2] = 0.f;
-      }
-    }
+  NormaliseMissing(&a);
   return a;
 }
 
