@@ -153,9 +153,9 @@ function(tripose_layer layer)
 endfunction()
 
 # cli is not a library layer: it builds the programs (its own CMakeLists.txt).
-foreach(layer core geometry calib io synth learn pipeline cli)
+foreach(layer core geometry calib io synth learn detect pipeline cli)
   if(EXISTS ${CMAKE_SOURCE_DIR}/src/tripose/${layer}/CMakeLists.txt)
-    if(layer STREQUAL "learn" AND NOT TRIPOSE_WITH_TORCH)
+    if((layer STREQUAL "learn" OR layer STREQUAL "detect") AND NOT TRIPOSE_WITH_TORCH)
       continue()
     endif()
     add_subdirectory(src/tripose/${layer})

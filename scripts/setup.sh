@@ -18,6 +18,7 @@ t0=$(date +%s)
 bash scripts/install_deps.sh
 t1=$(date +%s)
 bash scripts/vendor_web.sh
+bash scripts/vendor_models.sh
 # The learning layer needs LibTorch (Debian's libtorch-dev, CPU);
 # TRIPOSE_WITH_TORCH=OFF builds everything else only (no train/infer/bench).
 TORCH=${TRIPOSE_WITH_TORCH:-ON}
