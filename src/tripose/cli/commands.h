@@ -3,10 +3,10 @@
 // on a command-line error; train: 130 when stopped by SIGINT/SIGTERM after
 // writing a checkpoint). main.cc holds the table.
 //
-// The commands that learn (train, infer, bench and, with LibTorch, demo)
+// The commands that learn or run LibTorch models (train, infer, bench, detect and, with LibTorch, demo)
 // live in the `tripose-learn` program, which links LibTorch; `tripose`
 // itself does not, so that the other commands start at once, and it runs
-// `tripose-learn` (installed beside it) for those four.
+// `tripose-learn` (installed beside it) for those.
 #pragma once
 
 namespace tripose {
@@ -24,5 +24,6 @@ int RunDemoCommand(int argc, char** argv);
 int RunTrainCommand(int argc, char** argv);
 int RunInferCommand(int argc, char** argv);
 int RunBenchCommand(int argc, char** argv);
+int RunDetectCommand(int argc, char** argv);
 
 }  // namespace tripose

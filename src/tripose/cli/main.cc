@@ -45,6 +45,8 @@ const std::vector<Command>& Commands() {
       {"bench", "benchmarks: `bench lifter` (training / inference throughput)",
        TRIPOSE_LEARN_FN(tripose::RunBenchCommand)},
       {"calibrate", "self-calibrate a rig from 2D keypoints", tripose::RunCalibrateCommand},
+      {"detect", "2D poses from the cameras' videos (built-in MoveNet) into a capture",
+       TRIPOSE_LEARN_FN(tripose::RunDetectCommand)},
       {"demo", "the whole method on built-in data: synth, calibrate, triangulate, train, infer, eval", TRIPOSE_DEMO_FN},
       {"eval", "score predicted 3D poses (and a rig) against ground truth", tripose::RunEvalCommand},
       {"export", "export 3D poses (CSV, JSON, TRC, BVH) and cameras (Pose2Sim TOML)", tripose::RunExportCommand},
@@ -70,7 +72,7 @@ bool Learns(const Command& c) {
   return false;
 #else
   const std::string n = c.name;
-  return n == "train" || n == "infer" || n == "bench" || n == "demo";
+  return n == "train" || n == "infer" || n == "bench" || n == "demo" || n == "detect";
 #endif
 }
 
@@ -81,7 +83,7 @@ void PrintUsage(std::ostream& os) {
   for (const Command& c : Commands()) {
 #ifndef TRIPOSE_WITH_LEARNING
     const std::string n = c.name;
-    if (n == "train" || n == "infer" || n == "bench") continue;
+    if (n == "train" || n == "infer" || n == "bench" || n == "detect") continue;
 #endif
     os << "  " << c.name;
     for (size_t i = std::strlen(c.name); i < 14; ++i) os << ' ';
