@@ -14,8 +14,10 @@
 #   FUZZ_SECONDS         seconds per target (default 60)
 #   FUZZ_TARGETS         space-separated subset, e.g. "io_bvh core_npy" (default: all)
 #   TRIPOSE_FUZZ_BUILD_DIR   build folder (default build-fuzz)
-#   FUZZ_TORCH           1: also the LibTorch layer's checkpoint reader (target
-#                        learn_checkpoint, build folder build-fuzz-torch); its seed is
+#   FUZZ_TORCH           1: also the LibTorch readers: the TensorFlow.js model loader
+#                        (detect_tfjs_graph; seeds: small graph models written here)
+#                        and the checkpoint reader (learn_checkpoint; build folder
+#                        build-fuzz-torch); the checkpoint's seed is
 #                        a tiny checkpoint trained by TRIPOSE_BIN (default: the first of
 #                        build-train/tripose, build/tripose that has `train`)
 #   FUZZ_KEEP_GOING      1: libFuzzer fork mode, keeps fuzzing after a crash so one run
@@ -31,7 +33,7 @@ TORCH=OFF
 if [ $TORCH = ON ]; then BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz-torch}; else BUILD=${TRIPOSE_FUZZ_BUILD_DIR:-build-fuzz}; fi
 SECS=${FUZZ_SECONDS:-60}
 ALL="core_npy io_capture io_cameras_file io_openpose io_coco io_alphapose io_mmpose io_deeplabcut io_c3d io_bvh io_asf io_amc io_calibration_toml io_joint_map io_config_toml"
-[ $TORCH = ON ] && ALL="$ALL learn_checkpoint"
+[ $TORCH = ON ] && ALL="$ALL learn_checkpoint detect_tfjs_graph"
 TARGETS=${FUZZ_TARGETS:-$ALL}
 start=$(date +%s)
 
@@ -93,6 +95,32 @@ npy(out + "/kp_2x17x3_f8.npy", "<f8", "(2, 17, 3)", [0.5] * 102, "d")
 npy(out + "/vec_f4_v2.npy", "<f4", "(3,)", [1.0, 2.0, 3.0], "f", major=2)
 npy(out + "/scalar_f8.npy", "<f8", "()", [7.0], "d")
 npy(out + "/empty_f4.npy", "<f4", "(0, 17, 3)", [], "f")
+PY
+mkdir -p "$SEEDS/detect_tfjs_graph"
+python3 - "$SEEDS/detect_tfjs_graph" <<'PY'
+import json, struct, sys
+out = sys.argv[1]
+def model(nodes, weights, sig=True):
+    m = {"format": "graph-model", "modelTopology": {"node": nodes},
+         "weightsManifest": [{"paths": ["w.bin"], "weights": weights}]}
+    if sig:
+        m["signature"] = {"inputs": {"x": {"name": "x:0"}}, "outputs": {"y": {"name": "y:0"}}}
+    return json.dumps(m).encode()
+ph = {"name": "x", "op": "Placeholder", "attr": {"dtype": {"type": "DT_FLOAT"},
+      "shape": {"shape": {"dim": [{"size": "1"}, {"size": "4"}, {"size": "4"}, {"size": "2"}]}}}}
+conv = {"name": "y", "op": "_FusedConv2D", "input": ["x", "w", "b"],
+        "attr": {"padding": {"s": "U0FNRQ=="}, "strides": {"list": {"i": ["1", "2", "2", "1"]}},
+                 "fused_ops": {"list": {"s": ["Qmlhc0FkZA==", "UmVsdTY="]}}, "num_args": {"i": "1"}}}
+w = [{"name": "w", "shape": [3, 3, 2, 1], "dtype": "float32", "quantization": {"dtype": "float16"}},
+     {"name": "b", "shape": [1], "dtype": "float32"}]
+shard = struct.pack("<18e", *[0.1] * 18) + struct.pack("<f", 0.5)
+open(out + "/conv.bin", "wb").write(model([ph, {"name": "w", "op": "Const"}, {"name": "b", "op": "Const"}, conv], w)
+                                    + b"\0" + shard)
+ss = {"name": "y", "op": "StridedSlice", "input": ["x", "b0", "b1", "b2"],
+      "attr": {"begin_mask": {"i": "3"}, "end_mask": {"i": "3"}, "new_axis_mask": {"i": "4"}}}
+iw = [{"name": n, "shape": [3], "dtype": "int32"} for n in ("b0", "b1", "b2")]
+open(out + "/slice.bin", "wb").write(model([ph] + [{"name": n, "op": "Const"} for n in ("b0", "b1", "b2")] + [ss], iw)
+                                     + b"\0" + struct.pack("<9i", 0, 0, 0, 0, 0, 0, 1, 1, 1))
 PY
 if [[ " $TARGETS " == *" learn_checkpoint "* ]]; then
   # A real checkpoint of a tiny model (about 75 KB), trained here.

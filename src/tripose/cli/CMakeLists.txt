@@ -42,6 +42,10 @@ if(BUILD_TESTING)
   set(tripose_commands import synth calibrate triangulate eval export filter session render demo)
   if(TRIPOSE_WITH_TORCH)
     list(APPEND tripose_commands train infer detect)
+    # The built-in detector on the Pose2Sim demo's videos (skips without them).
+    add_test(NAME cli/detect_pose2sim COMMAND bash ${CMAKE_SOURCE_DIR}/tests/cli/detect_pose2sim.sh
+             $<TARGET_FILE:tripose> ${CMAKE_SOURCE_DIR} ${TRIPOSE_SHARED_DIR})
+    set_tests_properties(cli/detect_pose2sim PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
     add_test(NAME cli/help_bench COMMAND tripose bench lifter --help)
     set_tests_properties(cli/help_bench PROPERTIES PASS_REGULAR_EXPRESSION "Usage: .*lifter.*Options:.*--threads")
   endif()

@@ -95,8 +95,8 @@ struct CameraJob {
 
 void RunCamera(const DetectOptions& o, const MoveNet& net, CameraJob* job) {
   const auto t0 = std::chrono::steady_clock::now();
-  cv::VideoCapture cap(job->video);
-  TRIPOSE_CHECK(cap.isOpened(), job->video << ": OpenCV cannot open this video");
+  cv::VideoCapture cap(job->video, cv::CAP_FFMPEG);
+  TRIPOSE_CHECK(cap.isOpened(), job->video << ": OpenCV (FFmpeg) cannot open this video");
   const int64_t last_wanted = LastWanted(o, job->count);
   // Chunk files already written by an earlier run with these settings.
   auto existing = [&](const Chunk& c) -> bool {
@@ -201,8 +201,8 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
   std::vector<std::unique_ptr<CameraJob>> jobs;
   for (size_t c = 0; c < o.videos.size(); ++c) {
     TRIPOSE_CHECK(PathExists(o.videos[c]), "detect: " << o.videos[c] << ": no such video");
-    cv::VideoCapture cap(o.videos[c]);
-    TRIPOSE_CHECK(cap.isOpened(), "detect: " << o.videos[c] << ": OpenCV cannot open this video");
+    cv::VideoCapture cap(o.videos[c], cv::CAP_FFMPEG);
+    TRIPOSE_CHECK(cap.isOpened(), "detect: " << o.videos[c] << ": OpenCV (FFmpeg) cannot open this video");
     auto job = std::make_unique<CameraJob>();
     job->name = names[c];
     job->video = o.videos[c];
