@@ -5,6 +5,9 @@
 //
 //   node scripts/tfjs_reference.js MODEL.json OUT.json INPUT.npy [INPUT.npy...]
 //
+// TFJS_REPEAT=N runs the model N more times after the first and adds their
+// median milliseconds as "median_ms" (the first run includes tfjs's setup).
+//
 // Inputs are matched to the signature's inputs in order (int32 or float32
 // .npy, C order; cast to the input's dtype). OUT.json: {"outputs": [{"name", "shape", "data"}], "ms"}.
 'use strict';
@@ -65,6 +68,18 @@ async function main() {
   const ms = Date.now() - t0;
   if (!Array.isArray(outs)) outs = [outs];
   const result = { outputs: [], ms };
+  const repeat = parseInt(process.env.TFJS_REPEAT || '0', 10);
+  if (repeat > 0) {
+    const times = [];
+    for (let r = 0; r < repeat; ++r) {
+      const t1 = process.hrtime.bigint();
+      const o = gm.execute(feed, names);
+      (Array.isArray(o) ? o : [o]).forEach((t) => { t.dataSync(); t.dispose(); });
+      times.push(Number(process.hrtime.bigint() - t1) / 1e6);
+    }
+    times.sort((a, b) => a - b);
+    result.median_ms = times[Math.floor(times.length / 2)];
+  }
   for (let i = 0; i < outs.length; ++i) {
     result.outputs.push({ name: names[i], shape: outs[i].shape, data: Array.from(outs[i].dataSync()) });
   }

@@ -237,7 +237,8 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
   const int cores = std::max(1u, std::thread::hardware_concurrency());
   const int threads = o.threads > 0 ? o.threads : cores;
   const int workers = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
-  torch::set_num_threads(std::max(1, threads / workers));
+  const int torch_threads = std::max(1, threads / workers);
+  torch::set_num_threads(torch_threads);
   int64_t total = 0;
   for (const auto& j : jobs) {
     const int64_t last = o.last_frame >= 0 ? o.last_frame : (j->count > 0 ? j->count - 1 : o.first_frame);
@@ -248,6 +249,10 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
   std::vector<std::thread> pool;
   for (int w = 0; w < workers; ++w) {
     pool.emplace_back([&] {
+      // LibTorch's OpenMP thread count is per calling thread: set it in each
+      // worker, or every worker starts all cores' threads (measured: 4 cameras
+      // of Lightning on 2 cores ran at 25 frames/s so, not 50+).
+      torch::set_num_threads(torch_threads);
       for (size_t k = next.fetch_add(1); k < jobs.size(); k = next.fetch_add(1)) {
         try {
           RunCamera(o, net, jobs[k].get());
