@@ -27,3 +27,13 @@ trap 'rm -rf "$W"' EXIT
   --openpose cam01="$TRIAL/pose/cam01_json" cam02="$TRIAL/pose/cam02_json" cam03="$TRIAL/pose/cam03_json" \
   cam04="$TRIAL/pose/cam04_json" --cameras "$W/cameras.json" --reference "$W/cap/reference_cameras.json" \
   --max-median-px 20 --max-rotation-deg 2
+
+# A Pose2Sim project with videos only (no detections): `tripose session`
+# detects them, calibrates from them and exports a TRC.
+mkdir -p "$W/proj/calibration" "$W/proj/T01/videos"
+cp "$P2S/S00_Calibration/Calib_qualisys.toml" "$W/proj/calibration/Calib.toml"
+for c in cam01 cam02 cam03 cam04; do ln -s "$TRIAL/videos/$c.mp4" "$W/proj/T01/videos/$c.mp4"; done
+"$TP" session "$W/proj" --out "$W/sess" --world camera0 --quiet 2>"$W/session.err" || { cat "$W/session.err"; exit 1; }
+ls "$W"/sess/T01/*.trc >/dev/null || { echo "session wrote no TRC"; ls -R "$W/sess"; exit 1; }
+test -f "$W/sess/detections/T01/cam01.json" || { echo "session kept no detections"; exit 1; }
+echo "session from videos: $(ls "$W"/sess/T01/*.trc | head -1)"

@@ -53,13 +53,20 @@ struct SessionOptions {
   bool force = false;                // redo every step
   int threads = 2;
   bool progress = true;
+  // Trials with videos and no detections: `tripose detect` runs on them
+  // first (MoveNet, in the LibTorch program tripose-learn).
+  std::string detect_model = "thunder";  // lightning | thunder | multipose
+  std::string detect_program;            // empty: tripose-learn beside the running program
   void Check() const;
 };
 
 struct SessionTrial {
   std::string name;   // the sequence name (the trial folder's name)
   std::string folder;
-  std::vector<std::string> camera_folders;
+  std::vector<std::string> camera_folders;  // <pose_folder>/<camera>_json
+  // A trial with no detections but a videos/ folder: its videos (one per
+  // camera, sorted; camera names are the file stems), detected by the session.
+  std::vector<std::string> videos;
 };
 
 struct SessionResult {
@@ -71,8 +78,9 @@ struct SessionResult {
 };
 
 // The trials under `dir`: folders (depth <= 3) with a `pose_folder` holding
-// one or more *_json folders, sorted by path. Throws when none is found or
-// two trials share a name.
+// one or more *_json folders, or else a videos/ folder holding videos (.mp4,
+// .avi, .mov, .mkv; Pose2Sim's layout before pose estimation), sorted by
+// path. Throws when none is found or two trials share a name.
 std::vector<SessionTrial> FindSessionTrials(const std::string& dir, const std::string& pose_folder);
 
 SessionResult RunSessionImpl(const SessionOptions& options);

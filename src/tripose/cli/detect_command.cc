@@ -19,9 +19,10 @@ int RunDetectCommand(int argc, char** argv) {
   std::string model = "thunder", frames, cameras;
   app.add_option("videos", o.videos, "one video per camera (anything OpenCV's FFmpeg reads: mp4, avi, mov, ...)")
       ->required();
-  app.add_option("--out", o.out, "capture folder to write")->required();
+  app.add_option("--out", o.out, "capture folder to write (required unless --no-import)");
   app.add_option("--detections", o.detections,
-                 "folder for the raw detections (COCO-17 results per camera, in chunks; default: OUT.detections)");
+                 "folder for the raw detections (COCO-17 results per camera, in chunks; default: OUT.detections; required with "
+                 "--no-import and no --out)");
   app.add_option("--cameras", cameras, "comma-separated camera names (default: the videos' file names without extension)");
   app.add_option("--model", model,
                  "lightning (192 px input, fastest), thunder (256 px, more accurate) or multipose (MultiPose Lightning: "

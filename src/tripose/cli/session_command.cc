@@ -46,6 +46,11 @@ int RunSession(int argc, char** argv) {
                  "with --world: the ankle keypoint's height above the floor in metres (0: 0.12 of the measured "
                  "hip-to-ankle leg, the median of CMU mocap takes)")
       ->capture_default_str();
+  app.add_option("--detect-model", o.detect_model,
+                 "trials with videos/ and no detections: the MoveNet model `tripose detect` runs on them (lightning, "
+                 "thunder, multipose)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"lightning", "thunder", "multipose"}));
   app.add_option("--threads", o.threads, "CPU threads for calibration and triangulation")->capture_default_str();
   app.add_flag("--force", o.force, "redo every step, even those whose outputs are up to date");
   bool quiet = false;

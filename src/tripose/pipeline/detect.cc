@@ -174,7 +174,8 @@ void RunCamera(const DetectOptions& o, const MoveNet& net, CameraJob* job) {
 
 void DetectOptions::Check() const {
   TRIPOSE_CHECK(!videos.empty(), "detect: give one video per camera");
-  TRIPOSE_CHECK(!out.empty() || !import, "detect: --out is required");
+  TRIPOSE_CHECK(!out.empty() || !import, "detect: --out is required (or --no-import with --detections)");
+  TRIPOSE_CHECK(!out.empty() || !detections.empty(), "detect: give --out or --detections");
   TRIPOSE_CHECK(camera_names.empty() || camera_names.size() == videos.size(),
                 "detect: " << camera_names.size() << " camera names for " << videos.size() << " videos");
   TRIPOSE_CHECK(threads >= 0 && threads <= 256, "detect: --threads must be in [0, 256]");

@@ -1,6 +1,14 @@
 #include "tripose/pipeline/session.h"
 
+#include <limits.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
@@ -109,36 +117,93 @@ void SessionOptions::Check() const {
   TRIPOSE_CHECK(threads >= 1 && threads <= 256, "session: --threads must be in [1, 256]");
   TRIPOSE_CHECK(filter.fill_gaps >= 0, "session: --fill-gaps must be >= 0");
   ParseWorldSpec(world, "session: --world");
+  TRIPOSE_CHECK(detect_model == "lightning" || detect_model == "thunder" || detect_model == "multipose",
+                "session: --detect-model must be lightning, thunder or multipose, not " << detect_model);
   TRIPOSE_CHECK(std::isfinite(filter.cutoff_hz) && filter.cutoff_hz >= 0, "session: --filter-cutoff must be >= 0");
 }
 
 std::vector<SessionTrial> FindSessionTrials(const std::string& dir, const std::string& pose_folder) {
   std::vector<SessionTrial> trials;
+  std::map<std::string, SessionTrial> by_folder;
   const fs::path root(dir);
+  auto lower = [](std::string x) {
+    for (char& c : x) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return x;
+  };
   for (auto it = fs::recursive_directory_iterator(root, fs::directory_options::skip_permission_denied);
        it != fs::recursive_directory_iterator(); ++it) {
     if (it.depth() > 3) {
       it.disable_recursion_pending();
       continue;
     }
-    if (!it->is_directory() || it->path().filename() != pose_folder) continue;
+    if (!it->is_directory()) continue;
+    const std::string fname = it->path().filename().string();
+    const bool is_pose = fname == pose_folder, is_videos = lower(fname) == "videos";
+    if (!is_pose && !is_videos) continue;
     it.disable_recursion_pending();
-    SessionTrial t;
+    SessionTrial& t = by_folder[it->path().parent_path().string()];
     t.folder = it->path().parent_path().string();
     t.name = it->path().parent_path().filename().string();
-    for (const auto& c : fs::directory_iterator(it->path()))
-      if (c.is_directory() && EndsWith(c.path().filename().string(), "_json")) t.camera_folders.push_back(c.path().string());
+    for (const auto& c : fs::directory_iterator(it->path())) {
+      const std::string n = c.path().filename().string();
+      if (is_pose && c.is_directory() && EndsWith(n, "_json")) t.camera_folders.push_back(c.path().string());
+      const std::string ext = lower(c.path().extension().string());
+      if (is_videos && c.is_regular_file() && (ext == ".mp4" || ext == ".avi" || ext == ".mov" || ext == ".mkv"))
+        t.videos.push_back(c.path().string());
+    }
     std::sort(t.camera_folders.begin(), t.camera_folders.end());
-    if (!t.camera_folders.empty()) trials.push_back(std::move(t));
+    std::sort(t.videos.begin(), t.videos.end());
+  }
+  for (auto& [folder, t] : by_folder) {
+    if (!t.camera_folders.empty()) t.videos.clear();  // detections there: the videos are not detected again
+    if (!t.camera_folders.empty() || !t.videos.empty()) trials.push_back(std::move(t));
   }
   std::sort(trials.begin(), trials.end(), [](const SessionTrial& a, const SessionTrial& b) { return a.folder < b.folder; });
   TRIPOSE_CHECK(!trials.empty(), "session: no trial under " << dir << " (a folder holding '" << pose_folder
-                                                           << "/' with <camera>_json folders)");
+                                                           << "/' with <camera>_json folders, or 'videos/')");
   std::set<std::string> names;
   for (const SessionTrial& t : trials)
     TRIPOSE_CHECK(names.insert(t.name).second, "session: two trials are named '" << t.name << "' (" << t.folder << ")");
   return trials;
 }
+
+namespace {
+
+// Runs `argv` (argv[0] the program) and waits; throws with its exit status.
+void RunProgram(const std::vector<std::string>& argv, const std::string& what) {
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  const pid_t pid = ::fork();
+  TRIPOSE_CHECK(pid >= 0, what << ": cannot start " << argv[0] << ": " << std::strerror(errno));
+  if (pid == 0) {
+    ::execv(args[0], args.data());
+    std::fprintf(stderr, "%s: cannot run %s: %s\n", what.c_str(), args[0], std::strerror(errno));
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    TRIPOSE_CHECK(errno == EINTR, what << ": waiting for " << argv[0] << ": " << std::strerror(errno));
+  }
+  TRIPOSE_CHECK(WIFEXITED(status) && WEXITSTATUS(status) == 0,
+                what << ": " << argv[0] << " failed (" << (WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
+                                                                            : std::string("killed by a signal"))
+                     << "); its messages are above");
+}
+
+std::string DetectProgram(const SessionOptions& o) {
+  if (!o.detect_program.empty()) return o.detect_program;
+  char self[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
+  std::string dir = ".";
+  if (n > 0) {
+    self[n] = '\0';
+    dir = DirName(self);
+  }
+  return JoinPath(dir, "tripose-learn");
+}
+
+}  // namespace
 
 SessionResult RunSessionImpl(const SessionOptions& o) {
   o.Check();
@@ -171,6 +236,35 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     ImportOptions io;
     io.detector = "openpose";
     io.inputs = t.camera_folders;
+    if (!t.videos.empty()) {
+      // Videos only: MoveNet first (tripose detect; it resumes by chunks),
+      // then its COCO-17 results are imported like any detector's.
+      const std::string program = DetectProgram(o);
+      TRIPOSE_CHECK(PathExists(program), "session: trial " << t.name << " has videos and no detections; detecting them needs "
+                                                           << program << " (a build with LibTorch), or run a 2D detector "
+                                                           << "and put its <camera>_json folders in " << o.pose_folder << "/");
+      const std::string det = JoinPath(JoinPath(out, "detections"), t.name);
+      std::vector<std::string> argv = {program, "detect"};
+      argv.insert(argv.end(), t.videos.begin(), t.videos.end());
+      argv.insert(argv.end(), {"--detections", det, "--no-import", "--model", o.detect_model, "--threads",
+                               std::to_string(o.threads)});
+      if (!o.progress) argv.push_back("--quiet");
+      say("detect " + t.name + " (" + std::to_string(t.videos.size()) + " videos, MoveNet " + o.detect_model + ")");
+      RunProgram(argv, "session: detect " + t.name);
+      io.detector = "coco";
+      io.format = "coco17";
+      io.select.min_confidence = 0.3f;  // as `tripose detect`
+      io.inputs.clear();
+      std::vector<std::string> names;
+      for (const std::string& v : t.videos) {
+        std::string stem = BaseName(v);
+        stem = stem.substr(0, stem.rfind('.'));
+        io.inputs.push_back(JoinPath(det, stem + ".json"));
+        names.push_back(stem);
+      }
+      if (calib.empty()) io.camera_names = names;
+      r.steps_run.push_back("detect " + t.name);
+    }
     io.out = capture_dir;
     io.calib = calib;
     io.fps = o.fps;
@@ -179,7 +273,7 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
     const bool first = !imported && (o.force || !PathExists(capture_json));
     io.replace = first && PathExists(capture_json);
     io.append = !first;
-    say("import " + t.name + " (" + std::to_string(t.camera_folders.size()) + " cameras)");
+    say("import " + t.name + " (" + std::to_string(io.inputs.size()) + " cameras)");
     RunImportImpl(io);
     imported = true;
     r.steps_run.push_back("import " + t.name);

@@ -36,10 +36,32 @@ TEST(Session, FindsTrialsByTheirPoseFolderAndRefusesAmbiguity) {
   ASSERT_EQ(t[1].camera_folders.size(), 2u);
   EXPECT_EQ(fs::path(t[1].camera_folders[0]).filename(), "cam01_json");
   EXPECT_EQ(FindSessionTrials(d, "pose-associated").size(), 1u);
-  EXPECT_NE(testing::ErrorOf([&] { (void)FindSessionTrials(d, "videos"); }).find("no trial under"), std::string::npos);
+  EXPECT_NE(testing::ErrorOf([&] { (void)FindSessionTrials(d, "no-such-folder"); }).find("no trial under"),
+            std::string::npos);
   MakeDirs(d + "/P2/T01/pose/cam01_json");
   EXPECT_NE(testing::ErrorOf([&] { (void)FindSessionTrials(d, "pose"); }).find("two trials are named 'T01'"),
             std::string::npos);
+}
+
+TEST(Session, FindsVideoOnlyTrialsAndPrefersDetections) {
+  const std::string d = testing::NewTempDir("session_find_videos");
+  MakeDirs(d + "/P1/T01/videos");
+  WriteFileAtomic(d + "/P1/T01/videos/cam02.mp4", "x");
+  WriteFileAtomic(d + "/P1/T01/videos/cam01.MP4", "x");
+  WriteFileAtomic(d + "/P1/T01/videos/notes.txt", "x");
+  MakeDirs(d + "/P1/T02/videos");  // videos and detections: the detections are used
+  WriteFileAtomic(d + "/P1/T02/videos/cam01.mp4", "x");
+  MakeDirs(d + "/P1/T02/pose/cam01_json");
+  MakeDirs(d + "/P1/T03/videos");  // no video in it: not a trial
+  const std::vector<SessionTrial> t = FindSessionTrials(d, "pose");
+  ASSERT_EQ(t.size(), 2u);
+  EXPECT_EQ(t[0].name, "T01");
+  ASSERT_EQ(t[0].videos.size(), 2u);
+  EXPECT_EQ(fs::path(t[0].videos[0]).filename(), "cam01.MP4");
+  EXPECT_TRUE(t[0].camera_folders.empty());
+  EXPECT_EQ(t[1].name, "T02");
+  EXPECT_TRUE(t[1].videos.empty());
+  EXPECT_EQ(t[1].camera_folders.size(), 1u);
 }
 
 // The real Pose2Sim demo session: two trials, one calibration pooled, a TRC
