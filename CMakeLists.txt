@@ -181,6 +181,11 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/tripose-config-version.cmak
 install(FILES ${CMAKE_BINARY_DIR}/tripose-config.cmake ${CMAKE_BINARY_DIR}/tripose-config-version.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tripose)
 install(TARGETS tripose RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The vendored MoveNet models (scripts/vendor_models.sh) for `tripose detect`
+# of an installed tripose: <prefix>/share/tripose/models/movenet/<model>/.
+if(TRIPOSE_WITH_TORCH AND EXISTS ${CMAKE_SOURCE_DIR}/third_party/models/movenet)
+  install(DIRECTORY ${CMAKE_SOURCE_DIR}/third_party/models/movenet DESTINATION ${CMAKE_INSTALL_DATADIR}/tripose/models)
+endif()
 if(TARGET tripose-learn)
   install(TARGETS tripose-learn RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()

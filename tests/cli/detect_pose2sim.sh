@@ -37,3 +37,12 @@ for c in cam01 cam02 cam03 cam04; do ln -s "$TRIAL/videos/$c.mp4" "$W/proj/T01/v
 ls "$W"/sess/T01/*.trc >/dev/null || { echo "session wrote no TRC"; ls -R "$W/sess"; exit 1; }
 test -f "$W/sess/detections/T01/cam01.json" || { echo "session kept no detections"; exit 1; }
 echo "session from videos: $(ls "$W"/sess/T01/*.trc | head -1)"
+
+# `import video` is `detect` with the flags both share.
+"$TP" import video "$TRIAL/videos/cam01.mp4" "$TRIAL/videos/cam02.mp4" --out "$W/iv" --fov 50 --quiet >/dev/null 2>&1
+test -f "$W/iv/capture.json" && test -f "$W/iv.detections/cam02.json" || { echo "import video wrote no capture"; exit 1; }
+if "$TP" import video "$TRIAL/videos/cam01.mp4" --out "$W/iv2" --format coco17 2>"$W/iv2.err"; then
+  echo "import video accepted --format"; exit 1
+fi
+grep -q "not used with videos" "$W/iv2.err" || { cat "$W/iv2.err"; exit 1; }
+echo "import video: ok"

@@ -1,3 +1,8 @@
+#include <limits.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <iostream>
 
 #include "tripose/core/error.h"
@@ -8,6 +13,53 @@
 #include "tripose/pipeline/import.h"
 
 namespace tripose {
+namespace {
+
+// `import video VIDEO...`: the same as `detect VIDEO...` with the flags both
+// share; runs tripose-learn (beside this program), which has the detector.
+[[noreturn]] void RunDetectInstead(const CLI::App& app, const ImportOptions& o, const std::string& camera_names,
+                                   bool main_only, bool quiet) {
+  for (const char* f : {"--format", "--continuity", "--max-gap", "--track-gap", "--track-gate", "--no-detector-ids",
+                        "--image-size"})
+    TRIPOSE_CHECK(app.count(f) == 0, "import video: " << f << " is not used with videos (tripose detect --help)");
+  std::vector<std::string> args = {"", "detect"};
+  args.insert(args.end(), o.inputs.begin(), o.inputs.end());
+  auto add = [&](const char* flag, const std::string& value) {
+    args.push_back(flag);
+    args.push_back(value);
+  };
+  add("--out", o.out);
+  if (!o.calib.empty()) add("--calib", o.calib);
+  if (app.count("--calib-metres-per-unit")) add("--calib-metres-per-unit", std::to_string(o.calib_metres_per_unit));
+  if (app.count("--focal")) add("--focal", std::to_string(o.focal_px));
+  if (app.count("--fov")) add("--fov", std::to_string(o.fov_deg));
+  if (app.count("--fps")) add("--fps", std::to_string(o.fps));
+  if (!o.sequence.empty()) add("--sequence", o.sequence);
+  if (!camera_names.empty()) add("--cameras", camera_names);
+  if (app.count("--min-confidence")) add("--min-confidence", std::to_string(o.select.min_confidence));
+  if (app.count("--max-people")) add("--max-people", std::to_string(o.tracking.max_people));
+  if (main_only) args.push_back("--main-only");
+  if (o.append) args.push_back("--append");
+  if (o.replace) args.push_back("--replace");
+  if (quiet) args.push_back("--quiet");
+  char self[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
+  std::string dir = ".";
+  if (n > 0) {
+    self[n] = '\0';
+    dir = DirName(self);
+  }
+  args[0] = JoinPath(dir, "tripose-learn");
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::cerr << "import video: running tripose detect (the built-in MoveNet Thunder; docs/detect.md)\n";
+  ::execv(argv[0], argv.data());
+  TRIPOSE_FAIL("import video: cannot run " << args[0] << " (" << std::strerror(errno)
+                                           << "): the detector lives in tripose-learn, built with LibTorch");
+}
+
+}  // namespace
 
 int RunImport(int argc, char** argv) {
   CLI::App app{
@@ -20,13 +72,15 @@ int RunImport(int argc, char** argv) {
       "import"};
   ImportOptions o;
   std::string image_size, camera_names;
-  app.add_option("detector", o.detector, "openpose | alphapose | coco | mmpose | deeplabcut")
+  app.add_option("detector", o.detector,
+                 "openpose | alphapose | coco | mmpose | deeplabcut | video (videos: runs `tripose detect` with the "
+                 "built-in MoveNet and the flags both share)")
       ->required()
-      ->check(CLI::IsMember({"openpose", "alphapose", "coco", "mmpose", "deeplabcut"}));
+      ->check(CLI::IsMember({"openpose", "alphapose", "coco", "mmpose", "deeplabcut", "video"}));
   app.add_option("inputs", o.inputs,
                  "one input per camera: a folder of per-frame JSON (openpose; mmpose --pred-out-dir) or a results "
                  "JSON (alphapose, coco; mmpose --save-predictions or a video's prediction list), a .csv (deeplabcut), "
-                 "in the order of the calibration's cameras")
+                 "a video (video), in the order of the calibration's cameras")
       ->required();
   app.add_option("--out", o.out, "capture directory to write")->required();
   app.add_option("--calib", o.calib,
@@ -83,6 +137,7 @@ int RunImport(int argc, char** argv) {
                "same cameras, intrinsics and fps), e.g. the static trial beside the balancing one");
   app.add_flag("--replace", o.replace, "--out already holds a capture: overwrite it");
   return RunCommand(app, argc, argv, [&] {
+    if (o.detector == "video") RunDetectInstead(app, o, camera_names, main_only, quiet);
     o.progress = !quiet;
     o.people = !main_only;
     ParseImageSizeFlag(image_size, "import", &o.image_width, &o.image_height);
