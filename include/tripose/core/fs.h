@@ -50,4 +50,8 @@ std::string BaseName(const std::string& path);
 // Directory part of a path ("." when none).
 std::string DirName(const std::string& path);
 
+// The folder of the running program (/proc/self/exe); "." when unknown.
+// tripose finds tripose-learn and the vendored models from it.
+std::string ExecutableDir();
+
 }  // namespace tripose

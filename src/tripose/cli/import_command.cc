@@ -1,4 +1,3 @@
-#include <limits.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -42,14 +41,7 @@ namespace {
   if (o.append) args.push_back("--append");
   if (o.replace) args.push_back("--replace");
   if (quiet) args.push_back("--quiet");
-  char self[PATH_MAX];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
-  std::string dir = ".";
-  if (n > 0) {
-    self[n] = '\0';
-    dir = DirName(self);
-  }
-  args[0] = JoinPath(dir, "tripose-learn");
+  args[0] = JoinPath(ExecutableDir(), "tripose-learn");
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);

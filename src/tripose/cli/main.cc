@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "tripose/cli/commands.h"
+#include "tripose/core/fs.h"
 
 namespace {
 
@@ -95,15 +96,7 @@ void PrintUsage(std::ostream& os) {
 
 // Runs tripose-learn (beside this program) with the same arguments.
 int RunLearnProgram(char** argv) {
-  char self[PATH_MAX];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
-  std::string dir = ".";
-  if (n > 0) {
-    self[n] = '\0';
-    dir = self;
-    dir = dir.substr(0, dir.rfind('/'));
-  }
-  const std::string learn = dir + "/tripose-learn";
+  const std::string learn = tripose::JoinPath(tripose::ExecutableDir(), "tripose-learn");
   argv[0] = const_cast<char*>(learn.c_str());
   ::execv(learn.c_str(), argv);
   std::cerr << "tripose " << argv[1] << ": error: cannot run " << learn << " (" << std::strerror(errno)

@@ -118,6 +118,13 @@ std::string DirName(const std::string& path) {
   return p.empty() ? "." : p;
 }
 
+std::string ExecutableDir() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec || self.empty()) return ".";
+  return DirName(self.string());
+}
+
 std::string AtomicTempName(const std::string& path) { return path + ".tmp." + std::to_string(::getpid()); }
 
 bool IsAtomicTempName(const std::string& name) {

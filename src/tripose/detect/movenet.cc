@@ -1,8 +1,5 @@
 #include "tripose/detect/movenet.h"
 
-#include <limits.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -24,14 +21,6 @@ namespace {
 // COCO-17 indices
 constexpr int kCocoLShoulder = 5, kCocoRShoulder = 6, kCocoLHip = 11, kCocoRHip = 12;
 constexpr int kCoco = 17;
-
-std::string ExeDir() {
-  char self[PATH_MAX];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
-  if (n <= 0) return "";
-  self[n] = '\0';
-  return DirName(self);
-}
 
 }  // namespace
 
@@ -57,8 +46,7 @@ std::string DefaultMoveNetModel(MoveNetKind k) {
   const std::string rel = std::string("movenet/") + MoveNetKindName(k) + "/model.json";
   std::vector<std::string> tried;
   if (const char* env = std::getenv("TRIPOSE_MODELS_DIR"); env && *env) tried.push_back(JoinPath(env, rel));
-  const std::string exe = ExeDir();
-  if (!exe.empty()) tried.push_back(JoinPath(exe, "../share/tripose/models/" + rel));
+  tried.push_back(JoinPath(ExecutableDir(), "../share/tripose/models/" + rel));
   if (*TRIPOSE_MODELS_DIR) tried.push_back(JoinPath(TRIPOSE_MODELS_DIR, rel));
   for (const std::string& p : tried)
     if (PathExists(p)) return p;

@@ -34,16 +34,18 @@ std::string Base64Decode(const std::string& in, const std::string& where) {
     return -1;
   };
   std::string out;
-  int bits = 0, acc = 0;
+  unsigned acc = 0;  // holds the `bits` bits not yet written (< 8 after each step)
+  int bits = 0;
   for (char c : in) {
     if (c == '=') break;
     const int v = value(c);
     TRIPOSE_CHECK(v >= 0, where << ": not base64");
-    acc = (acc << 6) | v;
+    acc = ((acc << 6) | static_cast<unsigned>(v)) & 0x3fffu;
     bits += 6;
     if (bits >= 8) {
       bits -= 8;
-      out.push_back(static_cast<char>((acc >> bits) & 0xff));
+      out.push_back(static_cast<char>((acc >> bits) & 0xffu));
+      acc &= (1u << bits) - 1u;
     }
   }
   return out;
@@ -152,6 +154,19 @@ int64_t Axis(int64_t axis, int64_t rank, const char* what) {
   const int64_t a = axis < 0 ? axis + rank : axis;
   TRIPOSE_CHECK(a >= 0 && a < std::max<int64_t>(rank, 1), what << " " << axis << " is out of range for rank " << rank);
   return a;
+}
+
+// Ops that make tensors of a size the graph computes (Fill, Tile, Pad,
+// ResizeBilinear, Range) refuse more than this many elements.
+constexpr int64_t kMaxMadeElements = int64_t(1) << 28;
+
+void CheckMadeSize(const std::vector<int64_t>& shape, const char* op) {
+  int64_t n = 1;
+  for (int64_t d : shape) {
+    TRIPOSE_CHECK(d >= 0, op << ": negative dimension " << d);
+    TRIPOSE_CHECK(d == 0 || n <= kMaxMadeElements / d, op << ": the result would exceed " << kMaxMadeElements << " elements");
+    n *= d;
+  }
 }
 
 void NeedInputs(const Tensors& in, size_t n, const std::string& op) {
@@ -400,6 +415,7 @@ Tensor ResizeBilinear(const Tensor& x, int64_t oh, int64_t ow, bool align_corner
   TRIPOSE_CHECK(x.dim() == 4, "ResizeBilinear needs NHWC (rank 4), not rank " << x.dim());
   TRIPOSE_CHECK(oh > 0 && ow > 0 && oh <= 1 << 16 && ow <= 1 << 16, "ResizeBilinear: size " << oh << "x" << ow);
   TRIPOSE_CHECK(x.size(1) > 0 && x.size(2) > 0, "ResizeBilinear: empty image");
+  CheckMadeSize({x.size(0), oh, ow, x.size(3)}, "ResizeBilinear");
   const Tensor xf = x.to(torch::kFloat);
   Tensor ylo, yhi, yf, xlo, xhi, xfr;
   ResizeAxis(x.size(1), oh, align_corners, half_pixel, x.device(), &ylo, &yhi, &yf);
@@ -630,7 +646,16 @@ const std::map<std::string, Builder>& OpTable() {
       return torch::cat(parts, Axis(ScalarInt(in.back(), "ConcatV2's axis"), parts[0].dim(), "ConcatV2 axis"));
     });
     t["Transpose"] = Simple(2, [](const Tensors& in) { return in[0].permute(IntList(in[1], "Transpose's perm")); });
-    t["Tile"] = Simple(2, [](const Tensors& in) { return in[0].repeat(IntList(in[1], "Tile's multiples")); });
+    t["Tile"] = Simple(2, [](const Tensors& in) {
+      const std::vector<int64_t> m = IntList(in[1], "Tile's multiples");
+      TRIPOSE_CHECK(static_cast<int64_t>(m.size()) == in[0].dim(), "Tile: " << m.size() << " multiples for rank "
+                                                                          << in[0].dim());
+      std::vector<int64_t> shape;
+      for (size_t d = 0; d < m.size(); ++d) shape.push_back(in[0].size(static_cast<int64_t>(d)) * std::max<int64_t>(m[d], 0));
+      for (int64_t v : m) TRIPOSE_CHECK(v >= 0 && v <= kMaxMadeElements, "Tile: multiple " << v);
+      CheckMadeSize(shape, "Tile");
+      return in[0].repeat(m);
+    });
     t["Shape"] = [](const std::string&, const Json& attr, const std::vector<Tensor>&) -> OpFn {
       const torch::ScalarType to = TypeAttr(attr, "out_type", "DT_INT32");
       return [to](const Tensors& in) -> Tensors {
@@ -648,7 +673,9 @@ const std::map<std::string, Builder>& OpTable() {
     };
     t["Fill"] = Simple(2, [](const Tensors& in) {
       TRIPOSE_CHECK(in[1].numel() == 1, "Fill: the value must be a scalar");
-      return torch::full(IntList(in[0], "Fill's dims"), in[1].reshape({}).item(), in[1].options());
+      const std::vector<int64_t> dims = IntList(in[0], "Fill's dims");
+      CheckMadeSize(dims, "Fill");
+      return torch::full(dims, in[1].reshape({}).item(), in[1].options());
     });
     t["Range"] = [](const std::string&, const Json& attr, const std::vector<Tensor>&) -> OpFn {
       const torch::ScalarType to = TypeAttr(attr, "Tidx", "DT_INT32");
@@ -659,7 +686,7 @@ const std::map<std::string, Builder>& OpTable() {
         const double d = in[2].to(torch::kDouble).reshape({}).item<double>();
         TRIPOSE_CHECK(d != 0 && std::isfinite(a) && std::isfinite(b) && std::isfinite(d), "Range: bad start/limit/delta");
         const double n = std::ceil((b - a) / d);
-        TRIPOSE_CHECK(n <= double(1 << 28), "Range: too many values");
+        TRIPOSE_CHECK(n <= double(kMaxMadeElements), "Range: too many values");
         const int64_t count = std::max<int64_t>(0, static_cast<int64_t>(n));
         return {(torch::arange(count, torch::kDouble) * d + a).to(to).to(in[0].device())};
       };
@@ -759,12 +786,16 @@ const std::map<std::string, Builder>& OpTable() {
     t["Pad"] = Simple(2, [](const Tensors& in) {
       const std::vector<int64_t> p = IntList(in[1].reshape({-1}), "Pad's paddings");
       TRIPOSE_CHECK(static_cast<int64_t>(p.size()) == 2 * in[0].dim(), "Pad: paddings must be (rank, 2)");
-      std::vector<int64_t> tp;  // last dimension first
+      std::vector<int64_t> tp, shape;  // tp: last dimension first
       for (int64_t d = in[0].dim() - 1; d >= 0; --d) {
-        TRIPOSE_CHECK(p[2 * d] >= 0 && p[2 * d + 1] >= 0, "Pad: negative padding");
+        TRIPOSE_CHECK(p[2 * d] >= 0 && p[2 * d + 1] >= 0 && p[2 * d] <= kMaxMadeElements &&
+                          p[2 * d + 1] <= kMaxMadeElements,
+                      "Pad: padding out of range");
         tp.push_back(p[2 * d]);
         tp.push_back(p[2 * d + 1]);
+        shape.push_back(in[0].size(d) + p[2 * d] + p[2 * d + 1]);
       }
+      CheckMadeSize(shape, "Pad");
       return torch::constant_pad_nd(in[0], tp, 0.0);
     });
     return t;

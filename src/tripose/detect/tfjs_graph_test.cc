@@ -131,6 +131,26 @@ TEST(TfjsOps, Conv2DSameAndValidAgainstLoops) {
   }
 }
 
+TEST(TfjsOps, Conv2DExplicitPaddingAgainstZeroPaddedInput) {
+  // EXPLICIT: top 1, bottom 2, left 0, right 1, as a VALID conv of the input padded by hand.
+  const int H = 4, W = 5, C = 2, O = 3, kh = 3, kw = 2;
+  const auto x = Random(H * W * C, 7), f = Random(kh * kw * C * O, 8);
+  const int PH = H + 3, PW = W + 1;
+  std::vector<float> xp(static_cast<size_t>(PH * PW * C), 0.f);
+  for (int i = 0; i < H; ++i)
+    for (int j = 0; j < W; ++j)
+      for (int c = 0; c < C; ++c) xp[static_cast<size_t>(((i + 1) * PW + j) * C + c)] = x[static_cast<size_t>((i * W + j) * C + c)];
+  int oh = 0, ow = 0;
+  const auto want = NaiveConv(xp, PH, PW, C, f, kh, kw, O, 1, false, false, 1, &oh, &ow);
+  const Json attr = {{"padding", S("EXPLICIT")}, {"explicit_paddings", IList({0, 0, 1, 2, 0, 1, 0, 0})},
+                     {"data_format", S("NHWC")}};
+  const auto y = RunOp("Conv2D", attr, {F(x, {1, H, W, C}), F(f, {kh, kw, C, O})});
+  ASSERT_EQ(Shape(y[0]), (std::vector<int64_t>{1, oh, ow, O}));
+  ExpectNear(Vals(y[0]), want, 1e-5f);
+  // A string attribute that is not base64 is an error, not garbage.
+  EXPECT_THROW(RunOp("Conv2D", {{"padding", {{"s", "***"}}}}, {F(x, {1, H, W, C}), F(f, {kh, kw, C, O})}), Error);
+}
+
 TEST(TfjsOps, DepthwiseWithMultiplierAndFusedBiasRelu6) {
   const int H = 5, W = 8, C = 3, M = 2, kh = 3, kw = 3;
   const auto x = Random(H * W * C, 3), f = Random(kh * kw * C * M, 4);

@@ -68,9 +68,13 @@ Chunk PlannedChunk(const DetectOptions& o, int64_t last_wanted, int64_t k) {
   return {std::max(o.first_frame, c0), std::min(last_wanted, c0 + n - 1)};
 }
 
-Json Settings(const MoveNetOptions& m, const std::string& model_path, int chunk_frames) {
+// What the detections depend on. The model is named by its kind, its
+// weights' size and node count, not its path (a moved or installed tree
+// keeps its detections).
+Json Settings(const MoveNetOptions& m, const MoveNet& net, int chunk_frames) {
   return {{"model", MoveNetKindName(m.kind)},
-          {"model_file", model_path},
+          {"model_weight_bytes", net.Graph().WeightBytes()},
+          {"model_nodes", net.Graph().NodeCount()},
           {"crop_min_score", m.crop_min_score},
           {"multipose_size", m.multipose_size},
           {"min_person_score", m.min_person_score},
@@ -220,7 +224,7 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
   s.detections_dir = o.detections.empty() ? o.out + ".detections" : o.detections;
   MakeDirs(s.detections_dir);
   FolderLock lock(s.detections_dir, "detect");
-  const Json settings = Settings(o.model, s.model_path, o.chunk_frames);
+  const Json settings = Settings(o.model, net, o.chunk_frames);
   const std::string settings_path = JoinPath(s.detections_dir, "settings.json");
   if (PathExists(settings_path)) {
     const Json old = ReadJsonFile(settings_path);
@@ -305,7 +309,8 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
       const Chunk c = PlannedChunk(o, last_wanted, k);
       if (c.first > last_wanted) break;
       const std::string p = JoinPath(j->dir, ChunkName(c.first, c.last));
-      if (!PathExists(p)) break;
+      // Every planned chunk up to the video's end was written above.
+      TRIPOSE_CHECK(PathExists(p), "detect: camera " << j->name << ": chunk " << p << " is missing (run detect again)");
       const Json chunk = ReadJsonFile(p);
       TRIPOSE_CHECK(chunk.is_object() && chunk.value("complete", false) && chunk.contains("results") &&
                         chunk["results"].is_array(),

@@ -1,6 +1,5 @@
 #include "tripose/pipeline/session.h"
 
-#include <limits.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -126,10 +125,6 @@ std::vector<SessionTrial> FindSessionTrials(const std::string& dir, const std::s
   std::vector<SessionTrial> trials;
   std::map<std::string, SessionTrial> by_folder;
   const fs::path root(dir);
-  auto lower = [](std::string x) {
-    for (char& c : x) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return x;
-  };
   for (auto it = fs::recursive_directory_iterator(root, fs::directory_options::skip_permission_denied);
        it != fs::recursive_directory_iterator(); ++it) {
     if (it.depth() > 3) {
@@ -138,7 +133,7 @@ std::vector<SessionTrial> FindSessionTrials(const std::string& dir, const std::s
     }
     if (!it->is_directory()) continue;
     const std::string fname = it->path().filename().string();
-    const bool is_pose = fname == pose_folder, is_videos = lower(fname) == "videos";
+    const bool is_pose = fname == pose_folder, is_videos = Lower(fname) == "videos";
     if (!is_pose && !is_videos) continue;
     it.disable_recursion_pending();
     SessionTrial& t = by_folder[it->path().parent_path().string()];
@@ -147,7 +142,7 @@ std::vector<SessionTrial> FindSessionTrials(const std::string& dir, const std::s
     for (const auto& c : fs::directory_iterator(it->path())) {
       const std::string n = c.path().filename().string();
       if (is_pose && c.is_directory() && EndsWith(n, "_json")) t.camera_folders.push_back(c.path().string());
-      const std::string ext = lower(c.path().extension().string());
+      const std::string ext = Lower(c.path().extension().string());
       if (is_videos && c.is_regular_file() && (ext == ".mp4" || ext == ".avi" || ext == ".mov" || ext == ".mkv"))
         t.videos.push_back(c.path().string());
     }
@@ -193,14 +188,7 @@ void RunProgram(const std::vector<std::string>& argv, const std::string& what) {
 
 std::string DetectProgram(const SessionOptions& o) {
   if (!o.detect_program.empty()) return o.detect_program;
-  char self[PATH_MAX];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
-  std::string dir = ".";
-  if (n > 0) {
-    self[n] = '\0';
-    dir = DirName(self);
-  }
-  return JoinPath(dir, "tripose-learn");
+  return JoinPath(ExecutableDir(), "tripose-learn");
 }
 
 }  // namespace
