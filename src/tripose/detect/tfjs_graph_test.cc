@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <random>
 
@@ -297,6 +298,92 @@ TEST(TfjsOps, ShapesCastsAndIntegers) {
   ExpectNear(Vals(RunOp("SquaredDifference", {}, {F({1, 5}, {2}), F({4}, {1})})[0]), {9, 1}, 0);
   ExpectNear(Vals(RunOp("AddN", {}, {F({1}, {1}), F({2}, {1}), F({3}, {1})})[0]), {6}, 0);
   EXPECT_THROW(RunOp("NoSuchOp", {}, {}), Error);
+}
+
+// The element-wise ops one by one against the C++ standard library.
+TEST(TfjsOps, ElementWiseAgainstStd) {
+  const std::vector<float> a = {0.5f, 1.5f, 2.f, 3.25f, 0.1f}, b = {2.f, 0.5f, 2.f, -1.5f, 0.3f};
+  const std::vector<float> sa = {-1.7f, -0.5f, 0.f, 0.4f, 2.5f};
+  const std::vector<std::pair<std::string, std::function<float(float)>>> unary = {
+      {"Sigmoid", [](float x) { return 1.f / (1.f + std::exp(-x)); }},
+      {"Tanh", [](float x) { return std::tanh(x); }},
+      {"Relu", [](float x) { return std::max(x, 0.f); }},
+      {"Relu6", [](float x) { return std::min(std::max(x, 0.f), 6.f); }},
+      {"Elu", [](float x) { return x > 0 ? x : std::exp(x) - 1.f; }},
+      {"Exp", [](float x) { return std::exp(x); }},
+      {"Abs", [](float x) { return std::fabs(x); }},
+      {"Neg", [](float x) { return -x; }},
+      {"Square", [](float x) { return x * x; }},
+      {"Floor", [](float x) { return std::floor(x); }},
+      {"Ceil", [](float x) { return std::ceil(x); }},
+      {"Round", [](float x) { return std::nearbyint(x); }},  // half to even, as TensorFlow
+      {"Sign", [](float x) { return float((x > 0) - (x < 0)); }},
+      {"Identity", [](float x) { return x; }}};
+  for (const auto& [op, f] : unary) {
+    const auto y = Vals(RunOp(op, {}, {F(sa, {5})})[0]);
+    for (size_t i = 0; i < sa.size(); ++i) EXPECT_NEAR(y[i], f(sa[i]), 1e-6f) << op << " at " << sa[i];
+  }
+  const std::vector<std::pair<std::string, std::function<float(float)>>> positive = {
+      {"Sqrt", [](float x) { return std::sqrt(x); }},
+      {"Rsqrt", [](float x) { return 1.f / std::sqrt(x); }},
+      {"Log", [](float x) { return std::log(x); }},
+      {"Reciprocal", [](float x) { return 1.f / x; }}};
+  for (const auto& [op, f] : positive) {
+    const auto y = Vals(RunOp(op, {}, {F(a, {5})})[0]);
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(y[i], f(a[i]), 1e-5f) << op << " at " << a[i];
+  }
+  const std::vector<std::pair<std::string, std::function<float(float, float)>>> binary = {
+      {"Add", [](float x, float y) { return x + y; }},
+      {"AddV2", [](float x, float y) { return x + y; }},
+      {"Sub", [](float x, float y) { return x - y; }},
+      {"Mul", [](float x, float y) { return x * y; }},
+      {"RealDiv", [](float x, float y) { return x / y; }},
+      {"Div", [](float x, float y) { return x / y; }},
+      {"FloorDiv", [](float x, float y) { return std::floor(x / y); }},
+      {"FloorMod", [](float x, float y) { return x - std::floor(x / y) * y; }},
+      {"Maximum", [](float x, float y) { return std::max(x, y); }},
+      {"Minimum", [](float x, float y) { return std::min(x, y); }},
+      {"Pow", [](float x, float y) { return std::pow(x, y); }},
+      {"Less", [](float x, float y) { return float(x < y); }},
+      {"LessEqual", [](float x, float y) { return float(x <= y); }},
+      {"Greater", [](float x, float y) { return float(x > y); }},
+      {"GreaterEqual", [](float x, float y) { return float(x >= y); }},
+      {"Equal", [](float x, float y) { return float(x == y); }},
+      {"NotEqual", [](float x, float y) { return float(x != y); }}};
+  for (const auto& [op, f] : binary) {
+    const auto y = Vals(RunOp(op, {}, {F(a, {5}), F(b, {5})})[0]);
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(y[i], f(a[i], b[i]), 1e-5f) << op << " at " << a[i] << ", " << b[i];
+  }
+  // Integer Div truncates toward zero (TensorFlow), FloorDiv floors.
+  ExpectNear(Vals(RunOp("Div", {}, {Int({-7, 7}, {2}), Int({2, 2}, {2})})[0]), {-3, 3}, 0);
+  const auto t = torch::tensor({true, true, false, false}), u = torch::tensor({true, false, true, false});
+  ExpectNear(Vals(RunOp("LogicalAnd", {}, {t, u})[0]), {1, 0, 0, 0}, 0);
+  ExpectNear(Vals(RunOp("LogicalOr", {}, {t, u})[0]), {1, 1, 1, 0}, 0);
+  ExpectNear(Vals(RunOp("LogicalNot", {}, {t})[0]), {0, 0, 1, 1}, 0);
+  // Broadcasting: (2,1) with (3,)
+  EXPECT_EQ(Shape(RunOp("Mul", {}, {F({1, 2}, {2, 1}), F({1, 2, 3}, {3})})[0]), (std::vector<int64_t>{2, 3}));
+}
+
+TEST(TfjsOps, MatricesPaddingAndTheOtherReductions) {
+  const auto m = F({1, 2, 3, 4, 5, 6}, {2, 3});
+  ExpectNear(Vals(RunOp("Transpose", {}, {m, Int({1, 0}, {2})})[0]), {1, 4, 2, 5, 3, 6}, 0);
+  // (2x3) x (3x2) with transpose_b of a (2x3): [[1,2,3],[4,5,6]] x [[1,4],[2,5],[3,6]]
+  ExpectNear(Vals(RunOp("MatMul", {{"transpose_b", B(true)}}, {m, m})[0]), {14, 32, 32, 77}, 0);
+  const auto p = RunOp("Pad", {}, {F({1, 2}, {1, 2}), Int({1, 0, 0, 2}, {2, 2})})[0];
+  EXPECT_EQ(Shape(p), (std::vector<int64_t>{2, 4}));
+  ExpectNear(Vals(p), {0, 0, 0, 0, 1, 2, 0, 0}, 0);
+  const auto sm = Vals(RunOp("Softmax", {}, {F({0, std::log(3.f)}, {1, 2})})[0]);
+  ExpectNear(sm, {0.25f, 0.75f}, 1e-6f);
+  ExpectNear(Vals(RunOp("Mean", {}, {m, Scalar(1)})[0]), {2, 5}, 1e-6f);
+  ExpectNear(Vals(RunOp("Prod", {}, {m, Scalar(0)})[0]), {4, 10, 18}, 0);
+  ExpectNear(Vals(RunOp("Min", {{"keep_dims", B(true)}}, {m, Scalar(1)})[0]), {1, 4}, 0);
+  ExpectNear(Vals(RunOp("All", {}, {torch::tensor({true, false, true, true}).view({2, 2}), Scalar(1)})[0]), {0, 1}, 0);
+  ExpectNear(Vals(RunOp("Any", {}, {torch::tensor({false, false, true, false}).view({2, 2}), Scalar(1)})[0]), {0, 1}, 0);
+  // SelectV2 broadcasts its condition; Size counts elements.
+  ExpectNear(Vals(RunOp("SelectV2", {}, {torch::tensor({true, false}), m.slice(1, 0, 2), torch::zeros({2, 2})})[0]),
+             {1, 0, 4, 0}, 0);
+  ExpectNear(Vals(RunOp("Size", {}, {m})[0]), {6}, 0);
+  EXPECT_THROW(RunOp("Fill", {}, {Int({1 << 20, 1 << 20}, {2}), F({1}, {})}), Error);  // 2^40 elements
 }
 
 // ---- whole graphs -----------------------------------------------------------
