@@ -28,6 +28,10 @@ namespace tripose {
 
 constexpr double kImportDefaultFps = 30.0;     // when --fps is 0 and no Pose2Sim Config.toml gives frame_rate
 constexpr double kImportDefaultFovDeg = 60.0;  // horizontal FoV assumed without --calib, --focal or --fov
+// MoveNet's keypoint confidences at or below this are missing when `tripose
+// detect` (or a session's detection) imports them (MoveNet's own display
+// threshold).
+constexpr float kMoveNetMinConfidence = 0.3f;
 
 struct ImportOptions {
   std::string detector;                // openpose | alphapose | coco

@@ -48,7 +48,7 @@ int RunDetectCommand(int argc, char** argv) {
   bool no_import = false, main_only = false, quiet = false;
   app.add_flag("--no-import", no_import, "only detect: write the detections folder, no capture");
   ImportOptions& io = o.import_options;
-  io.select.min_confidence = 0.3f;
+  io.select.min_confidence = kMoveNetMinConfidence;
   app.add_option("--calib", io.calib,
                  "Pose2Sim/anipose calibration TOML for the intrinsics (its extrinsics go to reference_cameras.json); "
                  "without it K comes from the video size and --focal or --fov");

@@ -18,12 +18,13 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/progress.h"
+#include "tripose/io/capture.h"
 
 namespace tripose {
 namespace {
 
 constexpr int kMaxFailuresInRow = 30;
-constexpr double kPersonConfidence = 0.3;  // summary only: a frame "has a person"
+constexpr double kPersonConfidence = kMoveNetMinConfidence;  // summary: a frame "has a person"
 
 std::string Stem(const std::string& path) {
   std::string b = BaseName(path);
@@ -344,7 +345,8 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
       s.warnings.push_back("camera " + j->name + ": " + std::to_string(cs.frames_failed) +
                            " frames failed to decode and have no detection");
     if (cs.frames_with_person * 2 < static_cast<int64_t>(best.size()))
-      s.warnings.push_back("camera " + j->name + ": a person (mean confidence >= 0.3) in only " +
+      s.warnings.push_back("camera " + j->name + ": a person (mean confidence >= " + std::to_string(kPersonConfidence).substr(0, 4) +
+                           ") in only " +
                            std::to_string(cs.frames_with_person) + " of " + std::to_string(best.size()) + " frames");
     if (fps == 0) fps = j->fps;
     if (j->fps > 0 && std::abs(j->fps - fps) > 0.01)
@@ -379,6 +381,19 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
     s.import_summary = RunImportImpl(io);
     s.imported = true;
     for (const std::string& w : s.import_summary.warnings) s.warnings.push_back("import: " + w);
+    // Intrinsics from a calibration made at another resolution are wrong for
+    // these videos, while every later step still runs: say so.
+    const Capture cap = ReadCapture(o.out);
+    for (size_t c = 0; c < jobs.size() && c < cap.cameras.size(); ++c) {
+      const Camera& k = cap.cameras[c];
+      const CameraJob& j = *jobs[c];
+      if (std::abs(k.width - j.width) > 0.02 * j.width || std::abs(k.height - j.height) > 0.02 * j.height)
+        s.warnings.push_back("camera " + j.name + ": the video is " + std::to_string(j.width) + "x" +
+                             std::to_string(j.height) + " but its intrinsics (" + io.calib + ") are for " +
+                             std::to_string(k.width) + "x" + std::to_string(k.height) +
+                             ": the focal length and principal point do not fit these frames; give the calibration "
+                             "of this resolution");
+    }
   }
   const Json j = s.ToJson();
   WriteFileAtomic(JoinPath(s.detections_dir, "detect.json"), j.dump(2));

@@ -174,6 +174,46 @@ TEST(Detect, FramesThatFailToDecodeAreCounted) {
   EXPECT_EQ(static_cast<int64_t>(ReadJsonFile(d + "/det/cut.json").size()), c.frames_detected);
 }
 
+// Results that would look right while wrong are said: intrinsics of another
+// resolution, and a camera that sees nobody.
+TEST(Detect, WarnsOfIntrinsicsForAnotherSizeAndOfEmptyViews) {
+  if (!HaveLightning()) GTEST_SKIP() << "MoveNet not vendored (scripts/vendor_models.sh)";
+  const std::string d = Dir("warnings");
+  WriteVideo(d + "/c1.avi", 12, 320, 240, 0.0);
+  {  // an empty grey room
+    cv::VideoWriter vw(d + "/c2.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25.0, cv::Size(320, 240));
+    for (int f = 0; f < 12; ++f) vw.write(cv::Mat(240, 320, CV_8UC3, cv::Scalar(90, 100, 110)));
+  }
+  // A Pose2Sim calibration made at 640x480.
+  std::string toml;
+  for (int c = 1; c <= 2; ++c)
+    toml += "[cam_0" + std::to_string(c) + "]\nname = \"c" + std::to_string(c) +
+            "\"\nsize = [ 640.0, 480.0]\nmatrix = [ [ 600.0, 0.0, 320.0], [ 0.0, 600.0, 240.0], [ 0.0, 0.0, 1.0]]\n"
+            "distortions = [ 0.0, 0.0, 0.0, 0.0]\nrotation = [ 0.0, 0.0, 0.0]\ntranslation = [ " +
+            std::to_string(c) + ".0, 0.0, 3.0]\nfisheye = false\n\n";
+  WriteFileAtomic(d + "/Calib.toml", toml);
+  DetectOptions o = Options(d, {d + "/c1.avi", d + "/c2.avi"});
+  o.import = true;
+  o.import_options.calib = d + "/Calib.toml";
+  const DetectSummary s = RunDetectImpl(o);
+  auto warned = [&](const std::string& camera, const std::string& text) {
+    for (const auto& w : s.warnings)
+      if (w.find("camera " + camera + ":") != std::string::npos && w.find(text) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(warned("c1", "are for 640x480"));
+  EXPECT_TRUE(warned("c2", "are for 640x480"));
+  EXPECT_EQ(s.cameras[1].frames_with_person, 0);
+  EXPECT_TRUE(warned("c2", "in only 0 of 12 frames"));
+  // The JSON summary carries them.
+  EXPECT_NE(ReadFile(o.out + "/detect.json").find("are for 640x480"), std::string::npos);
+  // Intrinsics of the videos' own size: no such warning.
+  DetectOptions f = Options(Dir("warnings_fov"), {d + "/c1.avi"});
+  f.import = true;
+  f.import_options.fov_deg = 60;
+  for (const auto& w : RunDetectImpl(f).warnings) EXPECT_EQ(w.find("are for"), std::string::npos) << w;
+}
+
 TEST(Detect, BadInputsSayWhatIsWrong) {
   const std::string d = Dir("bad");
   DetectOptions o = Options(d, {d + "/none.mp4"});

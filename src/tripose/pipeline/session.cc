@@ -241,7 +241,7 @@ SessionResult RunSessionImpl(const SessionOptions& o) {
       RunProgram(argv, "session: detect " + t.name);
       io.detector = "coco";
       io.format = "coco17";
-      io.select.min_confidence = 0.3f;  // as `tripose detect`
+      io.select.min_confidence = kMoveNetMinConfidence;  // as `tripose detect`
       io.inputs.clear();
       std::vector<std::string> names;
       for (const std::string& v : t.videos) {
