@@ -11,7 +11,13 @@
 //                                         "Zrotation Yrotation Xrotation" gives
 //                                         Rz * Ry * Rx, so X acts first)
 //   p_j = p_p + R_p * (offset_j + translation channels of j)
-// The root has p_p = 0, R_p = I. Positions are in file units and in the
+// The root has p_p = 0, R_p = I. Some exporters (the Bandai Namco motion
+// dataset) give every joint position channels that hold its whole local
+// translation: the channels replace the offset instead of adding to it.
+// ParseBvh detects them (BvhMotion::translation_replaces_offset): of the
+// non-root joints with position channels and a non-zero OFFSET, at least 80%
+// (and one) have frame-0 channels equal to the offset to 1e-3 of its length. Files
+// with position channels on the root only (CMU, iClone) add, as before. Positions are in file units and in the
 // file's own frame (usually Y up); io/motion.h converts to metres, Z up.
 //
 // Every parse error throws tripose::Error("<file>:<line>: <what>").
@@ -43,6 +49,8 @@ struct BvhMotion {
   int64_t frames = 0;
   double frame_time_s = 0;
   std::vector<double> values;  // frames * num_channels, row-major
+  // Position channels are a joint's whole local translation (see above).
+  bool translation_replaces_offset = false;
 
   double fps() const { return frame_time_s > 0 ? 1.0 / frame_time_s : 0.0; }
   int JointIndex(const std::string& name) const;  // exact match, -1 when absent

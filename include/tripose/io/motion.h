@@ -71,6 +71,8 @@ JointMap CmuAsfJointMap(double metres_per_unit);
 JointMap CmuBvhMotionBuilderJointMap();
 JointMap CmuBvh3dsMaxJointMap();
 JointMap ICloneCcJointMap();
+// Bandai Namco Research Motion dataset (UpperLeg_L, LowerArm_R, ...; cm, Y up).
+JointMap BandaiNamcoJointMap();
 // Parses a user joint map (JSON, docs/mocap.md); errors name the file.
 JointMap ReadJointMap(const std::string& path);
 

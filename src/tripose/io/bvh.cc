@@ -193,7 +193,44 @@ int BvhMotion::JointIndex(const std::string& name) const {
   return -1;
 }
 
-BvhMotion ParseBvh(const std::string& text, const std::string& name) { return BvhParser(text, name).Parse(); }
+namespace {
+
+// Frame 0's position channels of the non-root joints equal their non-zero
+// offsets, for at least 80% of those joints (see bvh.h; a root's first
+// child, such as the Bandai Hips under joint_Root, holds the body's place):
+// the channels are the whole translation.
+bool TranslationChannelsReplaceOffsets(const BvhMotion& m) {
+  if (m.frames < 1) return false;
+  const double* v = m.Frame(0);
+  int with_channels = 0, equal = 0;
+  for (const BvhJoint& b : m.joints) {
+    if (b.parent < 0) continue;
+    Eigen::Vector3d t = Eigen::Vector3d::Zero();
+    bool has = false;
+    for (size_t c = 0; c < b.channels.size(); ++c) {
+      const int axis = b.channels[c] == BvhChannel::kXposition   ? 0
+                       : b.channels[c] == BvhChannel::kYposition ? 1
+                       : b.channels[c] == BvhChannel::kZposition ? 2
+                                                                 : -1;
+      if (axis < 0) continue;
+      t[axis] = v[b.first_channel + c];
+      has = true;
+    }
+    const double len = b.offset.norm();
+    if (!has || !(len > 0)) continue;
+    ++with_channels;
+    if ((t - b.offset).norm() <= 1e-3 * len) ++equal;
+  }
+  return equal >= 1 && equal >= 0.8 * with_channels;
+}
+
+}  // namespace
+
+BvhMotion ParseBvh(const std::string& text, const std::string& name) {
+  BvhMotion m = BvhParser(text, name).Parse();
+  m.translation_replaces_offset = TranslationChannelsReplaceOffsets(m);
+  return m;
+}
 
 BvhMotion ReadBvh(const std::string& path) { return ParseBvh(ReadFile(path), path); }
 
@@ -214,6 +251,12 @@ void BvhForwardKinematics(const BvhMotion& m, int64_t f, std::vector<Eigen::Vect
     const BvhJoint& b = m.joints[j];
     Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
     Eigen::Vector3d t = b.offset;
+    if (m.translation_replaces_offset)
+      for (BvhChannel c : b.channels)
+        if (c == BvhChannel::kXposition || c == BvhChannel::kYposition || c == BvhChannel::kZposition) {
+          t.setZero();
+          break;
+        }
     for (size_t c = 0; c < b.channels.size(); ++c) {
       const double x = v[b.first_channel + c];
       switch (b.channels[c]) {

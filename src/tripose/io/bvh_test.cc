@@ -81,6 +81,48 @@ TEST(Bvh, ForwardKinematicsMatchesHandComputation) {
   EXPECT_NEAR((p[1] - p[0]).norm(), 5.0, 1e-12);
 }
 
+// Position channels on every joint, each holding the whole local
+// translation (frame 0 equals the offsets, as in the Bandai Namco files):
+// the channels replace the offset. With the same channels on the root only,
+// they add to it (CMU, iClone).
+TEST(Bvh, PositionChannelsOnEveryJointReplaceTheOffset) {
+  const char* text = R"(HIERARCHY
+ROOT Root
+{
+  OFFSET 0 90 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Leg
+  {
+    OFFSET 0 -40 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 -5 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.0333333
+1 92 3 0 0 0 0 -40 0 0 0 0
+1 92 3 0 0 0 0 -38 0 0 0 0
+)";
+  const BvhMotion m = ParseBvh(text, "every_joint.bvh");
+  EXPECT_TRUE(m.translation_replaces_offset);
+  std::vector<Eigen::Vector3d> p;
+  BvhForwardKinematics(m, 1, &p);
+  EXPECT_LT((p[0] - Eigen::Vector3d(1, 92, 3)).norm(), 1e-12);   // not 1, 182, 3
+  EXPECT_LT((p[1] - Eigen::Vector3d(1, 54, 3)).norm(), 1e-12);   // 92 - 38
+  EXPECT_LT((p[2] - Eigen::Vector3d(1, 49, 3)).norm(), 1e-12);   // the end site's offset still adds
+  // Frame 0 differing from the offsets: the channels add (a joint that is
+  // moved, not placed).
+  std::string moved = text;
+  moved.replace(moved.find("1 92 3 0 0 0 0 -40 0"), 20, "1 92 3 0 0 0 0 -30 0");
+  EXPECT_FALSE(ParseBvh(moved, "moved.bvh").translation_replaces_offset);
+  // The small file (root channels only) adds.
+  EXPECT_FALSE(ParseBvh(kSmallBvh, "small.bvh").translation_replaces_offset);
+}
+
 TEST(Bvh, EulerHelperComposesInListedOrder) {
   const double a[3] = {10, -20, 35};
   const Eigen::Matrix3d zyx = EulerDegreesToMatrix("ZYX", a);

@@ -166,13 +166,17 @@ MotionClip LoadBvhMotion(const std::string& path, const MotionLoadOptions& o) {
     map = ReadJointMap(o.joint_map_path);
   } else if (HasAll(bvh, {"CC_Base_L_Thigh", "CC_Base_R_Thigh", "CC_Base_Head"})) {
     map = ICloneCcJointMap();
+  } else if (HasAll(bvh, {"UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "UpperArm_L", "LowerArm_L", "Hand_L",
+                          "Neck", "Head"})) {
+    map = BandaiNamcoJointMap();
   } else if (HasAll(bvh, {"LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "LeftArm", "LeftForeArm"})) {
     map = CmuBvhMotionBuilderJointMap();
   } else if (HasAll(bvh, {"LeftHip", "LeftKnee", "LeftAnkle", "RightHip", "LeftElbow", "LeftWrist"})) {
     map = CmuBvh3dsMaxJointMap();
   } else {
     TRIPOSE_FAIL(path << ": unknown BVH skeleton (expected CMU MotionBuilder names like LeftUpLeg/LeftLeg, "
-                         "3dsMax names like LeftHip/LeftKnee, or iClone CC_Base_* names); give a joint map file");
+                         "3dsMax names like LeftHip/LeftKnee, iClone CC_Base_* names or Bandai Namco "
+                         "UpperLeg_L/LowerLeg_L); give a joint map file");
   }
   const ResolvedMap r = Resolve(
       map,
@@ -427,6 +431,33 @@ JointMap ICloneCcJointMap() {
   m.joints[kRShoulder] = Points({"CC_Base_R_Upperarm"});
   m.joints[kRElbow] = Points({"CC_Base_R_Forearm"});
   m.joints[kRWrist] = Points({"CC_Base_R_Hand"});
+  SetDerivedTrunk(&m);
+  return m;
+}
+
+JointMap BandaiNamcoJointMap() {
+  JointMap m;
+  m.name = "bandai-namco";
+  m.metres_per_unit = 0.01;  // centimetres
+  m.up_axis = 'Y';
+  m.joints[kRHip] = Points({"UpperLeg_R"});
+  m.joints[kRKnee] = Points({"LowerLeg_R"});
+  m.joints[kRFoot] = Points({"Foot_R"});
+  m.joints[kLHip] = Points({"UpperLeg_L"});
+  m.joints[kLKnee] = Points({"LowerLeg_L"});
+  m.joints[kLFoot] = Points({"Foot_L"});
+  m.joints[kThorax] = Points({"Neck"});  // base of the neck (Chest's end)
+  m.joints[kNeck] = Points({"Head"});    // skull base
+  // The Head's end site has a zero offset: the head top is 11.5 cm along the
+  // head's local +X, the direction of its chain (Hips..Neck..Head offsets are
+  // all along +X in the rest pose), the Human3.6M mean Neck/Nose-Head length.
+  m.joints[kHead].points = {{"Head", Eigen::Vector3d(11.5, 0, 0)}};
+  m.joints[kLShoulder] = Points({"UpperArm_L"});  // Shoulder_L is the clavicle's start
+  m.joints[kLElbow] = Points({"LowerArm_L"});
+  m.joints[kLWrist] = Points({"Hand_L"});
+  m.joints[kRShoulder] = Points({"UpperArm_R"});
+  m.joints[kRElbow] = Points({"LowerArm_R"});
+  m.joints[kRWrist] = Points({"Hand_R"});
   SetDerivedTrunk(&m);
   return m;
 }

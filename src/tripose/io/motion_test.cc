@@ -135,6 +135,73 @@ TEST(Motion, SharedFilesArePlausibleHumans) {
   }
 }
 
+// The Bandai Namco takes (their own joint names, centimetres, 30 fps): a
+// plausible adult, rigid mapped bones, and left/right the right way round:
+// a forward walk moves the pelvis along forward = (LHip - RHip) x up, a
+// backward walk against it (a mirrored map would flip both).
+TEST(Motion, BandaiTakesArePlausibleAndFaceWhereTheyWalk) {
+  const std::string dir = kShared + "/data/bandai1";
+  if (!PathExists(dir)) GTEST_SKIP() << "shared data absent: " << dir;
+  struct Take {
+    const char* file;
+    int direction;  // +1 walks forward, -1 backward, 0 not checked
+  };
+  const Take takes[] = {{"dataset-1_walk_normal_001.bvh", 1},
+                        {"dataset-1_run_normal_001.bvh", 1},
+                        {"dataset-1_walk-back_normal_001.bvh", -1},
+                        {"dataset-1_bow_normal_001.bvh", 0},
+                        {"dataset-1_kick_normal_001.bvh", 0}};
+  for (const Take& t : takes) {
+    const std::string path = dir + "/" + t.file;
+    if (!PathExists(path)) GTEST_SKIP() << "shared data absent: " << path;
+    const MotionClip clip = LoadMotion(path);
+    const JointArray& a = clip.poses3d_world;
+    ASSERT_GE(a.frames, 20) << t.file;  // the run takes are 24 frames
+    EXPECT_EQ(clip.fps, 30) << t.file;
+    EXPECT_NE(clip.source.find("bandai-namco"), std::string::npos) << clip.source;
+    std::vector<double> stature, foot;
+    for (int64_t f = 0; f < a.frames; ++f) {
+      const double low = std::min(a(f, kLFoot, 2), a(f, kRFoot, 2));
+      foot.push_back(low);
+      stature.push_back(a(f, kHead, 2) - low + 0.08);
+      EXPECT_GT(a(f, kHead, 2), a(f, kHip, 2)) << t.file << " frame " << f;
+    }
+    const double h = Quantile(stature, 0.95), floor = Quantile(foot, 0.05);
+    std::printf("%-40s frames %4lld stature %.3f m, ankle p05 %.3f m\n", t.file, static_cast<long long>(a.frames), h,
+                floor);
+    EXPECT_GT(h, 1.4) << t.file;
+    EXPECT_LT(h, 2.0) << t.file;
+    EXPECT_GT(floor, -0.05) << t.file;
+    EXPECT_LT(floor, 0.2) << t.file;
+    for (auto [p, ch] : H36mBones()) {
+      if (p == kHip || ch == kSpine || p == kSpine || p == kThorax) continue;  // derived or multi-joint spans
+      double s = 0, s2 = 0;
+      for (int64_t f = 0; f < a.frames; ++f) {
+        const double l = (P(a, f, p) - P(a, f, ch)).norm();
+        s += l;
+        s2 += l * l;
+      }
+      const double mean = s / a.frames, sd = std::sqrt(std::max(0.0, s2 / a.frames - mean * mean));
+      EXPECT_LT(sd, 1e-3) << t.file << " bone " << H36mJointNames()[p] << "-" << H36mJointNames()[ch];
+      if (ch == kRKnee || ch == kLKnee || ch == kRFoot || ch == kLFoot) {
+        EXPECT_GT(mean, 0.3) << t.file;
+        EXPECT_LT(mean, 0.6) << t.file;
+      }
+    }
+    if (t.direction == 0) continue;
+    int along = 0, counted = 0;
+    for (int64_t f = 0; f + 3 < a.frames; f += 3) {
+      const Eigen::Vector3d fwd = (P(a, f, kLHip) - P(a, f, kRHip)).cross(Eigen::Vector3d::UnitZ());
+      const Eigen::Vector3d v = P(a, f + 3, kHip) - P(a, f, kHip);
+      if (v.head<2>().norm() < 0.03) continue;  // standing
+      ++counted;
+      along += v.dot(fwd) * t.direction > 0 ? 1 : 0;
+    }
+    ASSERT_GT(counted, 3) << t.file << ": the take should move";
+    EXPECT_GT(along, 0.8 * counted) << t.file << ": " << along << " of " << counted << " steps along the facing";
+  }
+}
+
 TEST(Motion, BvhSkipAndMaxFrames) {
   const std::string bvh = kCmu + "/bvh/131_03.bvh";
   if (!PathExists(bvh)) GTEST_SKIP() << "shared data absent: " << bvh;
