@@ -77,10 +77,12 @@ struct SampleRef {
 struct WindowBatch {
   torch::Tensor kp2d;               // (B,T,17,2) float32 normalised 2D of camera i, 0 where missing
   torch::Tensor kp2d_mask;          // (B,T,17) float32 1 = detected
+  torch::Tensor kp2d_conf;          // (B,T,17) float32 detector confidence in [0, 1], 0 where missing
   torch::Tensor target3d;           // (B,17,3) triangulated, root-relative, metres, camera i; 0 where invalid
   torch::Tensor target_mask;        // (B,17) float32
   torch::Tensor views2d;            // (B,V,17,2) centre-frame 2D of every camera (normalised by its width)
   torch::Tensor views_mask;         // (B,V,17) float32
+  torch::Tensor views_conf;         // (B,V,17) float32 confidence in [0, 1], 0 where missing
   torch::Tensor view_present;       // (B,V) float32: view has >= min_view_joints joints (includes i)
   torch::Tensor rot_i_to_v;         // (B,V,3,3) float32 R_v R_i^T (identity when no rig was given)
   torch::Tensor view_index;         // (B) int64: i
@@ -94,13 +96,19 @@ struct WindowBatch {
 
 // Normalises pixel keypoints (F,17,3) by the image width (see above).
 // `xy` gets F*17*2 values, `mask` F*17 (1 = finite and confidence > 0).
+// `conf` (optional) gets F*17 confidences clipped to [0, 1], 0 where the
+// mask is 0.
 void NormalizeKeypoints(const JointArray& kp2d_px, int width, int height, std::vector<float>* xy,
-                        std::vector<float>* mask);
+                        std::vector<float>* mask, std::vector<float>* conf = nullptr);
 
 // Windows of `window` frames centred on frames [begin, end) of a normalised
 // sequence of `frames` frames (xy as from NormalizeKeypoints), edge padded:
 // returns (end-begin, window, 17, 2) float32.
 torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window);
+// The same windows of a per-joint channel (F*17 values, e.g. the
+// confidences): (end-begin, window, 17).
+torch::Tensor MakeJointWindows(const std::vector<float>& values, int64_t frames, int64_t begin, int64_t end,
+                               int64_t window);
 
 // Root-relative (joint 0 subtracted) copy with a joint mask: a joint is valid
 // when it and the root are finite; invalid joints become 0.
@@ -130,12 +138,15 @@ class WindowDataset {
 
   // Builds the batch of the given sample indices (each in [0, size())).
   WindowBatch Batch(const std::vector<int64_t>& indices) const;
-  // Only the 2D windows of camera i: (B,T,17,2), as WindowBatch::kp2d.
-  torch::Tensor Windows(const std::vector<int64_t>& indices) const;
+  // Only the 2D windows of camera i: (B,T,17,2), as WindowBatch::kp2d;
+  // `conf` (optional) gets their confidences (B,T,17), as kp2d_conf.
+  torch::Tensor Windows(const std::vector<int64_t>& indices, torch::Tensor* conf = nullptr) const;
   // The windows centred on `length` consecutive frames f-length/2 ..
   // f+length/2 around each sample's frame (clamped to the sequence), same
   // camera: (B, length, T, 17, 2). For the motion critic (up3d).
-  torch::Tensor ConsecutiveWindows(const std::vector<int64_t>& indices, int64_t length) const;
+  // `conf` (optional) gets (B, length, T, 17).
+  torch::Tensor ConsecutiveWindows(const std::vector<int64_t>& indices, int64_t length,
+                                   torch::Tensor* conf = nullptr) const;
 
   // The reference pose of sample k for validation: ground truth when loaded,
   // else the triangulation (root-relative, metres, camera i; NaN where invalid).
@@ -146,6 +157,7 @@ class WindowDataset {
     bool present = false;       // keypoints exist for this (sequence, camera)
     std::vector<float> xy;      // F*17*2
     std::vector<float> mask;    // F*17
+    std::vector<float> conf;    // F*17, in [0, 1], 0 where mask is 0
     std::vector<float> target;  // F*17*3 root-relative (triangulation)
     std::vector<float> target_mask;
     std::vector<float> gt;  // F*17*3 root-relative (ground truth)
@@ -153,7 +165,7 @@ class WindowDataset {
     std::vector<int8_t> centre_present;  // per frame: >= min_view_joints joints
   };
   const View& view(int s, int c) const { return views_[static_cast<size_t>(s) * capture_.cameras.size() + c]; }
-  void FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask) const;
+  void FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask, float* conf = nullptr) const;
 
   WindowDatasetOptions options_;
   Capture capture_;

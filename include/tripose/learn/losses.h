@@ -59,13 +59,19 @@ LossParts TriangulationLossParts(const torch::Tensor& pred, const torch::Tensor&
 // whose window was lifted) and is compared with every present view j,
 // itself included (R = I); the trainer's batch draws samples from every
 // camera i, so averaging over the batch averages over source views.
+//
+// ViewReduction::kMean instead averages each sample's counted views,
+//   L_R = (1/B') sum_b (sum_{v counted} e_bv / #counted_b),
+// so the loss does not grow with the camera count; the trainer's "others"
+// (--reproj-views) also leaves the predicting view out of view_mask.
+enum class ViewReduction { kSum, kMean };
 torch::Tensor ReprojectionLoss(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
-                               const torch::Tensor& joint_conf = {});
-// Its parts: sum_b sum_v e_bv, B', min_count 1.
+                               const torch::Tensor& joint_conf = {}, ViewReduction reduction = ViewReduction::kSum);
+// Its parts: sum_b sum_v e_bv (kMean: the per-sample means), B', min_count 1.
 LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                 const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
-                                const torch::Tensor& joint_conf = {});
+                                const torch::Tensor& joint_conf = {}, ViewReduction reduction = ViewReduction::kSum);
 
 // WGAN (Arjovsky et al. 2017) with critic scores D (B) or (B, 1):
 //   critic:    mean(D(fake)) - mean(D(real))   (minimised by the critic)

@@ -149,13 +149,40 @@ std::string LifterKindName(LifterKind kind);
 // Throws Error("<where>: ... expected gru, tcn or single ...").
 LifterKind ParseLifterKind(const std::string& name, const std::string& where);
 
+// How the 2D window is presented to a lifter (LifterInput below).
+//   kWidth: the dataset's normalisation as it is (u' = 2u/w - 1,
+//           v' = 2v/w - h/w): the absolute image position and size of the
+//           person reach the network (the models of earlier versions).
+//   kRoot:  each frame root-centred (joint 0, the pelvis; where it is missing,
+//           the mean of the frame's detected joints) and the whole window
+//           divided by one scale, the RMS distance of its detected joints
+//           from their frame's root: position and size in the image no
+//           longer matter, the aspect is kept.
+enum class LifterInputNorm { kWidth, kRoot };
+std::string LifterInputNormName(LifterInputNorm n);  // "width", "root"
+LifterInputNorm ParseLifterInputNorm(const std::string& name, const std::string& where);
+
 struct LifterSpec {
   LifterKind kind = LifterKind::kGru;
   int64_t window = 27;
   int64_t hidden = 1024;
   int64_t num_blocks = 2;
   double dropout = 0.25;  // TCN only
+  // GRU kinds: the FC head's width; 0: as before (1000 at hidden 1024, else
+  // = hidden). The paper's head is 1000 wide whatever the GRU.
+  int64_t fc_width = 0;
+  LifterInputNorm input = LifterInputNorm::kRoot;
+  // A third input channel per joint: the detector's confidence in [0, 1]
+  // (0 where missing), so the network can tell a missing joint from one at
+  // the root.
+  bool confidence = false;
+  int64_t input_channels() const { return confidence ? 3 : 2; }
 };
+
+// The network input of a batch of windows: xy (B,T,17,2) as the dataset
+// gives them (0 where missing), conf (B,T,17) in [0, 1] (0 = missing) ->
+// (B,T,17,spec.input_channels()). Missing joints stay 0 (after centring).
+torch::Tensor LifterInput(const torch::Tensor& xy, const torch::Tensor& conf, const LifterSpec& spec);
 std::shared_ptr<LifterImpl> MakeLifter(const LifterSpec& spec);
 
 // The options MakeLifter resolves for a GRU kind ("gru"/"single").

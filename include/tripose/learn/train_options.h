@@ -30,6 +30,22 @@ struct LossWeights {
   double adversarial = 0.1;  // w_adv, on the WGAN generator loss (up3d)
 };
 
+// Which views L_R compares the prediction with (learn/losses.h):
+//   kAll:    every present view, the predicting one included, summed (the
+//            models of earlier versions; its weight grows with the cameras)
+//   kOthers: the other present views, averaged (the paper's pairs i != j)
+enum class ReprojViews { kAll, kOthers };
+// L_R's joint weights: the detector's confidences, or 1 for every detected joint.
+enum class ReprojJointWeights { kBinary, kConfidence };
+
+// Training-time augmentation of each sample (camera i's window and its
+// targets, consistently; learn/trainer.h), drawn from (seed, step).
+struct AugmentOptions {
+  double flip_prob = 0.5;   // mirror left/right (x -> -x, L/R joints swapped, R_{i->v} -> M R M)
+  double rotate_deg = 30;   // in-plane rotation about the optical axis, uniform in [-a, a] degrees
+  double scale = 0;         // 2D scaled by a factor uniform in [1-s, 1+s] (only matters with --input-norm width)
+};
+
 struct TrainOptions {
   TrainMode mode = TrainMode::kMv;  // options.json and --mode use TrainModeName
   LifterSpec model;                 // kind gru|tcn|single, window (frames), hidden width
@@ -41,6 +57,9 @@ struct TrainOptions {
   int threads = 0;                  // CPU threads (SetComputeThreads); 0: leave LibTorch's default
   std::string device = "cpu";       // cpu | cuda
   LossWeights weights;
+  ReprojViews reproj_views = ReprojViews::kOthers;
+  ReprojJointWeights reproj_joint_weights = ReprojJointWeights::kConfidence;
+  AugmentOptions augment;
   // up3d
   int64_t n_critic = 5;          // critic steps per lifter step
   double critic_lr = 1e-3;       // SGD learning rate of the critic
@@ -75,6 +94,9 @@ struct TrainOptionField {
   std::string help;  // the flag's help text
   Type type = Type::kDouble;
   bool required = false;             // FromJson: the key must be present
+  // The value a file without the key was trained with (options of earlier
+  // versions, before the option existed); null: the default.
+  Json legacy;
   bool resume_invariant = false;     // a resumed run must keep the value (otherwise it is a different run)
   std::vector<std::string> choices;  // kChoice: the valid names
   // Scalar types: the member (int*, int64_t*, uint64_t*, double*, bool* or std::string* by type).

@@ -121,6 +121,17 @@ struct TrainHooks {
 
 TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const TrainHooks& hooks = {});
 
+// The training-time augmentation of a batch (AugmentOptions), drawn from
+// `seed`: per sample, with probability flip_prob a mirror image (x -> -x in
+// camera i and every view, left and right joints exchanged, R_{i->v} ->
+// M R_{i->v} M with M = diag(-1, 1, 1): the mirrored world seen by mirrored
+// cameras), then a roll by an angle in [-rotate_deg, rotate_deg] about camera
+// i's optical axis (its 2D window, its own centre-frame view and its 3D
+// targets rotate; R_{i->v} -> R_{i->v} Rz^T for the other views) and a 2D
+// scale in [1-scale, 1+scale]. Consistent: a pose that re-projects exactly
+// into every view before does so after (test learn/trainer).
+void AugmentBatch(WindowBatch* batch, const AugmentOptions& options, uint64_t seed);
+
 // A trained lifter for inference: reads MODEL_DIR/options.json and the
 // checkpoint (`which`: "best" -> best.pt, falling back to last.pt; "last";
 // or a path), puts the model in eval mode.

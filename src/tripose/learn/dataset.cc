@@ -60,12 +60,14 @@ void WindowDatasetOptions::Check() const {
   for (const auto& s : sequences) TRIPOSE_CHECK(seen.insert(s).second, "dataset: sequence '" << s << "' listed twice");
 }
 
-void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector<float>* xy, std::vector<float>* mask) {
+void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector<float>* xy, std::vector<float>* mask,
+                        std::vector<float>* conf) {
   TRIPOSE_CHECK(kp.joints == J && kp.channels == 3, "NormalizeKeypoints: expected (F,17,3) keypoints");
   TRIPOSE_CHECK(width > 0 && height > 0,
                 "NormalizeKeypoints: image size must be positive, got " << width << "x" << height);
   xy->assign(static_cast<size_t>(kp.frames * J * 2), 0.f);
   mask->assign(static_cast<size_t>(kp.frames * J), 0.f);
+  if (conf) conf->assign(static_cast<size_t>(kp.frames * J), 0.f);
   const double sx = 2.0 / width, oy = static_cast<double>(height) / width;
   for (int64_t f = 0; f < kp.frames; ++f)
     for (int j = 0; j < J; ++j) {
@@ -76,6 +78,7 @@ void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector
       (*xy)[2 * k] = static_cast<float>(p[0] * sx - 1.0);
       (*xy)[2 * k + 1] = static_cast<float>(p[1] * sx - oy);
       (*mask)[k] = 1.f;
+      if (conf) (*conf)[k] = std::min(p[2], 1.f);
     }
 }
 
@@ -93,6 +96,25 @@ torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t 
       const int64_t src = std::clamp<int64_t>(f - h + t, 0, frames - 1);
       std::memcpy(o, xy.data() + src * J * 2, sizeof(float) * J * 2);
       o += J * 2;
+    }
+  return out;
+}
+
+torch::Tensor MakeJointWindows(const std::vector<float>& values, int64_t frames, int64_t begin, int64_t end,
+                               int64_t window) {
+  TRIPOSE_CHECK(frames >= 1 && static_cast<int64_t>(values.size()) == frames * J,
+                "MakeJointWindows: values must hold frames*17 values");
+  TRIPOSE_CHECK(0 <= begin && begin <= end && end <= frames,
+                "MakeJointWindows: bad frame range [" << begin << ", " << end << ")");
+  TRIPOSE_CHECK(window >= 1 && window % 2 == 1, "MakeJointWindows: window must be odd, got " << window);
+  const int64_t h = window / 2;
+  torch::Tensor out = torch::empty({end - begin, window, J}, torch::kFloat32);
+  float* o = out.data_ptr<float>();
+  for (int64_t f = begin; f < end; ++f)
+    for (int64_t t = 0; t < window; ++t) {
+      const int64_t src = std::clamp<int64_t>(f - h + t, 0, frames - 1);
+      std::memcpy(o, values.data() + src * J, sizeof(float) * J);
+      o += J;
     }
   return out;
 }
@@ -205,9 +227,9 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
         const JointArray k = ReadJointArray(kp2d, 3);
         TRIPOSE_CHECK(k.frames == F, kp2d << ": has " << k.frames << " frames, sequence '" << entries[s].name << "' has "
                                           << F);
-        NormalizeKeypoints(k, cam.width, cam.height, &v.xy, &v.mask);
+        NormalizeKeypoints(k, cam.width, cam.height, &v.xy, &v.mask, &v.conf);
       } else {
-        NormalizeKeypoints(capture_.LoadKeypoints(si, c), cam.width, cam.height, &v.xy, &v.mask);
+        NormalizeKeypoints(capture_.LoadKeypoints(si, c), cam.width, cam.height, &v.xy, &v.mask, &v.conf);
       }
       v.centre_present.assign(F, 0);
       for (int64_t f = 0; f < F; ++f) {
@@ -278,12 +300,14 @@ std::string WindowDataset::BriefReport() const {
   return ss.str();
 }
 
-void WindowDataset::FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask) const {
+void WindowDataset::FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask,
+                               float* conf) const {
   const int64_t T = options_.window, h = T / 2;
   for (int64_t t = 0; t < T; ++t) {
     const int64_t src = std::clamp<int64_t>(centre - h + t, 0, frames - 1);
     std::memcpy(xy + t * J * 2, v.xy.data() + src * J * 2, sizeof(float) * J * 2);
     std::memcpy(mask + t * J, v.mask.data() + src * J, sizeof(float) * J);
+    if (conf) std::memcpy(conf + t * J, v.conf.data() + src * J, sizeof(float) * J);
   }
 }
 
@@ -295,10 +319,12 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
   WindowBatch b;
   b.kp2d = torch::zeros({B, T, J, 2});
   b.kp2d_mask = torch::zeros({B, T, J});
+  b.kp2d_conf = torch::zeros({B, T, J});
   b.target3d = torch::zeros({B, J, 3});
   b.target_mask = torch::zeros({B, J});
   b.views2d = torch::zeros({B, V, J, 2});
   b.views_mask = torch::zeros({B, V, J});
+  b.views_conf = torch::zeros({B, V, J});
   b.view_present = torch::zeros({B, V});
   b.rot_i_to_v = torch::zeros({B, V, 3, 3});
   b.view_index = torch::zeros({B}, torch::kInt64);
@@ -327,7 +353,7 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
     b.refs.push_back(r);
     const int64_t F = seq_frames_[r.sequence];
     const View& v = view(r.sequence, r.camera);
-    FillWindow(v, F, r.frame, kp + n * T * J * 2, kpm + n * T * J);
+    FillWindow(v, F, r.frame, kp + n * T * J * 2, kpm + n * T * J, b.kp2d_conf.data_ptr<float>() + n * T * J);
     if (!v.target.empty()) {
       std::memcpy(tg + n * J * 3, v.target.data() + r.frame * J * 3, sizeof(float) * J * 3);
       std::memcpy(tgm + n * J, v.target_mask.data() + r.frame * J, sizeof(float) * J);
@@ -348,6 +374,7 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
       if (!o.present) continue;
       std::memcpy(vw + (n * V + w) * J * 2, o.xy.data() + r.frame * J * 2, sizeof(float) * J * 2);
       std::memcpy(vwm + (n * V + w) * J, o.mask.data() + r.frame * J, sizeof(float) * J);
+      std::memcpy(b.views_conf.data_ptr<float>() + (n * V + w) * J, o.conf.data() + r.frame * J, sizeof(float) * J);
       vp[n * V + w] = o.centre_present[r.frame] ? 1.f : 0.f;
       if (options_.load_view_windows)
         FillWindow(o, F, r.frame, b.view_windows.data_ptr<float>() + (n * V + w) * T * J * 2,
@@ -357,28 +384,35 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
   return b;
 }
 
-torch::Tensor WindowDataset::Windows(const std::vector<int64_t>& indices) const {
+torch::Tensor WindowDataset::Windows(const std::vector<int64_t>& indices, torch::Tensor* conf) const {
   const int64_t B = static_cast<int64_t>(indices.size()), T = options_.window;
   TRIPOSE_CHECK(B > 0, "dataset: empty batch");
   torch::Tensor out = torch::empty({B, T, J, 2});
+  if (conf) *conf = torch::empty({B, T, J});
   std::vector<float> mask(static_cast<size_t>(T * J));
   for (int64_t n = 0; n < B; ++n) {
     const int64_t k = indices[n];
     TRIPOSE_CHECK(k >= 0 && k < size(), "dataset: sample index " << k << " out of range [0, " << size() << ")");
     const SampleRef& r = samples_[k];
     FillWindow(view(r.sequence, r.camera), seq_frames_[r.sequence], r.frame, out.data_ptr<float>() + n * T * J * 2,
-               mask.data());
+               mask.data(), conf ? conf->data_ptr<float>() + n * T * J : nullptr);
   }
   return out;
 }
 
-torch::Tensor WindowDataset::ConsecutiveWindows(const std::vector<int64_t>& indices, int64_t length) const {
+torch::Tensor WindowDataset::ConsecutiveWindows(const std::vector<int64_t>& indices, int64_t length,
+                                               torch::Tensor* conf) const {
   const int64_t B = static_cast<int64_t>(indices.size()), T = options_.window;
   TRIPOSE_CHECK(B > 0, "dataset: empty batch");
   TRIPOSE_CHECK(length >= 1, "dataset: consecutive window count must be >= 1, got " << length);
   torch::Tensor out = torch::empty({B, length, T, J, 2});
   std::vector<float> mask(static_cast<size_t>(T * J));
   float* o = out.data_ptr<float>();
+  float* oc = nullptr;
+  if (conf) {
+    *conf = torch::empty({B, length, T, J});
+    oc = conf->data_ptr<float>();
+  }
   for (int64_t n = 0; n < B; ++n) {
     const int64_t k = indices[n];
     TRIPOSE_CHECK(k >= 0 && k < size(), "dataset: sample index " << k << " out of range [0, " << size() << ")");
@@ -386,8 +420,9 @@ torch::Tensor WindowDataset::ConsecutiveWindows(const std::vector<int64_t>& indi
     const int64_t F = seq_frames_[r.sequence];
     for (int64_t l = 0; l < length; ++l) {
       const int64_t centre = std::clamp<int64_t>(r.frame - length / 2 + l, 0, F - 1);
-      FillWindow(view(r.sequence, r.camera), F, centre, o, mask.data());
+      FillWindow(view(r.sequence, r.camera), F, centre, o, mask.data(), oc);
       o += T * J * 2;
+      if (oc) oc += T * J;
     }
   }
   return out;

@@ -53,13 +53,13 @@ LossParts TriangulationLossParts(const torch::Tensor& pred, const torch::Tensor&
 
 torch::Tensor ReprojectionLoss(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
-                               const torch::Tensor& joint_conf) {
-  return ReprojectionLossParts(pred_cam_i, kp2d, R_i_to_v, view_mask, joint_conf).Value();
+                               const torch::Tensor& joint_conf, ViewReduction reduction) {
+  return ReprojectionLossParts(pred_cam_i, kp2d, R_i_to_v, view_mask, joint_conf, reduction).Value();
 }
 
 LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Tensor& kp2d,
                                 const torch::Tensor& R_i_to_v, const torch::Tensor& view_mask,
-                                const torch::Tensor& joint_conf) {
+                                const torch::Tensor& joint_conf, ViewReduction reduction) {
   const auto& p = pred_cam_i;
   TRIPOSE_CHECK(p.defined() && p.dim() == 3 && p.size(2) == 3 && p.is_floating_point(),
                 "ReprojectionLoss: expected pred_cam_i (B, J, 3) floating, got "
@@ -102,6 +102,10 @@ LossParts ReprojectionLossParts(const torch::Tensor& pred_cam_i, const torch::Te
   torch::Tensor e_bv = (c * e).sum(2) / csum.clamp_min(1e-12);  // (B, V)
   torch::Tensor w = ((view_mask.to(opts) > 0) & (csum > 0) & (c.select(2, 0) > 0)).to(opts);
   torch::Tensor samples = (w.sum(1) > 0).to(opts).sum();
+  if (reduction == ViewReduction::kMean) {
+    torch::Tensor per_sample = (w * e_bv).sum(1) / w.sum(1).clamp_min(1.0);
+    return {per_sample.sum(), samples, 1.0};
+  }
   return {(w * e_bv).sum(), samples, 1.0};
 }
 

@@ -325,5 +325,31 @@ TEST(Metrics, MpjpeNmpjpePmpjpe) {
   EXPECT_LE(PMpjpe(noisy, t).item<double>(), NMpjpe(noisy, t).item<double>() + 1e-12);
 }
 
+// kMean averages each sample's counted views: with every view of one
+// sample equal to the same error, the mean is the sum over the view count.
+TEST(ReprojectionLoss, MeanOverViewsDividesBySampleViewCount) {
+  torch::manual_seed(4);
+  const int64_t B = 3, V = 4, J = 17;
+  torch::Tensor pred = torch::randn({B, J, 3}, torch::kDouble);
+  torch::Tensor kp = torch::randn({B, V, J, 2}, torch::kDouble);
+  torch::Tensor R = torch::eye(3, torch::kDouble).expand({B, V, 3, 3}).clone();
+  torch::Tensor mask = torch::ones({B, V}, torch::kDouble);
+  mask[1][3] = 0;
+  mask[2][0] = 0;
+  mask[2][1] = 0;
+  const LossParts sum = ReprojectionLossParts(pred, kp, R, mask, {}, ViewReduction::kSum);
+  const LossParts mean = ReprojectionLossParts(pred, kp, R, mask, {}, ViewReduction::kMean);
+  EXPECT_EQ(sum.count.item<double>(), 3.0);
+  EXPECT_EQ(mean.count.item<double>(), 3.0);
+  double want = 0;
+  for (int64_t b = 0; b < B; ++b) {
+    const LossParts one = ReprojectionLossParts(pred.narrow(0, b, 1), kp.narrow(0, b, 1), R.narrow(0, b, 1),
+                                                mask.narrow(0, b, 1), {}, ViewReduction::kSum);
+    want += one.sum.item<double>() / mask[b].sum().item<double>();
+  }
+  EXPECT_NEAR(mean.sum.item<double>(), want, 1e-12);
+  EXPECT_GT(sum.sum.item<double>(), 2 * mean.sum.item<double>());
+}
+
 }  // namespace
 }  // namespace tripose

@@ -425,7 +425,9 @@ GruLifterOptions ResolveGruOptions(const LifterSpec& spec) {
   const int64_t window = spec.kind == LifterKind::kSingle ? 1 : spec.window;
   TRIPOSE_CHECK(window >= 1, "LifterSpec.window: expected >= 1, got " << spec.window);
   GruLifterOptions o;
-  o.hidden(spec.hidden).fc_width(spec.hidden == 1024 ? 1000 : spec.hidden).num_blocks(spec.num_blocks).window(window);
+  TRIPOSE_CHECK(spec.fc_width >= 0, "LifterSpec.fc_width: expected >= 0 (0: by the GRU width), got " << spec.fc_width);
+  const int64_t fc = spec.fc_width > 0 ? spec.fc_width : (spec.hidden == 1024 ? 1000 : spec.hidden);
+  o.hidden(spec.hidden).fc_width(fc).num_blocks(spec.num_blocks).window(window).input_channels(spec.input_channels());
   o.Check();
   return o;
 }
@@ -441,9 +443,42 @@ TcnLifterOptions ResolveTcnOptions(const LifterSpec& spec) {
   TRIPOSE_CHECK(w == 1 && !widths.empty(),
                 "LifterSpec.window: the TCN needs a power of 3 (3, 9, 27, 81, ...), got " << spec.window);
   TcnLifterOptions o;
-  o.filter_widths(widths).channels(spec.hidden).dropout(spec.dropout);
+  o.filter_widths(widths).channels(spec.hidden).dropout(spec.dropout).input_channels(spec.input_channels());
   o.Check();
   return o;
+}
+
+std::string LifterInputNormName(LifterInputNorm n) { return n == LifterInputNorm::kWidth ? "width" : "root"; }
+
+LifterInputNorm ParseLifterInputNorm(const std::string& name, const std::string& where) {
+  if (name == "width") return LifterInputNorm::kWidth;
+  if (name == "root") return LifterInputNorm::kRoot;
+  TRIPOSE_FAIL(where << ": unknown input normalisation '" << name << "' (expected width or root)");
+}
+
+torch::Tensor LifterInput(const torch::Tensor& xy, const torch::Tensor& conf, const LifterSpec& spec) {
+  TRIPOSE_CHECK(xy.defined() && xy.dim() == 4 && xy.size(3) == 2,
+                "LifterInput: expected xy (B,T,J,2), got " << (xy.defined() ? xy.sizes() : at::IntArrayRef{}));
+  TRIPOSE_CHECK(conf.defined() && conf.dim() == 3 && conf.size(0) == xy.size(0) && conf.size(1) == xy.size(1) &&
+                    conf.size(2) == xy.size(2),
+                "LifterInput: expected conf (B,T,J) matching xy " << xy.sizes() << ", got "
+                                                                 << (conf.defined() ? conf.sizes() : at::IntArrayRef{}));
+  torch::Tensor x = xy;
+  const torch::Tensor present = (conf > 0).to(xy.dtype());  // (B,T,J)
+  if (spec.input == LifterInputNorm::kRoot) {
+    const torch::Tensor m = present.unsqueeze(-1);            // (B,T,J,1)
+    const torch::Tensor n = m.sum(2, true);                   // (B,T,1,1)
+    const torch::Tensor mean = (x * m).sum(2, true) / n.clamp_min(1);
+    const torch::Tensor root_ok = m.narrow(2, 0, 1);          // (B,T,1,1)
+    const torch::Tensor root = root_ok * x.narrow(2, 0, 1) + (1 - root_ok) * mean;
+    x = (x - root) * m;
+    const torch::Tensor ss = (x * x).sum({1, 2, 3}, true);    // (B,1,1,1)
+    const torch::Tensor count = m.sum({1, 2, 3}, true);
+    const torch::Tensor scale = (ss / count.clamp_min(1)).sqrt().clamp_min(1e-6);
+    x = x / scale;
+  }
+  if (spec.confidence) x = torch::cat({x, (conf.clamp(0, 1) * present).unsqueeze(-1).to(x.dtype())}, 3);
+  return x;
 }
 
 std::shared_ptr<LifterImpl> MakeLifter(const LifterSpec& spec) {

@@ -333,5 +333,47 @@ TEST(Critic, ShapeAndWeightClipping) {
   EXPECT_THROW(critic->ClipWeights(0.0), Error);
 }
 
+// The root-centred input does not depend on where the person is in the
+// image or how large; the width input does. A missing root falls back to
+// the mean of the frame's detected joints; missing joints stay 0; the
+// confidence channel is the confidence where detected, else 0.
+TEST(LifterInput, RootNormIgnoresImagePositionAndSize) {
+  torch::manual_seed(3);
+  const int64_t B = 4, T = 5, J = 17;
+  torch::Tensor xy = 0.3 * torch::randn({B, T, J, 2});
+  torch::Tensor conf = 0.5 + 0.5 * torch::rand({B, T, J});
+  conf[0][2][0] = 0;   // root missing in one frame
+  conf[1][1][7] = 0;   // a missing joint
+  xy = xy * (conf > 0).unsqueeze(-1);
+  LifterSpec root, width;
+  width.input = LifterInputNorm::kWidth;
+  root.confidence = true;
+  torch::Tensor moved = (xy * 1.7 + torch::tensor({0.3f, -0.2f})) * (conf > 0).unsqueeze(-1);
+  const torch::Tensor a = LifterInput(xy, conf, root), b = LifterInput(moved, conf, root);
+  ASSERT_EQ(a.sizes(), (std::vector<int64_t>{B, T, J, 3}));
+  EXPECT_TRUE(torch::allclose(a, b, 1e-4, 1e-5)) << (a - b).abs().max().item<double>();
+  EXPECT_FALSE(torch::allclose(LifterInput(xy, conf, width), LifterInput(moved, conf, width), 1e-3, 1e-3));
+  // Unit RMS size per window, roots at the origin, missing joints at 0.
+  const torch::Tensor m = (conf > 0).to(torch::kFloat32);
+  for (int64_t n = 0; n < B; ++n) {
+    const double rms = std::sqrt((a[n].narrow(2, 0, 2).pow(2).sum() / m[n].sum()).item<double>());
+    EXPECT_NEAR(rms, 1.0, 1e-4);
+  }
+  EXPECT_NEAR(a[1][1][7].abs().sum().item<double>(), 0.0, 1e-7);
+  EXPECT_NEAR(a[0][0][0].narrow(0, 0, 2).abs().sum().item<double>(), 0.0, 1e-6);
+  const torch::Tensor frame = a[0][2].narrow(1, 0, 2);  // root missing: centred on the detected joints' mean
+  EXPECT_NEAR(frame.narrow(0, 1, J - 1).mean(0).abs().sum().item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(a[1][1][7][2].item<double>(), 0.0, 0.0);
+  EXPECT_NEAR(a[2][3][5][2].item<double>(), conf[2][3][5].item<double>(), 1e-7);
+  // The FC width is its own option (the paper's 1000 whatever the GRU).
+  LifterSpec s;
+  s.hidden = 64;
+  EXPECT_EQ(ResolveGruOptions(s).fc_width(), 64);
+  s.fc_width = 1000;
+  EXPECT_EQ(ResolveGruOptions(s).fc_width(), 1000);
+  s.confidence = true;
+  EXPECT_EQ(ResolveGruOptions(s).input_channels(), 3);
+}
+
 }  // namespace
 }  // namespace tripose

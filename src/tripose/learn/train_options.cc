@@ -67,6 +67,12 @@ void TrainOptions::Check() const {
   TRIPOSE_CHECK(log_every >= 1, "train: log_every must be >= 1, got " << log_every);
   TRIPOSE_CHECK(val_batch >= 1, "train: val_batch must be >= 1, got " << val_batch);
   TRIPOSE_CHECK(!out_dir.empty(), "train: the output directory (--out) is required");
+  TRIPOSE_CHECK(model.fc_width >= 0, "train: fc_width must be >= 0 (0: by --hidden), got " << model.fc_width);
+  TRIPOSE_CHECK(augment.flip_prob >= 0 && augment.flip_prob <= 1,
+                "train: flip_prob must be in [0, 1], got " << augment.flip_prob);
+  TRIPOSE_CHECK(augment.rotate_deg >= 0 && augment.rotate_deg <= 180,
+                "train: rotate_deg must be in [0, 180], got " << augment.rotate_deg);
+  TRIPOSE_CHECK(augment.scale >= 0 && augment.scale < 1, "train: augment scale must be in [0, 1), got " << augment.scale);
   progress.Check();
 }
 
@@ -117,6 +123,11 @@ TrainOptionField Choice(const char* key, const char* flag, const char* help, std
   f.choices = std::move(choices);
   f.get_name = std::move(get_name);
   f.set_name = std::move(set_name);
+  return f;
+}
+
+TrainOptionField WithLegacy(TrainOptionField f, Json legacy) {
+  f.legacy = std::move(legacy);
   return f;
 }
 
@@ -220,6 +231,25 @@ std::vector<TrainOptionField> MakeFields() {
   f.push_back(Scalar(
       "model.dropout", "--dropout", "dropout probability (tcn)", [](O& o) -> double& { return o.model.dropout; },
       kInvariant));
+  f.push_back(WithLegacy(
+      Scalar("model.fc_width", "--fc-width",
+             "width of the GRU lifter's FC head (the paper: 1000 whatever the GRU); 0: as --hidden (1000 at 1024)",
+             [](O& o) -> int64_t& { return o.model.fc_width; }, kInvariant),
+      0));
+  f.push_back(WithLegacy(
+      Choice(
+          "model.input", "--input-norm",
+          "2D input: root (every frame centred on the pelvis, the window scaled to unit RMS size: position and "
+          "size in the image do not matter) | width (divided by the image width only)",
+          {"root", "width"}, [](const O& o) { return LifterInputNormName(o.model.input); },
+          [](O& o, const std::string& n, const std::string& where) { o.model.input = ParseLifterInputNorm(n, where); },
+          kInvariant, false),
+      "width"));
+  f.push_back(WithLegacy(
+      Scalar("model.confidence", "--input-confidence",
+             "feed the detector's confidence as a third channel per joint (0 where missing)",
+             [](O& o) -> bool& { return o.model.confidence; }, kInvariant),
+      false));
   f.push_back(Scalar("epochs", "--epochs", "epochs (a resumed run continues up to this many)",
                      [](O& o) -> int64_t& { return o.epochs; }));
   f.push_back(Scalar(
@@ -244,6 +274,48 @@ std::vector<TrainOptionField> MakeFields() {
   f.push_back(Scalar(
       "weights.adversarial", "--w-adv", "weight of the WGAN generator loss (up3d)",
       [](O& o) -> double& { return o.weights.adversarial; }, kInvariant));
+  f.push_back(WithLegacy(
+      Choice(
+          "reproj_views", "--reproj-views",
+          "views L_R compares with: others (the other present views, averaged: the paper's pairs) | all (every "
+          "present view, the predicting one included, summed)",
+          {"others", "all"}, [](const O& o) { return o.reproj_views == ReprojViews::kAll ? "all" : "others"; },
+          [](O& o, const std::string& n, const std::string& where) {
+            TRIPOSE_CHECK(n == "all" || n == "others", where << ": expected others or all, got '" << n << "'");
+            o.reproj_views = n == "all" ? ReprojViews::kAll : ReprojViews::kOthers;
+          },
+          kInvariant, false),
+      "all"));
+  f.push_back(WithLegacy(
+      Choice(
+          "reproj_joint_weights", "--reproj-joint-weights",
+          "L_R's joint weights: confidence (the detector's, in [0, 1]) | binary (1 for every detected joint)",
+          {"confidence", "binary"},
+          [](const O& o) {
+            return o.reproj_joint_weights == ReprojJointWeights::kBinary ? "binary" : "confidence";
+          },
+          [](O& o, const std::string& n, const std::string& where) {
+            TRIPOSE_CHECK(n == "binary" || n == "confidence",
+                          where << ": expected confidence or binary, got '" << n << "'");
+            o.reproj_joint_weights = n == "binary" ? ReprojJointWeights::kBinary : ReprojJointWeights::kConfidence;
+          },
+          kInvariant, false),
+      "binary"));
+  f.push_back(WithLegacy(
+      Scalar("augment.flip_prob", "--flip-prob",
+             "augmentation: probability of mirroring a sample left/right (its targets and rig rotations with it)",
+             [](O& o) -> double& { return o.augment.flip_prob; }, kInvariant),
+      0.0));
+  f.push_back(WithLegacy(
+      Scalar("augment.rotate_deg", "--rotate-deg",
+             "augmentation: in-plane rotation about the optical axis, uniform in [-deg, deg] (camera roll)",
+             [](O& o) -> double& { return o.augment.rotate_deg; }, kInvariant),
+      0.0));
+  f.push_back(WithLegacy(
+      Scalar("augment.scale", "--scale-aug",
+             "augmentation: 2D scaled by a factor in [1-s, 1+s] (matters only with --input-norm width)",
+             [](O& o) -> double& { return o.augment.scale; }, kInvariant),
+      0.0));
   f.push_back(Scalar(
       "n_critic", "--n-critic", "critic steps per lifter step (up3d)", [](O& o) -> int64_t& { return o.n_critic; },
       kInvariant));
@@ -314,6 +386,7 @@ TrainOptions TrainOptions::FromJson(const Json& j, const std::string& where) {
   TrainOptions o;
   for (const TrainOptionField& f : TrainOptionFields()) {
     const Json* v = Find(j, f.key);
+    if (!v && !f.legacy.is_null()) v = &f.legacy;  // a file of an earlier version
     if (!v) {
       TRIPOSE_CHECK(!f.required, where << ": bad training options (no '" << f.key << "')");
       continue;
@@ -331,7 +404,7 @@ std::string ResumeMismatch(const Json& was, const TrainOptions& now) {
   for (const TrainOptionField& f : TrainOptionFields()) {
     if (!f.resume_invariant) continue;
     const Json* w = Find(was, f.key);
-    const Json before = w ? *w : Json(nullptr);
+    const Json before = w ? *w : f.legacy;
     const Json after = ValueOf(f, now);
     if (before != after) return "was trained with " + f.key + " = " + before.dump() + ", now " + after.dump();
   }

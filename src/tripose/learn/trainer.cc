@@ -13,6 +13,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/skeleton.h"
 #include "tripose/learn/camnet.h"
 #include "tripose/learn/checkpoint_archive.h"
 #include "tripose/learn/critic.h"
@@ -28,7 +29,106 @@ namespace {
 constexpr int J = kNumJoints;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+// The joint order with left and right exchanged (H36M-17).
+torch::Tensor LeftRightPermutation() {
+  std::vector<int64_t> perm(J);
+  for (int j = 0; j < J; ++j) perm[j] = j;
+  for (auto [a, b] : H36mLeftRightPairs()) {
+    perm[a] = b;
+    perm[b] = a;
+  }
+  return torch::tensor(perm, torch::kInt64);
+}
+
+// Mirrors x (channel 0 of the last axis) and exchanges left and right
+// joints (axis `joint_axis`) where flip (B) is true, for tensors whose first
+// axis is the sample.
+torch::Tensor FlipPoints(const torch::Tensor& t, const torch::Tensor& flip, int64_t joint_axis, bool has_xyz) {
+  if (!t.defined()) return t;
+  torch::Tensor m = t.index_select(joint_axis, LeftRightPermutation().to(t.device()));
+  if (has_xyz) {
+    std::vector<int64_t> sign_shape(static_cast<size_t>(t.dim()), 1);
+    sign_shape.back() = t.size(-1);
+    torch::Tensor sign = torch::ones({t.size(-1)}, t.options());
+    sign[0] = -1;
+    m = m * sign.view(sign_shape);
+  }
+  std::vector<int64_t> shape(static_cast<size_t>(t.dim()), 1);
+  shape[0] = t.size(0);
+  return torch::where(flip.view(shape), m, t);
+}
+
 }  // namespace
+
+void AugmentBatch(WindowBatch* b, const AugmentOptions& a, uint64_t seed) {
+  const int64_t B = b->size();
+  if (B == 0 || (a.flip_prob <= 0 && a.rotate_deg <= 0 && a.scale <= 0)) return;
+  SplitMix64 rng(seed);
+  std::vector<uint8_t> flip(static_cast<size_t>(B));
+  std::vector<float> rot(static_cast<size_t>(B * 9)), rot2(static_cast<size_t>(B * 4)), scale(static_cast<size_t>(B));
+  for (int64_t n = 0; n < B; ++n) {
+    // Three draws per sample whatever the options, so that one option does
+    // not shift the others' draws.
+    const double uf = rng.Uniform01(), ur = rng.Uniform01(), us = rng.Uniform01();
+    flip[n] = uf < a.flip_prob;
+    const double th = (2 * ur - 1) * a.rotate_deg * M_PI / 180.0, c = std::cos(th), s = std::sin(th);
+    const float R[9] = {float(c), float(-s), 0, float(s), float(c), 0, 0, 0, 1};
+    std::copy(R, R + 9, rot.begin() + n * 9);
+    rot2[n * 4 + 0] = float(c);
+    rot2[n * 4 + 1] = float(-s);
+    rot2[n * 4 + 2] = float(s);
+    rot2[n * 4 + 3] = float(c);
+    scale[n] = static_cast<float>(1 + (2 * us - 1) * a.scale);
+  }
+  const int64_t V = b->views2d.size(1);
+  torch::Tensor self = torch::one_hot(b->view_index, V).to(torch::kFloat32);  // (B,V)
+  // Mirror: every view's 2D, camera i's targets; R_{i->v} -> M R M, M = diag(-1, 1, 1).
+  if (a.flip_prob > 0) {
+    torch::Tensor f = torch::from_blob(flip.data(), {B}, torch::kUInt8).to(torch::kBool).clone();
+    b->kp2d = FlipPoints(b->kp2d, f, 2, true);
+    b->kp2d_mask = FlipPoints(b->kp2d_mask, f, 2, false);
+    b->kp2d_conf = FlipPoints(b->kp2d_conf, f, 2, false);
+    b->target3d = FlipPoints(b->target3d, f, 1, true);
+    b->target_mask = FlipPoints(b->target_mask, f, 1, false);
+    b->gt3d = FlipPoints(b->gt3d, f, 1, true);
+    b->gt_mask = FlipPoints(b->gt_mask, f, 1, false);
+    b->views2d = FlipPoints(b->views2d, f, 2, true);
+    b->views_mask = FlipPoints(b->views_mask, f, 2, false);
+    b->views_conf = FlipPoints(b->views_conf, f, 2, false);
+    b->view_windows = FlipPoints(b->view_windows, f, 3, true);
+    b->view_windows_mask = FlipPoints(b->view_windows_mask, f, 3, false);
+    torch::Tensor M = torch::tensor({-1.f, 1.f, 1.f});
+    torch::Tensor mrm = b->rot_i_to_v * M.view({1, 1, 3, 1}) * M.view({1, 1, 1, 3});
+    b->rot_i_to_v = torch::where(f.view({B, 1, 1, 1}), mrm, b->rot_i_to_v);
+  }
+  // Roll about camera i's optical axis: its 2D (window and centre view) and
+  // targets rotate by Rz; the other views' rotations become R_{i->v} Rz^T.
+  if (a.rotate_deg > 0 || a.scale > 0) {
+    torch::Tensor Rz = torch::from_blob(rot.data(), {B, 3, 3}, torch::kFloat32).clone();
+    torch::Tensor R2 = torch::from_blob(rot2.data(), {B, 2, 2}, torch::kFloat32).clone();
+    torch::Tensor S = torch::from_blob(scale.data(), {B}, torch::kFloat32).clone();
+    torch::Tensor A = R2 * S.view({B, 1, 1});  // 2D map of camera i: scale * rotation
+    auto map2d = [&](const torch::Tensor& x) {  // (B, ..., 2): rows times A^T
+      std::vector<int64_t> shape(static_cast<size_t>(x.dim()), 1);
+      shape[0] = B;
+      const torch::Tensor a00 = A.select(1, 0).select(1, 0), a01 = A.select(1, 0).select(1, 1);
+      const torch::Tensor a10 = A.select(1, 1).select(1, 0), a11 = A.select(1, 1).select(1, 1);
+      shape.pop_back();
+      const torch::Tensor u = x.select(-1, 0), v = x.select(-1, 1);
+      return torch::stack({a00.view(shape) * u + a01.view(shape) * v, a10.view(shape) * u + a11.view(shape) * v}, -1);
+    };
+    b->kp2d = map2d(b->kp2d);
+    torch::Tensor own = map2d(b->views2d);
+    b->views2d = torch::where(self.view({B, V, 1, 1}) > 0, own, b->views2d);
+    auto rotate3 = [&](const torch::Tensor& p) {  // (B, J, 3) -> rows times Rz^T
+      return p.defined() ? torch::matmul(p, Rz.transpose(1, 2)) : p;
+    };
+    b->target3d = rotate3(b->target3d);
+    b->gt3d = rotate3(b->gt3d);
+    torch::Tensor rr = torch::matmul(b->rot_i_to_v, Rz.transpose(1, 2).unsqueeze(1));
+    b->rot_i_to_v = torch::where(self.view({B, V, 1, 1}) > 0, b->rot_i_to_v, rr);
+  }
+}
 
 // ---------------------------------------------------------------------------
 
@@ -255,9 +355,22 @@ std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
 std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indices) {
   const WindowDataset& d = *in_.train;
   WindowBatch b = d.Batch(indices);
+  // The augmentation of this step depends only on (seed, step) and, data
+  // parallel, on the shard (each rank draws for its own samples).
+  AugmentBatch(&b, o_.augment,
+               o_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(st_.global_step) * 0xBF58476D1CE4E5B9ull +
+                   static_cast<uint64_t>(rank_) + 29);
   auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(device_) : t; };
   nets_.lifter->train();
-  torch::Tensor pred = nets_.lifter->forward(dev(b.kp2d));
+  torch::Tensor pred = nets_.lifter->forward(LifterInput(dev(b.kp2d), dev(b.kp2d_conf), o_.model));
+  // L_R: the views compared (the others, averaged, or all, summed) and the joint weights.
+  const ViewReduction reduction =
+      o_.reproj_views == ReprojViews::kOthers ? ViewReduction::kMean : ViewReduction::kSum;
+  torch::Tensor present = dev(b.view_present);
+  if (o_.reproj_views == ReprojViews::kOthers)
+    present = present * (1 - torch::one_hot(dev(b.view_index), d.num_views()).to(present.dtype()));
+  const torch::Tensor joint_w =
+      o_.reproj_joint_weights == ReprojJointWeights::kConfidence ? dev(b.views_conf) : dev(b.views_mask);
   std::vector<StepTerm> t;
   // A plain value as parts (x / 1 is exact): the up3d terms.
   auto whole = [&](const torch::Tensor& v) { return LossParts{v, torch::ones({}, v.options()), 1.0}; };
@@ -269,15 +382,13 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
       break;
     case TrainMode::kMvReproj:
-      t.push_back(
-          {"l_r", o_.weights.reproj,
-           ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask))});
+      t.push_back({"l_r", o_.weights.reproj,
+                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), present, joint_w, reduction)});
       break;
     case TrainMode::kMv:
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
-      t.push_back(
-          {"l_r", o_.weights.reproj,
-           ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), dev(b.view_present), dev(b.views_mask))});
+      t.push_back({"l_r", o_.weights.reproj,
+                   ReprojectionLossParts(pred, dev(b.views2d), dev(b.rot_i_to_v), present, joint_w, reduction)});
       break;
     case TrainMode::kMvCamnet: {
       t.push_back({"l_t", o_.weights.triang, TriangulationLossParts(pred, dev(b.target3d), dev(b.target_mask))});
@@ -291,8 +402,7 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       torch::Tensor eye = torch::eye(3, dR.options()).view({1, 1, 3, 3});
       dR = self * eye + (1 - self) * dR;
       torch::Tensor rot = torch::matmul(dR, dev(b.rot_i_to_v));
-      t.push_back({"l_r", o_.weights.reproj,
-                   ReprojectionLossParts(pred, dev(b.views2d), rot, dev(b.view_present), dev(b.views_mask))});
+      t.push_back({"l_r", o_.weights.reproj, ReprojectionLossParts(pred, dev(b.views2d), rot, present, joint_w, reduction)});
       // Mean correction angle (degrees) over the other present views, for the log.
       torch::NoGradGuard ng;
       torch::Tensor tr = dR.diagonal(0, 2, 3).sum(-1);
@@ -305,7 +415,10 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       const int64_t B = b.size(), h = d.window() / 2;
       torch::Tensor idx = dev(b.view_index).view({B, 1});
       torch::Tensor own2d = dev(b.kp2d).select(1, h).unsqueeze(1);          // (B,1,17,2)
-      torch::Tensor own_mask = dev(b.kp2d_mask).select(1, h).unsqueeze(1);  // (B,1,17)
+      torch::Tensor own_mask = (o_.reproj_joint_weights == ReprojJointWeights::kConfidence ? dev(b.kp2d_conf)
+                                                                                             : dev(b.kp2d_mask))
+                                   .select(1, h)
+                                   .unsqueeze(1);  // (B,1,17)
       torch::Tensor own_present = dev(b.view_present).gather(1, idx);       // (B,1)
       torch::Tensor eye = torch::eye(3, pred.options()).expand({B, 1, 3, 3});
       t.push_back({"l_r", o_.weights.reproj, ReprojectionLossParts(pred, own2d, eye, own_present, own_mask)});
@@ -314,9 +427,14 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       const int64_t L = o_.critic_window;
       const int64_t n = std::max<int64_t>(1, (B + L - 1) / L);
       std::vector<int64_t> sub(indices.begin(), indices.begin() + std::min<int64_t>(n, B));
-      torch::Tensor win = dev(d.ConsecutiveWindows(sub, L));
+      torch::Tensor win_conf;
+      torch::Tensor win = dev(d.ConsecutiveWindows(sub, L, &win_conf));
       const int64_t m = static_cast<int64_t>(sub.size());
-      torch::Tensor fake = nets_.lifter->forward(win.view({m * L, d.window(), J, 2})).view({m, L, J, 3});
+      torch::Tensor fake =
+          nets_.lifter
+              ->forward(LifterInput(win.view({m * L, d.window(), J, 2}), dev(win_conf).view({m * L, d.window(), J}),
+                                    o_.model))
+              .view({m, L, J, 3});
       fake = fake - fake.narrow(2, 0, 1);
       // The unpaired poses of this step depend only on (seed, step).
       SplitMix64 rng(o_.seed * 0xD1B54A32D192ED03ull + static_cast<uint64_t>(st_.global_step) + 17);
@@ -406,7 +524,10 @@ PoseErrorSummary Trainer::Validate(const WindowDataset& v) {
     const int64_t e = std::min(hi, s + o_.val_batch);
     std::vector<int64_t> idx;
     for (int64_t k = s; k < e; ++k) idx.push_back(k);
-    chunks.push_back(nets_.lifter->forward(v.Windows(idx).to(device_)).to(torch::kFloat32));
+    torch::Tensor conf;
+    torch::Tensor xy = v.Windows(idx, &conf);
+    chunks.push_back(
+        nets_.lifter->forward(LifterInput(xy.to(device_), conf.to(device_), o_.model)).to(torch::kFloat32));
   }
   torch::Tensor local =
       chunks.empty() ? torch::zeros({0, J, 3}, torch::TensorOptions().device(device_)) : torch::cat(chunks, 0);
@@ -633,15 +754,16 @@ LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp, int wi
   constexpr int J = kNumJoints;
   const int64_t T = lifter.model->window();
   const int64_t F = kp.frames;
-  std::vector<float> xy, mask;
-  NormalizeKeypoints(kp, width, height, &xy, &mask);
+  std::vector<float> xy, mask, conf;
+  NormalizeKeypoints(kp, width, height, &xy, &mask, &conf);
   LiftResult r;
   r.pose3d_cam = JointArray(F, J, 3, std::numeric_limits<float>::quiet_NaN());
   torch::NoGradGuard no_grad;
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t b = 0; b < F; b += options.batch) {
     const int64_t e = std::min(F, b + options.batch);
-    torch::Tensor x = MakeWindows(xy, F, b, e, T).to(device);
+    torch::Tensor x = LifterInput(MakeWindows(xy, F, b, e, T), MakeJointWindows(conf, F, b, e, T), lifter.options.model)
+                          .to(device);
     torch::Tensor p = lifter.model->forward(x);
     p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative
     std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - b) * J * 3, r.pose3d_cam.data.begin() + b * J * 3);

@@ -13,6 +13,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/skeleton.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/learn/losses.h"
 #include "tripose/learn/tiny_capture_testing.h"
@@ -156,6 +157,91 @@ TEST_F(TrainerTest, ReprojectionOfTheTrueposeIsSmallWithTheRigRotations) {
           .item<double>();
   EXPECT_LT(good, 0.25 * wrong) << "good " << good << " wrong " << wrong;
   EXPECT_LT(good / 3.0, 0.05);  // per view, unit-normalised poses
+}
+
+// The augmentation is the same world seen differently: mirroring (with the
+// mirrored cameras M R M) and rolling camera i (R_{i->v} Rz^T) leave L_R of
+// the triangulated pose unchanged to float precision, and camera i's window
+// stays its own centre view. Dropping the rotation update breaks it.
+TEST_F(TrainerTest, AugmentationKeepsTheMultiViewGeometry) {
+  WindowDatasetOptions dopt = DataOptions({"s0"});
+  dopt.filter = SampleFilter::kValidTarget;
+  dopt.min_valid_joints = 17;
+  WindowDataset d(dopt);
+  std::vector<int64_t> idx;
+  for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
+  const WindowBatch b = d.Batch(idx);
+  auto lr = [](const WindowBatch& x, const torch::Tensor& rot) {
+    return ReprojectionLoss(x.target3d, x.views2d, rot, x.view_present, x.views_mask).item<double>();
+  };
+  const double before = lr(b, b.rot_i_to_v);
+  AugmentOptions a;
+  a.flip_prob = 0.5;
+  a.rotate_deg = 40;
+  WindowBatch aug = d.Batch(idx);
+  AugmentBatch(&aug, a, 123);
+  const double after = lr(aug, aug.rot_i_to_v);
+  EXPECT_NEAR(after, before, 1e-5 + 1e-4 * before) << "before " << before << " after " << after;
+  EXPECT_GT(lr(aug, b.rot_i_to_v), before + 0.05) << "the rotations must follow the augmentation";
+  // Something changed, consistently: the window's centre frame is camera i's view.
+  EXPECT_GT((aug.kp2d - b.kp2d).abs().max().item<double>(), 0.01);
+  const int64_t B = b.size(), h = d.window() / 2;
+  for (int64_t n = 0; n < B; ++n) {
+    const int64_t i = aug.view_index[n].item<int64_t>();
+    EXPECT_TRUE(torch::allclose(aug.kp2d[n][h], aug.views2d[n][i], 1e-5, 1e-6)) << "sample " << n;
+  }
+  // Lengths are kept (a rotation or mirror of the targets), and left/right
+  // joints are exchanged under the mirror: some sample is flipped.
+  EXPECT_TRUE(torch::allclose(aug.target3d.norm(2, -1).sum(-1), b.target3d.norm(2, -1).sum(-1), 1e-4, 1e-5));
+  // Depth (z) is untouched by the roll: each sample's joint depths are the
+  // original ones (kept) or those of the other side (mirrored).
+  int flipped = 0;
+  for (int64_t n = 0; n < B; ++n) {
+    EXPECT_NEAR(torch::det(aug.rot_i_to_v[n]).min().item<double>(), 1.0, 1e-5);
+    const int64_t i = aug.view_index[n].item<int64_t>();
+    EXPECT_TRUE(torch::allclose(aug.rot_i_to_v[n][i], torch::eye(3), 1e-6, 1e-6));
+    const torch::Tensor z = aug.target3d[n].select(1, 2), z0 = b.target3d[n].select(1, 2);
+    const bool kept = torch::allclose(z, z0, 1e-5, 1e-6);
+    bool mirrored = true;
+    for (auto [l, r] : H36mLeftRightPairs())
+      mirrored = mirrored && std::abs(z[l].item<double>() - z0[r].item<double>()) < 1e-5 &&
+                 std::abs(z[r].item<double>() - z0[l].item<double>()) < 1e-5;
+    EXPECT_TRUE(kept != mirrored) << "sample " << n;
+    flipped += mirrored;
+  }
+  EXPECT_GT(flipped, 0);
+  EXPECT_LT(flipped, B);
+  // The same seed draws the same augmentation.
+  WindowBatch again = d.Batch(idx);
+  AugmentBatch(&again, a, 123);
+  EXPECT_TRUE(torch::equal(again.kp2d, aug.kp2d));
+}
+
+// Options files of earlier versions (without the input, L_R and augmentation
+// keys) load as they were trained, and resume only with those values.
+TEST_F(TrainerTest, OptionsOfEarlierVersionsLoadAsTheyWereTrained) {
+  TrainOptions o = TinyOptions("legacy");
+  Json old = o.ToJson();
+  old["model"].erase("fc_width");
+  old["model"].erase("input");
+  old["model"].erase("confidence");
+  old.erase("reproj_views");
+  old.erase("reproj_joint_weights");
+  old.erase("augment");
+  const TrainOptions back = TrainOptions::FromJson(old, "old options.json");
+  EXPECT_EQ(back.model.input, LifterInputNorm::kWidth);
+  EXPECT_EQ(back.model.fc_width, 0);
+  EXPECT_FALSE(back.model.confidence);
+  EXPECT_EQ(back.reproj_views, ReprojViews::kAll);
+  EXPECT_EQ(back.reproj_joint_weights, ReprojJointWeights::kBinary);
+  EXPECT_EQ(back.augment.flip_prob, 0.0);
+  EXPECT_EQ(back.augment.rotate_deg, 0.0);
+  EXPECT_EQ(ResumeMismatch(old, back), "");
+  EXPECT_NE(ResumeMismatch(old, o), "");  // today's defaults are another run
+  // New runs default to the root-centred input, L_R over the other views, augmentation.
+  EXPECT_EQ(o.model.input, LifterInputNorm::kRoot);
+  EXPECT_EQ(o.reproj_views, ReprojViews::kOthers);
+  EXPECT_GT(o.augment.flip_prob, 0.0);
 }
 
 TEST_F(TrainerTest, FiltersAndGroundTruthOnlyWhenAsked) {
