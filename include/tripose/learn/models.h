@@ -158,8 +158,11 @@ LifterKind ParseLifterKind(const std::string& name, const std::string& where);
 //           divided by one scale, the RMS distance of its detected joints
 //           from their frame's root: position and size in the image no
 //           longer matter, the aspect is kept.
-enum class LifterInputNorm { kWidth, kRoot };
-std::string LifterInputNormName(LifterInputNorm n);  // "width", "root"
+//   kFrame: as kRoot, but each frame divided by its own scale: a frame's
+//           input does not depend on the rest of the window, so a stream
+//           normalises each frame once (learn/streaming.h).
+enum class LifterInputNorm { kWidth, kRoot, kFrame };
+std::string LifterInputNormName(LifterInputNorm n);  // "width", "root", "frame"
 LifterInputNorm ParseLifterInputNorm(const std::string& name, const std::string& where);
 
 struct LifterSpec {

@@ -129,8 +129,10 @@ TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const 
 // i's optical axis (its 2D window, its own centre-frame view and its 3D
 // targets rotate; R_{i->v} -> R_{i->v} Rz^T for the other views) and a 2D
 // scale in [1-scale, 1+scale]. Consistent: a pose that re-projects exactly
-// into every view before does so after (test learn/trainer).
-void AugmentBatch(WindowBatch* batch, const AugmentOptions& options, uint64_t seed);
+// into every view before does so after (test learn/trainer). Sample n draws
+// what sample first_sample + n of a batch augmented whole would (a data-
+// parallel shard gets one process's augmentation).
+void AugmentBatch(WindowBatch* batch, const AugmentOptions& options, uint64_t seed, int64_t first_sample = 0);
 
 // A trained lifter for inference: reads MODEL_DIR/options.json and the
 // checkpoint (`which`: "best" -> best.pt, falling back to last.pt; "last";

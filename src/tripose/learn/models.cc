@@ -448,12 +448,23 @@ TcnLifterOptions ResolveTcnOptions(const LifterSpec& spec) {
   return o;
 }
 
-std::string LifterInputNormName(LifterInputNorm n) { return n == LifterInputNorm::kWidth ? "width" : "root"; }
+std::string LifterInputNormName(LifterInputNorm n) {
+  switch (n) {
+    case LifterInputNorm::kWidth:
+      return "width";
+    case LifterInputNorm::kRoot:
+      return "root";
+    case LifterInputNorm::kFrame:
+      return "frame";
+  }
+  return "?";
+}
 
 LifterInputNorm ParseLifterInputNorm(const std::string& name, const std::string& where) {
   if (name == "width") return LifterInputNorm::kWidth;
   if (name == "root") return LifterInputNorm::kRoot;
-  TRIPOSE_FAIL(where << ": unknown input normalisation '" << name << "' (expected width or root)");
+  if (name == "frame") return LifterInputNorm::kFrame;
+  TRIPOSE_FAIL(where << ": unknown input normalisation '" << name << "' (expected root, frame or width)");
 }
 
 torch::Tensor LifterInput(const torch::Tensor& xy, const torch::Tensor& conf, const LifterSpec& spec) {
@@ -465,15 +476,18 @@ torch::Tensor LifterInput(const torch::Tensor& xy, const torch::Tensor& conf, co
                                                                  << (conf.defined() ? conf.sizes() : at::IntArrayRef{}));
   torch::Tensor x = xy;
   const torch::Tensor present = (conf > 0).to(xy.dtype());  // (B,T,J)
-  if (spec.input == LifterInputNorm::kRoot) {
+  if (spec.input != LifterInputNorm::kWidth) {
     const torch::Tensor m = present.unsqueeze(-1);            // (B,T,J,1)
     const torch::Tensor n = m.sum(2, true);                   // (B,T,1,1)
     const torch::Tensor mean = (x * m).sum(2, true) / n.clamp_min(1);
     const torch::Tensor root_ok = m.narrow(2, 0, 1);          // (B,T,1,1)
     const torch::Tensor root = root_ok * x.narrow(2, 0, 1) + (1 - root_ok) * mean;
     x = (x - root) * m;
-    const torch::Tensor ss = (x * x).sum({1, 2, 3}, true);    // (B,1,1,1)
-    const torch::Tensor count = m.sum({1, 2, 3}, true);
+    // One scale per window (root) or per frame (frame).
+    const std::vector<int64_t> dims =
+        spec.input == LifterInputNorm::kRoot ? std::vector<int64_t>{1, 2, 3} : std::vector<int64_t>{2, 3};
+    const torch::Tensor ss = (x * x).sum(dims, true);
+    const torch::Tensor count = m.sum(dims, true);
     const torch::Tensor scale = (ss / count.clamp_min(1)).sqrt().clamp_min(1e-6);
     x = x / scale;
   }

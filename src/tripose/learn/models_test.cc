@@ -360,6 +360,20 @@ TEST(LifterInput, RootNormIgnoresImagePositionAndSize) {
     EXPECT_NEAR(rms, 1.0, 1e-4);
   }
   EXPECT_NEAR(a[1][1][7].abs().sum().item<double>(), 0.0, 1e-7);
+  // Per-frame scale: every frame has unit RMS size, and a frame's input does
+  // not depend on the other frames of the window.
+  LifterSpec per_frame;
+  per_frame.input = LifterInputNorm::kFrame;
+  const torch::Tensor fa = LifterInput(xy, conf, per_frame);
+  EXPECT_TRUE(torch::allclose(fa, LifterInput(moved, conf, per_frame), 1e-4, 1e-5));
+  for (int64_t t = 0; t < T; ++t) {
+    const double rms = std::sqrt((fa[3][t].pow(2).sum() / m[3][t].sum()).item<double>());
+    EXPECT_NEAR(rms, 1.0, 1e-4);
+  }
+  torch::Tensor other = xy.clone();
+  other.narrow(1, 1, T - 1).mul_(3.0);
+  EXPECT_TRUE(torch::allclose(LifterInput(other, conf, per_frame)[0][0], fa[0][0], 1e-5, 1e-6));
+  EXPECT_FALSE(torch::allclose(LifterInput(other, conf, root)[0][0], a[0][0], 1e-3, 1e-3));
   EXPECT_NEAR(a[0][0][0].narrow(0, 0, 2).abs().sum().item<double>(), 0.0, 1e-6);
   const torch::Tensor frame = a[0][2].narrow(1, 0, 2);  // root missing: centred on the detected joints' mean
   EXPECT_NEAR(frame.narrow(0, 1, J - 1).mean(0).abs().sum().item<double>(), 0.0, 1e-5);

@@ -240,8 +240,9 @@ std::vector<TrainOptionField> MakeFields() {
       Choice(
           "model.input", "--input-norm",
           "2D input: root (every frame centred on the pelvis, the window scaled to unit RMS size: position and "
-          "size in the image do not matter) | width (divided by the image width only)",
-          {"root", "width"}, [](const O& o) { return LifterInputNormName(o.model.input); },
+          "size in the image do not matter) | frame (as root, each frame scaled by itself: needed by the "
+          "streaming lifter) | width (divided by the image width only)",
+          {"root", "frame", "width"}, [](const O& o) { return LifterInputNormName(o.model.input); },
           [](O& o, const std::string& n, const std::string& where) { o.model.input = ParseLifterInputNorm(n, where); },
           kInvariant, false),
       "width"));

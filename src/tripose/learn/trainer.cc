@@ -60,10 +60,11 @@ torch::Tensor FlipPoints(const torch::Tensor& t, const torch::Tensor& flip, int6
 
 }  // namespace
 
-void AugmentBatch(WindowBatch* b, const AugmentOptions& a, uint64_t seed) {
+void AugmentBatch(WindowBatch* b, const AugmentOptions& a, uint64_t seed, int64_t first_sample) {
   const int64_t B = b->size();
   if (B == 0 || (a.flip_prob <= 0 && a.rotate_deg <= 0 && a.scale <= 0)) return;
   SplitMix64 rng(seed);
+  for (int64_t k = 0; k < 3 * first_sample; ++k) rng.Next();
   std::vector<uint8_t> flip(static_cast<size_t>(B));
   std::vector<float> rot(static_cast<size_t>(B * 9)), rot2(static_cast<size_t>(B * 4)), scale(static_cast<size_t>(B));
   for (int64_t n = 0; n < B; ++n) {
@@ -213,6 +214,7 @@ class Trainer {
   Communicator* comm_ = nullptr;
   int rank_ = 0, world_ = 1;
   std::unique_ptr<GradientBuckets> buckets_;
+  int64_t shard_offset_ = 0;     // this rank's first sample in the global batch of the current step
   bool stop_requested_ = false;  // this rank's on_step callback said kStop
   bool stop_agreed_ = false;     // data parallel: some rank asked to stop (reduced with the last step)
 };
@@ -355,11 +357,12 @@ std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
 std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indices) {
   const WindowDataset& d = *in_.train;
   WindowBatch b = d.Batch(indices);
-  // The augmentation of this step depends only on (seed, step) and, data
-  // parallel, on the shard (each rank draws for its own samples).
+  // The augmentation of this step depends only on (seed, step) and the
+  // sample's place in the global batch: data parallel, each rank draws what
+  // one process would for its slice.
   AugmentBatch(&b, o_.augment,
-               o_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(st_.global_step) * 0xBF58476D1CE4E5B9ull +
-                   static_cast<uint64_t>(rank_) + 29);
+               o_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(st_.global_step) * 0xBF58476D1CE4E5B9ull + 29,
+               shard_offset_);
   auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(device_) : t; };
   nets_.lifter->train();
   torch::Tensor pred = nets_.lifter->forward(LifterInput(dev(b.kp2d), dev(b.kp2d_conf), o_.model));
@@ -462,6 +465,7 @@ double Trainer::Step(const std::vector<int64_t>& batch, Json* terms) {
   // ranks together see exactly the batch of one process.
   const int64_t n = static_cast<int64_t>(batch.size());
   const std::vector<int64_t> indices(batch.begin() + n * rank_ / world_, batch.begin() + n * (rank_ + 1) / world_);
+  shard_offset_ = n * rank_ / world_;
   if (world_ > 1) SyncFromRankZero(/*parameters=*/false);  // batch-norm statistics, as torch DDP
   std::vector<StepTerm> t = indices.empty() ? ZeroTerms() : Losses(indices);
   const size_t K = t.size();

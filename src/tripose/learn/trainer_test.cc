@@ -211,10 +211,16 @@ TEST_F(TrainerTest, AugmentationKeepsTheMultiViewGeometry) {
   }
   EXPECT_GT(flipped, 0);
   EXPECT_LT(flipped, B);
-  // The same seed draws the same augmentation.
+  // The same seed draws the same augmentation, and a data-parallel shard
+  // (its first sample's place in the batch given) draws that of one process.
   WindowBatch again = d.Batch(idx);
   AugmentBatch(&again, a, 123);
   EXPECT_TRUE(torch::equal(again.kp2d, aug.kp2d));
+  const std::vector<int64_t> tail(idx.begin() + 5, idx.end());
+  WindowBatch shard = d.Batch(tail);
+  AugmentBatch(&shard, a, 123, 5);
+  EXPECT_TRUE(torch::equal(shard.kp2d, aug.kp2d.narrow(0, 5, B - 5)));
+  EXPECT_TRUE(torch::equal(shard.rot_i_to_v, aug.rot_i_to_v.narrow(0, 5, B - 5)));
 }
 
 // Options files of earlier versions (without the input, L_R and augmentation

@@ -247,7 +247,8 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
              {"unpaired_motion", ListJson(o.unpaired_motion)},
              {"window", window},
              {"min_view_joints", o.min_view_joints},
-             {"normalisation", "u' = 2u/w - 1, v' = 2v/w - h/w (image width w, height h)"},
+             {"normalisation", "u' = 2u/w - 1, v' = 2v/w - h/w (image width w, height h), then the model's input "
+                               "normalisation (train.model.input: root-centred and scaled, or as it is)"},
              {"output", "root-relative metres in the camera frame, (17,3) per centre frame"}};
   in.comm = comm.get();
   if (comm)

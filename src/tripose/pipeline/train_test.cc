@@ -127,7 +127,9 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   torch::NoGradGuard ng;
   for (int64_t k : {int64_t{0}, int64_t{12}}) {
     const int64_t f = ds.sample(k).frame;
-    torch::Tensor p = l.model->forward(ds.Windows({k}))[0];
+    torch::Tensor conf;
+    torch::Tensor xy = ds.Windows({k}, &conf);
+    torch::Tensor p = l.model->forward(LifterInput(xy, conf, l.options.model))[0];
     p = p - p[0];
     for (int j = 0; j < 17; ++j)
       for (int c = 0; c < 3; ++c) EXPECT_NEAR(a.f32[(f * 17 + j) * 3 + c], p[j][c].item<float>(), 1e-5);
