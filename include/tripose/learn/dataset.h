@@ -50,6 +50,7 @@ struct WindowDatasetOptions {
   std::vector<std::string> sequences;  // sequence names to use (non-empty)
   std::vector<std::string> cameras;    // camera names giving samples; empty: every camera
   int64_t window = 27;                 // frames per window (odd, >= 1)
+  bool causal = false;                 // windows f-T+1..f (past only) instead of f-h..f+h
   // TRIANG_DIR; empty: no triangulated targets. For a capture with every
   // person, the 2D of each person comes from the triangulation
   // (<seq>[/p<k>]/<camera>.kp2d.npy, the matched tracks) and every person
@@ -104,11 +105,13 @@ void NormalizeKeypoints(const JointArray& kp2d_px, int width, int height, std::v
 // Windows of `window` frames centred on frames [begin, end) of a normalised
 // sequence of `frames` frames (xy as from NormalizeKeypoints), edge padded:
 // returns (end-begin, window, 17, 2) float32.
-torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window);
+// causal: windows f-window+1..f ending at each frame (first frame repeated).
+torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window,
+                          bool causal = false);
 // The same windows of a per-joint channel (F*17 values, e.g. the
 // confidences): (end-begin, window, 17).
 torch::Tensor MakeJointWindows(const std::vector<float>& values, int64_t frames, int64_t begin, int64_t end,
-                               int64_t window);
+                               int64_t window, bool causal = false);
 
 // Root-relative (joint 0 subtracted) copy with a joint mask: a joint is valid
 // when it and the root are finite; invalid joints become 0.

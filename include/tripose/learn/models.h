@@ -94,8 +94,10 @@ class GruLifterImpl : public LifterImpl {
   torch::nn::ModuleList blocks{nullptr};  // 2*num_blocks Linear(fc, fc)
   torch::nn::Linear fc_out{nullptr};
 
- private:
+  // The FC head on pooled GRU states [max, mean] (B, 2*hidden) -> (B, J, 3).
   torch::Tensor Head(const torch::Tensor& pooled);
+
+ private:
   torch::Tensor HeadFused(const torch::Tensor& pooled);  // inference path
   torch::Tensor PooledFused(const torch::Tensor& x);     // (B,T,in) -> (B, 2*hidden), inference path
   GruLifterOptions options_;
@@ -179,6 +181,10 @@ struct LifterSpec {
   // (0 where missing), so the network can tell a missing joint from one at
   // the root.
   bool confidence = false;
+  // The window ends at the predicted frame (frames f-T+1..f, past only)
+  // instead of being centred on it: no look-ahead, what a live stream needs
+  // (learn/streaming.h).
+  bool causal = false;
   int64_t input_channels() const { return confidence ? 3 : 2; }
 };
 

@@ -10,6 +10,12 @@
 //   infer: model.eval() under InferenceMode: `warmup` untimed forward
 //          passes, then `infer_iters` timed ones.
 //   samples/s = batch * timed steps / wall-clock seconds (steady clock).
+//   live:  GRU kinds, `stream_frames` frames pushed one at a time, batch 1:
+//          the streaming lifter (learn/streaming.h: one batch-T GRU step per
+//          frame, the same weights with causal per-frame semantics) against
+//          the baseline of lifting each new frame's whole window (T GRU steps,
+//          the offline path at batch 1), in the same process; milliseconds
+//          per frame (median over the frames after `warmup`).
 // Threads: SetComputeThreads(threads) (learn/threading.h): the OpenMP pool
 // and the OpenBLAS pool both get `threads`.
 #pragma once
@@ -31,6 +37,7 @@ struct BenchLifterOptions {
   uint64_t seed = 0;          // torch::manual_seed
   bool reference = false;     // GRU kinds: time GruLifter::ForwardReference (torch::nn::GRU and the
                               // plain head) instead of the fused CPU paths
+  int stream_frames = 200;    // live phase: frames pushed one at a time (0: skip; GRU kinds only)
   void Check() const;
 };
 
@@ -42,6 +49,8 @@ struct BenchLifterResult {
   double infer_seconds = 0;  // wall-clock of the timed inference batches
   double train_samples_per_s = 0;
   double infer_samples_per_s = 0;
+  double stream_ms_per_frame = 0;  // live: streaming lifter, median ms per pushed frame (0: not run)
+  double window_ms_per_frame = 0;  // live baseline: the whole window lifted per frame, median ms
   double first_loss = 0;  // MPJPE (m) of the first warm-up (or timed) step
   double last_loss = 0;   // MPJPE (m) of the last timed step
   std::string blas;       // BLAS in the process (learn/threading.h)

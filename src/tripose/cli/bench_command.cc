@@ -27,6 +27,10 @@ int RunBench(int argc, char** argv) {
   lifter->add_option("--iters", o.iters, "timed training steps")->capture_default_str();
   lifter->add_option("--infer-iters", o.infer_iters, "timed inference batches")->capture_default_str();
   lifter->add_option("--seed", o.seed, "random seed")->capture_default_str();
+  lifter->add_option("--stream-frames", o.stream_frames,
+                     "live phase (GRU kinds): frames pushed one at a time to the streaming lifter and, as the "
+                     "baseline, lifted with their whole window; median ms per frame (0: skip)")
+      ->capture_default_str();
   lifter->add_flag("--reference", o.reference,
                    "GRU kinds: time torch::nn::GRU and the plain head instead of the fused CPU paths");
   return RunCommand(app, argc, argv, [&] {

@@ -82,13 +82,14 @@ void NormalizeKeypoints(const JointArray& kp, int width, int height, std::vector
     }
 }
 
-torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window) {
+torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t begin, int64_t end, int64_t window,
+                          bool causal) {
   TRIPOSE_CHECK(frames >= 1 && static_cast<int64_t>(xy.size()) == frames * J * 2,
                 "MakeWindows: xy must hold frames*17*2 values");
   TRIPOSE_CHECK(0 <= begin && begin <= end && end <= frames,
                 "MakeWindows: bad frame range [" << begin << ", " << end << ")");
   TRIPOSE_CHECK(window >= 1 && window % 2 == 1, "MakeWindows: window must be odd, got " << window);
-  const int64_t h = window / 2;
+  const int64_t h = causal ? window - 1 : window / 2;
   torch::Tensor out = torch::empty({end - begin, window, J, 2}, torch::kFloat32);
   float* o = out.data_ptr<float>();
   for (int64_t f = begin; f < end; ++f)
@@ -101,13 +102,13 @@ torch::Tensor MakeWindows(const std::vector<float>& xy, int64_t frames, int64_t 
 }
 
 torch::Tensor MakeJointWindows(const std::vector<float>& values, int64_t frames, int64_t begin, int64_t end,
-                               int64_t window) {
+                               int64_t window, bool causal) {
   TRIPOSE_CHECK(frames >= 1 && static_cast<int64_t>(values.size()) == frames * J,
                 "MakeJointWindows: values must hold frames*17 values");
   TRIPOSE_CHECK(0 <= begin && begin <= end && end <= frames,
                 "MakeJointWindows: bad frame range [" << begin << ", " << end << ")");
   TRIPOSE_CHECK(window >= 1 && window % 2 == 1, "MakeJointWindows: window must be odd, got " << window);
-  const int64_t h = window / 2;
+  const int64_t h = causal ? window - 1 : window / 2;
   torch::Tensor out = torch::empty({end - begin, window, J}, torch::kFloat32);
   float* o = out.data_ptr<float>();
   for (int64_t f = begin; f < end; ++f)
@@ -302,7 +303,7 @@ std::string WindowDataset::BriefReport() const {
 
 void WindowDataset::FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask,
                                float* conf) const {
-  const int64_t T = options_.window, h = T / 2;
+  const int64_t T = options_.window, h = options_.causal ? T - 1 : T / 2;
   for (int64_t t = 0; t < T; ++t) {
     const int64_t src = std::clamp<int64_t>(centre - h + t, 0, frames - 1);
     std::memcpy(xy + t * J * 2, v.xy.data() + src * J * 2, sizeof(float) * J * 2);

@@ -251,6 +251,12 @@ std::vector<TrainOptionField> MakeFields() {
              "feed the detector's confidence as a third channel per joint (0 where missing)",
              [](O& o) -> bool& { return o.model.confidence; }, kInvariant),
       false));
+  f.push_back(WithLegacy(
+      Scalar("model.causal", "--causal",
+             "windows of past frames only (f-T+1..f): no look-ahead; what `tripose infer --stream` and live "
+             "video need (with --input-norm frame or width)",
+             [](O& o) -> bool& { return o.model.causal; }, kInvariant),
+      false));
   f.push_back(Scalar("epochs", "--epochs", "epochs (a resumed run continues up to this many)",
                      [](O& o) -> int64_t& { return o.epochs; }));
   f.push_back(Scalar(

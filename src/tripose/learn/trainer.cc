@@ -234,6 +234,11 @@ void Trainer::CheckInputs() const {
   const int64_t want = o_.model.kind == LifterKind::kSingle ? 1 : o_.model.window;
   TRIPOSE_CHECK(d.window() == want,
                 m << ": the training windows have " << d.window() << " frames, the model needs " << want);
+  for (const WindowDataset* w : {in_.train, in_.val, in_.eval})
+    if (w)
+      TRIPOSE_CHECK(w->options().causal == o_.model.causal,
+                    m << ": the model is " << (o_.model.causal ? "causal" : "centred") << " but a dataset's windows are "
+                      << (w->options().causal ? "causal" : "centred") << " (WindowDatasetOptions::causal)");
   if (in_.val)
     TRIPOSE_CHECK(in_.val->window() == want,
                   m << ": the validation windows have " << in_.val->window() << " frames, the model needs " << want);
@@ -766,7 +771,9 @@ LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp, int wi
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t b = 0; b < F; b += options.batch) {
     const int64_t e = std::min(F, b + options.batch);
-    torch::Tensor x = LifterInput(MakeWindows(xy, F, b, e, T), MakeJointWindows(conf, F, b, e, T), lifter.options.model)
+    const bool causal = lifter.options.model.causal;
+    torch::Tensor x = LifterInput(MakeWindows(xy, F, b, e, T, causal), MakeJointWindows(conf, F, b, e, T, causal),
+                                  lifter.options.model)
                           .to(device);
     torch::Tensor p = lifter.model->forward(x);
     p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative

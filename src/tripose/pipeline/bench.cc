@@ -1,6 +1,9 @@
 #include "tripose/pipeline/bench.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -13,6 +16,7 @@
 
 #include "tripose/learn/losses.h"
 #include "tripose/learn/models.h"
+#include "tripose/learn/streaming.h"
 #include "tripose/learn/threading.h"
 #endif
 
@@ -32,12 +36,18 @@ void BenchLifterOptions::Check() const {
   TRIPOSE_CHECK(warmup >= 0, "bench lifter --warmup: expected >= 0, got " << warmup);
   TRIPOSE_CHECK(iters >= 1, "bench lifter --iters: expected >= 1, got " << iters);
   TRIPOSE_CHECK(infer_iters >= 1, "bench lifter --infer-iters: expected >= 1, got " << infer_iters);
+  TRIPOSE_CHECK(stream_frames >= 0, "bench lifter --stream-frames: expected >= 0, got " << stream_frames);
 }
 
 std::string BenchLifterResult::ToJson() const {
   nlohmann::ordered_json j;
   j["train_samples_per_s"] = train_samples_per_s;
   j["infer_samples_per_s"] = infer_samples_per_s;
+  if (stream_ms_per_frame > 0) {
+    j["stream_ms_per_frame"] = stream_ms_per_frame;
+    j["window_ms_per_frame"] = window_ms_per_frame;
+    j["stream_frames"] = options.stream_frames;
+  }
   j["model"] = options.model;
   j["hidden"] = options.hidden;
   j["fc_width"] = fc_width;
@@ -118,6 +128,45 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
     for (int i = 0; i < options.infer_iters; ++i) y = forward(x);
     r.infer_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     TRIPOSE_CHECK(y.size(0) == options.batch, "bench lifter: unexpected output " << y.sizes());
+  }
+  // Live: one frame at a time, batch 1.
+  if (gru && options.stream_frames > 0) {
+    LifterSpec live = spec;
+    live.causal = true;
+    live.input = LifterInputNorm::kFrame;
+    StreamingLifter stream(net, live, 1920, 1080);
+    std::vector<float> kp(17 * 3);
+    float pose[17 * 3];
+    std::vector<double> ts, tw;
+    torch::Tensor window = torch::zeros({1, T, 17, 2});
+    const torch::Tensor conf = torch::ones({1, T, 17});
+    for (int f = 0; f < options.warmup + options.stream_frames; ++f) {
+      for (int j = 0; j < 17; ++j) {
+        kp[j * 3] = 960 + 200 * std::sin(0.05 * f + j);
+        kp[j * 3 + 1] = 540 + 300 * std::cos(0.03 * f + 0.5 * j);
+        kp[j * 3 + 2] = 0.9f;
+      }
+      auto a = Clock::now();
+      stream.Push(kp.data(), pose);
+      auto b = Clock::now();
+      {
+        c10::InferenceMode guard;
+        window = torch::roll(window, -1, 1);
+        torch::Tensor y = net->forward(LifterInput(window, conf, live));
+        TRIPOSE_CHECK(y.size(0) == 1, "bench lifter: unexpected output " << y.sizes());
+      }
+      auto c = Clock::now();
+      if (f >= options.warmup) {
+        ts.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+        tw.push_back(std::chrono::duration<double, std::milli>(c - b).count());
+      }
+    }
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    r.stream_ms_per_frame = median(ts);
+    r.window_ms_per_frame = median(tw);
   }
   r.train_samples_per_s = static_cast<double>(options.batch) * options.iters / r.train_seconds;
   r.infer_samples_per_s = static_cast<double>(options.batch) * options.infer_iters / r.infer_seconds;

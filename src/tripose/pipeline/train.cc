@@ -151,6 +151,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   d.sequences = o.train_seqs;
   d.cameras = o.train_cameras;
   d.window = window;
+  d.causal = o.train.model.causal;
   d.min_view_joints = o.min_view_joints;
   if (needs_triang) d.triangulation_dir = triang;
   if (needs_rig) d.cameras_file = cameras;
@@ -189,6 +190,7 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
       v.capture_dir = o.capture;
       v.sequences = o.val_seqs;
       v.window = window;
+      v.causal = o.train.model.causal;
       v.min_view_joints = o.min_view_joints;
       return v;
     };
