@@ -142,7 +142,22 @@ struct LoadedLifter {
   TrainOptions options;
   CheckpointInfo checkpoint;
 };
+// `model_dir` may also be a checkpoint file itself (a packed model).
 LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which = "best");
+
+// A model for inference only: the lifter's weights and its options (no
+// optimiser state, camera net or critic) of MODEL_DIR's checkpoint `which`,
+// in the checkpoint format (meta "packed": true, and `note` as "note"),
+// written atomically to `out`. LoadLifter and `tripose infer --model FILE`
+// read it; --resume refuses it. Returns the file's size in bytes.
+int64_t PackLifter(const std::string& model_dir, const std::string& which, const std::string& out,
+                   const std::string& note);
+
+// The lifter `tripose infer` uses without --model: lifter/default.pt under
+// $TRIPOSE_MODELS_DIR, then <exe>/../share/tripose/models, then the source
+// tree's models/ (committed; trained by scripts/train_default_lifter.sh).
+// Throws Error listing the places looked at.
+std::string DefaultLifterModel();
 
 // In memory: lifts one camera's (F,17,3) pixel keypoints (x, y, confidence;
 // NaN or confidence 0 where missing) of a width x height image to (F,17,3)

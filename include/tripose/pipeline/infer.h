@@ -36,7 +36,7 @@
 namespace tripose {
 
 struct InferOptions {
-  std::string model_dir;              // MODEL_DIR from `tripose train`
+  std::string model_dir;              // MODEL_DIR from `tripose train`, or a packed model file; empty: the default lifter
   std::string checkpoint = "best";    // best (falls back to last) | last | a checkpoint path
   std::string capture;                // CAPTURE directory (or give `input`)
   std::string input;                  // a capture directory or one camera's detector output

@@ -3,7 +3,8 @@
 # train, infer, bench and demo, so that the other commands start at once.
 set(cli_base command.cc calibrate_command.cc eval_command.cc export_command.cc filter_command.cc import_command.cc
              render_command.cc session_command.cc synth_command.cc triangulate_command.cc)
-set(cli_learn train_command.cc infer_command.cc bench_command.cc demo_command.cc detect_command.cc)
+set(cli_learn train_command.cc infer_command.cc bench_command.cc demo_command.cc detect_command.cc
+              pack_model_command.cc)
 add_library(tripose_cli STATIC ${cli_base})
 target_include_directories(tripose_cli PUBLIC ${CMAKE_SOURCE_DIR}/src)
 target_link_libraries(tripose_cli PUBLIC tripose_pipeline)

@@ -25,5 +25,6 @@ int RunTrainCommand(int argc, char** argv);
 int RunInferCommand(int argc, char** argv);
 int RunBenchCommand(int argc, char** argv);
 int RunDetectCommand(int argc, char** argv);
+int RunPackModelCommand(int argc, char** argv);
 
 }  // namespace tripose

@@ -22,7 +22,9 @@ int RunInferCommand(int argc, char** argv) {
   InferOptions o;
   std::string seqs, image_size;
   bool quiet = false;
-  app.add_option("--model", o.model_dir, "MODEL_DIR written by `tripose train`")->required();
+  app.add_option("--model", o.model_dir,
+                 "MODEL_DIR written by `tripose train`, or a model file from `tripose pack-model` (default: the "
+                 "shipped lifter, models/lifter/default.pt; see docs/training.md for what it was trained on)");
   app.add_option("--checkpoint", o.checkpoint, "best (falls back to last) | last | a checkpoint path")
       ->capture_default_str();
   app.add_option("--capture", o.capture, "capture directory (capture.json); or give --input");

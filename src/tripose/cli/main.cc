@@ -55,6 +55,8 @@ const std::vector<Command>& Commands() {
       {"import", "import OpenPose / AlphaPose / COCO keypoints into a capture", tripose::RunImportCommand},
       {"infer", "lift a camera's 2D keypoints to root-relative 3D with a trained model",
        TRIPOSE_LEARN_FN(tripose::RunInferCommand)},
+      {"pack-model", "pack a trained lifter's weights and options into one file for inference",
+       TRIPOSE_LEARN_FN(tripose::RunPackModelCommand)},
       {"render", "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", tripose::RunRenderCommand},
       {"session", "a Pose2Sim-like project folder: import, calibrate pooled, triangulate, filter, export per trial",
        tripose::RunSessionCommand},
@@ -73,7 +75,7 @@ bool Learns(const Command& c) {
   return false;
 #else
   const std::string n = c.name;
-  return n == "train" || n == "infer" || n == "bench" || n == "demo" || n == "detect";
+  return n == "train" || n == "infer" || n == "bench" || n == "demo" || n == "detect" || n == "pack-model";
 #endif
 }
 
@@ -84,7 +86,7 @@ void PrintUsage(std::ostream& os) {
   for (const Command& c : Commands()) {
 #ifndef TRIPOSE_WITH_LEARNING
     const std::string n = c.name;
-    if (n == "train" || n == "infer" || n == "bench" || n == "detect") continue;
+    if (n == "train" || n == "infer" || n == "bench" || n == "detect" || n == "pack-model") continue;
 #endif
     os << "  " << c.name;
     for (size_t i = std::strlen(c.name); i < 14; ++i) os << ' ';

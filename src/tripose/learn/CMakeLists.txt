@@ -31,3 +31,9 @@ if(TRIPOSE_HAVE_C10D)
 else()
   message(STATUS "c10d/Gloo not usable (install libgloo-dev?): data-parallel training disabled")
 endif()
+
+# The shipped default lifter (models/lifter/default.pt, committed; trained by
+# scripts/train_default_lifter.sh): `tripose infer` without --model finds it
+# here in a build tree; an installed tripose looks in
+# <prefix>/share/tripose/models (learn/trainer.h DefaultLifterModel).
+target_compile_definitions(tripose_learn PRIVATE TRIPOSE_SOURCE_MODELS_DIR="${CMAKE_SOURCE_DIR}/models")

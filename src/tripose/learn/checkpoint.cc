@@ -42,7 +42,8 @@ void SetCpuGeneratorState(const torch::Tensor& state) {
 
 }  // namespace
 
-std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, const TrainOptions& o) {
+std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, const TrainOptions& o,
+                                const Json& extra) {
   torch::serialize::OutputArchive ar;
   Json meta;
   meta["format"] = kCheckpointFormat;
@@ -55,7 +56,9 @@ std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, 
   meta["epoch_loss_sum"] = st.epoch_loss_sum;
   meta["epoch_loss_n"] = st.epoch_loss_n;
   meta["options"] = o.ToJson();
-  meta["modules"] = Json::array({"model", "optimizer"});
+  meta["modules"] = nets.opt ? Json::array({"model", "optimizer"}) : Json::array({"model"});
+  if (!nets.opt) meta["packed"] = true;  // weights and options only (PackLifter): infers, never resumes
+  for (auto it = extra.begin(); it != extra.end(); ++it) meta[it.key()] = it.value();
   ar.write("meta", c10::IValue(meta.dump()));
   auto sub = [&](const char* key, const std::function<void(torch::serialize::OutputArchive&)>& fn) {
     torch::serialize::OutputArchive a;
@@ -63,7 +66,7 @@ std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, 
     ar.write(key, a);
   };
   sub("model", [&](auto& a) { nets.lifter->save(a); });
-  sub("optimizer", [&](auto& a) { nets.opt->save(a); });
+  if (nets.opt) sub("optimizer", [&](auto& a) { nets.opt->save(a); });
   if (nets.camnet) {
     sub("camnet", [&](auto& a) { nets.camnet->save(a); });
     sub("camnet_optimizer", [&](auto& a) { nets.camnet_opt->save(a); });

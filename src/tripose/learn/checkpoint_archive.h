@@ -42,7 +42,9 @@ struct CheckpointNets {
 };
 
 // The framed checkpoint file's bytes.
-std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, const TrainOptions& o);
+// `extra` (an object) is merged into the meta record (PackLifter's note).
+std::string SerializeCheckpoint(const CheckpointNets& nets, const RunState& st, const TrainOptions& o,
+                                const Json& extra = Json::object());
 
 // Runs f; every exception but tripose's own Error becomes one Error
 // "<path>: <what> (LibTorch: ...)". LibTorch's readers throw c10::Error,

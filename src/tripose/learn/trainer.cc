@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -148,9 +150,49 @@ std::string TrainResult::BriefReport() const {
 
 // ---------------------------------------------------------------------------
 
+int64_t PackLifter(const std::string& model_dir, const std::string& which, const std::string& out,
+                   const std::string& note) {
+  const LoadedLifter l = LoadLifter(model_dir, which);
+  CheckpointNets nets;
+  nets.lifter = l.model;
+  RunState st;
+  st.epoch = l.checkpoint.epoch;
+  st.global_step = l.checkpoint.global_step;
+  st.best_val = l.checkpoint.best_val_mpjpe_mm;
+  st.best_epoch = l.checkpoint.best_epoch;
+  TrainOptions o = l.options;
+  o.out_dir = "";  // the training machine's folder means nothing where the model ships
+  o.resume = false;
+  Json extra = Json::object();
+  if (!note.empty()) extra["note"] = note;
+  extra["packed_from"] = l.checkpoint.path;
+  std::string bytes = SerializeCheckpoint(nets, st, o, extra);
+  WriteFileAtomic(out, bytes);
+  return static_cast<int64_t>(bytes.size());
+}
+
+std::string DefaultLifterModel() {
+  const std::string rel = "lifter/default.pt";
+  std::vector<std::string> tried;
+  if (const char* env = std::getenv("TRIPOSE_MODELS_DIR"); env && *env) tried.push_back(JoinPath(env, rel));
+  tried.push_back(JoinPath(ExecutableDir(), "../share/tripose/models/" + rel));
+#ifdef TRIPOSE_SOURCE_MODELS_DIR
+  tried.push_back(JoinPath(TRIPOSE_SOURCE_MODELS_DIR, rel));
+#endif
+  for (const std::string& p : tried)
+    if (PathExists(p)) return p;
+  std::string list;
+  for (const std::string& p : tried) list += "\n  " + p;
+  TRIPOSE_FAIL("no default lifter found; looked for:" << list
+                                                      << "\nGive --model MODEL_DIR (a `tripose train` output) or a "
+                                                         "packed model file");
+}
+
 LoadedLifter LoadLifter(const std::string& model_dir, const std::string& which) {
   std::string path;
-  if (which == "best") {
+  if (std::filesystem::is_regular_file(model_dir)) {
+    path = model_dir;  // a packed model (or any checkpoint file)
+  } else if (which == "best") {
     path = JoinPath(model_dir, "best.pt");
     if (!PathExists(path)) path = JoinPath(model_dir, "last.pt");
   } else if (which == "last") {

@@ -28,7 +28,6 @@
 namespace tripose {
 
 void InferOptions::Check() const {
-  TRIPOSE_CHECK(!model_dir.empty(), "infer: --model MODEL_DIR is required");
   TRIPOSE_CHECK(!capture.empty() || !input.empty(), "infer: --capture CAPTURE or --input INPUT is required");
   TRIPOSE_CHECK(capture.empty() || input.empty(), "infer: give --capture or --input, not both");
   TRIPOSE_CHECK(
@@ -163,7 +162,14 @@ InferResult RunInferImpl(const InferOptions& options) {
     device = torch::Device(o.device);
   }
   if (o.threads > 0) SetComputeThreads(o.threads);
-  LoadedLifter lifter = LoadLifter(o.model_dir, o.checkpoint);
+  std::string model = o.model_dir;
+  if (model.empty()) {
+    model = DefaultLifterModel();
+    if (o.progress)
+      std::cerr << "infer: no --model: the default lifter " << model
+                << " (trained on synthetic captures of CMU mocap; its errors: docs/training.md)\n";
+  }
+  LoadedLifter lifter = LoadLifter(model, o.checkpoint);
   lifter.model->to(device);
   lifter.model->eval();
 
@@ -230,7 +236,7 @@ InferResult RunInferImpl(const InferOptions& options) {
   meta["version"] = 1;
   meta["camera"] = o.camera;
   meta["frame"] = "camera '" + o.camera + "', root-relative (joint 0 at the origin), metres";
-  meta["model"] = o.model_dir;
+  meta["model"] = model;
   meta["checkpoint"] = lifter.checkpoint.path;
   meta["checkpoint_epoch"] = lifter.checkpoint.epoch;
   meta["lifter"] = lifter.options.ToJson()["model"];

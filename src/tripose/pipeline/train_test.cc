@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <thread>
@@ -20,7 +21,9 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
+#include "tripose/learn/checkpoint.h"
 #include "tripose/learn/tiny_capture_testing.h"
+#include "tripose/learn/trainer.h"
 #include "tripose/io/calibration_toml.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/io/capture.h"
@@ -140,6 +143,40 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   io.out_dir = JoinPath(root_, "pred_all");
   EXPECT_EQ(RunInferImpl(io).sequences.size(), 3u);
   for (const char* s : {"s0.npy", "s1.npy", "s2.npy"}) EXPECT_TRUE(PathExists(JoinPath(io.out_dir, s))) << s;
+
+  // A packed model (weights and options, no optimiser state) is smaller,
+  // infers the same, and is what infer finds as the default lifter.
+  const std::string packed = JoinPath(root_, "packed/lifter/default.pt");
+  MakeDirs(JoinPath(root_, "packed/lifter"));
+  const int64_t bytes = PackLifter(o.train.out_dir, "best", packed, "a test model");
+  EXPECT_LT(bytes, 0.6 * static_cast<double>(std::filesystem::file_size(JoinPath(o.train.out_dir, "best.pt"))));
+  const CheckpointInfo info = ReadCheckpointInfo(packed);
+  EXPECT_EQ(info.options["out_dir"], "");
+  setenv("TRIPOSE_MODELS_DIR", JoinPath(root_, "packed").c_str(), 1);
+  EXPECT_EQ(DefaultLifterModel(), JoinPath(JoinPath(root_, "packed"), "lifter/default.pt"));
+  InferOptions dflt = io;
+  dflt.model_dir.clear();  // the default lifter
+  dflt.seqs = {"s2"};
+  dflt.out_dir = JoinPath(root_, "pred_default");
+  dflt.progress = false;
+  RunInferImpl(dflt);
+  unsetenv("TRIPOSE_MODELS_DIR");
+  const NpyArray d = ReadNpy(JoinPath(dflt.out_dir, "s2.npy"));
+  ASSERT_EQ(d.f32.size(), a.f32.size());
+  for (size_t k = 0; k < a.f32.size(); ++k) ASSERT_EQ(d.f32[k], a.f32[k]) << k;
+  EXPECT_EQ(ReadJsonFile(JoinPath(dflt.out_dir, "prediction.json"))["model"], packed);
+  // --resume cannot continue from weights alone.
+  const std::string only = JoinPath(root_, "packed_only");
+  MakeDirs(only);
+  std::filesystem::copy_file(packed, JoinPath(only, "last.pt"));
+  TrainCommandOptions again = Tiny("packed_only");
+  again.train.resume = true;
+  try {
+    RunTrainImpl(again);
+    ADD_FAILURE() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'optimizer'"), std::string::npos) << e.what();
+  }
 }
 
 // infer --input: one camera's detector output is imported into
