@@ -11,7 +11,7 @@
 # against 3D labels.
 #
 #   bash scripts/train_default_lifter.sh [BUILD_DIR]
-#   OUT=/tmp/x EPOCHS=8 STEPS=600 bash scripts/train_default_lifter.sh
+#   OUT=/tmp/x EPOCHS=6 STEPS=600 bash scripts/train_default_lifter.sh
 # Every phase is skipped when its output exists, so a killed run continues
 # (the training with --resume).
 set -euo pipefail
@@ -25,7 +25,7 @@ CMU="$SHARED/data/cmu"
 [ -d "$CMU" ] || { echo "train_default_lifter: $CMU not found (the shared CMU takes are needed)" >&2; exit 1; }
 OUT=${OUT:-/tmp/tripose_default_lifter}
 HIDDEN=${HIDDEN:-256}
-EPOCHS=${EPOCHS:-8}
+EPOCHS=${EPOCHS:-6}
 STEPS=${STEPS:-600}
 BATCH=${BATCH:-64}
 THREADS=${THREADS:-$(nproc)}

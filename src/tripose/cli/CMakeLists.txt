@@ -42,7 +42,7 @@ if(BUILD_TESTING)
   set_tests_properties(cli/help PROPERTIES PASS_REGULAR_EXPRESSION "Commands:.*triangulate")
   set(tripose_commands import synth calibrate triangulate eval export filter session render demo)
   if(TRIPOSE_WITH_TORCH)
-    list(APPEND tripose_commands train infer detect)
+    list(APPEND tripose_commands train infer detect pack-model)
     # The built-in detector on the Pose2Sim demo's videos (skips without them).
     add_test(NAME cli/detect_pose2sim COMMAND bash ${CMAKE_SOURCE_DIR}/tests/cli/detect_pose2sim.sh
              $<TARGET_FILE:tripose> ${CMAKE_SOURCE_DIR} ${TRIPOSE_SHARED_DIR})
