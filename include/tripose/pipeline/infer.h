@@ -37,6 +37,10 @@ namespace tripose {
 
 struct InferOptions {
   std::string model_dir;              // MODEL_DIR from `tripose train`, or a packed model file; empty: the default lifter
+  // Frame by frame through the streaming lifter (learn/streaming.h; a model
+  // trained with --causal and --input-norm frame or width, CPU): what a live
+  // feed costs per frame, the same poses as the offline path.
+  bool stream = false;
   std::string checkpoint = "best";    // best (falls back to last) | last | a checkpoint path
   std::string capture;                // CAPTURE directory (or give `input`)
   std::string input;                  // a capture directory or one camera's detector output
@@ -71,6 +75,8 @@ struct InferResult {
   int64_t frames = 0;
   double seconds = 0;  // wall time of the forward passes
   double frames_per_s = 0;
+  bool stream = false;       // lifted frame by frame (InferOptions::stream)
+  double max_ms_per_frame = 0;  // stream: the slowest frame
   Json ToJson() const;
   std::string BriefReport() const;
 };

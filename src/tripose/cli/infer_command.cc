@@ -50,6 +50,9 @@ int RunInferCommand(int argc, char** argv) {
   app.add_option("--batch", o.batch, "windows per forward pass")->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads (0: LibTorch's default)")->capture_default_str();
   app.add_option("--device", o.device, "cpu | cuda (needs a CUDA LibTorch)")->capture_default_str();
+  app.add_flag("--stream", o.stream,
+               "lift frame by frame with the streaming lifter, as a live feed would (a model trained with --causal "
+               "and --input-norm frame or width; CPU): the same poses, and the cost per frame in the summary");
   app.add_flag("--quiet", quiet, "no progress or summary on stderr");
   return RunCommand(app, argc, argv, [&] {
     o.seqs = SplitComma(seqs);

@@ -34,6 +34,28 @@ double Quantile(std::vector<double> v, double q) {
   return v[static_cast<size_t>(q * (v.size() - 1))];
 }
 
+// Bones between directly mapped joints are rigid in the source skeleton
+// (length standard deviation below max_sd metres over the frames; the
+// derived pelvis and spine and the thorax, whose bones span several source
+// joints, are left out), and thighs and shanks are 0.3-0.6 m.
+void ExpectRigidHumanBones(const JointArray& a, double max_sd, const std::string& what) {
+  for (auto [p, ch] : H36mBones()) {
+    if (p == kHip || ch == kSpine || p == kSpine || p == kThorax) continue;
+    double s = 0, s2 = 0;
+    for (int64_t f = 0; f < a.frames; ++f) {
+      const double l = (P(a, f, p) - P(a, f, ch)).norm();
+      s += l;
+      s2 += l * l;
+    }
+    const double mean = s / a.frames, sd = std::sqrt(std::max(0.0, s2 / a.frames - mean * mean));
+    EXPECT_LT(sd, max_sd) << what << " bone " << H36mJointNames()[p] << "-" << H36mJointNames()[ch];
+    if (ch == kRKnee || ch == kLKnee || ch == kRFoot || ch == kLFoot) {
+      EXPECT_GT(mean, 0.3) << what;
+      EXPECT_LT(mean, 0.6) << what;
+    }
+  }
+}
+
 // The acceptance check: the ASF/AMC and the BVH of CMU take 01_01 are the
 // same motion, so their legs must agree. Compared: the six leg joints (hip
 // centres, knees, ankles) relative to the pelvis (mid-hips), in metres in
@@ -115,23 +137,7 @@ TEST(Motion, SharedFilesArePlausibleHumans) {
     EXPECT_LT(h, 2.0) << c.file;
     EXPECT_GT(floor, 0.0) << c.file;
     EXPECT_LT(floor, 0.2) << c.file;
-    // Bones between directly mapped joints are rigid in the source skeleton.
-    for (auto [p, ch] : H36mBones()) {
-      if (p == kHip || ch == kSpine || p == kSpine) continue;  // derived joints
-      if (p == kThorax) continue;                              // thorax to neck / shoulders spans several source joints
-      double s = 0, s2 = 0;
-      for (int64_t f = 0; f < a.frames; ++f) {
-        const double l = (P(a, f, p) - P(a, f, ch)).norm();
-        s += l;
-        s2 += l * l;
-      }
-      const double mean = s / a.frames, sd = std::sqrt(std::max(0.0, s2 / a.frames - mean * mean));
-      EXPECT_LT(sd, 1e-4) << c.file << " bone " << H36mJointNames()[p] << "-" << H36mJointNames()[ch];
-      if (ch == kRKnee || ch == kLKnee || ch == kRFoot || ch == kLFoot) {
-        EXPECT_GT(mean, 0.3) << c.file;
-        EXPECT_LT(mean, 0.6) << c.file;
-      }
-    }
+    ExpectRigidHumanBones(a, 1e-4, c.file);
   }
 }
 
@@ -173,21 +179,7 @@ TEST(Motion, BandaiTakesArePlausibleAndFaceWhereTheyWalk) {
     EXPECT_LT(h, 2.0) << t.file;
     EXPECT_GT(floor, -0.05) << t.file;
     EXPECT_LT(floor, 0.2) << t.file;
-    for (auto [p, ch] : H36mBones()) {
-      if (p == kHip || ch == kSpine || p == kSpine || p == kThorax) continue;  // derived or multi-joint spans
-      double s = 0, s2 = 0;
-      for (int64_t f = 0; f < a.frames; ++f) {
-        const double l = (P(a, f, p) - P(a, f, ch)).norm();
-        s += l;
-        s2 += l * l;
-      }
-      const double mean = s / a.frames, sd = std::sqrt(std::max(0.0, s2 / a.frames - mean * mean));
-      EXPECT_LT(sd, 1e-3) << t.file << " bone " << H36mJointNames()[p] << "-" << H36mJointNames()[ch];
-      if (ch == kRKnee || ch == kLKnee || ch == kRFoot || ch == kLFoot) {
-        EXPECT_GT(mean, 0.3) << t.file;
-        EXPECT_LT(mean, 0.6) << t.file;
-      }
-    }
+    ExpectRigidHumanBones(a, 1e-3, t.file);
     if (t.direction == 0) continue;
     int along = 0, counted = 0;
     for (int64_t f = 0; f + 3 < a.frames; f += 3) {

@@ -42,6 +42,19 @@ class TrainerTest : public ::testing::Test {
     return d;
   }
 
+  // Sequence s0's samples with all 17 joints triangulated, and every third of them.
+  static WindowDatasetOptions CompleteTargets() {
+    WindowDatasetOptions dopt = DataOptions({"s0"});
+    dopt.filter = SampleFilter::kValidTarget;
+    dopt.min_valid_joints = 17;
+    return dopt;
+  }
+  static std::vector<int64_t> EveryThird(const WindowDataset& d) {
+    std::vector<int64_t> idx;
+    for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
+    return idx;
+  }
+
   static TrainOptions TinyOptions(const std::string& out, const std::string& mode = "mv") {
     TrainOptions o;
     o.mode = ParseTrainMode(mode);
@@ -143,12 +156,8 @@ TEST_F(TrainerTest, ReprojectionOfTheTrueposeIsSmallWithTheRigRotations) {
   // Checks the rotation convention end to end: the triangulated pose of
   // camera i, rotated with R_{i->v}, matches view v's 2D far better than
   // the same pose with a wrong (transposed) rotation.
-  WindowDatasetOptions dopt = DataOptions({"s0"});
-  dopt.filter = SampleFilter::kValidTarget;
-  dopt.min_valid_joints = 17;
-  WindowDataset d(dopt);
-  std::vector<int64_t> idx;
-  for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
+  WindowDataset d(CompleteTargets());
+  const std::vector<int64_t> idx = EveryThird(d);
   WindowBatch b = d.Batch(idx);
   const double good =
       ReprojectionLoss(b.target3d, b.views2d, b.rot_i_to_v, b.view_present, b.views_mask).item<double>();
@@ -164,12 +173,8 @@ TEST_F(TrainerTest, ReprojectionOfTheTrueposeIsSmallWithTheRigRotations) {
 // the triangulated pose unchanged to float precision, and camera i's window
 // stays its own centre view. Dropping the rotation update breaks it.
 TEST_F(TrainerTest, AugmentationKeepsTheMultiViewGeometry) {
-  WindowDatasetOptions dopt = DataOptions({"s0"});
-  dopt.filter = SampleFilter::kValidTarget;
-  dopt.min_valid_joints = 17;
-  WindowDataset d(dopt);
-  std::vector<int64_t> idx;
-  for (int64_t k = 0; k < d.size(); k += 3) idx.push_back(k);
+  WindowDataset d(CompleteTargets());
+  const std::vector<int64_t> idx = EveryThird(d);
   const WindowBatch b = d.Batch(idx);
   auto lr = [](const WindowBatch& x, const torch::Tensor& rot) {
     return ReprojectionLoss(x.target3d, x.views2d, rot, x.view_present, x.views_mask).item<double>();

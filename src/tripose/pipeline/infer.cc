@@ -21,6 +21,7 @@
 #include "tripose/io/calibration_toml.h"
 #include "tripose/io/capture.h"
 #include "tripose/learn/dataset.h"
+#include "tripose/learn/streaming.h"
 #include "tripose/learn/threading.h"
 #include "tripose/learn/trainer.h"
 #include "tripose/pipeline/import.h"
@@ -35,6 +36,7 @@ void InferOptions::Check() const {
           input_format == "alphapose" || input_format == "coco",
       "infer: --input-format must be auto, capture, openpose, alphapose or coco, got '" << input_format << "'");
   TRIPOSE_CHECK(input_format == "auto" || !input.empty(), "infer: --input-format needs --input");
+  TRIPOSE_CHECK(!stream || device == "cpu", "infer --stream: the streaming lifter runs on the CPU (--device cpu)");
   TRIPOSE_CHECK(image_width >= 0 && image_height >= 0 && (image_width > 0) == (image_height > 0),
                 "infer: --image-size must be WxH with both positive");
   TRIPOSE_CHECK(image_width == 0 || calib.empty(), "infer: give --image-size or --calib, not both");
@@ -116,6 +118,11 @@ Json InferResult::ToJson() const {
   j["frames"] = frames;
   j["seconds"] = seconds;
   j["frames_per_s"] = frames_per_s;
+  if (stream) {
+    j["stream"] = true;
+    j["ms_per_frame"] = frames > 0 ? 1000 * seconds / frames : 0.0;
+    j["max_ms_per_frame"] = max_ms_per_frame;
+  }
   j["sequences"] = Json::array();
   for (const auto& s : sequences)
     j["sequences"].push_back(
@@ -127,6 +134,9 @@ std::string InferResult::BriefReport() const {
   std::ostringstream ss;
   ss << sequences.size() << " sequence(s), " << frames << " frames in " << seconds << " s (" << frames_per_s
      << " frames/s)";
+  if (stream && frames > 0)
+    ss << "; streamed frame by frame: " << 1000 * seconds / frames << " ms per frame on average, "
+       << max_ms_per_frame << " ms at most";
   return ss.str();
 }
 
@@ -204,6 +214,7 @@ InferResult RunInferImpl(const InferOptions& options) {
   for (int s : seqs) total += cap.sequences[s].frames;
 
   InferResult r;
+  r.stream = o.stream;
   r.capture = capture_reported;
   r.camera = o.camera;
   ProgressOptions po;
@@ -216,7 +227,24 @@ InferResult RunInferImpl(const InferOptions& options) {
     lo.device = o.device;
     const int64_t done_before = r.frames;
     lo.on_frames = [&](int64_t done) { bar.Update(done_before + done); };
-    const LiftResult lifted = LiftSequence(lifter, cap.LoadKeypoints(s, ci), cam.width, cam.height, lo);
+    LiftResult lifted;
+    if (o.stream) {
+      // One frame at a time, as a live feed arrives.
+      const JointArray kp = cap.LoadKeypoints(s, ci);
+      StreamingLifter live(lifter, cam.width, cam.height);
+      lifted.pose3d_cam = JointArray(kp.frames, kNumJoints, 3);
+      for (int64_t f = 0; f < kp.frames; ++f) {
+        const auto t0 = std::chrono::steady_clock::now();
+        live.Push(kp.at(f, 0), lifted.pose3d_cam.at(f, 0));
+        const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        lifted.seconds += sec;
+        r.max_ms_per_frame = std::max(r.max_ms_per_frame, 1000 * sec);
+        if (std::isnan(lifted.pose3d_cam(f, 0, 0))) ++lifted.frames_without_2d;
+        if (f % 25 == 0 || f + 1 == kp.frames) bar.Update(done_before + f + 1);
+      }
+    } else {
+      lifted = LiftSequence(lifter, cap.LoadKeypoints(s, ci), cam.width, cam.height, lo);
+    }
     r.seconds += lifted.seconds;
     InferSequenceResult sr;
     sr.name = seq.name;

@@ -21,7 +21,6 @@
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
-#include "tripose/learn/checkpoint.h"
 #include "tripose/learn/tiny_capture_testing.h"
 #include "tripose/learn/trainer.h"
 #include "tripose/io/calibration_toml.h"
@@ -150,8 +149,7 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   MakeDirs(JoinPath(root_, "packed/lifter"));
   const int64_t bytes = PackLifter(o.train.out_dir, "best", packed, "a test model");
   EXPECT_LT(bytes, 0.6 * static_cast<double>(std::filesystem::file_size(JoinPath(o.train.out_dir, "best.pt"))));
-  const CheckpointInfo info = ReadCheckpointInfo(packed);
-  EXPECT_EQ(info.options["out_dir"], "");
+  EXPECT_EQ(LoadLifter(packed).checkpoint.options["out_dir"], "");
   setenv("TRIPOSE_MODELS_DIR", JoinPath(root_, "packed").c_str(), 1);
   EXPECT_EQ(DefaultLifterModel(), JoinPath(JoinPath(root_, "packed"), "lifter/default.pt"));
   InferOptions dflt = io;
@@ -161,9 +159,9 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   dflt.progress = false;
   RunInferImpl(dflt);
   unsetenv("TRIPOSE_MODELS_DIR");
-  const NpyArray d = ReadNpy(JoinPath(dflt.out_dir, "s2.npy"));
-  ASSERT_EQ(d.f32.size(), a.f32.size());
-  for (size_t k = 0; k < a.f32.size(); ++k) ASSERT_EQ(d.f32[k], a.f32[k]) << k;
+  const NpyArray by_default = ReadNpy(JoinPath(dflt.out_dir, "s2.npy"));
+  ASSERT_EQ(by_default.f32.size(), a.f32.size());
+  for (size_t k = 0; k < a.f32.size(); ++k) ASSERT_EQ(by_default.f32[k], a.f32[k]) << k;
   EXPECT_EQ(ReadJsonFile(JoinPath(dflt.out_dir, "prediction.json"))["model"], packed);
   // --resume cannot continue from weights alone.
   const std::string only = JoinPath(root_, "packed_only");
@@ -176,6 +174,49 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
     ADD_FAILURE() << "expected an Error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("'optimizer'"), std::string::npos) << e.what();
+  }
+}
+
+// A causal model with the per-frame input streams: infer --stream writes the
+// poses of the offline path (one Push per frame), and says what it cost; a
+// centred model is refused for streaming with what to retrain with.
+TEST_F(TrainCommandTest, StreamingInferEqualsTheOfflinePath) {
+  TrainCommandOptions o = Tiny("model_causal");
+  o.train.model.causal = true;
+  o.train.model.input = LifterInputNorm::kFrame;
+  o.train.epochs = 1;
+  RunTrainImpl(o);
+  InferOptions io;
+  io.model_dir = o.train.out_dir;
+  io.capture = paths_.capture;
+  io.camera = "cam2";
+  io.seqs = {"s2"};
+  io.progress = false;
+  io.out_dir = JoinPath(root_, "pred_causal_offline");
+  RunInferImpl(io);
+  io.stream = true;
+  io.out_dir = JoinPath(root_, "pred_causal_stream");
+  const InferResult r = RunInferImpl(io);
+  EXPECT_TRUE(r.stream);
+  EXPECT_GT(r.max_ms_per_frame, 0.0);
+  const NpyArray a = ReadNpy(JoinPath(root_, "pred_causal_offline/s2.npy"));
+  const NpyArray b = ReadNpy(JoinPath(root_, "pred_causal_stream/s2.npy"));
+  ASSERT_EQ(a.f32.size(), b.f32.size());
+  double worst = 0;
+  for (size_t k = 0; k < a.f32.size(); ++k) worst = std::max(worst, std::abs(double(a.f32[k]) - b.f32[k]));
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_EQ(ReadJsonFile(JoinPath(root_, "pred_causal_stream/prediction.json"))["stream"], true);
+  // The centred model of another run cannot stream.
+  TrainCommandOptions c = Tiny("model_centred_for_stream");
+  c.train.epochs = 1;
+  RunTrainImpl(c);
+  io.model_dir = c.train.out_dir;
+  io.out_dir = JoinPath(root_, "pred_centred_stream");
+  try {
+    RunInferImpl(io);
+    ADD_FAILURE() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--causal"), std::string::npos) << e.what();
   }
 }
 
