@@ -4,11 +4,16 @@
 # Weak supervision only (no 3D label reaches training): the Bandai Namco
 # takes of ../shared/data/bandai1 minus the held-out contents are put on the
 # Human3.6M S1 rig with detector-like noise, self-calibrated, triangulated,
-# and a GRUA lifter is trained in `mv` mode twice with the same steps:
-#   before: the inputs and losses of earlier versions (--input-norm width,
-#           --reproj-views all, --reproj-joint-weights binary, no augmentation)
-#   after:  today's defaults (root-centred input, L_R over the other views
-#           with confidence weights, mirror and roll augmentation)
+# and a GRUA lifter is trained with the same steps per row:
+#   before:       `mv` with the inputs and losses of earlier versions
+#                 (--input-norm width, --reproj-views all,
+#                 --reproj-joint-weights binary, no augmentation)
+#   after:        `mv` with today's defaults (root-centred input, L_R over the
+#                 other views with confidence weights, mirror and roll)
+#   after-frame:  as after, each frame scaled by itself (what streaming needs)
+#   after-single: as after, one frame instead of 27
+#   supervised:   the same network and inputs against the ground truth (the
+#                 baseline of the weak modes; the only row that sees 3D labels)
 # Both are scored (the last checkpoint; nothing selected on the test data)
 # on the held-out contents (kick, punch, slash, dance-short, call, respond:
 # motions the training never saw), lifted from every camera of
@@ -80,24 +85,26 @@ fi
 
 row_flags() {
   case $1 in
-    before) echo "--input-norm width --reproj-views all --reproj-joint-weights binary --flip-prob 0 --rotate-deg 0" ;;
-    after) echo "" ;;
-    after-frame) echo "--input-norm frame" ;;
+    before) echo "--mode mv --model gru --window 27 --input-norm width --reproj-views all --reproj-joint-weights binary --flip-prob 0 --rotate-deg 0" ;;
+    after) echo "--mode mv --model gru --window 27" ;;
+    after-frame) echo "--mode mv --model gru --window 27 --input-norm frame" ;;
+    after-single) echo "--mode mv --model single --window 1" ;;
+    supervised) echo "--mode supervised --model gru --window 27" ;;
     *) echo "lifter_transfer: unknown row $1" >&2; return 1 ;;
   esac
 }
-ROWS=${ROWS:-"before after after-frame"}
+ROWS=${ROWS:-"before after after-frame after-single supervised"}
 for row in $ROWS; do
   flags=$(row_flags "$row")
   dir="$OUT/rows/$row"
   if [ -f "$dir/done" ]; then echo "[transfer] $row: done already ($dir)" >&2; continue; fi
   rm -rf "$dir"
   mkdir -p "$dir"
-  echo "[transfer] $row: train --mode mv $flags" >&2
+  echo "[transfer] $row: train $flags" >&2
   t0=$(date +%s)
   # shellcheck disable=SC2086
   "$TP" train --capture "$OUT/train" --triangulation "$OUT/triangulation" --cameras "$OUT/cameras.json" \
-    --train-seqs "$TRAIN" --mode mv --model gru --window 27 $flags --hidden "$HIDDEN" --epochs "$EPOCHS" \
+    --train-seqs "$TRAIN" $flags --hidden "$HIDDEN" --epochs "$EPOCHS" \
     --max-steps "$STEPS" --batch "$BATCH" --seed "$SEED" --threads "$THREADS" --progress lines \
     --out "$dir/model" 2>&1 | grep -E "^train:" >&2
   echo "$(($(date +%s) - t0))" >"$dir/train_seconds"
@@ -135,9 +142,9 @@ print("\nHeld-out Bandai contents (kick, punch, slash, dance-short, call, respon
 o = tri.get("overall", {})
 if o:
     print(f"(training triangulation vs truth: MPJPE {o.get('mpjpe', float('nan')):.1f}, P-MPJPE {o.get('p_mpjpe', float('nan')):.1f})")
-print(f"{'row':<12}{'test rig':<11}{'MPJPE':>8}{'N-MPJPE':>9}{'P-MPJPE':>9}{'frames':>8}{'train s':>9}")
+print(f"{'row':<13}{'test rig':<11}{'MPJPE':>8}{'N-MPJPE':>9}{'P-MPJPE':>9}{'frames':>8}{'train s':>9}")
 for r in table:
-    print(f"{r['row']:<12}{r['test']:<11}{r['mpjpe']:8.1f}{r['n_mpjpe']:9.1f}{r['p_mpjpe']:9.1f}{r['frames']:8d}{r['train_seconds']:9d}")
+    print(f"{r['row']:<13}{r['test']:<11}{r['mpjpe']:8.1f}{r['n_mpjpe']:9.1f}{r['p_mpjpe']:9.1f}{r['frames']:8d}{r['train_seconds']:9d}")
 json.dump(table, open(os.path.join(out, "table.json"), "w"), indent=1)
 EOF
 echo "[transfer] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH THREADS=$THREADS MAX_FRAMES=$MAX_FRAMES NOISE=$NOISE)" >&2
