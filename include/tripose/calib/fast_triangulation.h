@@ -7,9 +7,16 @@
 // down to a quadratic, and safeguarded Newton) instead of the eigenvalues of
 // the companion matrix. The minimum of the cost s(t) lies at a real root of
 // g or at t = infinity, so only real roots are
-// candidates. Checked against OptimalTriangulator and cv::correctMatches in
+// candidates. The search is also bounded: t = 0 (the first point kept, the
+// second moved onto its epipolar line) is a candidate whose cost s0 bounds
+// the first image's term, so the minimum lies in |t| < sqrt(s0 / (1 - f1^2
+// s0)); at noise-level costs that interval is short and the roots of g are
+// isolated in it only (RealPolynomialRootsIn), with the same minimum.
+// Checked against OptimalTriangulator and cv::correctMatches in
 // fast_triangulation_test.cc.
 #pragma once
+
+#include <limits>
 
 #include <Eigen/Core>
 
@@ -18,8 +25,11 @@ namespace tripose {
 // Real roots of c[0] + c[1] x + ... + c[deg] x^deg (deg <= 6), ascending,
 // after dropping leading coefficients below 1e-14 of the largest (g loses
 // degrees when an epipole is at infinity). Returns their count (a root of
-// multiplicity > 1 may be reported once).
-int PolynomialRealRoots(const double* c, int deg, double* roots);
+// multiplicity > 1 may be reported once). With finite lo < hi, only the
+// roots in (lo, hi) (RealPolynomialRootsIn).
+int PolynomialRealRoots(const double* c, int deg, double* roots,
+                        double lo = -std::numeric_limits<double>::infinity(),
+                        double hi = std::numeric_limits<double>::infinity());
 
 class FastOptimalTriangulator {
  public:

@@ -28,6 +28,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -105,6 +107,44 @@ namespace tripose {
 std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>& cameras,
                                                       const std::vector<NormalizedSequence>& sequences,
                                                       const PaperOptions& options, int threads);
+
+// A digest (64-bit) of everything one sequence's per-frame solutions depend
+// on: its normalised observations (so the intrinsics and undistortion that
+// made them), its frame and camera counts, each camera's mean focal (the
+// RANSAC threshold) and every option. Not the extrinsics: the solutions are
+// relative poses and poses in the reference camera.
+uint64_t PaperSequenceKey(const std::vector<Camera>& cameras, const NormalizedSequence& sequence,
+                          const PaperOptions& options);
+
+// The per-frame solutions of `calibrate --method paper`, kept so that
+// `triangulate --method paper` with that rig does not solve every frame
+// again. Each sequence is stored under its PaperSequenceKey, with what
+// PaperTriangulation reads (the reference camera, its pose, the valid pairs
+// from it); a sequence whose key is not there is solved afresh. The file
+// (CachePath(cameras file)) is binary, versioned and checksummed; a file
+// that does not read back whole is ignored, never half used.
+class PaperFrameCache {
+ public:
+  // "<cameras file without .json>.paper-frames.bin", beside it.
+  static std::string CachePath(const std::string& cameras_path);
+  void Add(uint64_t key, const std::vector<PaperFrame>& frames);
+  // Null when the key is absent.
+  const std::vector<PaperFrame>* Find(uint64_t key) const;
+  size_t size() const { return entries_.size(); }
+  void Write(const std::string& path, int num_cameras) const;  // atomic; throws Error on I/O failure
+  // False (cache left empty, the reason in *why) for a missing, truncated,
+  // corrupt or foreign file or another camera count.
+  bool Read(const std::string& path, int num_cameras, std::string* why);
+
+ private:
+  std::vector<std::pair<uint64_t, std::vector<PaperFrame>>> entries_;
+};
+
+// Solves the frames of `sequence`, or takes them from `cache` when it holds
+// the sequence's key (*reused says which).
+std::vector<PaperFrame> SolveOrReusePaperFrames(const std::vector<Camera>& cameras, const NormalizedSequence& sequence,
+                                                const PaperOptions& options, int threads,
+                                                const PaperFrameCache* cache, bool* reused);
 
 // Per-pair aggregate of the per-frame relative poses.
 struct PaperPairAggregate {

@@ -113,6 +113,10 @@ struct SelfCalibrationResult {
   InputStats input;
   std::vector<PairPoseResult> pairs;            // default method (inlier masks dropped)
   std::vector<PaperPairAggregate> paper_pairs;  // paper method
+  // Paper method: every sequence's per-frame solutions, under its
+  // PaperSequenceKey (for `triangulate --method paper`, in the same process
+  // or through the file `calibrate` writes beside the cameras).
+  PaperFrameCache paper_frames;
   std::vector<int> tree_parent;
   BundleAdjustmentSummary ba;
   int64_t ba_frames = 0;

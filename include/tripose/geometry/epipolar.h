@@ -119,6 +119,10 @@ RelativePoseRefineSummary RefineRelativePose(const std::vector<Eigen::Vector2d>&
                                              const std::vector<char>* mask = nullptr,
                                              const std::vector<double>* weights = nullptr);
 
+// The closest rank-2 matrix to F in the Frobenius norm (its smallest singular
+// value set to 0), from the closed-form eigen-decomposition of F^T F.
+Eigen::Matrix3d ProjectToRank2(const Eigen::Matrix3d& F);
+
 // Projects F (from normalised coordinates) to the essential manifold
 // (singular values (s, s, 0)).
 Eigen::Matrix3d ProjectToEssential(const Eigen::Matrix3d& E);

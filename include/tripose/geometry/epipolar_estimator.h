@@ -74,6 +74,17 @@ class EpipolarEstimator {
   EpipolarEstimatorOptions options_;
   double scale2_ = 1.0;  // 1 + mean squared coordinate (for "exact to rounding")
   mutable std::vector<double> scratch_, residuals_, sorted_;
+  // Minimal samples of F (S = 8, not essential): every datum's row of the
+  // 8x9 system, built once in coordinates normalised over the whole set
+  // (Hartley: centroid to 0, mean distance sqrt 2) and scaled by its weight
+  // when the weights enter the samples; row_ok_[i] = 0 for an unusable datum
+  // (non-finite, negative weight). The null vector of a minimal system does
+  // not depend on the frame, so it is solved from these rows; rank 2 is then
+  // enforced in the sample's own Hartley frame, as EightPointSolve does.
+  bool minimal_rows_ = false;
+  std::vector<double> rows_;
+  std::vector<char> row_ok_;
+  Eigen::Matrix3d T1_ = Eigen::Matrix3d::Identity(), T2_ = Eigen::Matrix3d::Identity();
 };
 
 extern template class EpipolarEstimator<8>;

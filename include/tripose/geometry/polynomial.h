@@ -36,4 +36,12 @@ int PolynomialRoots(const double* c, int n, double* re, double* im);
 // for invalid input.
 int RealPolynomialRoots(const double* c, int n, double* roots);
 
+// The real roots in the open interval (lo, hi) only, ascending, by the same
+// isolation restricted to the interval: the critical points inside it (the
+// same recursion on the same interval) and p at both ends. Much cheaper than
+// RealPolynomialRoots when the interval is short and holds few critical
+// points. A root exactly at an end is not reported. Returns the count; 0 also
+// for invalid input (lo >= hi, or either not finite).
+int RealPolynomialRootsIn(const double* c, int n, double lo, double hi, double* roots);
+
 }  // namespace tripose

@@ -1,5 +1,6 @@
 #include "tripose/calib/fast_triangulation.h"
 
+#include "tripose/core/cpu_dispatch.h"
 #include "tripose/geometry/polynomial.h"
 
 #include <algorithm>
@@ -15,7 +16,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 }  // namespace
 
-int PolynomialRealRoots(const double* c_in, int deg, double* roots) {
+int PolynomialRealRoots(const double* c_in, int deg, double* roots, double lo, double hi) {
   if (deg < 1 || deg > kMaxCompanionDegree) return 0;
   double cmax = 0;
   for (int k = 0; k <= deg; ++k) cmax = std::max(cmax, std::abs(c_in[k]));
@@ -24,6 +25,7 @@ int PolynomialRealRoots(const double* c_in, int deg, double* roots) {
   // loses degrees when an epipole is at infinity).
   while (deg > 0 && !(std::abs(c_in[deg]) > 1e-14 * cmax)) --deg;
   if (deg == 0) return 0;
+  if (std::isfinite(lo) && std::isfinite(hi)) return RealPolynomialRootsIn(c_in, deg, lo, hi, roots);
   return RealPolynomialRoots(c_in, deg, roots);
 }
 
@@ -36,7 +38,7 @@ FastOptimalTriangulator::FastOptimalTriangulator(const Eigen::Matrix3d& R, const
   ok_ = E_.allFinite() && t.norm() > 0;
 }
 
-bool FastOptimalTriangulator::Correct(const Eigen::Vector2d& x1, const Eigen::Vector2d& x2, Eigen::Vector2d* x1c,
+TRIPOSE_HOT_KERNEL bool FastOptimalTriangulator::Correct(const Eigen::Vector2d& x1, const Eigen::Vector2d& x2, Eigen::Vector2d* x1c,
                                       Eigen::Vector2d* x2c) const {
   x1c->setConstant(kNaN);
   x2c->setConstant(kNaN);
@@ -82,8 +84,26 @@ bool FastOptimalTriangulator::Correct(const Eigen::Vector2d& x1, const Eigen::Ve
   double best_cost = (f1s > 0 ? 1.0 / f1s : kInf) + (p2 > 0 ? c * c / p2 : (c == 0 ? 0.0 : kInf));
   bool at_inf = true;
   double best_t = 0;
+  // t = 0 (x1 kept, x2 moved onto its epipolar line) is a candidate too, and
+  // it bounds the search: s(t) >= t^2 / (1 + f1^2 t^2), the first image's
+  // term alone, which grows with |t|, so every t that beats a cost s* lies
+  // in |t| < sqrt(s* / (1 - f1^2 s*)) (when f1^2 s* < 1). With noise-level
+  // s* that interval is short, and the roots of g are sought in it only;
+  // otherwise everywhere. The minimum is the same either way.
+  const double cost0 = cost(0.0);
+  if (cost0 < best_cost) {
+    best_cost = cost0;
+    at_inf = false;
+  }
   double roots[6];
-  const int nr = PolynomialRealRoots(g, 6, roots);
+  int nr = 0;
+  const double bounded = f1s * best_cost;
+  if (std::isfinite(best_cost) && bounded < 0.5) {
+    const double T = std::sqrt(best_cost / (1.0 - bounded)) * (1.0 + 1e-9) + 1e-300;
+    nr = PolynomialRealRoots(g, 6, roots, -T, T);
+  } else {
+    nr = PolynomialRealRoots(g, 6, roots);
+  }
   for (int i = 0; i < nr; ++i) {
     const double ct = cost(roots[i]);
     if (ct < best_cost) {

@@ -50,11 +50,13 @@ TEST(FastOptimalTriangulator, MatchesGeometryAndOpenCv) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) Fcv.at<double>(r, c) = E(r, c);
   int checked = 0;
-  for (int i = 0; i < 500; ++i) {
+  // Noise from none to a few px at f = 1000 (the search interval bounded by
+  // the t = 0 candidate is short) to 0.05 and 0.3 (long or unbounded).
+  for (int i = 0; i < 800; ++i) {
     const Eigen::Vector3d X(0.5 * g(rng), 0.5 * g(rng), 4 + 0.5 * g(rng));
     const Eigen::Vector3d Xb = R * X + t;
     if (Xb.z() <= 0.5) continue;
-    const double noise = i < 100 ? 0.0 : 3e-3;  // up to a few px at f = 1000
+    const double noise = i < 100 ? 0.0 : i < 500 ? 3e-3 : i < 650 ? 0.05 : 0.3;
     const Eigen::Vector2d xa(X.x() / X.z() + noise * g(rng), X.y() / X.z() + noise * g(rng));
     const Eigen::Vector2d xb(Xb.x() / Xb.z() + noise * g(rng), Xb.y() / Xb.z() + noise * g(rng));
     Eigen::Vector2d ca, cb, ra, rb;
@@ -76,7 +78,7 @@ TEST(FastOptimalTriangulator, MatchesGeometryAndOpenCv) {
     EXPECT_NEAR(ob[0].y, cb.y(), 1e-9);
     ++checked;
   }
-  EXPECT_GT(checked, 400);
+  EXPECT_GT(checked, 650);
 }
 
 }  // namespace

@@ -54,13 +54,15 @@ void BM_PaperMethodTripose(benchmark::State& state) {
   PaperOptions o;
   PaperFrameSolver solver(fx.scene.cameras, o);
   PaperFrame out;
-  int64_t f = 0, frames = 0, valid = 0, pairs = 0;
+  int64_t f = 0, frames = 0, valid = 0, pairs = 0, iterations = 0, capped = 0;
   double err = 0;
   for (auto _ : state) {
     solver.Solve(seq.frame(f), static_cast<uint64_t>(f), &out);
     benchmark::DoNotOptimize(out.pose3d_ref.data());
     for (const PaperPair& p : out.pairs) {
       ++pairs;
+      iterations += p.iterations;
+      capped += p.iterations >= o.ransac_max_iterations;
       if (!p.valid) continue;
       ++valid;
       err += RotationErrorDeg(p.b_from_a_R, TrueRelative(fx.scene.cameras, p.cam_a, p.cam_b));
@@ -71,8 +73,10 @@ void BM_PaperMethodTripose(benchmark::State& state) {
   state.SetItemsProcessed(frames);
   state.counters["rot_err_deg"] = valid ? err / valid : -1;
   state.counters["valid_pairs"] = pairs ? static_cast<double>(valid) / pairs : 0;
+  state.counters["iters_per_pair"] = pairs ? static_cast<double>(iterations) / pairs : 0;
+  state.counters["capped_pairs"] = pairs ? static_cast<double>(capped) / pairs : 0;
 }
-BENCHMARK(BM_PaperMethodTripose)->Arg(0)->Arg(20)->ArgName("noise_px_x10");
+BENCHMARK(BM_PaperMethodTripose)->Arg(0)->Arg(20)->Arg(50)->ArgName("noise_px_x10");
 
 // The same method through the product path (SolvePaperFrames, as
 // `tripose calibrate --method paper` runs it): 2000 frames per iteration,
@@ -147,7 +151,7 @@ void BM_PaperMethodOpenCV(benchmark::State& state) {
   state.counters["rot_err_deg"] = valid ? err / valid : -1;
   state.counters["valid_pairs"] = pairs ? static_cast<double>(valid) / pairs : 0;
 }
-BENCHMARK(BM_PaperMethodOpenCV)->Arg(0)->Arg(20)->ArgName("noise_px_x10");
+BENCHMARK(BM_PaperMethodOpenCV)->Arg(0)->Arg(20)->Arg(50)->ArgName("noise_px_x10");
 
 // The DLT fast path: 17 joints x 4 views per frame, weighted DLT only.
 void BM_TriangulateDLT(benchmark::State& state) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <thread>
 
@@ -9,6 +10,7 @@
 #include "tripose/calib/scale.h"
 #include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
+#include "tripose/core/fs.h"
 #include "tripose/core/statistics.h"
 #include "tripose/geometry/epipolar.h"
 #include "tripose/geometry/epipolar_estimator.h"
@@ -206,17 +208,261 @@ std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>&
   int64_t total = 0;
   for (const auto& s : sequences) total += s.frames;
   const int nt = std::max(1, std::min<int>(threads, static_cast<int>(std::max<int64_t>(1, total / 64))));
+  // Frame f of a sequence is seeded by f alone, so its solution does not
+  // depend on which other sequences are solved with it (PaperFrameCache
+  // reuses solutions sequence by sequence).
   auto worker = [&](int tid) {
     PaperFrameSolver solver(cameras, options);
     int64_t global = 0;
     for (size_t s = 0; s < sequences.size(); ++s)
       for (int64_t f = 0; f < sequences[s].frames; ++f, ++global)
-        if (global % nt == tid) solver.Solve(sequences[s].frame(f), static_cast<uint64_t>(global), &out[s][f]);
+        if (global % nt == tid) solver.Solve(sequences[s].frame(f), static_cast<uint64_t>(f), &out[s][f]);
   };
   // One chunk per thread (the chunks and so the results do not depend on
   // scheduling); an exception in a worker is rethrown here.
   ParallelFor(nt, nt, [&](int64_t tid) { worker(static_cast<int>(tid)); });
   return out;
+}
+
+namespace {
+
+// 64-bit FNV-1a over whole 8-byte words (then the tail), for the cache keys
+// and the file checksum: not cryptographic, only a change detector.
+class Digest {
+ public:
+  void Bytes(const void* data, size_t n) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    for (size_t i = 0; i < n; ++i) {
+      h_ ^= p[i];
+      h_ *= 0x100000001B3ull;
+    }
+  }
+  template <typename T>
+  void Value(const T& v) {
+    Bytes(&v, sizeof(T));
+  }
+  // Bulk data: 8 bytes per step, mixed, so 100k frames x 4 views hash in
+  // well under a second.
+  void Words(const void* data, size_t n) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+      uint64_t w;
+      std::memcpy(&w, p + i, 8);
+      h_ ^= w;
+      h_ *= 0x100000001B3ull;
+      h_ ^= h_ >> 29;
+    }
+    Bytes(p + i, n - i);
+  }
+  uint64_t value() const { return h_; }
+
+ private:
+  uint64_t h_ = 0xCBF29CE484222325ull;
+};
+
+constexpr char kCacheMagic[8] = {'T', 'P', 'P', 'F', 'R', 'M', 'S', '1'};
+
+class Writer {
+ public:
+  template <typename T>
+  void Put(const T& v) {
+    const char* p = reinterpret_cast<const char*>(&v);
+    bytes_.append(p, sizeof(T));
+  }
+  void PutDoubles(const double* v, size_t n) { bytes_.append(reinterpret_cast<const char*>(v), n * sizeof(double)); }
+  std::string& bytes() { return bytes_; }
+
+ private:
+  std::string bytes_;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& bytes, size_t end) : bytes_(bytes), end_(end) {}
+  template <typename T>
+  bool Get(T* v) {
+    if (pos_ + sizeof(T) > end_) return false;
+    std::memcpy(v, bytes_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  bool GetDoubles(double* v, size_t n) {
+    if (pos_ + n * sizeof(double) > end_) return false;
+    std::memcpy(v, bytes_.data() + pos_, n * sizeof(double));
+    pos_ += n * sizeof(double);
+    return true;
+  }
+  bool done() const { return pos_ == end_; }
+
+ private:
+  const std::string& bytes_;
+  size_t end_;
+  size_t pos_ = 0;
+};
+
+}  // namespace
+
+uint64_t PaperSequenceKey(const std::vector<Camera>& cameras, const NormalizedSequence& sequence,
+                          const PaperOptions& options) {
+  Digest d;
+  d.Value(uint32_t{1});  // key layout version
+  d.Value(sequence.frames);
+  d.Value(sequence.num_cameras);
+  d.Value(static_cast<uint64_t>(cameras.size()));
+  for (const Camera& c : cameras) d.Value(c.MeanFocal());
+  d.Value(options.use_view_filter);
+  d.Value(options.view_filter.min_mean_confidence);
+  d.Value(options.view_filter.min_joint_confidence);
+  d.Value(options.ransac_threshold_px);
+  d.Value(options.ransac_confidence);
+  d.Value(options.ransac_max_iterations);
+  d.Value(options.min_inliers);
+  d.Value(options.seed);
+  d.Value(static_cast<uint64_t>(options.bone_lengths_m.size()));
+  for (double b : options.bone_lengths_m) d.Value(b);
+  d.Words(sequence.obs.data(), sequence.obs.size() * sizeof(NormalizedObs));
+  return d.value();
+}
+
+std::string PaperFrameCache::CachePath(const std::string& cameras_path) {
+  std::string stem = cameras_path;
+  if (stem.size() > 5 && stem.compare(stem.size() - 5, 5, ".json") == 0) stem.resize(stem.size() - 5);
+  return stem + ".paper-frames.bin";
+}
+
+void PaperFrameCache::Add(uint64_t key, const std::vector<PaperFrame>& frames) {
+  for (auto& e : entries_)
+    if (e.first == key) {
+      e.second = frames;
+      return;
+    }
+  entries_.emplace_back(key, frames);
+}
+
+const std::vector<PaperFrame>* PaperFrameCache::Find(uint64_t key) const {
+  for (const auto& e : entries_)
+    if (e.first == key) return &e.second;
+  return nullptr;
+}
+
+// Layout (little-endian as written by this machine; a reader on another
+// byte order fails the checksum and recomputes): magic, u32 cameras, u64
+// sequences; per sequence u64 key, i64 frames; per frame i8 reference
+// camera (-1: none), and when >= 0: i8 pairs used, 51 doubles (the pose), i8
+// stored pairs, per pair i8 camera b and 12 doubles (R row-major, t); then a
+// u64 checksum of everything before it.
+void PaperFrameCache::Write(const std::string& path, int num_cameras) const {
+  Writer w;
+  w.bytes().append(kCacheMagic, sizeof(kCacheMagic));
+  w.Put(static_cast<uint32_t>(num_cameras));
+  w.Put(static_cast<uint64_t>(entries_.size()));
+  for (const auto& e : entries_) {
+    w.Put(e.first);
+    w.Put(static_cast<int64_t>(e.second.size()));
+    for (const PaperFrame& fr : e.second) {
+      w.Put(static_cast<int8_t>(fr.reference_camera));
+      if (fr.reference_camera < 0) continue;
+      w.Put(static_cast<int8_t>(fr.pairs_used));
+      w.PutDoubles(fr.pose3d_ref.data(), 3 * kNumJoints);
+      int8_t stored = 0;
+      for (const PaperPair& p : fr.pairs) stored += p.valid && p.cam_a == fr.reference_camera;
+      w.Put(stored);
+      for (const PaperPair& p : fr.pairs) {
+        if (!(p.valid && p.cam_a == fr.reference_camera)) continue;
+        w.Put(static_cast<int8_t>(p.cam_b));
+        const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> R = p.b_from_a_R;
+        w.PutDoubles(R.data(), 9);
+        w.PutDoubles(p.b_from_a_t.data(), 3);
+      }
+    }
+  }
+  Digest d;
+  d.Words(w.bytes().data(), w.bytes().size());
+  w.Put(d.value());
+  WriteFileAtomic(path, w.bytes());
+}
+
+bool PaperFrameCache::Read(const std::string& path, int num_cameras, std::string* why) {
+  entries_.clear();
+  auto fail = [&](const std::string& reason) {
+    entries_.clear();
+    if (why) *why = reason;
+    return false;
+  };
+  if (!PathExists(path)) return fail("no file " + path);
+  std::string bytes;
+  try {
+    bytes = ReadFile(path, int64_t{1} << 34);
+  } catch (const Error& e) {
+    return fail(e.what());
+  }
+  if (bytes.size() < sizeof(kCacheMagic) + 4 + 8 + 8 || std::memcmp(bytes.data(), kCacheMagic, 8) != 0)
+    return fail(path + " is not a per-frame cache of this version");
+  const size_t body = bytes.size() - 8;
+  uint64_t stored_sum;
+  std::memcpy(&stored_sum, bytes.data() + body, 8);
+  Digest d;
+  d.Words(bytes.data(), body);
+  if (d.value() != stored_sum) return fail(path + ": checksum mismatch (truncated or corrupt)");
+  Reader r(bytes, body);
+  char magic[8];
+  for (char& c : magic) r.Get(&c);
+  uint32_t cams;
+  uint64_t nseq;
+  if (!r.Get(&cams) || !r.Get(&nseq)) return fail(path + ": truncated header");
+  if (static_cast<int>(cams) != num_cameras)
+    return fail(path + " has " + std::to_string(cams) + " cameras, the capture " + std::to_string(num_cameras));
+  for (uint64_t s = 0; s < nseq; ++s) {
+    uint64_t key;
+    int64_t frames;
+    if (!r.Get(&key) || !r.Get(&frames) || frames < 0 || frames > (int64_t{1} << 32))
+      return fail(path + ": bad sequence header");
+    std::vector<PaperFrame> out(static_cast<size_t>(frames));
+    for (PaperFrame& fr : out) {
+      int8_t ref;
+      if (!r.Get(&ref) || ref < -1 || ref >= num_cameras) return fail(path + ": bad frame record");
+      fr.reference_camera = ref;
+      fr.pose3d_ref.setConstant(std::numeric_limits<double>::quiet_NaN());
+      if (ref < 0) continue;
+      int8_t used, stored;
+      if (!r.Get(&used) || !r.GetDoubles(fr.pose3d_ref.data(), 3 * kNumJoints) || !r.Get(&stored) || stored < 0 ||
+          stored >= num_cameras)
+        return fail(path + ": bad frame record");
+      fr.pairs_used = used;
+      for (int k = 0; k < stored; ++k) {
+        int8_t cam_b;
+        Eigen::Matrix<double, 3, 3, Eigen::RowMajor> R;
+        PaperPair p;
+        p.pose3d_a.setConstant(std::numeric_limits<double>::quiet_NaN());  // not stored
+        if (!r.Get(&cam_b) || cam_b <= ref || cam_b >= num_cameras || !r.GetDoubles(R.data(), 9) ||
+            !r.GetDoubles(p.b_from_a_t.data(), 3))
+          return fail(path + ": bad pair record");
+        p.cam_a = ref;
+        p.cam_b = cam_b;
+        p.valid = true;
+        p.b_from_a_R = R;
+        fr.pairs.push_back(p);
+      }
+    }
+    entries_.emplace_back(key, std::move(out));
+  }
+  if (!r.done()) return fail(path + ": trailing bytes");
+  return true;
+}
+
+std::vector<PaperFrame> SolveOrReusePaperFrames(const std::vector<Camera>& cameras, const NormalizedSequence& sequence,
+                                                const PaperOptions& options, int threads,
+                                                const PaperFrameCache* cache, bool* reused) {
+  if (reused) *reused = false;
+  if (cache && cache->size() > 0) {
+    const std::vector<PaperFrame>* hit = cache->Find(PaperSequenceKey(cameras, sequence, options));
+    if (hit && static_cast<int64_t>(hit->size()) == sequence.frames) {
+      if (reused) *reused = true;
+      return *hit;
+    }
+  }
+  return SolvePaperFrames(cameras, {sequence}, options, threads)[0];
 }
 
 std::vector<PaperPairAggregate> AggregatePaperPairs(int num_cameras,

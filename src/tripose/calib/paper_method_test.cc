@@ -10,6 +10,7 @@
 
 #include "tripose/calib/synthetic_scene.h"
 #include "tripose/core/error.h"
+#include "tripose/core/fs.h"
 #include "tripose/geometry/rotation.h"
 
 namespace tripose {
@@ -156,6 +157,98 @@ TEST(PaperMethod, FrameSolverAndAggregation) {
   const auto frames2 = SolvePaperFrames(d.scene.cameras, seqs, o, 1);
   EXPECT_EQ(frames2[0][0].pairs.size(), 3u);
   EXPECT_EQ(frames2[0][0].reference_camera, 1);
+}
+
+// A sequence's solutions do not depend on the sequences solved with it (the
+// RANSAC seed is the frame's index in its own sequence), which is what lets
+// the cache reuse them sequence by sequence.
+TEST(PaperMethod, SequencesAreSolvedIndependently) {
+  const PairData d = MakePair(1.0, 21, 12);
+  const PairData e = MakePair(1.0, 22, 9);
+  PaperOptions o;
+  const auto both = SolvePaperFrames(d.scene.cameras, {e.seqs[0], d.seqs[0]}, o, 2);
+  const auto alone = SolvePaperFrames(d.scene.cameras, {d.seqs[0]}, o, 1);
+  ASSERT_EQ(both[1].size(), alone[0].size());
+  int compared = 0;
+  for (size_t f = 0; f < alone[0].size(); ++f) {
+    ASSERT_EQ(both[1][f].reference_camera, alone[0][f].reference_camera);
+    for (size_t k = 0; k < alone[0][f].pairs.size(); ++k) {
+      EXPECT_EQ(both[1][f].pairs[k].iterations, alone[0][f].pairs[k].iterations);
+      EXPECT_EQ(both[1][f].pairs[k].b_from_a_R, alone[0][f].pairs[k].b_from_a_R);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 50);
+}
+
+TEST(PaperFrameCache, RoundTripKeysAndDamage) {
+  const PairData d = MakePair(1.0, 23, 15);
+  PaperOptions o;
+  const auto frames = SolvePaperFrames(d.scene.cameras, d.seqs, o, 1);
+  const uint64_t key = PaperSequenceKey(d.scene.cameras, d.seqs[0], o);
+  // The key follows the observations, the focal lengths and the options,
+  // not the extrinsics.
+  NormalizedSequence moved = d.seqs[0];
+  moved.at(3, 5, 2).x += 1e-12;
+  EXPECT_NE(PaperSequenceKey(d.scene.cameras, moved, o), key);
+  std::vector<Camera> cams = d.scene.cameras;
+  cams[1].K(0, 0) *= 1.001;
+  EXPECT_NE(PaperSequenceKey(cams, d.seqs[0], o), key);
+  PaperOptions o2 = o;
+  o2.min_inliers = 13;
+  EXPECT_NE(PaperSequenceKey(d.scene.cameras, d.seqs[0], o2), key);
+  cams = d.scene.cameras;
+  cams[2].cam_from_world_t.x() += 1.0;
+  EXPECT_EQ(PaperSequenceKey(cams, d.seqs[0], o), key);
+
+  const std::string dir = ::testing::TempDir() + "/tripose_paper_cache";
+  MakeDirs(dir);
+  const std::string path = PaperFrameCache::CachePath(dir + "/cameras.json");
+  EXPECT_EQ(path, dir + "/cameras.paper-frames.bin");
+  PaperFrameCache cache;
+  cache.Add(key, frames[0]);
+  cache.Write(path, 4);
+  PaperFrameCache back;
+  std::string why;
+  ASSERT_TRUE(back.Read(path, 4, &why)) << why;
+  const std::vector<PaperFrame>* hit = back.Find(key);
+  ASSERT_NE(hit, nullptr);
+  EXPECT_EQ(back.Find(key + 1), nullptr);
+  // What PaperTriangulation reads comes back bit for bit, so the
+  // triangulation from the cache is the fresh one.
+  const RigTriangulation fresh = PaperTriangulation(d.scene.cameras, frames[0], d.seqs[0]);
+  const RigTriangulation cached = PaperTriangulation(d.scene.cameras, *hit, d.seqs[0]);
+  ASSERT_EQ(fresh.pose3d_world.data.size(), cached.pose3d_world.data.size());
+  int finite = 0;
+  for (size_t i = 0; i < fresh.pose3d_world.data.size(); ++i) {
+    const float a = fresh.pose3d_world.data[i], b = cached.pose3d_world.data[i];
+    EXPECT_TRUE(a == b || (std::isnan(a) && std::isnan(b))) << i;
+    finite += std::isfinite(a);
+  }
+  EXPECT_GT(finite, 100);
+  EXPECT_EQ(fresh.quality_px, cached.quality_px);
+  EXPECT_EQ(fresh.views_used, cached.views_used);
+  bool reused = false;
+  SolveOrReusePaperFrames(d.scene.cameras, d.seqs[0], o, 1, &back, &reused);
+  EXPECT_TRUE(reused);
+  SolveOrReusePaperFrames(d.scene.cameras, moved, o, 1, &back, &reused);
+  EXPECT_FALSE(reused);
+
+  // Another camera count, a flipped byte, a truncation: refused whole.
+  EXPECT_FALSE(back.Read(path, 3, &why));
+  EXPECT_EQ(back.size(), 0u);
+  const std::string bytes = ReadFile(path);
+  std::string damaged = bytes;
+  damaged[damaged.size() / 2] ^= 0x10;
+  WriteFileAtomic(path, damaged);
+  EXPECT_FALSE(back.Read(path, 4, &why));
+  EXPECT_NE(why.find("checksum"), std::string::npos) << why;
+  WriteFileAtomic(path, bytes.substr(0, bytes.size() - 20));
+  EXPECT_FALSE(back.Read(path, 4, &why));
+  WriteFileAtomic(path, "not a cache");
+  EXPECT_FALSE(back.Read(path, 4, &why));
+  EXPECT_FALSE(back.Read(dir + "/absent.bin", 4, &why));
+  EXPECT_EQ(back.size(), 0u);
 }
 
 }  // namespace

@@ -506,6 +506,7 @@ bool CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<Nor
   auto t0 = Clock::now();
   const auto frames = SolvePaperFrames(intrinsics, seqs, o.paper, o.threads);
   r.timing.emplace_back("per_frame", Since(t0));
+  for (size_t s = 0; s < seqs.size(); ++s) r.paper_frames.Add(PaperSequenceKey(intrinsics, seqs[s], o.paper), frames[s]);
   t0 = Clock::now();
   r.paper_pairs = AggregatePaperPairs(C, frames);
   std::vector<PairPoseResult> as_pairs;

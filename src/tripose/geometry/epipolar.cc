@@ -13,6 +13,7 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
+#include "tripose/core/cpu_dispatch.h"
 #include "tripose/core/error.h"
 
 namespace tripose {
@@ -40,7 +41,116 @@ inline Eigen::Matrix3d Denormalize(const Eigen::Matrix<double, 9, 1>& f, double 
   return T2.transpose() * Fn * T1;
 }
 
+// The null vector of the 8x9 system A f = 0 (rank 8), unit length: Gaussian
+// elimination with column pivoting (each row's largest entry among the
+// columns not yet pivoted on is its pivot: partial pivoting of A^T), with
+// whole-row updates of fixed length (no column swaps), then back
+// substitution with the one column never pivoted on set to 1. False when the
+// last pivot is below 1e-10 of the first (rank < 8, as the pivoted QR it
+// replaces tested R(7,7) against R(0,0)). A fraction of the cost of a
+// pivoted Householder QR of A^T.
+TRIPOSE_HOT_KERNEL bool NullVector8x9(double A[8][9], Eigen::Matrix<double, 9, 1>* f) {
+  int pivot_col[8];
+  bool used[9] = {false, false, false, false, false, false, false, false, false};
+  double first = 0.0, last = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    int pc = -1;
+    double best = -1.0;
+    for (int j = 0; j < 9; ++j) {
+      const double v = used[j] ? -1.0 : std::abs(A[k][j]);
+      pc = v > best ? j : pc;
+      best = v > best ? v : best;
+    }
+    if (!(best > 0) || !std::isfinite(best)) return false;
+    if (k == 0) first = best;
+    last = best;
+    used[pc] = true;
+    pivot_col[k] = pc;
+    const double inv = 1.0 / A[k][pc];
+    for (int i = k + 1; i < 8; ++i) {
+      const double m = A[i][pc] * inv;
+      for (int j = 0; j < 9; ++j) A[i][j] -= m * A[k][j];
+      A[i][pc] = 0.0;
+    }
+  }
+  if (!(last > 1e-10 * first)) return false;
+  int free_col = 0;
+  for (int j = 0; j < 9; ++j)
+    if (!used[j]) free_col = j;
+  double y[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  y[free_col] = 1.0;
+  for (int k = 7; k >= 0; --k) {
+    const int pc = pivot_col[k];
+    double acc = 0.0;
+    for (int j = 0; j < 9; ++j) acc += A[k][j] * y[j];  // y[pc] is still 0
+    y[pc] = -acc / A[k][pc];
+  }
+  double norm2 = 0.0;
+  for (int j = 0; j < 9; ++j) norm2 += y[j] * y[j];
+  const double inv_norm = 1.0 / std::sqrt(norm2);
+  if (!std::isfinite(inv_norm)) return false;
+  for (int j = 0; j < 9; ++j) (*f)(j) = y[j] * inv_norm;
+  return true;
+}
+
 }  // namespace
+
+TRIPOSE_HOT_KERNEL Eigen::Matrix3d ProjectToRank2(const Eigen::Matrix3d& F) {
+  // The closest rank-2 matrix (Frobenius) removes the smallest singular
+  // direction: F (I - v v^T), v the right singular vector of the smallest
+  // singular value, i.e. the eigenvector of M = F^T F (F scaled to a unit
+  // largest entry) of its smallest eigenvalue. That eigenvalue is the
+  // smallest root of the characteristic cubic q(l) = l^3 - c2 l^2 + c1 l - c0;
+  // on [0, l_min] q is increasing and concave (l_min <= trace / 3), so Newton
+  // from 0 climbs to it monotonically. v is then the largest cross product of
+  // two rows of M - l_min I. When the two smallest eigenvalues are too close
+  // for that (or anything is not finite), an SVD does it.
+  const double scale = F.cwiseAbs().maxCoeff();
+  if (!(scale > 0) || !std::isfinite(scale)) return F;
+  const Eigen::Matrix3d Fs = F / scale;
+  const Eigen::Matrix3d M = Fs.transpose() * Fs;
+  const double c2 = M.trace();
+  const double c1 = M(0, 0) * M(1, 1) - M(0, 1) * M(0, 1) + M(0, 0) * M(2, 2) - M(0, 2) * M(0, 2) +
+                    M(1, 1) * M(2, 2) - M(1, 2) * M(1, 2);
+  const double det = Fs.determinant();
+  const double c0 = det * det;
+  double l = 0.0;
+  bool converged = false;
+  for (int it = 0; it < 40; ++it) {
+    const double q = ((l - c2) * l + c1) * l - c0;
+    const double dq = (3.0 * l - 2.0 * c2) * l + c1;
+    if (!(dq > 0)) break;
+    const double step = -q / dq;
+    if (!(step >= 0)) {  // rounding past the root
+      converged = true;
+      break;
+    }
+    l += step;
+    if (step <= 1e-15 * c2 + 1e-300) {
+      converged = true;
+      break;
+    }
+  }
+  if (converged) {
+    Eigen::Matrix3d N = M;
+    N.diagonal().array() -= l;
+    const Eigen::Vector3d r0 = N.row(0), r1 = N.row(1), r2 = N.row(2);
+    const Eigen::Vector3d a = r0.cross(r1), b = r0.cross(r2), c = r1.cross(r2);
+    const double na = a.squaredNorm(), nb = b.squaredNorm(), nc = c.squaredNorm();
+    const Eigen::Vector3d& best = na >= nb ? (na >= nc ? a : c) : (nb >= nc ? b : c);
+    const double nbest = std::max(na, std::max(nb, nc));
+    // The cross product of two rows of a matrix whose second eigenvalue is
+    // l2 - l_min has a norm of about that gap times the largest eigenvalue.
+    if (nbest > 1e-12 * c2 * c2 * c2 * c2 && std::isfinite(nbest)) {
+      const Eigen::Vector3d v = best / std::sqrt(nbest);
+      return F - (F * v) * v.transpose();
+    }
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Vector3d sv = svd.singularValues();
+  sv(2) = 0.0;
+  return svd.matrixU() * sv.asDiagonal() * svd.matrixV().transpose();
+}
 
 Eigen::Matrix3d EssentialFromPose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
   Eigen::Matrix3d tx;
@@ -85,21 +195,19 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
 
   Eigen::Matrix<double, 9, 1> f;
   if (count == 8) {
-    // Minimal case: null vector of the 8x9 system by pivoted QR of A^T
-    // (its last Q column is orthogonal to every row), no squaring of A.
-    Eigen::Matrix<double, 9, 8> At;
-    int col = 0;
+    // Minimal case: the null vector of the 8x9 system (no squaring of A).
+    double A[8][9];
+    int row = 0;
     for (int k = 0; k < n; ++k) {
       const int i = idx ? idx[k] : k;
       const double wi = w ? w[i] : 1.0;
       if (wi == 0) continue;
-      At.col(col++) = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()), s2 * (x2[i].x() - c2.x()),
-                                       s2 * (x2[i].y() - c2.y()));
+      const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
+                                                             s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
+      for (int j = 0; j < 9; ++j) A[row][j] = a(j);
+      ++row;
     }
-    Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 9, 8>> qr(At);
-    const auto& R = qr.matrixQR();
-    if (!(std::abs(R(7, 7)) > 1e-10 * std::abs(R(0, 0)))) return false;  // rank < 8
-    f = qr.householderQ() * Eigen::Matrix<double, 9, 1>::Unit(8);
+    if (!NullVector8x9(A, &f)) return false;  // rank < 8
   } else {
     Eigen::Matrix<double, 9, 9> M = Eigen::Matrix<double, 9, 9>::Zero();
     for (int k = 0; k < n; ++k) {
@@ -129,10 +237,7 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
   } else {
     Eigen::Matrix3d Fn;
     Fn << f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8);
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(Fn, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Vector3d sv = svd.singularValues();
-    sv(2) = 0.0;
-    Fn = svd.matrixU() * sv.asDiagonal() * svd.matrixV().transpose();
+    Fn = ProjectToRank2(Fn);
     Eigen::Matrix<double, 9, 1> fr;
     fr << Fn(0, 0), Fn(0, 1), Fn(0, 2), Fn(1, 0), Fn(1, 1), Fn(1, 2), Fn(2, 0), Fn(2, 1), Fn(2, 2);
     out = Denormalize(fr, s1, c1, s2, c2);
@@ -249,33 +354,137 @@ EpipolarEstimator<S>::EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::
       if (Finite2(x1[i]) && Finite2(x2[i])) s += x1[i].squaredNorm() + x2[i].squaredNorm(), ++m;
     scale2_ = 1.0 + (m > 0 ? s / m : 0.0);
   }
+  if (S == 8 && !options_.essential && n >= 8) {
+    const double* ws = options_.weighted_samples ? w : nullptr;
+    Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
+    int m = 0;
+    row_ok_.assign(static_cast<size_t>(n), 0);
+    for (int i = 0; i < n; ++i) {
+      const double wi = ws ? ws[i] : 1.0;
+      if (!Finite2(x1[i]) || !Finite2(x2[i]) || !std::isfinite(wi) || wi < 0) continue;
+      row_ok_[static_cast<size_t>(i)] = 1;
+      c1 += x1[i];
+      c2 += x2[i];
+      ++m;
+    }
+    if (m >= 8) {
+      c1 /= m;
+      c2 /= m;
+      double d1 = 0.0, d2 = 0.0;
+      for (int i = 0; i < n; ++i)
+        if (row_ok_[static_cast<size_t>(i)]) d1 += (x1[i] - c1).norm(), d2 += (x2[i] - c2).norm();
+      d1 /= m;
+      d2 /= m;
+      if (d1 > 0 && d2 > 0 && std::isfinite(d1) && std::isfinite(d2)) {
+        const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
+        T1_ << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
+        T2_ << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
+        rows_.assign(static_cast<size_t>(n) * 9, 0.0);
+        for (int i = 0; i < n; ++i) {
+          if (!row_ok_[static_cast<size_t>(i)]) continue;
+          const double wi = ws ? ws[i] : 1.0;
+          const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
+                                                                 s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
+          for (int j = 0; j < 9; ++j) rows_[static_cast<size_t>(i) * 9 + j] = a(j);
+        }
+        minimal_rows_ = true;
+      }
+    }
+  }
 }
 
 template <int S>
 int EpipolarEstimator<S>::GenerateModels(const std::vector<int>& sample, std::vector<Eigen::Matrix3d>* models) const {
   Eigen::Matrix3d F;
+  if (minimal_rows_) {
+    double A[8][9];
+    for (int k = 0; k < 8; ++k) {
+      const int i = sample[static_cast<size_t>(k)];
+      if (!row_ok_[static_cast<size_t>(i)]) return 0;
+      const double* r = rows_.data() + static_cast<size_t>(i) * 9;
+      for (int j = 0; j < 9; ++j) A[k][j] = r[j];
+    }
+    Eigen::Matrix<double, 9, 1> f;
+    if (!NullVector8x9(A, &f)) return 0;
+    Eigen::Matrix3d Fn;
+    Fn << f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8);
+    // The null vector does not depend on the frame it is solved in, so the
+    // set's frame serves; rank 2 is then enforced in the sample's own Hartley
+    // frame, exactly as EightPointSolve does it on the sample alone.
+    const double* ws = options_.weighted_samples ? w_ : nullptr;
+    double sw = 0.0;
+    Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
+    for (int k = 0; k < 8; ++k) {
+      const int i = sample[static_cast<size_t>(k)];
+      const double wi = ws ? ws[i] : 1.0;
+      sw += wi;
+      c1 += wi * x1_[i];
+      c2 += wi * x2_[i];
+    }
+    if (!(sw > 0)) return 0;
+    c1 /= sw;
+    c2 /= sw;
+    double d1 = 0.0, d2 = 0.0;
+    for (int k = 0; k < 8; ++k) {
+      const int i = sample[static_cast<size_t>(k)];
+      const double wi = ws ? ws[i] : 1.0;
+      d1 += wi * (x1_[i] - c1).norm();
+      d2 += wi * (x2_[i] - c2).norm();
+    }
+    d1 /= sw;
+    d2 /= sw;
+    const double scale_ref = 1e-12 * (1.0 + c1.norm() + c2.norm());
+    if (!(d1 > scale_ref) || !(d2 > scale_ref)) return 0;  // coincident points
+    // Sample frame: y = s (x - c); x = y / s + c.
+    Eigen::Matrix3d S1inv, S2inv;
+    S1inv << d1 / kSqrt2, 0, c1.x(), 0, d1 / kSqrt2, c1.y(), 0, 0, 1;
+    S2inv << d2 / kSqrt2, 0, c2.x(), 0, d2 / kSqrt2, c2.y(), 0, 0, 1;
+    const Eigen::Matrix3d G = (T2_ * S2inv).transpose() * Fn * (T1_ * S1inv);
+    const Eigen::Matrix3d P = ProjectToRank2(G / G.cwiseAbs().maxCoeff());
+    F = S2inv.inverse().transpose() * P * S1inv.inverse();
+    const double norm = F.norm();
+    if (!(norm > 0) || !std::isfinite(norm)) return 0;
+    F /= norm;
+    if (!F.allFinite()) return 0;
+    models->push_back(F);
+    return 1;
+  }
   if (!EightPointSolve(x1_, x2_, options_.weighted_samples ? w_ : nullptr, sample.data(), S, options_.essential, &F))
     return 0;
   models->push_back(F);
   return 1;
 }
 
-template <int S>
-int EpipolarEstimator<S>::Score(const Eigen::Matrix3d& F, double th2, double* score) const {
+namespace {
+
+// The MSAC score of EpipolarEstimator::Score.
+TRIPOSE_HOT_KERNEL int MsacSampsonScore(const Eigen::Matrix3d& F, const Eigen::Vector2d* x1_, const Eigen::Vector2d* x2_,
+                                        const double* w_, int n_, double th2, double* score) {
   double total = 0.0;
   int inliers = 0;
+  // r^2 = num / den <= th2 tested as num <= th2 den (den > 0), so only an
+  // inlier costs a division; den = 0 is an inlier only when num = 0 (as
+  // SampsonErrorSq's 0 / infinity); NaN never is.
   for (int i = 0; i < n_; ++i) {
-    const double r2 = SampsonErrorSq(F, x1_[i], x2_[i]);
+    double num, den;
+    SampsonParts(F, x1_[i], x2_[i], &num, &den);
     const double wi = w_ ? w_[i] : 1.0;
-    if (r2 <= th2) {
+    if (den > 0 ? num <= th2 * den : num == 0.0) {
       ++inliers;
-      total += wi * r2;
+      total += den > 0 ? wi * (num / den) : 0.0;
     } else {
       total += wi * th2;
     }
   }
   *score = total;
   return inliers;
+}
+
+}  // namespace
+
+template <int S>
+int EpipolarEstimator<S>::Score(const Eigen::Matrix3d& F, double th2, double* score) const {
+  return MsacSampsonScore(F, x1_, x2_, w_, n_, th2, score);
 }
 
 template <int S>

@@ -2,9 +2,11 @@
 
 #include "tripose/geometry/epipolar_estimator.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
+#include <Eigen/SVD>
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
@@ -80,6 +82,79 @@ TEST(Epipolar, EightPointMinimalSampleIsExact) {
   Eigen::Matrix3d F;
   ASSERT_TRUE(EightPointFundamental(v.px1, v.px2, &F));
   EXPECT_LT(SignedDistanceUpToScale(F, TrueF(v)), 1e-8);
+}
+
+// The closest rank-2 matrix: against the SVD on random matrices, and on
+// matrices whose two smallest singular values are (nearly) equal, where the
+// answer is not unique but its distance to F must still be the smallest
+// singular value.
+TEST(Epipolar, ProjectToRank2IsTheClosestRankTwoMatrix) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g(0, 1);
+  std::uniform_real_distribution<double> e(-12, 0);
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Eigen::Matrix3d U = AngleAxisToRotation(Eigen::Vector3d(g(rng), g(rng), g(rng)));
+    const Eigen::Matrix3d V = AngleAxisToRotation(Eigen::Vector3d(g(rng), g(rng), g(rng)));
+    Eigen::Vector3d sv;
+    sv(0) = 1.0;
+    if (trial % 3 == 2) {  // sigma_2 ~ sigma_3
+      sv(1) = std::pow(10.0, e(rng) / 3);
+      sv(2) = sv(1) * (1 - std::pow(10.0, e(rng)));
+    } else {
+      sv(1) = std::pow(10.0, e(rng) / 6);
+      sv(2) = sv(1) * std::pow(10.0, e(rng) / 2) * (trial % 3 == 0 ? 1.0 : 0.3);
+    }
+    const double scale = std::pow(10.0, 3 * g(rng));
+    const Eigen::Matrix3d F = scale * U * sv.asDiagonal() * V.transpose();
+    const Eigen::Matrix3d P = ProjectToRank2(F);
+    ASSERT_TRUE(P.allFinite()) << trial;
+    // Rank 2 and the optimal distance sigma_3.
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(P);
+    EXPECT_LE(svd.singularValues()(2), 1e-12 * scale) << trial;
+    EXPECT_NEAR((F - P).norm(), scale * sv(2), 1e-10 * scale) << trial;
+    if (trial % 3 != 2 && sv(1) - sv(2) > 1e-3 * sv(1)) {
+      Eigen::Vector3d s2 = sv;
+      s2(2) = 0;
+      const Eigen::Matrix3d expected = scale * U * s2.asDiagonal() * V.transpose();
+      EXPECT_LT((P - expected).norm(), 1e-9 * scale) << trial;
+    }
+  }
+  EXPECT_TRUE(ProjectToRank2(Eigen::Matrix3d::Zero()).isZero());
+}
+
+// The minimal samples of the estimator (null vector from rows normalised over
+// the whole set, rank 2 in the sample's frame) give the same F as the
+// 8-point on the sample alone, to rounding, with and without noise.
+TEST(EpipolarEstimator, MinimalSamplesMatchTheEightPointOnTheSample) {
+  for (const double noise : {0.0, 2.0}) {
+    const TwoViews v = MakeTwoViews(17, noise, noise == 0 ? 5 : 6);
+    EpipolarEstimatorOptions o;
+    o.refit = EpipolarRefit::kLinear;
+    const EpipolarEstimator<8> est(v.n1.data(), v.n2.data(), nullptr, 17, o);
+    std::mt19937_64 rng(11);
+    for (int trial = 0; trial < 200; ++trial) {
+      std::vector<int> all(17);
+      for (int i = 0; i < 17; ++i) all[i] = i;
+      std::shuffle(all.begin(), all.end(), rng);
+      const std::vector<int> sample(all.begin(), all.begin() + 8);
+      std::vector<Eigen::Matrix3d> models;
+      ASSERT_EQ(est.GenerateModels(sample, &models), 1);
+      const Eigen::Matrix3d& F = models[0];
+      EXPECT_NEAR(F.norm(), 1.0, 1e-12);
+      EXPECT_LT(std::abs(F.determinant()), 1e-12);
+      Eigen::Matrix3d Fs;
+      ASSERT_TRUE(EightPointSolve(v.n1.data(), v.n2.data(), nullptr, sample.data(), 8, false, &Fs));
+      EXPECT_LT(SignedDistanceUpToScale(F, Fs), 1e-8) << trial;
+      if (noise == 0) {
+        const Eigen::Matrix3d E = EssentialFromPose(v.R, v.t);
+        EXPECT_LT(SignedDistanceUpToScale(F, E), 1e-8) << trial;
+      }
+    }
+    // A repeated datum makes the sample degenerate.
+    const std::vector<int> repeated = {0, 1, 2, 3, 4, 5, 6, 6};
+    std::vector<Eigen::Matrix3d> models;
+    EXPECT_EQ(est.GenerateModels(repeated, &models), 0);
+  }
 }
 
 TEST(Epipolar, PoseFromEssentialThroughDecompositionAndCheirality) {

@@ -7,6 +7,8 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "tripose/core/cpu_dispatch.h"
+
 namespace tripose {
 
 namespace {
@@ -191,7 +193,66 @@ int RealRootsRec(const double* c, int n, double bound, double rel_tol, double* r
   return count;
 }
 
+// The real roots of p (degree n, c[n] != 0) in the open interval (lo, hi),
+// ascending: as RealRootsRec, but the ends need not bound the roots, so p is
+// evaluated there; the critical points come from the same recursion on the
+// same interval (the roots of p inside are separated by those of p' inside).
+TRIPOSE_HOT_KERNEL int RealRootsInRec(const double* c, int n, double lo, double hi, double rel_tol, double* roots) {
+  if (n == 1) {
+    const double r = -c[0] / c[1];
+    if (r > lo && r < hi) {
+      roots[0] = r;
+      return 1;
+    }
+    return 0;
+  }
+  if (n == 2) {
+    double all[2];
+    const int na = RealRootsRec(c, 2, 0.0, rel_tol, all);  // closed form; the bound is unused at n = 2
+    int count = 0;
+    for (int i = 0; i < na; ++i)
+      if (all[i] > lo && all[i] < hi) roots[count++] = all[i];
+    return count;
+  }
+  double deriv[kMaxCompanionDegree];
+  for (int i = 0; i < n; ++i) deriv[i] = (i + 1) * c[i + 1];
+  double crit[kMaxCompanionDegree];
+  const int nc = RealRootsInRec(deriv, n - 1, lo, hi, 1e-10, crit);
+  double pts[kMaxCompanionDegree + 2];
+  int np = 0;
+  pts[np++] = lo;
+  for (int i = 0; i < nc; ++i)
+    if (crit[i] > pts[np - 1] && crit[i] < hi) pts[np++] = crit[i];
+  pts[np++] = hi;
+  const double unit = std::max(std::abs(lo), std::abs(hi));
+  int count = 0;
+  double pa = Horner(c, n, lo);
+  for (int i = 0; i + 1 < np; ++i) {
+    const double a = pts[i], b = pts[i + 1];
+    const bool a_crit = i > 0, b_crit = i + 2 < np;
+    const double pb = Horner(c, n, b);
+    const bool a_zero = a_crit && std::abs(pa) <= 8 * kEps * TermScale(c, n, a);
+    const bool b_zero = b_crit && std::abs(pb) <= 8 * kEps * TermScale(c, n, b);
+    if (a_zero) {
+      if (count == 0 || roots[count - 1] != a) roots[count++] = a;
+    } else if (!b_zero && pa != 0.0 && pb != 0.0 && (pa > 0) != (pb > 0)) {
+      roots[count++] = SolveBracketed(c, n, a, b, pa, pb, a_crit, b_crit, unit, rel_tol);
+    }
+    pa = pb;
+    if (count >= n) break;
+  }
+  return count;
+}
+
 }  // namespace
+
+int RealPolynomialRootsIn(const double* c, int n, double lo, double hi, double* roots) {
+  if (n < 1 || n > kMaxCompanionDegree || !std::isfinite(c[n]) || c[n] == 0.0) return 0;
+  if (!std::isfinite(lo) || !std::isfinite(hi) || !(lo < hi)) return 0;
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(c[i])) return 0;
+  return RealRootsInRec(c, n, lo, hi, 4 * kEps, roots);
+}
 
 int RealPolynomialRoots(const double* c, int n, double* roots) {
   if (n < 1 || n > kMaxCompanionDegree || !std::isfinite(c[n]) || c[n] == 0.0) return 0;

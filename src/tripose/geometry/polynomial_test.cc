@@ -151,6 +151,59 @@ TEST(Polynomial, RealRootsOnRandomCoefficients) {
   EXPECT_GT(total_real, 3000);  // the random polynomials do have real roots
 }
 
+// The interval search finds exactly the roots of the whole-axis search that
+// lie inside the interval: random sextics, intervals of every length, some
+// around one root only (as the Hartley-Sturm search uses them).
+TEST(Polynomial, RootsInAnIntervalAreTheWholeAxisRootsInside) {
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> n(0, 1);
+  std::uniform_real_distribution<double> e(-3, 3), u(0, 1);
+  int inside_total = 0, intervals = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    double c[7];
+    for (double& v : c) v = n(rng) * std::pow(10.0, e(rng));
+    double all[6];
+    const int na = RealPolynomialRoots(c, 6, all);
+    for (int k = 0; k < 4; ++k) {
+      double lo, hi;
+      if (k < 2 && na > 0) {  // a short interval around one root, off centre
+        const double r = all[trial % na];
+        const double w = std::pow(10.0, -6 + 5 * u(rng)) * (1 + std::abs(r));
+        lo = r - w * (0.1 + u(rng));
+        hi = r + w * (0.1 + u(rng));
+      } else {
+        const double a = n(rng) * std::pow(10.0, e(rng)), b = n(rng) * std::pow(10.0, e(rng));
+        lo = std::min(a, b);
+        hi = std::max(a, b);
+      }
+      if (!(lo < hi)) continue;
+      ++intervals;
+      std::vector<double> expected;
+      for (int i = 0; i < na; ++i)
+        if (all[i] > lo && all[i] < hi) expected.push_back(all[i]);
+      double in[6];
+      const int ni = RealPolynomialRootsIn(c, 6, lo, hi, in);
+      ASSERT_EQ(ni, static_cast<int>(expected.size())) << trial << " [" << lo << ", " << hi << "]";
+      for (int i = 0; i < ni; ++i) {
+        EXPECT_NEAR(in[i], expected[static_cast<size_t>(i)], 1e-9 * (1 + std::abs(expected[static_cast<size_t>(i)])))
+            << trial;
+        EXPECT_GT(in[i], lo);
+        EXPECT_LT(in[i], hi);
+      }
+      inside_total += ni;
+    }
+  }
+  EXPECT_GT(intervals, 7000);
+  EXPECT_GT(inside_total, 3000);
+  double r[6];
+  const double quad[3] = {-1, 0, 1};  // +-1
+  EXPECT_EQ(RealPolynomialRootsIn(quad, 2, -0.5, 0.5, r), 0);
+  ASSERT_EQ(RealPolynomialRootsIn(quad, 2, 0.0, 2.0, r), 1);
+  EXPECT_DOUBLE_EQ(r[0], 1.0);
+  EXPECT_EQ(RealPolynomialRootsIn(quad, 2, 1.0, 0.0, r), 0);  // empty interval
+  EXPECT_EQ(RealPolynomialRootsIn(quad, 2, -INFINITY, 0.0, r), 0);
+}
+
 TEST(Polynomial, RealRootsKnownCases) {
   double r[6];
   // Two real roots among complex ones, badly scaled: the Hartley-Sturm shape.

@@ -1,3 +1,4 @@
+#include <cstdio>
 #include "tripose/pipeline/calibrate.h"
 
 #include <algorithm>
@@ -291,11 +292,23 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   r.rig.summary["capture"] = options.capture_dir;
   if (r.people.used) r.rig.summary["people"] = r.people.ToJson(capture.cameras);
   if (!options.out_path.empty()) WriteCamerasFile(options.out_path, r.rig);
+  // The paper method's per-frame solutions, for `triangulate --method paper
+  // --cameras <this file>`; a stale file of an earlier run is removed.
+  std::string cache_path;
+  if (!options.out_path.empty()) {
+    cache_path = PaperFrameCache::CachePath(options.out_path);
+    if (r.calib.paper_frames.size() > 0)
+      r.calib.paper_frames.Write(cache_path, static_cast<int>(capture.cameras.size()));
+    else if (PathExists(cache_path))
+      std::remove(cache_path.c_str());
+  }
   if (options.progress) {
     std::cerr << "[calibrate] " << r.calib.BriefReport() << "\n";
     std::istringstream table(r.calib.QualityTable());
     for (std::string line; std::getline(table, line);) std::cerr << "[calibrate]   " << line << "\n";
     if (!options.out_path.empty()) std::cerr << "[calibrate] wrote " << options.out_path << "\n";
+    if (r.calib.paper_frames.size() > 0 && !cache_path.empty())
+      std::cerr << "[calibrate] wrote " << cache_path << " (the per-frame solutions, for triangulate --method paper)\n";
   }
   for (const std::string& w : r.calib.warnings) std::cerr << "calibrate: warning: " << w << "\n";
   TRIPOSE_CHECK(!options.strict || r.calib.warnings.empty(),

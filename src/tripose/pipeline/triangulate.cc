@@ -219,6 +219,12 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   Json calibration_summary;
   std::vector<std::string> calibration_warnings;
   std::string cameras_source;
+  // Paper method: per-frame solutions made by the calibration (this run's,
+  // or the file `calibrate` wrote beside --cameras), reused per sequence
+  // when its key matches.
+  PaperFrameCache paper_cache;
+  std::string paper_cache_source;
+  int paper_reused = 0, paper_solved = 0;
   std::string world = "camera 0";
 
   if (options.per_frame) {
@@ -226,6 +232,16 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     cameras_source = "per frame (moving cameras)";
   } else if (!options.cameras_path.empty()) {
     const RigFile rig = ReadCamerasFile(options.cameras_path);
+    if (co.method == CalibrationMethod::kPaper) {
+      const std::string cache_path = PaperFrameCache::CachePath(options.cameras_path);
+      std::string why;
+      if (paper_cache.Read(cache_path, static_cast<int>(capture.cameras.size()), &why)) {
+        paper_cache_source = cache_path;
+      } else if (PathExists(cache_path)) {
+        std::cerr << "[triangulate] warning: ignoring " << cache_path << ": " << why
+                  << "; every frame is solved again\n";
+      }
+    }
     result.cameras = MatchRig(rig, capture, options.cameras_path);
     cameras_source = options.cameras_path;
     world = rig.world;
@@ -241,6 +257,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     calibration_summary = cal.Summary();
     for (const std::string& w : cal.warnings) calibration_warnings.push_back("calibration: " + w);
     cameras_source = "self-calibrated (" + std::string(CalibrationMethodName(co.method)) + ")";
+    if (cal.paper_frames.size() > 0) {
+      paper_cache = cal.paper_frames;
+      paper_cache_source = "this run's calibration";
+    }
     if (options.progress) std::cerr << "[triangulate] " << cal.BriefReport() << "\n";
     if (!out_dir.empty()) {
       RigFile rig = RigFileFromCalibration(cal);
@@ -346,8 +366,12 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     if (options.per_frame) {
       tri = PerFrameTriangulation(result.cameras, norm[s], co, to);
     } else if (co.method == CalibrationMethod::kPaper) {
-      const auto frames = SolvePaperFrames(result.cameras, {norm[s]}, co.paper, co.threads);
-      tri = PaperTriangulation(result.cameras, frames[0], norm[s]);
+      bool reused = false;
+      const std::vector<PaperFrame> frames =
+          SolveOrReusePaperFrames(result.cameras, norm[s], co.paper, co.threads, &paper_cache, &reused);
+      paper_reused += reused ? 1 : 0;
+      paper_solved += reused ? 0 : 1;
+      tri = PaperTriangulation(result.cameras, frames, norm[s]);
     } else {
       tri = TriangulateWithRig(result.cameras, norm[s], to);
     }
@@ -444,6 +468,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     result.sequences.push_back(std::move(ts));
   }
   bar.Finish();
+  if (options.progress && co.method == CalibrationMethod::kPaper && !options.per_frame)
+    std::cerr << "[triangulate] paper method: " << paper_reused << " sequence(s) reused the per-frame solutions of "
+              << (paper_cache_source.empty() ? "no calibration" : paper_cache_source) << ", " << paper_solved
+              << " solved\n";
 
   Json& rep = result.report;
   rep["format"] = "tripose-triangulation";
@@ -456,6 +484,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     rep["time_offset_frames"] = off;  // applied before triangulating (calib/sync.h convention)
   }
   rep["cameras_source"] = cameras_source;
+  if (co.method == CalibrationMethod::kPaper && !options.per_frame)
+    rep["paper_frames"] = {{"sequences_reused", paper_reused},
+                           {"sequences_solved", paper_solved},
+                           {"from", paper_cache_source.empty() ? Json(nullptr) : Json(paper_cache_source)}};
   Json names = Json::array();
   for (const Camera& c : result.cameras) names.push_back(c.name);
   rep["cameras"] = names;

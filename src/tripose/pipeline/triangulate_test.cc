@@ -121,6 +121,47 @@ TEST(TriangulateCommand, WithGivenCamerasPaperAndPerFrame) {
   EXPECT_LT(MeanPMpjpeMm(r.sequences[0].pose3d_world, scene.pose3d_world), 1.0);
   EXPECT_EQ(ReadJsonFile(JoinPath(o.out_dir, "triangulation.json"))["method"], "paper");
 
+  // The per-frame solutions of `calibrate --method paper`, written beside
+  // its cameras file, are reused by `triangulate --method paper --cameras`
+  // with the same result; a damaged file is ignored and every frame solved.
+  {
+    CalibrateOptions co;
+    co.capture_dir = cap;
+    co.out_path = JoinPath(cap, "paper.json");
+    co.calib.method = CalibrationMethod::kPaper;
+    co.sync = "none";
+    co.progress = false;
+    RunCalibrateImpl(co);
+    const std::string cache = JoinPath(cap, "paper.paper-frames.bin");
+    ASSERT_TRUE(PathExists(cache));
+    TriangulateOptions po = o;
+    po.cameras_path = co.out_path;
+    po.sync = "none";
+    po.out_dir = JoinPath(cap, "tri_paper_cached");
+    const TriangulateResult cached = RunTriangulateImpl(po);
+    const Json cj = ReadJsonFile(JoinPath(po.out_dir, "triangulation.json"));
+    EXPECT_EQ(cj["paper_frames"]["sequences_reused"], 1);
+    EXPECT_EQ(cj["paper_frames"]["sequences_solved"], 0);
+    const std::string bytes = ReadFile(cache);
+    WriteFileAtomic(cache, bytes.substr(0, bytes.size() / 2));
+    po.out_dir = JoinPath(cap, "tri_paper_fresh");
+    const TriangulateResult fresh = RunTriangulateImpl(po);
+    const Json fj = ReadJsonFile(JoinPath(po.out_dir, "triangulation.json"));
+    EXPECT_EQ(fj["paper_frames"]["sequences_reused"], 0);
+    EXPECT_EQ(fj["paper_frames"]["sequences_solved"], 1);
+    const auto& a = cached.sequences[0].pose3d_world.data;
+    const auto& b = fresh.sequences[0].pose3d_world.data;
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i] == b[i] || (std::isnan(a[i]) && std::isnan(b[i]))) << i;
+    // The one-command path (no --cameras) reuses its own calibration's.
+    po.cameras_path.clear();
+    po.out_dir = JoinPath(cap, "tri_paper_self");
+    RunTriangulateImpl(po);
+    const Json sj = ReadJsonFile(JoinPath(po.out_dir, "triangulation.json"));
+    EXPECT_EQ(sj["paper_frames"]["sequences_reused"], 1);
+    EXPECT_EQ(sj["paper_frames"]["from"], "this run's calibration");
+  }
+
   o.calib.method = CalibrationMethod::kDefault;
   o.per_frame = true;
   EXPECT_THROW(RunTriangulateImpl(o), Error);  // --per-frame with --cameras
