@@ -29,6 +29,13 @@ struct BundleAdjustmentOptions {
   double focal_scale_max = 1.3;
   int max_iterations = 50;           // Levenberg-Marquardt iterations
   double function_tolerance = 1e-7;  // relative cost change to stop
+  // Also stop once a successful iteration moved no camera parameter by more
+  // than this: rotation (radians, angle-axis components), translation
+  // (relative to the camera's distance |t|, at least 1 mm), focal scale.
+  // Robust losses make the tail of Levenberg-Marquardt crawl (residuals in
+  // Huber's linear part: the model overstates their curvature, steps shrink
+  // geometrically) while the cameras no longer change. 0: off.
+  double camera_tolerance = 1e-7;
   double max_seconds = 60.0;         // wall-clock cap of one solve
   int threads = 1;                   // Ceres threads
   // After the solve: the covariance of the camera parameters (Ceres
@@ -64,6 +71,7 @@ struct BundleAdjustmentSummary {
   double jacobian_seconds = 0, linear_solver_seconds = 0;  // Ceres' own split of the time
   int64_t num_residuals = 0, num_points = 0;
   std::string termination;
+  bool stopped_by_camera_tolerance = false;  // ended by camera_tolerance (termination USER_SUCCESS)
   // compute_covariance: per camera, 1 sigma of its rotation (degrees,
   // sqrt of the trace of the angle-axis covariance; 0 for camera 0, the
   // reference) and of its focal (fraction of the focal; 0 when fixed). NaN

@@ -18,6 +18,8 @@
 namespace tripose {
 
 void BundleAdjustmentOptions::Check() const {
+  TRIPOSE_CHECK(std::isfinite(camera_tolerance) && camera_tolerance >= 0,
+                "BundleAdjustmentOptions.camera_tolerance: expected a finite value >= 0, got " << camera_tolerance);
   TRIPOSE_CHECK(std::isfinite(loss_px) && loss_px >= 0,
                 "BundleAdjustmentOptions.loss_px: expected >= 0 (0: automatic), got " << loss_px);
   TRIPOSE_CHECK(max_iterations >= 1, "BundleAdjustmentOptions.max_iterations: expected >= 1, got " << max_iterations);
@@ -36,8 +38,9 @@ std::string BundleAdjustmentSummary::BriefReport() const {
   os << "bundle adjustment "
      << (!success                          ? "failed"
          : termination == "NO_CONVERGENCE" ? "stopped at its iteration or time limit"
+         : stopped_by_camera_tolerance     ? "converged (the cameras settled)"
                                            : "converged")
-     << " (" << termination
+     << " (" << termination << (stopped_by_camera_tolerance ? ", cameras settled" : "")
      << "): " << iterations << " iterations, cost " << initial_cost << " -> " << final_cost << ", " << num_residuals
      << " observations, " << num_points << " points, Huber " << loss_px << " px, " << seconds << " s (Jacobians "
      << jacobian_seconds << " s, linear solver " << linear_solver_seconds << " s)";
@@ -89,6 +92,46 @@ struct ReprojectionCost {
 
   ProjectionModel model_;
   double u_, v_, sqrt_w_;
+};
+
+// Stops the solve once a successful iteration moved no camera parameter by
+// more than the tolerance (BundleAdjustmentOptions::camera_tolerance).
+class CameraConvergence : public ceres::IterationCallback {
+ public:
+  CameraConvergence(const std::vector<std::array<double, 3>>* rot, const std::vector<std::array<double, 3>>* trans,
+                    const std::vector<double>* focal, double tolerance)
+      : rot_(rot), trans_(trans), focal_(focal), tol_(tolerance), prev_rot_(*rot), prev_trans_(*trans),
+        prev_focal_(*focal) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
+    double moved = 0.0;
+    for (size_t c = 0; c < rot_->size(); ++c) {
+      const auto &r = (*rot_)[c], &t = (*trans_)[c];
+      const auto &pr = prev_rot_[c], &pt = prev_trans_[c];
+      const double dist = std::max(1e-3, std::sqrt(pt[0] * pt[0] + pt[1] * pt[1] + pt[2] * pt[2]));
+      for (int k = 0; k < 3; ++k) {
+        moved = std::max(moved, std::abs(r[k] - pr[k]));
+        moved = std::max(moved, std::abs(t[k] - pt[k]) / dist);
+      }
+      moved = std::max(moved, std::abs((*focal_)[c] - prev_focal_[c]));
+    }
+    prev_rot_ = *rot_;
+    prev_trans_ = *trans_;
+    prev_focal_ = *focal_;
+    if (moved > tol_) return ceres::SOLVER_CONTINUE;
+    stopped_ = true;
+    return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+  }
+  bool stopped() const { return stopped_; }
+
+ private:
+  const std::vector<std::array<double, 3>>* rot_;
+  const std::vector<std::array<double, 3>>* trans_;
+  const std::vector<double>* focal_;
+  double tol_;
+  std::vector<std::array<double, 3>> prev_rot_, prev_trans_;
+  std::vector<double> prev_focal_;
+  bool stopped_ = false;
 };
 
 }  // namespace
@@ -215,8 +258,15 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   so.max_solver_time_in_seconds = options.max_seconds;
   so.num_threads = options.threads;
   so.logging_type = ceres::SILENT;
+  std::unique_ptr<CameraConvergence> camera_stop;
+  if (options.camera_tolerance > 0) {
+    camera_stop = std::make_unique<CameraConvergence>(&rot, &trans, &focal, options.camera_tolerance);
+    so.update_state_every_iteration = true;
+    so.callbacks.push_back(camera_stop.get());
+  }
   ceres::Solver::Summary cs;
   ceres::Solve(so, &pb, &cs);
+  summary.stopped_by_camera_tolerance = camera_stop && camera_stop->stopped();
 
   summary.success = cs.IsSolutionUsable();
   summary.iterations = static_cast<int>(cs.iterations.size()) - 1;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/error.h"
 #include "tripose/geometry/rotation.h"
 
 namespace tripose {
@@ -69,6 +70,53 @@ TEST(BundleAdjustment, ConvergesFromAPerturbedRig) {
   }
   const std::vector<double> e = ReprojectionErrorsPx(p);
   for (double x : e) EXPECT_LT(x, 1e-3);
+}
+
+// With noise and outliers the Huber loss makes Levenberg-Marquardt crawl:
+// the steps shrink geometrically, so the cost keeps changing by more than the
+// function tolerance long after the cameras stopped moving. camera_tolerance
+// ends the solve there, with the cameras of the full 50 iterations (to what
+// the crawl's remaining steps can add up to).
+TEST(BundleAdjustment, StopsWhenTheCamerasSettle) {
+  SyntheticSceneOptions so;
+  so.frames = 80;
+  so.noise_px = 4.0;
+  so.outlier_fraction = 0.08;
+  so.seed = 5;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  BAProblem start = MakeProblem(scene);
+  ToCamera0World(&start.cameras, &start.points);
+  std::mt19937 rng(4);
+  std::normal_distribution<double> g(0, 1);
+  for (size_t c = 1; c < start.cameras.size(); ++c)
+    start.cameras[c].cam_from_world_R =
+        AngleAxisToRotation(0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng))) * start.cameras[c].cam_from_world_R;
+  start.gauge_camera = 1;
+  BundleAdjustmentOptions full;
+  full.camera_tolerance = 0;
+  BAProblem a = start;
+  const BundleAdjustmentSummary sa = BundleAdjust(full, &a);
+  BundleAdjustmentOptions settle;
+  settle.camera_tolerance = 1e-5;
+  BAProblem b = start;
+  const BundleAdjustmentSummary sb = BundleAdjust(settle, &b);
+  ASSERT_TRUE(sa.success && sb.success) << sa.BriefReport() << "\n" << sb.BriefReport();
+  EXPECT_EQ(sa.termination, "NO_CONVERGENCE") << sa.BriefReport();  // the crawl
+  EXPECT_FALSE(sa.stopped_by_camera_tolerance);
+  EXPECT_TRUE(sb.stopped_by_camera_tolerance) << sb.BriefReport();
+  EXPECT_LT(sb.iterations, sa.iterations - 10) << sa.BriefReport() << "\n" << sb.BriefReport();
+  EXPECT_NE(sb.BriefReport().find("cameras settled"), std::string::npos);
+  for (size_t c = 1; c < a.cameras.size(); ++c) {
+    // 0.57 deg of perturbation; 1e-5 rad per step left.
+    EXPECT_LT(RotationErrorDeg(a.cameras[c].cam_from_world_R, b.cameras[c].cam_from_world_R), 0.02) << c;
+    EXPECT_LT((a.cameras[c].cam_from_world_t - b.cameras[c].cam_from_world_t).norm(),
+              1e-3 * a.cameras[c].cam_from_world_t.norm())
+        << c;
+  }
+  EXPECT_LT(sb.final_cost, sa.final_cost * (1 + 1e-3));
+  BundleAdjustmentOptions bad;
+  bad.camera_tolerance = -1;
+  EXPECT_THROW(bad.Check(), Error);
 }
 
 TEST(BundleAdjustment, RefinesTheFocalLength) {

@@ -442,8 +442,13 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
     bo.refine_focal = true;
     bo.compute_covariance = true;
     bo.max_iterations = std::min(bo.max_iterations, 30);
+    // The pull is compared with a few percent (kFocalPullMin) and its sigma;
+    // 1e-5 per iteration is far below either, and the focal-depth trade-off
+    // otherwise keeps the free focal creeping for many more iterations.
+    bo.camera_tolerance = std::max(bo.camera_tolerance, 1e-5);
     bo.loss_px = r.ba.loss_px;
     const BundleAdjustmentSummary ps = BundleAdjust(bo, &probe);
+    Log(o, "  given-focal check (the last BA again, focal free): " + ps.BriefReport());
     if (ps.success) {
       r.focal_pull.assign(C, std::numeric_limits<double>::quiet_NaN());
       r.focal_pull_sigma.assign(C, std::numeric_limits<double>::quiet_NaN());

@@ -68,6 +68,12 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
   app.add_option("--ba-max-iterations", o->ba.max_iterations, "Levenberg-Marquardt iterations per solve")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--ba-camera-tolerance", o->ba.camera_tolerance,
+                 "a solve also stops once an iteration moved no camera parameter by more than this (rotation in "
+                 "radians, translation relative to the camera's distance, focal scale); 0: only the cost "
+                 "tolerance and --ba-max-iterations stop it")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_flag("--no-refine-guessed-focal", f->no_refine_guessed_focal,
                "keep a guessed focal length (capture.json focal_is_guess: an import without --calib or --focal) "
                "fixed; by default it is estimated from the keypoints (a search over 0.5-2x the guess, then bundle "
