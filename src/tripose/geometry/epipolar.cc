@@ -51,22 +51,26 @@ inline Eigen::Matrix3d Denormalize(const Eigen::Matrix<double, 9, 1>& f, double 
 // pivoted Householder QR of A^T.
 TRIPOSE_HOT_KERNEL bool NullVector8x9(double A[8][9], Eigen::Matrix<double, 9, 1>* f) {
   int pivot_col[8];
-  bool used[9] = {false, false, false, false, false, false, false, false, false};
+  double pivot_inv[8];
+  double mask[9] = {1, 1, 1, 1, 1, 1, 1, 1, 1};  // 1: column not pivoted on yet
   double first = 0.0, last = 0.0;
   for (int k = 0; k < 8; ++k) {
-    int pc = -1;
-    double best = -1.0;
-    for (int j = 0; j < 9; ++j) {
-      const double v = used[j] ? -1.0 : std::abs(A[k][j]);
-      pc = v > best ? j : pc;
-      best = v > best ? v : best;
-    }
+    // The largest |entry| among the free columns: a reduction tree (short
+    // dependency chains), then the first column that attains it.
+    double v[9];
+    for (int j = 0; j < 9; ++j) v[j] = mask[j] * std::abs(A[k][j]) - (1.0 - mask[j]);
+    const double m01 = std::max(v[0], v[1]), m23 = std::max(v[2], v[3]), m45 = std::max(v[4], v[5]),
+                 m67 = std::max(v[6], v[7]);
+    const double best = std::max(std::max(std::max(m01, m23), std::max(m45, m67)), v[8]);
     if (!(best > 0) || !std::isfinite(best)) return false;
+    int pc = 8;
+    for (int j = 7; j >= 0; --j) pc = v[j] == best ? j : pc;
     if (k == 0) first = best;
     last = best;
-    used[pc] = true;
+    mask[pc] = 0.0;
     pivot_col[k] = pc;
     const double inv = 1.0 / A[k][pc];
+    pivot_inv[k] = inv;
     for (int i = k + 1; i < 8; ++i) {
       const double m = A[i][pc] * inv;
       for (int j = 0; j < 9; ++j) A[i][j] -= m * A[k][j];
@@ -74,16 +78,13 @@ TRIPOSE_HOT_KERNEL bool NullVector8x9(double A[8][9], Eigen::Matrix<double, 9, 1
     }
   }
   if (!(last > 1e-10 * first)) return false;
-  int free_col = 0;
-  for (int j = 0; j < 9; ++j)
-    if (!used[j]) free_col = j;
-  double y[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-  y[free_col] = 1.0;
+  double y[9];
+  for (int j = 0; j < 9; ++j) y[j] = mask[j];  // the one free column: 1
   for (int k = 7; k >= 0; --k) {
     const int pc = pivot_col[k];
     double acc = 0.0;
     for (int j = 0; j < 9; ++j) acc += A[k][j] * y[j];  // y[pc] is still 0
-    y[pc] = -acc / A[k][pc];
+    y[pc] = -acc * pivot_inv[k];
   }
   double norm2 = 0.0;
   for (int j = 0; j < 9; ++j) norm2 += y[j] * y[j];
@@ -435,13 +436,17 @@ int EpipolarEstimator<S>::GenerateModels(const std::vector<int>& sample, std::ve
     d2 /= sw;
     const double scale_ref = 1e-12 * (1.0 + c1.norm() + c2.norm());
     if (!(d1 > scale_ref) || !(d2 > scale_ref)) return 0;  // coincident points
-    // Sample frame: y = s (x - c); x = y / s + c.
-    Eigen::Matrix3d S1inv, S2inv;
-    S1inv << d1 / kSqrt2, 0, c1.x(), 0, d1 / kSqrt2, c1.y(), 0, 0, 1;
-    S2inv << d2 / kSqrt2, 0, c2.x(), 0, d2 / kSqrt2, c2.y(), 0, 0, 1;
+    // Sample frame: y = S x with S = [s 0 -s c; 0 s -s c; 0 0 1], s = sqrt 2 / d;
+    // x = S^-1 y. The set's Fn is F in the set frame: x2^T T2^T Fn T1 x1.
+    Eigen::Matrix3d S1, S2, S1inv, S2inv;
+    const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
+    S1 << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
+    S2 << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
+    S1inv << 1 / s1, 0, c1.x(), 0, 1 / s1, c1.y(), 0, 0, 1;
+    S2inv << 1 / s2, 0, c2.x(), 0, 1 / s2, c2.y(), 0, 0, 1;
     const Eigen::Matrix3d G = (T2_ * S2inv).transpose() * Fn * (T1_ * S1inv);
     const Eigen::Matrix3d P = ProjectToRank2(G / G.cwiseAbs().maxCoeff());
-    F = S2inv.inverse().transpose() * P * S1inv.inverse();
+    F = S2.transpose() * P * S1;
     const double norm = F.norm();
     if (!(norm > 0) || !std::isfinite(norm)) return 0;
     F /= norm;
