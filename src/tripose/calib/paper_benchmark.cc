@@ -5,7 +5,10 @@
 // unless the name says otherwise). Run on one core:
 //   build-calib/bench_calib_paper --benchmark_counters_tabular=true
 // Counters: items_per_second = multi-view frames/s; rot_err_deg = mean
-// relative-rotation error of the valid pairs against the truth.
+// relative-rotation error of the valid pairs against the truth;
+// iters_per_pair = RANSAC samples per pair, capped_pairs = the share of pairs
+// that hit the 1,000-sample cap. scripts/bench_paper_speed.sh tabulates the
+// paper rows and times the end-to-end commands against a Python/OpenCV peer.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
