@@ -28,6 +28,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -104,9 +105,11 @@ namespace tripose {
 
 // Runs the solver on every frame of every sequence (threads split frames).
 // results[s][f] is frame f of sequence s.
-std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>& cameras,
-                                                      const std::vector<NormalizedSequence>& sequences,
-                                                      const PaperOptions& options, int threads);
+// `progress` (optional) is called from one worker thread at most every tenth
+// of the frames, with the frames solved so far and the total.
+std::vector<std::vector<PaperFrame>> SolvePaperFrames(
+    const std::vector<Camera>& cameras, const std::vector<NormalizedSequence>& sequences, const PaperOptions& options,
+    int threads, const std::function<void(int64_t done, int64_t total)>& progress = nullptr);
 
 // A digest (64-bit) of everything one sequence's per-frame solutions depend
 // on: its normalised observations (so the intrinsics and undistortion that

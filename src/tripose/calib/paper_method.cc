@@ -1,6 +1,7 @@
 #include "tripose/calib/paper_method.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -193,9 +194,9 @@ void PaperFrameSolver::Solve(const NormalizedObs* frame, uint64_t frame_seed, Pa
     if (count[j] > 0) out->pose3d_ref.col(j) = sum.col(j) / count[j];
 }
 
-std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>& cameras,
-                                                      const std::vector<NormalizedSequence>& sequences,
-                                                      const PaperOptions& options, int threads) {
+std::vector<std::vector<PaperFrame>> SolvePaperFrames(
+    const std::vector<Camera>& cameras, const std::vector<NormalizedSequence>& sequences, const PaperOptions& options,
+    int threads, const std::function<void(int64_t done, int64_t total)>& progress) {
   options.Check();
   std::vector<std::vector<PaperFrame>> out(sequences.size());
   std::vector<std::pair<int, int64_t>> work;
@@ -211,12 +212,20 @@ std::vector<std::vector<PaperFrame>> SolvePaperFrames(const std::vector<Camera>&
   // Frame f of a sequence is seeded by f alone, so its solution does not
   // depend on which other sequences are solved with it (PaperFrameCache
   // reuses solutions sequence by sequence).
+  std::atomic<int64_t> done{0};
   auto worker = [&](int tid) {
     PaperFrameSolver solver(cameras, options);
-    int64_t global = 0;
+    int64_t global = 0, next_report = total / 10;
     for (size_t s = 0; s < sequences.size(); ++s)
-      for (int64_t f = 0; f < sequences[s].frames; ++f, ++global)
-        if (global % nt == tid) solver.Solve(sequences[s].frame(f), static_cast<uint64_t>(f), &out[s][f]);
+      for (int64_t f = 0; f < sequences[s].frames; ++f, ++global) {
+        if (global % nt != tid) continue;
+        solver.Solve(sequences[s].frame(f), static_cast<uint64_t>(f), &out[s][f]);
+        const int64_t d = done.fetch_add(1) + 1;
+        if (progress && tid == 0 && d >= next_report && d < total) {
+          progress(d, total);
+          next_report = d + std::max<int64_t>(1, total / 10);
+        }
+      }
   };
   // One chunk per thread (the chunks and so the results do not depend on
   // scheduling); an exception in a worker is rethrown here.

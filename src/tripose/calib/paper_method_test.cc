@@ -166,7 +166,16 @@ TEST(PaperMethod, SequencesAreSolvedIndependently) {
   const PairData d = MakePair(1.0, 21, 12);
   const PairData e = MakePair(1.0, 22, 9);
   PaperOptions o;
-  const auto both = SolvePaperFrames(d.scene.cameras, {e.seqs[0], d.seqs[0]}, o, 2);
+  std::vector<int64_t> reports;
+  const auto both = SolvePaperFrames(d.scene.cameras, {e.seqs[0], d.seqs[0]}, o, 2, [&](int64_t done, int64_t total) {
+    EXPECT_EQ(total, 21);
+    EXPECT_LT(done, total);
+    reports.push_back(done);
+  });
+  // Progress: at most every tenth, increasing.
+  EXPECT_GE(reports.size(), 1u);
+  EXPECT_LE(reports.size(), 10u);
+  EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end()));
   const auto alone = SolvePaperFrames(d.scene.cameras, {d.seqs[0]}, o, 1);
   ASSERT_EQ(both[1].size(), alone[0].size());
   int compared = 0;

@@ -509,7 +509,12 @@ bool CalibratePaper(const std::vector<Camera>& intrinsics, const std::vector<Nor
   r.method = CalibrationMethod::kPaper;
   const int C = static_cast<int>(intrinsics.size());
   auto t0 = Clock::now();
-  const auto frames = SolvePaperFrames(intrinsics, seqs, o.paper, o.threads);
+  const auto frames = SolvePaperFrames(intrinsics, seqs, o.paper, o.threads, [&](int64_t done, int64_t total) {
+    std::ostringstream os;
+    os << "  per-frame solutions: " << done << " / " << total << " frames (" << 100 * done / total << "%), "
+       << Since(t0) << " s";
+    Log(o, os.str());
+  });
   r.timing.emplace_back("per_frame", Since(t0));
   for (size_t s = 0; s < seqs.size(); ++s) r.paper_frames.Add(PaperSequenceKey(intrinsics, seqs[s], o.paper), frames[s]);
   t0 = Clock::now();
