@@ -10,6 +10,7 @@
 #include "tripose/calib/fast_triangulation.h"
 #include "tripose/calib/scale.h"
 #include "tripose/calib/parallel.h"
+#include "tripose/core/digest.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/statistics.h"
@@ -235,41 +236,6 @@ std::vector<std::vector<PaperFrame>> SolvePaperFrames(
 
 namespace {
 
-// 64-bit FNV-1a over whole 8-byte words (then the tail), for the cache keys
-// and the file checksum: not cryptographic, only a change detector.
-class Digest {
- public:
-  void Bytes(const void* data, size_t n) {
-    const unsigned char* p = static_cast<const unsigned char*>(data);
-    for (size_t i = 0; i < n; ++i) {
-      h_ ^= p[i];
-      h_ *= 0x100000001B3ull;
-    }
-  }
-  template <typename T>
-  void Value(const T& v) {
-    Bytes(&v, sizeof(T));
-  }
-  // Bulk data: 8 bytes per step, mixed, so 100k frames x 4 views hash in
-  // well under a second.
-  void Words(const void* data, size_t n) {
-    const unsigned char* p = static_cast<const unsigned char*>(data);
-    size_t i = 0;
-    for (; i + 8 <= n; i += 8) {
-      uint64_t w;
-      std::memcpy(&w, p + i, 8);
-      h_ ^= w;
-      h_ *= 0x100000001B3ull;
-      h_ ^= h_ >> 29;
-    }
-    Bytes(p + i, n - i);
-  }
-  uint64_t value() const { return h_; }
-
- private:
-  uint64_t h_ = 0xCBF29CE484222325ull;
-};
-
 constexpr char kCacheMagic[8] = {'T', 'P', 'P', 'F', 'R', 'M', 'S', '1'};
 
 class Writer {
@@ -314,7 +280,7 @@ class Reader {
 
 uint64_t PaperSequenceKey(const std::vector<Camera>& cameras, const NormalizedSequence& sequence,
                           const PaperOptions& options) {
-  Digest d;
+  Fnv1a64 d;
   d.Value(uint32_t{1});  // key layout version
   d.Value(sequence.frames);
   d.Value(sequence.num_cameras);
@@ -330,7 +296,7 @@ uint64_t PaperSequenceKey(const std::vector<Camera>& cameras, const NormalizedSe
   d.Value(options.seed);
   d.Value(static_cast<uint64_t>(options.bone_lengths_m.size()));
   for (double b : options.bone_lengths_m) d.Value(b);
-  d.Words(sequence.obs.data(), sequence.obs.size() * sizeof(NormalizedObs));
+  d.Bytes(sequence.obs.data(), sequence.obs.size() * sizeof(NormalizedObs));
   return d.value();
 }
 
@@ -386,9 +352,7 @@ void PaperFrameCache::Write(const std::string& path, int num_cameras) const {
       }
     }
   }
-  Digest d;
-  d.Words(w.bytes().data(), w.bytes().size());
-  w.Put(d.value());
+  w.Put(Fnv1a64Of(w.bytes().data(), w.bytes().size()));
   WriteFileAtomic(path, w.bytes());
 }
 
@@ -411,9 +375,7 @@ bool PaperFrameCache::Read(const std::string& path, int num_cameras, std::string
   const size_t body = bytes.size() - 8;
   uint64_t stored_sum;
   std::memcpy(&stored_sum, bytes.data() + body, 8);
-  Digest d;
-  d.Words(bytes.data(), body);
-  if (d.value() != stored_sum) return fail(path + ": checksum mismatch (truncated or corrupt)");
+  if (Fnv1a64Of(bytes.data(), body) != stored_sum) return fail(path + ": checksum mismatch (truncated or corrupt)");
   Reader r(bytes, body);
   char magic[8];
   for (char& c : magic) r.Get(&c);

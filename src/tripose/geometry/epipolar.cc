@@ -159,13 +159,19 @@ Eigen::Matrix3d EssentialFromPose(const Eigen::Matrix3d& R, const Eigen::Vector3
   return tx * R;
 }
 
-bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, const int* idx, int n,
-                     bool essential, Eigen::Matrix3d* F) {
-  if (n < 8) return false;
-  // Pass 1: (weighted) centroids, the effective count, and input validity.
+namespace {
+
+// Hartley's normalisation of the points idx[0..n) (all of 0..n when idx is
+// null), weighted: centroids c and mean distances d to them (each image's
+// frame is y = sqrt 2 (x - c) / d); *count = points with positive weight.
+// False for a non-finite or negative weight, a non-finite point of positive
+// weight, fewer than 8 such points, or coincident points.
+bool HartleyFrame(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, const int* idx, int n,
+                  Eigen::Vector2d* c1, Eigen::Vector2d* c2, double* d1, double* d2, int* count) {
   double sw = 0.0;
-  int count = 0;
-  Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
+  int m = 0;
+  *c1 = Eigen::Vector2d::Zero();
+  *c2 = Eigen::Vector2d::Zero();
   for (int k = 0; k < n; ++k) {
     const int i = idx ? idx[k] : k;
     const double wi = w ? w[i] : 1.0;
@@ -173,25 +179,38 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
     if (wi == 0) continue;
     if (!Finite2(x1[i]) || !Finite2(x2[i])) return false;
     sw += wi;
-    ++count;
-    c1 += wi * x1[i];
-    c2 += wi * x2[i];
+    ++m;
+    *c1 += wi * x1[i];
+    *c2 += wi * x2[i];
   }
-  if (count < 8 || !(sw > 0)) return false;
-  c1 /= sw;
-  c2 /= sw;
-  double d1 = 0.0, d2 = 0.0;
+  *count = m;
+  if (m < 8 || !(sw > 0)) return false;
+  *c1 /= sw;
+  *c2 /= sw;
+  *d1 = 0.0;
+  *d2 = 0.0;
   for (int k = 0; k < n; ++k) {
     const int i = idx ? idx[k] : k;
     const double wi = w ? w[i] : 1.0;
     if (wi == 0) continue;
-    d1 += wi * (x1[i] - c1).norm();
-    d2 += wi * (x2[i] - c2).norm();
+    *d1 += wi * (x1[i] - *c1).norm();
+    *d2 += wi * (x2[i] - *c2).norm();
   }
-  d1 /= sw;
-  d2 /= sw;
-  const double scale_ref = 1e-12 * (1.0 + c1.norm() + c2.norm());
-  if (!(d1 > scale_ref) || !(d2 > scale_ref)) return false;  // coincident points
+  *d1 /= sw;
+  *d2 /= sw;
+  const double scale_ref = 1e-12 * (1.0 + c1->norm() + c2->norm());
+  return *d1 > scale_ref && *d2 > scale_ref;  // else coincident points
+}
+
+}  // namespace
+
+bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, const int* idx, int n,
+                     bool essential, Eigen::Matrix3d* F) {
+  if (n < 8) return false;
+  Eigen::Vector2d c1, c2;
+  double d1, d2;
+  int count;
+  if (!HartleyFrame(x1, x2, w, idx, n, &c1, &c2, &d1, &d2, &count)) return false;
   const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
 
   Eigen::Matrix<double, 9, 1> f;
@@ -357,39 +376,30 @@ EpipolarEstimator<S>::EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::
   }
   if (S == 8 && !options_.essential && n >= 8) {
     const double* ws = options_.weighted_samples ? w : nullptr;
-    Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
-    int m = 0;
     row_ok_.assign(static_cast<size_t>(n), 0);
+    std::vector<int> ok;
     for (int i = 0; i < n; ++i) {
       const double wi = ws ? ws[i] : 1.0;
       if (!Finite2(x1[i]) || !Finite2(x2[i]) || !std::isfinite(wi) || wi < 0) continue;
       row_ok_[static_cast<size_t>(i)] = 1;
-      c1 += x1[i];
-      c2 += x2[i];
-      ++m;
+      ok.push_back(i);
     }
-    if (m >= 8) {
-      c1 /= m;
-      c2 /= m;
-      double d1 = 0.0, d2 = 0.0;
-      for (int i = 0; i < n; ++i)
-        if (row_ok_[static_cast<size_t>(i)]) d1 += (x1[i] - c1).norm(), d2 += (x2[i] - c2).norm();
-      d1 /= m;
-      d2 /= m;
-      if (d1 > 0 && d2 > 0 && std::isfinite(d1) && std::isfinite(d2)) {
-        const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
-        T1_ << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
-        T2_ << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
-        rows_.assign(static_cast<size_t>(n) * 9, 0.0);
-        for (int i = 0; i < n; ++i) {
-          if (!row_ok_[static_cast<size_t>(i)]) continue;
-          const double wi = ws ? ws[i] : 1.0;
-          const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
-                                                                 s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
-          for (int j = 0; j < 9; ++j) rows_[static_cast<size_t>(i) * 9 + j] = a(j);
-        }
-        minimal_rows_ = true;
+    // The set's frame, unweighted (any frame serves the null vector).
+    Eigen::Vector2d c1, c2;
+    double d1, d2;
+    int count;
+    if (HartleyFrame(x1, x2, nullptr, ok.data(), static_cast<int>(ok.size()), &c1, &c2, &d1, &d2, &count)) {
+      const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
+      T1_ << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
+      T2_ << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
+      rows_.assign(static_cast<size_t>(n) * 9, 0.0);
+      for (int i : ok) {
+        const double wi = ws ? ws[i] : 1.0;
+        const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
+                                                               s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
+        for (int j = 0; j < 9; ++j) rows_[static_cast<size_t>(i) * 9 + j] = a(j);
       }
+      minimal_rows_ = true;
     }
   }
 }
@@ -412,30 +422,11 @@ int EpipolarEstimator<S>::GenerateModels(const std::vector<int>& sample, std::ve
     // The null vector does not depend on the frame it is solved in, so the
     // set's frame serves; rank 2 is then enforced in the sample's own Hartley
     // frame, exactly as EightPointSolve does it on the sample alone.
-    const double* ws = options_.weighted_samples ? w_ : nullptr;
-    double sw = 0.0;
-    Eigen::Vector2d c1 = Eigen::Vector2d::Zero(), c2 = Eigen::Vector2d::Zero();
-    for (int k = 0; k < 8; ++k) {
-      const int i = sample[static_cast<size_t>(k)];
-      const double wi = ws ? ws[i] : 1.0;
-      sw += wi;
-      c1 += wi * x1_[i];
-      c2 += wi * x2_[i];
-    }
-    if (!(sw > 0)) return 0;
-    c1 /= sw;
-    c2 /= sw;
-    double d1 = 0.0, d2 = 0.0;
-    for (int k = 0; k < 8; ++k) {
-      const int i = sample[static_cast<size_t>(k)];
-      const double wi = ws ? ws[i] : 1.0;
-      d1 += wi * (x1_[i] - c1).norm();
-      d2 += wi * (x2_[i] - c2).norm();
-    }
-    d1 /= sw;
-    d2 /= sw;
-    const double scale_ref = 1e-12 * (1.0 + c1.norm() + c2.norm());
-    if (!(d1 > scale_ref) || !(d2 > scale_ref)) return 0;  // coincident points
+    Eigen::Vector2d c1, c2;
+    double d1, d2;
+    int count;
+    if (!HartleyFrame(x1_, x2_, options_.weighted_samples ? w_ : nullptr, sample.data(), 8, &c1, &c2, &d1, &d2, &count))
+      return 0;
     // Sample frame: y = S x with S = [s 0 -s c; 0 s -s c; 0 0 1], s = sqrt 2 / d;
     // x = S^-1 y. The set's Fn is F in the set frame: x2^T T2^T Fn T1 x1.
     Eigen::Matrix3d S1, S2, S1inv, S2inv;

@@ -9,6 +9,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
+#include "tripose/core/digest.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/learn/checkpoint_archive.h"
@@ -91,15 +92,6 @@ namespace {
 constexpr char kCheckpointMagic[8] = {'T', 'P', 'C', 'K', 'P', 'T', '0', '2'};
 constexpr size_t kCheckpointHeader = 24;
 
-uint64_t Fnv1a64(const char* data, size_t n) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (size_t i = 0; i < n; ++i) {
-    h ^= static_cast<unsigned char>(data[i]);
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
-
 void PutU64(uint64_t v, char* out) {
   for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((v >> (8 * i)) & 0xff);
 }
@@ -115,7 +107,7 @@ std::string FrameCheckpoint(const std::string& archive) {
   std::string out(kCheckpointHeader, '\0');
   std::copy(kCheckpointMagic, kCheckpointMagic + 8, out.begin());
   PutU64(archive.size(), &out[8]);
-  PutU64(Fnv1a64(archive.data(), archive.size()), &out[16]);
+  PutU64(Fnv1a64Of(archive.data(), archive.size()), &out[16]);
   return out + archive;
 }
 
@@ -133,7 +125,7 @@ std::string UnframeCheckpoint(const std::string& bytes, const std::string& path)
   TRIPOSE_CHECK(size == bytes.size() - kCheckpointHeader, path << ": not a complete tripose checkpoint ("
                                                                << bytes.size() - kCheckpointHeader << " of " << size
                                                                << " payload bytes: truncated or overwritten)");
-  TRIPOSE_CHECK(GetU64(&bytes[16]) == Fnv1a64(bytes.data() + kCheckpointHeader, size),
+  TRIPOSE_CHECK(GetU64(&bytes[16]) == Fnv1a64Of(bytes.data() + kCheckpointHeader, size),
                 path << ": not a complete tripose checkpoint (checksum mismatch: the file is corrupt)");
   return bytes.substr(kCheckpointHeader);
 }
