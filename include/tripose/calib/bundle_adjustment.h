@@ -29,9 +29,10 @@ struct BundleAdjustmentOptions {
   double focal_scale_max = 1.3;
   int max_iterations = 50;           // Levenberg-Marquardt iterations
   double function_tolerance = 1e-7;  // relative cost change to stop
-  // Also stop once a successful iteration moved no camera parameter by more
-  // than this: rotation (radians, angle-axis components), translation
-  // (relative to the camera's distance |t|, at least 1 mm), focal scale.
+  // Also stop once two successful undamped iterations in a row (trust region
+  // at least its initial size) moved no camera parameter by more than this:
+  // rotation (radians, angle-axis components), translation (relative to the
+  // camera's distance |t|, at least 1 mm), focal scale.
   // Robust losses make the tail of Levenberg-Marquardt crawl (residuals in
   // Huber's linear part: the model overstates their curvature, steps shrink
   // geometrically) while the cameras no longer change. 0: off.

@@ -94,14 +94,14 @@ struct ReprojectionCost {
   double u_, v_, sqrt_w_;
 };
 
-// Stops the solve once a successful iteration moved no camera parameter by
-// more than the tolerance (BundleAdjustmentOptions::camera_tolerance).
+// Stops the solve once two successful, undamped iterations in a row moved no
+// camera parameter by more than the tolerance (BundleAdjustmentOptions::camera_tolerance).
 class CameraConvergence : public ceres::IterationCallback {
  public:
   CameraConvergence(const std::vector<std::array<double, 3>>* rot, const std::vector<std::array<double, 3>>* trans,
-                    const std::vector<double>* focal, double tolerance)
-      : rot_(rot), trans_(trans), focal_(focal), tol_(tolerance), prev_rot_(*rot), prev_trans_(*trans),
-        prev_focal_(*focal) {}
+                    const std::vector<double>* focal, double tolerance, double min_radius)
+      : rot_(rot), trans_(trans), focal_(focal), tol_(tolerance), min_radius_(min_radius), prev_rot_(*rot),
+        prev_trans_(*trans), prev_focal_(*focal) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
     double moved = 0.0;
@@ -118,7 +118,12 @@ class CameraConvergence : public ceres::IterationCallback {
     prev_rot_ = *rot_;
     prev_trans_ = *trans_;
     prev_focal_ = *focal_;
-    if (moved > tol_) return ceres::SOLVER_CONTINUE;
+    // A small step only counts while Levenberg-Marquardt is undamped (its
+    // trust region at least the initial one): after rejected steps shrink
+    // the region, a tiny step says nothing about convergence. Two in a row.
+    const bool settled = moved <= tol_ && s.trust_region_radius >= min_radius_;
+    settled_in_a_row_ = settled ? settled_in_a_row_ + 1 : 0;
+    if (settled_in_a_row_ < 2) return ceres::SOLVER_CONTINUE;
     stopped_ = true;
     return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
   }
@@ -128,7 +133,8 @@ class CameraConvergence : public ceres::IterationCallback {
   const std::vector<std::array<double, 3>>* rot_;
   const std::vector<std::array<double, 3>>* trans_;
   const std::vector<double>* focal_;
-  double tol_;
+  double tol_, min_radius_;
+  int settled_in_a_row_ = 0;
   std::vector<std::array<double, 3>> prev_rot_, prev_trans_;
   std::vector<double> prev_focal_;
   bool stopped_ = false;
@@ -260,7 +266,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   so.logging_type = ceres::SILENT;
   std::unique_ptr<CameraConvergence> camera_stop;
   if (options.camera_tolerance > 0) {
-    camera_stop = std::make_unique<CameraConvergence>(&rot, &trans, &focal, options.camera_tolerance);
+    camera_stop = std::make_unique<CameraConvergence>(&rot, &trans, &focal, options.camera_tolerance,
+                                                      so.initial_trust_region_radius);
     so.update_state_every_iteration = true;
     so.callbacks.push_back(camera_stop.get());
   }

@@ -69,7 +69,7 @@ inline void AddCalibrationFlags(CLI::App& app, CalibrationFlags* f, SelfCalibrat
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--ba-camera-tolerance", o->ba.camera_tolerance,
-                 "a solve also stops once an iteration moved no camera parameter by more than this (rotation in "
+                 "a solve also stops once two undamped iterations in a row moved no camera parameter by more than this (rotation in "
                  "radians, translation relative to the camera's distance, focal scale); 0: only the cost "
                  "tolerance and --ba-max-iterations stop it")
       ->check(CLI::NonNegativeNumber)
