@@ -58,6 +58,10 @@ if(TRIPOSE_BUILD_BENCHMARKS)
 endif()
 if(TRIPOSE_WITH_TORCH)
   find_package(Torch REQUIRED)
+  # The learning layer's own at::parallel_for calls (learn/models.cc) are
+  # inline templates: compiled without OpenMP they run serially, whatever
+  # at::set_num_threads says. LibTorch itself uses GCC's libgomp.
+  find_package(OpenMP REQUIRED COMPONENTS CXX)
 endif()
 
 if(BUILD_TESTING)

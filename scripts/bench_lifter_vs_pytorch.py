@@ -13,6 +13,18 @@ same parameter count as the C++ ones (checked). Timing method, both sides
   infer: model.eval() under inference mode; `warmup` untimed batches, then
          `infer_iters` timed ones;
   samples/s = batch * timed steps / wall-clock seconds.
+Threads, both sides: the OpenMP pool and the OpenBLAS pool are both set to
+--threads. The C++ side does it with SetComputeThreads; torch.set_num_threads
+does not reach Debian's OpenBLAS (pthreads), whose pool keeps one thread per
+core, so the Python worker is started with OPENBLAS_NUM_THREADS=--threads
+(--python-blas-unpinned leaves it out, to show the difference). Each side's
+process CPU seconds over the timed phases are reported as "cores busy"
+(CPU / wall): a "1 thread" side that keeps 2 cores busy is not 1 thread.
+Work rate: model FLOPs per sample (GRU: 2*3H*(in+H) per layer and step, head:
+2*in*out per linear; training counted as 3x the forward) times samples/s,
+against single-precision GEMM measured here with numpy on the same OpenBLAS
+and the same thread count (2048^2, the square case, and 64 x 1024 x 1024,
+the shape of one gate block of a GRU step at batch 64).
 Each round runs the C++ binary and then a fresh Python process (so that both
 start cold and set their thread pools once); the table reports the median
 over rounds and the ratio C++ / Python of the medians.
@@ -80,7 +92,7 @@ def build_models(torch, nn):
 
 def python_worker(a):
     """One Python measurement; prints one JSON line like `tripose bench lifter`."""
-    import torch
+    import torch  # OPENBLAS_NUM_THREADS comes from the parent (run before this import)
     import torch.nn as nn
     torch.set_num_threads(a.threads)
     torch.set_num_interop_threads(a.threads)
@@ -117,28 +129,65 @@ def python_worker(a):
     for _ in range(a.warmup):
         l = step()
         first = l if first is None else first
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     for _ in range(a.iters):
         last = step()
         first = last if first is None else first
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu = time.perf_counter() - t0, time.process_time() - c0
 
     net.eval()
     with torch.inference_mode():
         for _ in range(a.warmup):
             y = net(x)
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         for _ in range(a.infer_iters):
             y = net(x)
-        infer_s = time.perf_counter() - t0
+        infer_s, infer_cpu = time.perf_counter() - t0, time.process_time() - c0
     assert y.shape[0] == a.batch
     print(json.dumps({
         "train_samples_per_s": a.batch * a.iters / train_s,
         "infer_samples_per_s": a.batch * a.infer_iters / infer_s,
         "model": a.model, "hidden": a.hidden, "fc_width": fc, "window": t, "batch": a.batch,
         "threads": a.threads, "parameters": sum(p.numel() for p in net.parameters()),
-        "train_seconds": train_s, "infer_seconds": infer_s, "first_loss": first, "last_loss": last,
+        "train_seconds": train_s, "infer_seconds": infer_s, "train_cpu_seconds": train_cpu,
+        "infer_cpu_seconds": infer_cpu, "first_loss": first, "last_loss": last,
+        "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
         "torch": torch.__version__}))
+
+
+def forward_flops(model, hidden, fc, window, blocks=2, joints=17, layers=2):
+    """Multiply-adds x 2 of one sample's forward pass (GEMM work only)."""
+    if model == "tcn":
+        return None
+    t = 1 if model == "single" else window
+    f, width_in = 0, 2 * joints
+    for _ in range(layers):
+        f += 2 * 3 * hidden * (width_in + hidden) * t
+        width_in = hidden
+    f += 2 * (2 * hidden * fc + 2 * blocks * fc * fc + fc * 3 * joints)
+    return f
+
+
+SGEMM = r"""
+import json, sys, time
+import numpy as np
+out = {}
+for name, (m, k, n, reps) in {"square_2048": (2048, 2048, 2048, 6), "gru_gate_64x1024x1024": (64, 1024, 1024, 150)}.items():
+    a = np.random.rand(m, k).astype(np.float32); b = np.random.rand(k, n).astype(np.float32)
+    for _ in range(3): a @ b
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(reps): a @ b
+        best = max(best, 2.0 * m * k * n * reps / (time.perf_counter() - t0) / 1e9)
+    out[name] = best
+print(json.dumps(out))
+"""
+
+
+def loadavg():
+    with open("/proc/loadavg") as f:
+        return float(f.read().split()[0])
 
 
 def run_json(cmd, env):
@@ -166,6 +215,10 @@ def main():
     p.add_argument("--cpp-reference", action="store_true",
                    help="also time the C++ reference path (torch::nn::GRU, plain head) each round")
     p.add_argument("--json", default=None, help="also write the results as JSON to this file")
+    p.add_argument("--python-blas-unpinned", action="store_true",
+                   help="start the Python worker without OPENBLAS_NUM_THREADS (OpenBLAS then keeps a thread per "
+                        "core whatever torch.set_num_threads says): the unequal comparison, for reference")
+    p.add_argument("--no-sgemm", action="store_true", help="skip the numpy sgemm measurement")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.worker:
@@ -185,15 +238,34 @@ def main():
               "--threads", str(a.threads), "--warmup", str(a.warmup), "--iters", str(a.iters),
               "--infer-iters", str(a.infer_iters), "--seed", str(a.seed)]
     env = dict(os.environ)
-    cpp, py, ref = [], [], []
+    py_env = dict(env)
+    py_env.pop("OPENBLAS_NUM_THREADS", None)
+    if not a.python_blas_unpinned:
+        py_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
+    cpp, py, ref, loads = [], [], [], []
+
+    def busy(res, phase):
+        return res["%s_cpu_seconds" % phase] / res["%s_seconds" % phase] if "%s_cpu_seconds" % phase in res else None
+
     for r in range(a.rounds):
+        l0 = loadavg()
         cpp.append(run_json([exe, "bench", "lifter"] + common, env))
         if a.cpp_reference and a.model != "tcn":
             ref.append(run_json([exe, "bench", "lifter", "--reference"] + common, env))
-        py.append(run_json([a.python, os.path.abspath(__file__), "--worker"] + common, env))
-        print("round %d: C++ train %.1f infer %.1f | Python train %.1f infer %.1f samples/s" % (
-            r + 1, cpp[-1]["train_samples_per_s"], cpp[-1]["infer_samples_per_s"],
-            py[-1]["train_samples_per_s"], py[-1]["infer_samples_per_s"]), file=sys.stderr)
+        l1 = loadavg()
+        py.append(run_json([a.python, os.path.abspath(__file__), "--worker"] + common, py_env))
+        loads.append((l0, l1))
+        print("round %d: C++ train %.1f infer %.1f (cores busy %.2f/%.2f, load %.2f) | Python train %.1f infer %.1f "
+              "(cores busy %.2f/%.2f, load %.2f) samples/s" % (
+                  r + 1, cpp[-1]["train_samples_per_s"], cpp[-1]["infer_samples_per_s"], busy(cpp[-1], "train"),
+                  busy(cpp[-1], "infer"), l0, py[-1]["train_samples_per_s"], py[-1]["infer_samples_per_s"],
+                  busy(py[-1], "train"), busy(py[-1], "infer"), l1), file=sys.stderr)
+    sgemm = None
+    if not a.no_sgemm:
+        sg_env = dict(env)
+        sg_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
+        sgemm = json.loads(subprocess.run([a.python, "-c", SGEMM], check=True, capture_output=True, text=True,
+                                          env=sg_env).stdout)
     if cpp[0]["parameters"] != py[0]["parameters"]:
         sys.exit("bench_lifter_vs_pytorch: parameter counts differ: C++ %d, Python %d — not the same network"
                  % (cpp[0]["parameters"], py[0]["parameters"]))
@@ -219,14 +291,39 @@ def main():
     print("first loss C++ %.6f, Python %.6f (%s); last loss C++ %.6f, Python %.6f" % (
         cpp[0]["first_loss"], py[0]["first_loss"], "same start" if same_start else "DIFFERENT start",
         cpp[0]["last_loss"], py[0]["last_loss"]))
+    print("Python worker: OPENBLAS_NUM_THREADS=%s; load average before each side: %s" % (
+        py[0].get("openblas_num_threads", "?"), ", ".join("C++ %.2f / Py %.2f" % l for l in loads)))
     print("| %-20s | %10s | %10s | %7s | %6s |" % ("", "C++", "Python", "ratio", "target"))
     print("|%s|%s|%s|%s|%s|" % ("-" * 22, "-" * 12, "-" * 12, "-" * 9, "-" * 8))
     for label, c, q, ratio, target in rows:
         print("| %-20s | %10.1f | %10.1f | %6.2fx | %6s |" % (label, c, q, ratio,
                                                             "%.1fx" % target if target else "-"))
+    for phase in ("train", "infer"):
+        bc = [busy(x, phase) for x in cpp if busy(x, phase) is not None]
+        bp = [busy(x, phase) for x in py if busy(x, phase) is not None]
+        if bc and bp:
+            print("| %-20s | %10.2f | %10.2f | %7s | %6s |" % ("cores busy, " + phase, statistics.median(bc),
+                                                              statistics.median(bp), "", "%d" % a.threads))
+    fwd = forward_flops(a.model, a.hidden, cpp[0]["fc_width"], cpp[0]["window"])
+    gflops = {}
+    if fwd:
+        for key, side in (("cpp", cpp), ("python", py)):
+            gflops[key] = {"train": 3 * fwd * med(side, "train_samples_per_s") / 1e9,
+                           "infer": fwd * med(side, "infer_samples_per_s") / 1e9}
+        line = "work rate (%.3f GFLOP per sample forward, 3x in training): C++ train %.1f infer %.1f GFLOP/s, " \
+               "Python train %.1f infer %.1f GFLOP/s" % (fwd / 1e9, gflops["cpp"]["train"], gflops["cpp"]["infer"],
+                                                        gflops["python"]["train"], gflops["python"]["infer"])
+        print(line)
+        if sgemm:
+            sq, gate = sgemm["square_2048"], sgemm["gru_gate_64x1024x1024"]
+            print("sgemm here, %d thread(s): %.1f GFLOP/s at 2048^2, %.1f at 64x1024x1024; C++ training at %.0f%% / "
+                  "%.0f%% of them, inference at %.0f%% / %.0f%% (target: training >= 85%% of the 1-core sgemm)" % (
+                      a.threads, sq, gate, 100 * gflops["cpp"]["train"] / sq, 100 * gflops["cpp"]["train"] / gate,
+                      100 * gflops["cpp"]["infer"] / sq, 100 * gflops["cpp"]["infer"] / gate))
     if a.json:
         with open(a.json + ".tmp", "w") as f:
-            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py,
+            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py, "loads": loads, "sgemm": sgemm,
+                       "gflops": gflops,
                        "summary": [dict(zip(("what", "cpp", "python", "ratio", "target"), r)) for r in rows]}, f,
                       indent=1)
         os.replace(a.json + ".tmp", a.json)

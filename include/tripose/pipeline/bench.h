@@ -47,6 +47,11 @@ struct BenchLifterResult {
   int64_t parameters = 0;    // scalar parameters of the network
   double train_seconds = 0;  // wall-clock of the timed training steps
   double infer_seconds = 0;  // wall-clock of the timed inference batches
+  // Process CPU time (all threads) over the same phases: cpu / wall is how
+  // many cores the phase kept busy, whatever the thread settings claim.
+  int parallel_for_threads = 0;  // learn/threading.h ParallelForThreads(): threads the fused paths really use
+  double train_cpu_seconds = 0;
+  double infer_cpu_seconds = 0;
   double train_samples_per_s = 0;
   double infer_samples_per_s = 0;
   double stream_ms_per_frame = 0;  // live: streaming lifter, median ms per pushed frame (0: not run)

@@ -16,6 +16,9 @@
 
 #include "tripose/cli/commands.h"
 #include "tripose/core/fs.h"
+#ifdef TRIPOSE_CLI_LEARN
+#include "tripose/learn/threading.h"
+#endif
 
 namespace {
 
@@ -110,6 +113,9 @@ int RunLearnProgram(char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+#ifdef TRIPOSE_CLI_LEARN
+  tripose::KeepLargeAllocations();  // training and inference reuse their large tensors' memory
+#endif
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {
     PrintUsage(std::cout);
     return argc < 2 ? 2 : 0;

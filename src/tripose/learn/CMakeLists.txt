@@ -1,4 +1,4 @@
-tripose_layer(learn DEPS tripose_io tripose_geometry ${TORCH_LIBRARIES})
+tripose_layer(learn DEPS tripose_io tripose_geometry ${TORCH_LIBRARIES} OpenMP::OpenMP_CXX)
 
 # c10d process groups (TCPStore + ProcessGroupGloo) for data-parallel
 # training (learn/distributed.h): exported by libtorch_cpu when LibTorch was

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <type_traits>
 
 #include "tripose/core/error.h"
 #include "tripose/learn/threading.h"
@@ -115,15 +116,22 @@ struct ColumnSplit {
   int64_t parts() const { return static_cast<int64_t>(bounds.size()) - 1; }
 };
 
-// Runs fn(begin, size) for every part, one OpenMP thread each, with autograd
-// off and the caller's inference mode (both are thread-local).
+// Runs fn(begin, size) -- or fn(part, begin, size) -- for every part, one
+// OpenMP thread each, with autograd off and the caller's inference mode (both
+// are thread-local).
 template <typename Fn>
 void ForEachPart(const ColumnSplit& split, const Fn& fn) {
   const bool inference = c10::InferenceMode::is_enabled();
   at::parallel_for(0, split.parts(), 1, [&](int64_t begin, int64_t end) {
     c10::InferenceMode guard_inference(inference);
     torch::NoGradGuard guard_grad;
-    for (int64_t k = begin; k < end; ++k) fn(split.bounds[k], split.bounds[k + 1] - split.bounds[k]);
+    for (int64_t k = begin; k < end; ++k) {
+      if constexpr (std::is_invocable_v<const Fn&, int64_t, int64_t, int64_t>) {
+        fn(k, split.bounds[k], split.bounds[k + 1] - split.bounds[k]);
+      } else {
+        fn(split.bounds[k], split.bounds[k + 1] - split.bounds[k]);
+      }
+    }
   });
 }
 
@@ -153,18 +161,42 @@ struct GateBuffers {
   torch::Tensor r, z, g, n;  // g = W_hn h + b_hn
 };
 
-// One GRU step for hidden units [j0, j0 + n): gi_t (B, 3H), h_prev (B, H),
-// writes the gates and h_out (B, H) for those units.
-void GruStepPart(const torch::Tensor& gi_t, const torch::Tensor& h_prev, const torch::Tensor& w_hh,
-                 const torch::Tensor& b_hh, const GateBuffers& buf, torch::Tensor& h_out, int64_t H, int64_t j0,
-                 int64_t n) {
+// The recurrent weights of one layer, packed once per forward pass for the
+// step GEMMs: part k (hidden units [j0, j0 + n)) gets one contiguous (H, 3n)
+// block [W_hr^T | W_hz^T | W_hn^T] of its units, so that a step is one GEMM
+// per part, h_prev (B, H) x block (H, 3n), into the part's (B, 3n) scratch.
+// One GEMM against a contiguous right-hand side runs faster in OpenBLAS than
+// three against transposed views of W_hh (1 core, batch 64, H 1024: 66.7
+// against 59.1 GFLOP/s, measured with numpy on the same OpenBLAS).
+struct PackedRecurrent {
+  std::vector<torch::Tensor> blocks;   // (H, 3 n_k)
+  std::vector<torch::Tensor> scratch;  // (B, 3 n_k)
+  PackedRecurrent(const torch::Tensor& w_hh, const ColumnSplit& split, int64_t B) {
+    torch::NoGradGuard no_grad;
+    const int64_t H = w_hh.size(1);
+    for (int64_t k = 0; k < split.parts(); ++k) {
+      const int64_t j0 = split.bounds[k], n = split.bounds[k + 1] - j0;
+      blocks.push_back(
+          torch::cat({w_hh.narrow(0, j0, n), w_hh.narrow(0, H + j0, n), w_hh.narrow(0, 2 * H + j0, n)}, 0)
+              .t()
+              .contiguous());
+      scratch.push_back(torch::empty({B, 3 * n}, w_hh.options()));
+    }
+  }
+};
+
+// One GRU step for part k, hidden units [j0, j0 + n): gi_t (B, 3H), h_prev
+// (B, H), writes the gates and h_out (B, H) for those units.
+void GruStepPart(const torch::Tensor& gi_t, const torch::Tensor& h_prev, PackedRecurrent& packed,
+                 const torch::Tensor& b_hh, const GateBuffers& buf, torch::Tensor& h_out, int64_t H, int64_t k,
+                 int64_t j0, int64_t n) {
+  torch::Tensor& gh = packed.scratch[k];
+  at::mm_out(gh, h_prev, packed.blocks[k]);  // [W_hr h | W_hz h | W_hn h] for these units
   torch::Tensor r = buf.r.narrow(1, j0, n), z = buf.z.narrow(1, j0, n);
   torch::Tensor g = buf.g.narrow(1, j0, n), nn = buf.n.narrow(1, j0, n);
-  at::mm_out(r, h_prev, w_hh.narrow(0, j0, n).t());
-  at::mm_out(z, h_prev, w_hh.narrow(0, H + j0, n).t());
-  at::addmm_out(g, b_hh.narrow(0, 2 * H + j0, n), h_prev, w_hh.narrow(0, 2 * H + j0, n).t());
-  r.add_(gi_t.narrow(1, j0, n)).sigmoid_();
-  z.add_(gi_t.narrow(1, H + j0, n)).sigmoid_();
+  at::add_out(r, gh.narrow(1, 0, n), gi_t.narrow(1, j0, n)).sigmoid_();
+  at::add_out(z, gh.narrow(1, n, n), gi_t.narrow(1, H + j0, n)).sigmoid_();
+  at::add_out(g, gh.narrow(1, 2 * n, n), b_hh.narrow(0, 2 * H + j0, n));
   at::mul_out(nn, g, r).add_(gi_t.narrow(1, 2 * H + j0, n)).tanh_();
   torch::Tensor ho = h_out.narrow(1, j0, n);
   at::sub_out(ho, h_prev.narrow(1, j0, n), nn).mul_(z).add_(nn);  // h' = n + z (h - n)
@@ -194,12 +226,15 @@ struct GruLayerFunction : public torch::autograd::Function<GruLayerFunction> {
     torch::Tensor G = torch::empty({T, B, H}, opts), N = torch::empty({T, B, H}, opts);
     torch::Tensor h0 = torch::zeros({B, H}, opts);
     const ColumnSplit split(H);
+    PackedRecurrent packed(w_hh, split, B);
     for (int64_t t = 0; t < T; ++t) {
       const torch::Tensor gi_t = gi[t];
       const torch::Tensor h_prev = t == 0 ? h0 : out[t - 1];
       torch::Tensor h_out = out[t];
       const GateBuffers buf{R[t], Z[t], G[t], N[t]};
-      ForEachPart(split, [&](int64_t j0, int64_t n) { GruStepPart(gi_t, h_prev, w_hh, b_hh, buf, h_out, H, j0, n); });
+      ForEachPart(split, [&](int64_t k, int64_t j0, int64_t n) {
+        GruStepPart(gi_t, h_prev, packed, b_hh, buf, h_out, H, k, j0, n);
+      });
     }
     ctx->save_for_backward({x, w_ih, w_hh, out, R, Z, G, N});
     return out;
@@ -300,6 +335,7 @@ torch::Tensor GruLifterImpl::PooledFused(const torch::Tensor& x_btc) {
     torch::Tensor gi =
         SplitLinear(layer_in.view({T * B, in}), w_ih, InputBias(b_ih, b_hh, H), false).view({T, B, 3 * H});
     torch::Tensor out = top ? torch::Tensor() : torch::empty({T, B, H}, opts);
+    PackedRecurrent packed(w_hh, split, B);
     torch::Tensor h_prev = torch::zeros({B, H}, opts);
     torch::Tensor h_next = torch::empty({B, H}, opts);
     if (top) {
@@ -309,8 +345,8 @@ torch::Tensor GruLifterImpl::PooledFused(const torch::Tensor& x_btc) {
     for (int64_t t = 0; t < T; ++t) {
       const torch::Tensor gi_t = gi[t];
       torch::Tensor h_out = top ? h_next : out[t];
-      ForEachPart(split, [&](int64_t j0, int64_t n) {
-        GruStepPart(gi_t, h_prev, w_hh, b_hh, buf, h_out, H, j0, n);
+      ForEachPart(split, [&](int64_t k, int64_t j0, int64_t n) {
+        GruStepPart(gi_t, h_prev, packed, b_hh, buf, h_out, H, k, j0, n);
         if (top) {
           torch::Tensor m = pool_max.narrow(1, j0, n);
           at::maximum_out(m, m, h_out.narrow(1, j0, n));

@@ -1,8 +1,16 @@
 #include "tripose/learn/threading.h"
 
 #include <dlfcn.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <ATen/Parallel.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+#include <vector>
 
 #include "tripose/core/error.h"
 
@@ -54,6 +62,28 @@ void SetComputeThreads(int threads) {
     // Already started (set once per process); the intra-op count is what matters here.
   }
   SetBlasThreads(threads);
+}
+
+int ParallelForThreads() {
+  const int n = at::get_num_threads();
+  std::vector<std::atomic<int>> ran(static_cast<size_t>(n));
+  at::parallel_for(0, n, 1, [&](int64_t begin, int64_t end) {
+    const int id = at::get_thread_num();
+    if (id >= 0 && id < n) ran[static_cast<size_t>(id)] += static_cast<int>(end - begin);
+    // Long enough that one thread cannot take every chunk in a serial loop
+    // while the others start.
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  });
+  int used = 0;
+  for (const auto& r : ran) used += r.load() > 0;
+  return used;
+}
+
+void KeepLargeAllocations() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's upper limit (HEAP_MAX_SIZE / 2 on 64-bit)
+  mallopt(M_TRIM_THRESHOLD, -1);        // never give the top of the heap back
+#endif
 }
 
 ScopedBlasThreads::ScopedBlasThreads(int threads) : previous_(BlasThreads()) {

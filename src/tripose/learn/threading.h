@@ -25,6 +25,22 @@ bool SetBlasThreads(int threads);
 // "OpenBLAS <config> core <name>; sgemm_ from <library>" (or "unknown BLAS; ...").
 std::string BlasDescription();
 
+// How many threads an at::parallel_for compiled in this library really
+// spreads over with the current at::get_num_threads(): ATen's parallel_for is
+// an inline template that runs serially in code compiled without OpenMP, so
+// this is the check that the learning layer's own parallel loops (the fused
+// GRU) use the threads asked for.
+int ParallelForThreads();
+
+// Keeps freed large blocks in the process (glibc: mmap threshold at its
+// 32 MiB maximum, no trimming) so that the tensors a training step allocates
+// and frees (gates, gradients: up to ~21 MB at full size) reuse memory
+// instead of being mapped and page-faulted afresh every step. Measured on the
+// full-size GRUA, batch 64, 1 thread: minor page faults 614k -> 131k per run,
+// system time 2.2 s -> 0.7 s. Process-wide; call once at start-up. No-op
+// where the C library is not glibc.
+void KeepLargeAllocations();
+
 // Sets the OpenBLAS pool for a scope and restores it afterwards.
 class ScopedBlasThreads {
  public:

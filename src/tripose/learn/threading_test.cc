@@ -31,5 +31,14 @@ TEST(Threading, SetsBothPoolsAndRestoresBlas) {
   EXPECT_THROW(SetComputeThreads(0), Error);
 }
 
+// The fused GRU splits each step by hidden units over at::parallel_for; in a
+// library compiled without OpenMP that loop runs on one thread.
+TEST(Threading, ParallelForInThisLibrarySpreadsOverTheThreads) {
+  SetComputeThreads(2);
+  EXPECT_EQ(ParallelForThreads(), 2);
+  SetComputeThreads(1);
+  EXPECT_EQ(ParallelForThreads(), 1);
+}
+
 }  // namespace
 }  // namespace tripose

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -60,6 +61,9 @@ std::string BenchLifterResult::ToJson() const {
   j["warmup"] = options.warmup;
   j["train_seconds"] = train_seconds;
   j["infer_seconds"] = infer_seconds;
+  j["parallel_for_threads"] = parallel_for_threads;
+  j["train_cpu_seconds"] = train_cpu_seconds;
+  j["infer_cpu_seconds"] = infer_cpu_seconds;
   j["first_loss"] = first_loss;
   j["last_loss"] = last_loss;
   j["blas"] = blas;
@@ -69,6 +73,17 @@ std::string BenchLifterResult::ToJson() const {
 }
 
 #ifdef TRIPOSE_HAVE_TORCH
+
+namespace {
+
+// CPU seconds of the whole process (every thread).
+double ProcessCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+}  // namespace
 
 BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
   options.Check();
@@ -87,6 +102,7 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
   r.fc_width = options.model == "tcn" ? 0 : ResolveGruOptions(spec).fc_width();
   r.parameters = CountParameters(*net);
   r.blas = BlasDescription();
+  r.parallel_for_threads = ParallelForThreads();
   r.torch_version = TORCH_VERSION;
 
   auto* gru = dynamic_cast<GruLifterImpl*>(net.get());
@@ -111,12 +127,14 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
     const double l = step();
     if (first) r.first_loss = l, first = false;
   }
+  double cpu0 = ProcessCpuSeconds();
   auto t0 = Clock::now();
   for (int i = 0; i < options.iters; ++i) {
     r.last_loss = step();
     if (first) r.first_loss = r.last_loss, first = false;
   }
   r.train_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  r.train_cpu_seconds = ProcessCpuSeconds() - cpu0;
 
   // Inference.
   net->eval();
@@ -124,9 +142,11 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
     c10::InferenceMode guard;
     torch::Tensor y;
     for (int i = 0; i < options.warmup; ++i) y = forward(x);
+    cpu0 = ProcessCpuSeconds();
     t0 = Clock::now();
     for (int i = 0; i < options.infer_iters; ++i) y = forward(x);
     r.infer_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    r.infer_cpu_seconds = ProcessCpuSeconds() - cpu0;
     TRIPOSE_CHECK(y.size(0) == options.batch, "bench lifter: unexpected output " << y.sizes());
   }
   // Live: one frame at a time, batch 1.
