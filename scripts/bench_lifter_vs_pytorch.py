@@ -118,17 +118,27 @@ def python_worker(a):
     net.train()
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
 
+    phases = [0.0, 0.0, 0.0]  # zero_grad + forward + loss, backward, Adam step
+
     def step():
+        a0 = time.perf_counter()
         opt.zero_grad()
         loss = mpjpe(net(x), target)
+        b0 = time.perf_counter()
         loss.backward()
+        c0 = time.perf_counter()
         opt.step()
+        d0 = time.perf_counter()
+        phases[0] += b0 - a0
+        phases[1] += c0 - b0
+        phases[2] += d0 - c0
         return loss.item()
 
     first = None
     for _ in range(a.warmup):
         l = step()
         first = l if first is None else first
+    phases[:] = [0.0, 0.0, 0.0]
     c0, t0 = time.process_time(), time.perf_counter()
     for _ in range(a.iters):
         last = step()
@@ -150,7 +160,8 @@ def python_worker(a):
         "model": a.model, "hidden": a.hidden, "fc_width": fc, "window": t, "batch": a.batch,
         "threads": a.threads, "parameters": sum(p.numel() for p in net.parameters()),
         "train_seconds": train_s, "infer_seconds": infer_s, "train_cpu_seconds": train_cpu,
-        "infer_cpu_seconds": infer_cpu, "first_loss": first, "last_loss": last,
+        "infer_cpu_seconds": infer_cpu, "train_forward_seconds": phases[0], "train_backward_seconds": phases[1],
+        "train_optimizer_seconds": phases[2], "first_loss": first, "last_loss": last,
         "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
         "torch": torch.__version__}))
 
@@ -304,6 +315,11 @@ def main():
         if bc and bp:
             print("| %-20s | %10.2f | %10.2f | %7s | %6s |" % ("cores busy, " + phase, statistics.median(bc),
                                                               statistics.median(bp), "", "%d" % a.threads))
+    if all("train_forward_seconds" in x for x in cpp + py):
+        def split(side):
+            return "/".join("%.0f" % (1000 * med(side, "train_%s_seconds" % k) / a.iters)
+                            for k in ("forward", "backward", "optimizer"))
+        print("training step, ms (forward+loss / backward / Adam): C++ %s, Python %s" % (split(cpp), split(py)))
     fwd = forward_flops(a.model, a.hidden, cpp[0]["fc_width"], cpp[0]["window"])
     gflops = {}
     if fwd:

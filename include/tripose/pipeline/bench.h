@@ -52,6 +52,11 @@ struct BenchLifterResult {
   int parallel_for_threads = 0;  // learn/threading.h ParallelForThreads(): threads the fused paths really use
   double train_cpu_seconds = 0;
   double infer_cpu_seconds = 0;
+  // The timed training steps split by phase (their sum is train_seconds up
+  // to the loss read-out): zero_grad + forward + loss, backward, Adam step.
+  double train_forward_seconds = 0;
+  double train_backward_seconds = 0;
+  double train_optimizer_seconds = 0;
   double train_samples_per_s = 0;
   double infer_samples_per_s = 0;
   double stream_ms_per_frame = 0;  // live: streaming lifter, median ms per pushed frame (0: not run)

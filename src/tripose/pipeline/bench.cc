@@ -63,6 +63,9 @@ std::string BenchLifterResult::ToJson() const {
   j["infer_seconds"] = infer_seconds;
   j["parallel_for_threads"] = parallel_for_threads;
   j["train_cpu_seconds"] = train_cpu_seconds;
+  j["train_forward_seconds"] = train_forward_seconds;
+  j["train_backward_seconds"] = train_backward_seconds;
+  j["train_optimizer_seconds"] = train_optimizer_seconds;
   j["infer_cpu_seconds"] = infer_cpu_seconds;
   j["first_loss"] = first_loss;
   j["last_loss"] = last_loss;
@@ -115,11 +118,21 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
   // Training.
   net->train();
   torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(1e-3));
+  // Each phase is timed on its own (CPU work is synchronous): where a
+  // training step's time goes.
+  double t_forward = 0, t_backward = 0, t_optimizer = 0;
   auto step = [&]() {
+    const auto a = Clock::now();
     opt.zero_grad();
     torch::Tensor loss = TriangulationLoss(forward(x), target);
+    const auto b = Clock::now();
     loss.backward();
+    const auto c = Clock::now();
     opt.step();
+    const auto d = Clock::now();
+    t_forward += std::chrono::duration<double>(b - a).count();
+    t_backward += std::chrono::duration<double>(c - b).count();
+    t_optimizer += std::chrono::duration<double>(d - c).count();
     return loss.item<double>();
   };
   bool first = true;
@@ -127,6 +140,7 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
     const double l = step();
     if (first) r.first_loss = l, first = false;
   }
+  t_forward = t_backward = t_optimizer = 0;
   double cpu0 = ProcessCpuSeconds();
   auto t0 = Clock::now();
   for (int i = 0; i < options.iters; ++i) {
@@ -135,6 +149,9 @@ BenchLifterResult RunBenchLifterImpl(const BenchLifterOptions& options) {
   }
   r.train_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   r.train_cpu_seconds = ProcessCpuSeconds() - cpu0;
+  r.train_forward_seconds = t_forward;
+  r.train_backward_seconds = t_backward;
+  r.train_optimizer_seconds = t_optimizer;
 
   // Inference.
   net->eval();
