@@ -229,7 +229,7 @@ def main():
     p.add_argument("--python-blas-unpinned", action="store_true",
                    help="start the Python worker without OPENBLAS_NUM_THREADS (OpenBLAS then keeps a thread per "
                         "core whatever torch.set_num_threads says): the unequal comparison, for reference")
-    p.add_argument("--no-sgemm", action="store_true", help="skip the numpy sgemm measurement")
+    p.add_argument("--no-sgemm", action="store_true", help="skip the numpy sgemm measurement (run every round)")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.worker:
@@ -253,7 +253,9 @@ def main():
     py_env.pop("OPENBLAS_NUM_THREADS", None)
     if not a.python_blas_unpinned:
         py_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
-    cpp, py, ref, loads = [], [], [], []
+    cpp, py, ref, loads, sgemms = [], [], [], [], []
+    sg_env = dict(env)
+    sg_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
 
     def busy(res, phase):
         return res["%s_cpu_seconds" % phase] / res["%s_seconds" % phase] if "%s_cpu_seconds" % phase in res else None
@@ -266,17 +268,17 @@ def main():
         l1 = loadavg()
         py.append(run_json([a.python, os.path.abspath(__file__), "--worker"] + common, py_env))
         loads.append((l0, l1))
+        if not a.no_sgemm:  # every round, beside the two sides: this machine's speed drifts
+            sgemms.append(json.loads(subprocess.run([a.python, "-c", SGEMM], check=True, capture_output=True,
+                                                    text=True, env=sg_env).stdout))
         print("round %d: C++ train %.1f infer %.1f (cores busy %.2f/%.2f, load %.2f) | Python train %.1f infer %.1f "
               "(cores busy %.2f/%.2f, load %.2f) samples/s" % (
                   r + 1, cpp[-1]["train_samples_per_s"], cpp[-1]["infer_samples_per_s"], busy(cpp[-1], "train"),
                   busy(cpp[-1], "infer"), l0, py[-1]["train_samples_per_s"], py[-1]["infer_samples_per_s"],
                   busy(py[-1], "train"), busy(py[-1], "infer"), l1), file=sys.stderr)
     sgemm = None
-    if not a.no_sgemm:
-        sg_env = dict(env)
-        sg_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
-        sgemm = json.loads(subprocess.run([a.python, "-c", SGEMM], check=True, capture_output=True, text=True,
-                                          env=sg_env).stdout)
+    if sgemms:
+        sgemm = {k: statistics.median(x[k] for x in sgemms) for k in sgemms[0]}
     if cpp[0]["parameters"] != py[0]["parameters"]:
         sys.exit("bench_lifter_vs_pytorch: parameter counts differ: C++ %d, Python %d — not the same network"
                  % (cpp[0]["parameters"], py[0]["parameters"]))
@@ -332,13 +334,14 @@ def main():
         print(line)
         if sgemm:
             sq, gate = sgemm["square_2048"], sgemm["gru_gate_64x1024x1024"]
-            print("sgemm here, %d thread(s): %.1f GFLOP/s at 2048^2, %.1f at 64x1024x1024; C++ training at %.0f%% / "
+            print("sgemm here (median of the rounds), %d thread(s): %.1f GFLOP/s at 2048^2, %.1f at 64x1024x1024; "
+                  "C++ training at %.0f%% / "
                   "%.0f%% of them, inference at %.0f%% / %.0f%% (target: training >= 85%% of the 1-core sgemm)" % (
                       a.threads, sq, gate, 100 * gflops["cpp"]["train"] / sq, 100 * gflops["cpp"]["train"] / gate,
                       100 * gflops["cpp"]["infer"] / sq, 100 * gflops["cpp"]["infer"] / gate))
     if a.json:
         with open(a.json + ".tmp", "w") as f:
-            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py, "loads": loads, "sgemm": sgemm,
+            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py, "loads": loads, "sgemm": sgemm, "sgemm_rounds": sgemms,
                        "gflops": gflops,
                        "summary": [dict(zip(("what", "cpp", "python", "ratio", "target"), r)) for r in rows]}, f,
                       indent=1)
