@@ -349,9 +349,13 @@ DetectSummary RunDetectImpl(const DetectOptions& o) {
                            ") in only " +
                            std::to_string(cs.frames_with_person) + " of " + std::to_string(best.size()) + " frames");
     if (fps == 0) fps = j->fps;
-    if (j->fps > 0 && std::abs(j->fps - fps) > 0.01)
-      s.warnings.push_back("camera " + j->name + " runs at " + std::to_string(j->fps) + " fps, camera " +
-                           jobs[0]->name + " at " + std::to_string(fps) + ": rows are matched by frame index");
+    if (j->fps > 0 && std::abs(j->fps - fps) > 0.01) {
+      std::ostringstream w;
+      w << "camera " << j->name << ": runs at " << j->fps << " fps, camera " << jobs[0]->name << " at " << fps
+        << ": rows are matched by frame index, so these views drift apart in time (resample the videos to one "
+           "frame rate first)";
+      s.warnings.push_back(w.str());
+    }
     s.cameras.push_back(cs);
   }
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

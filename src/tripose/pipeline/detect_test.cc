@@ -40,8 +40,8 @@ std::string Dir(const std::string& name) {
 }
 
 // A stick figure walking left to right on a grey floor.
-void WriteVideo(const std::string& path, int frames, int w, int h, double phase) {
-  cv::VideoWriter vw(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25.0, cv::Size(w, h));
+void WriteVideo(const std::string& path, int frames, int w, int h, double phase, double fps = 25.0) {
+  cv::VideoWriter vw(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps, cv::Size(w, h));
   ASSERT_TRUE(vw.isOpened()) << path;
   for (int f = 0; f < frames; ++f) {
     cv::Mat img(h, w, CV_8UC3, cv::Scalar(90, 100, 110));
@@ -212,6 +212,22 @@ TEST(Detect, WarnsOfIntrinsicsForAnotherSizeAndOfEmptyViews) {
   f.import = true;
   f.import_options.fov_deg = 60;
   for (const auto& w : RunDetectImpl(f).warnings) EXPECT_EQ(w.find("are for"), std::string::npos) << w;
+}
+
+// Videos at different frame rates are matched row by row: said, per camera.
+TEST(Detect, WarnsOfCamerasAtAnotherFrameRate) {
+  if (!HaveLightning()) GTEST_SKIP() << "MoveNet not vendored (scripts/vendor_models.sh)";
+  const std::string d = Dir("fps");
+  WriteVideo(d + "/c1.avi", 6, 160, 120, 0.0, 25.0);
+  WriteVideo(d + "/c2.avi", 6, 160, 120, 1.0, 30.0);
+  WriteVideo(d + "/c3.avi", 6, 160, 120, 2.0, 25.0);
+  const DetectSummary s = RunDetectImpl(Options(d, {d + "/c1.avi", d + "/c2.avi", d + "/c3.avi"}));
+  std::vector<std::string> fps_warnings;
+  for (const auto& w : s.warnings)
+    if (w.find("fps") != std::string::npos) fps_warnings.push_back(w);
+  ASSERT_EQ(fps_warnings.size(), 1u) << ::testing::PrintToString(s.warnings);
+  EXPECT_NE(fps_warnings[0].find("camera c2: runs at 30 fps, camera c1 at 25"), std::string::npos) << fps_warnings[0];
+  EXPECT_NE(fps_warnings[0].find("frame index"), std::string::npos);
 }
 
 TEST(Detect, BadInputsSayWhatIsWrong) {
