@@ -36,8 +36,9 @@ int ParallelForThreads();
 // 32 MiB maximum, no trimming) so that the tensors a training step allocates
 // and frees (gates, gradients: up to ~21 MB at full size) reuse memory
 // instead of being mapped and page-faulted afresh every step. Measured on the
-// full-size GRUA, batch 64, 1 thread: minor page faults 614k -> 131k per run,
-// system time 2.2 s -> 0.7 s. Process-wide; call once at start-up. No-op
+// full-size GRUA, batch 64, 1 thread (`bench lifter --iters 6
+// --infer-iters 10`): minor page faults 614k per run without it, 143k with
+// it; system time 2.2 s -> 0.7 s. Process-wide; call once at start-up. No-op
 // where the C library is not glibc.
 void KeepLargeAllocations();
 
