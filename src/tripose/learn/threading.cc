@@ -8,8 +8,6 @@
 #include <ATen/Parallel.h>
 
 #include <atomic>
-#include <chrono>
-#include <thread>
 #include <vector>
 
 #include "tripose/core/error.h"
@@ -70,10 +68,7 @@ int ParallelForThreads() {
   at::parallel_for(0, n, 1, [&](int64_t begin, int64_t end) {
     const int id = at::get_thread_num();
     if (id >= 0 && id < n) ran[static_cast<size_t>(id)] += static_cast<int>(end - begin);
-    // Long enough that one thread cannot take every chunk in a serial loop
-    // while the others start.
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  });
+  });  // ATen hands thread t the chunk [t, t + 1); run serially, thread 0 gets [0, n)
   int used = 0;
   for (const auto& r : ran) used += r.load() > 0;
   return used;
