@@ -196,6 +196,29 @@ print(json.dumps(out))
 """
 
 
+def cores_busy(res, phase):
+    """Process CPU seconds / wall seconds of a timed phase (None if not reported)."""
+    key = "%s_cpu_seconds" % phase
+    return res[key] / res["%s_seconds" % phase] if key in res else None
+
+
+def comparison_warnings(cpp, py, threads):
+    """What makes the comparison unequal, in words: a side that kept more cores
+    busy than --threads, or C++ fused paths that ran on fewer threads."""
+    out = []
+    for phase in ("train", "infer"):
+        for name, side in (("C++", cpp), ("Python", py)):
+            b = [cores_busy(x, phase) for x in side if cores_busy(x, phase) is not None]
+            if b and statistics.median(b) > threads + 0.25:
+                out.append("%s kept %.2f cores busy in %s with --threads %d: not a %d-thread figure" % (
+                    name, statistics.median(b), phase, threads, threads))
+    pf = [x["parallel_for_threads"] for x in cpp if x.get("parallel_for_threads") is not None]
+    if pf and min(pf) < threads:
+        out.append("the C++ fused paths ran on %d thread(s) of %d (parallel_for_threads): tripose's learning "
+                   "layer was built without OpenMP" % (min(pf), threads))
+    return out
+
+
 def loadavg():
     with open("/proc/loadavg") as f:
         return float(f.read().split()[0])
@@ -257,8 +280,7 @@ def main():
     sg_env = dict(env)
     sg_env["OPENBLAS_NUM_THREADS"] = str(a.threads)
 
-    def busy(res, phase):
-        return res["%s_cpu_seconds" % phase] / res["%s_seconds" % phase] if "%s_cpu_seconds" % phase in res else None
+    busy = cores_busy
 
     for r in range(a.rounds):
         l0 = loadavg()
@@ -322,6 +344,9 @@ def main():
             return "/".join("%.0f" % (1000 * med(side, "train_%s_seconds" % k) / a.iters)
                             for k in ("forward", "backward", "optimizer"))
         print("training step, ms (forward+loss / backward / Adam): C++ %s, Python %s" % (split(cpp), split(py)))
+    warnings = comparison_warnings(cpp, py, a.threads)
+    for w in warnings:
+        print("WARNING: " + w)
     fwd = forward_flops(a.model, a.hidden, cpp[0]["fc_width"], cpp[0]["window"])
     gflops = {}
     if fwd:
@@ -341,7 +366,7 @@ def main():
                       100 * gflops["cpp"]["infer"] / sq, 100 * gflops["cpp"]["infer"] / gate))
     if a.json:
         with open(a.json + ".tmp", "w") as f:
-            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py, "loads": loads, "sgemm": sgemm, "sgemm_rounds": sgemms,
+            json.dump({"cpp": cpp, "cpp_reference": ref, "python": py, "warnings": warnings, "loads": loads, "sgemm": sgemm, "sgemm_rounds": sgemms,
                        "gflops": gflops,
                        "summary": [dict(zip(("what", "cpp", "python", "ratio", "target"), r)) for r in rows]}, f,
                       indent=1)
