@@ -22,8 +22,9 @@ struct SynthOptions {
   double builtin_seconds = 10.0;     // length of each built-in sequence (s)
   double builtin_fps = 50.0;         // rate the built-in motion is generated at before resampling (Hz)
   MotionLoadOptions load;            // --asf, --joint-map, --skip-frames, --npy-fps
-  std::string rig = "h36m:S1";       // h36m:<subject> or ring:<cameras>
+  std::string rig = "h36m:S1";       // h36m:<subject>, ring:<cameras> or random:<cameras>
   RingRigOptions ring;               // --ring-radius, --ring-height, --focal, --image-size for ring:N
+  RandomRigOptions random;           // --rig-roll-max for random:N; its seed: --rig-seed, 0 = --seed
   SynthesizeOptions synth;           // --fps, --noise-px, --outliers, --dropouts, --max-frames, --seed
   bool no_distortion = false;        // --no-distortion: the rig's lenses without distortion
   // --people N: every sequence is a scene of N people, the motions taken N

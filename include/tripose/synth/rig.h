@@ -1,6 +1,7 @@
 // Virtual camera rigs for the synthetic generator: the Human3.6M rig of any
-// subject (numbers embedded, synth/h36m_cameras_data.h) and N cameras on a
-// ring, plus the rig strings "h36m:S1" / "ring:4" of `tripose synth --rig`.
+// subject (numbers embedded, synth/h36m_cameras_data.h), N cameras on a
+// ring, N cameras placed at random, and the rig strings "h36m:S1" /
+// "ring:4" / "random:4" of `tripose synth --rig`.
 //
 // Human3.6M conversion. The calibration gives, per camera, a unit
 // quaternion q (w,x,y,z) rotating camera-frame vectors into the world and
@@ -27,6 +28,7 @@
 // shares one camera model. This is also the order mmpose stores the pair in.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -65,9 +67,38 @@ std::vector<Camera> MakeRingRig(const RingRigOptions& options);
 Camera LookAtCamera(const std::string& name, const Eigen::Vector3d& center, const Eigen::Vector3d& target,
                     double focal_px, int width, int height);
 
+// A rig of the kind users set up by hand, drawn at random from `seed`: the
+// training data for lifters that must work on rigs they never saw. Camera k
+// stands at an azimuth drawn at least `min_separation_deg` from the others
+// (when N * separation > 360 the spacing is even with a random jitter), at a
+// horizontal distance in [min_distance_m, max_distance_m] and a height in
+// [min_height_m, max_height_m] (so the pitch ranges from looking slightly up
+// to about 40 deg down), looking at a point near (0, 0, 1 m) (0.3 m jitter
+// horizontally, [0.9, 1.1] m high), rolled about its optical axis by a
+// uniform angle in [-max_roll_deg, max_roll_deg]. Its image is one of
+// 1920x1080, 1280x720, 1080x1920 (portrait), 1000x1000 or 640x480, and its
+// focal length makes a 1.8 m person at the look-at distance span a fraction
+// in [0.3, 0.7] of the image height (so fx ranges from about 200 to 5,500
+// px). Principal point at the image centre, no distortion. Named "cam0"...
+// The same options give the same rig on every platform (SplitMix64).
+struct RandomRigOptions {
+  int num_cameras = 4;
+  uint64_t seed = 1;
+  double min_distance_m = 2.5;
+  double max_distance_m = 7.0;
+  double min_height_m = 0.4;
+  double max_height_m = 3.2;
+  double max_roll_deg = 30.0;
+  double min_separation_deg = 30.0;
+  void Check() const;
+};
+std::vector<Camera> MakeRandomRig(const RandomRigOptions& options);
+
 // "h36m:S9" -> MakeH36mRig("S9"); "ring:N" -> MakeRingRig with N cameras and
-// the other fields from `ring`. Errors name the string.
-std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring = {});
+// the other fields from `ring`; "random:N" -> MakeRandomRig with N cameras
+// and the other fields from `random`. Errors name the string.
+std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring = {},
+                            const RandomRigOptions& random = {});
 
 // The point closest (least squares) to every camera's optical axis: where
 // the rig looks. Its x, y is the "rig centre" synth moves motions to.

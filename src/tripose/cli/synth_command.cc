@@ -46,7 +46,16 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--npy-fps", o.load.npy_fps, "frame rate of .npy motions (Hz)")->capture_default_str();
   app.add_option("--amc-fps", o.load.amc_fps, "frame rate of .amc motions (Hz; CMU: 120)")->capture_default_str();
-  app.add_option("--rig", o.rig, "h36m:<subject> (S1, S5-S9, S11; S2-S4, S10) or ring:<cameras>")
+  app.add_option("--rig", o.rig,
+                 "h36m:<subject> (S1, S5-S9, S11; S2-S4, S10), ring:<cameras>, or random:<cameras> (placed at "
+                 "random: distances 2.5-7 m, heights 0.4-3.2 m, roll, image sizes and focal lengths of their own; "
+                 "docs/synth.md)")
+      ->capture_default_str();
+  o.random.seed = 0;
+  app.add_option("--rig-seed", o.random.seed, "random:<cameras>: the seed of the rig (0: --seed)")
+      ->capture_default_str();
+  app.add_option("--rig-roll-max", o.random.max_roll_deg,
+                 "random:<cameras>: largest camera roll about the optical axis (deg)")
       ->capture_default_str();
   app.add_option("--ring-radius", o.ring.radius_m, "ring: horizontal distance of the cameras from the centre (m)")
       ->capture_default_str();

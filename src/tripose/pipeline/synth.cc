@@ -78,7 +78,9 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
   StagedFolder staged(o.out, "synth", "capture.json");  // written as a whole, one writer at a time
   SynthSummary summary;
   summary.out = o.out;
-  summary.rig = MakeRig(o.rig, o.ring);
+  RandomRigOptions random = o.random;
+  if (random.seed == 0) random.seed = o.synth.seed;
+  summary.rig = MakeRig(o.rig, o.ring, random);
   if (o.no_distortion)
     for (Camera& c : summary.rig) c.dist = {0, 0, 0, 0, 0};
   // Motions in command-line order: files (and builtin:<action>), then --builtin.

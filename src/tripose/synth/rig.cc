@@ -1,5 +1,6 @@
 #include "tripose/synth/rig.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <set>
@@ -100,9 +101,86 @@ std::vector<Camera> MakeRingRig(const RingRigOptions& o) {
   return rig;
 }
 
-std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring) {
+void RandomRigOptions::Check() const {
+  TRIPOSE_CHECK(num_cameras >= 1 && num_cameras <= 64, "random rig: num_cameras must be 1..64, got " << num_cameras);
+  TRIPOSE_CHECK(std::isfinite(min_distance_m) && min_distance_m > 0.5 && max_distance_m >= min_distance_m &&
+                    std::isfinite(max_distance_m),
+                "random rig: distances must satisfy 0.5 < min <= max (m), got " << min_distance_m << ".."
+                                                                                 << max_distance_m);
+  TRIPOSE_CHECK(std::isfinite(min_height_m) && std::isfinite(max_height_m) && max_height_m >= min_height_m,
+                "random rig: heights must satisfy min <= max (m), got " << min_height_m << ".." << max_height_m);
+  TRIPOSE_CHECK(std::isfinite(max_roll_deg) && max_roll_deg >= 0 && max_roll_deg <= 180,
+                "random rig: the roll bound must be in [0, 180] deg, got " << max_roll_deg);
+  TRIPOSE_CHECK(std::isfinite(min_separation_deg) && min_separation_deg >= 0 && min_separation_deg < 180,
+                "random rig: the azimuth separation must be in [0, 180) deg, got " << min_separation_deg);
+}
+
+namespace {
+
+// SplitMix64 (Steele, Lea, Flood 2014), local so that the rig does not
+// depend on the learning layer; uniform doubles from the top 53 bits.
+struct RigRandom {
+  uint64_t state;
+  uint64_t Next() {
+    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double Uniform(double lo, double hi) { return lo + (hi - lo) * static_cast<double>(Next() >> 11) * 0x1.0p-53; }
+};
+
+double AngleGapDeg(double a, double b) {
+  const double d = std::fmod(std::abs(a - b), 360.0);
+  return std::min(d, 360.0 - d);
+}
+
+}  // namespace
+
+std::vector<Camera> MakeRandomRig(const RandomRigOptions& o) {
+  o.Check();
+  RigRandom rng{o.seed * 0x2545F4914F6CDD1Dull + 0x632BE59BD9B4E019ull};
+  const int n = o.num_cameras;
+  // Azimuths: rejection sampling when the separation fits, else an even
+  // spacing jittered by a third of a step.
+  std::vector<double> azimuths;
+  if (n * o.min_separation_deg <= 300.0) {
+    while (static_cast<int>(azimuths.size()) < n) {
+      const double a = rng.Uniform(0.0, 360.0);
+      bool ok = true;
+      for (double b : azimuths) ok = ok && AngleGapDeg(a, b) >= o.min_separation_deg;
+      if (ok) azimuths.push_back(a);
+    }
+  } else {
+    const double step = 360.0 / n, a0 = rng.Uniform(0.0, 360.0);
+    for (int k = 0; k < n; ++k) azimuths.push_back(a0 + step * k + rng.Uniform(-step / 6, step / 6));
+  }
+  static const int kSizes[][2] = {{1920, 1080}, {1280, 720}, {1080, 1920}, {1000, 1000}, {640, 480}};
+  std::vector<Camera> rig;
+  for (int k = 0; k < n; ++k) {
+    const double a = azimuths[static_cast<size_t>(k)] * M_PI / 180.0;
+    const double dist = rng.Uniform(o.min_distance_m, o.max_distance_m);
+    const double h = rng.Uniform(o.min_height_m, o.max_height_m);
+    const Eigen::Vector3d target(rng.Uniform(-0.3, 0.3), rng.Uniform(-0.3, 0.3), rng.Uniform(0.9, 1.1));
+    const Eigen::Vector3d center(dist * std::cos(a), dist * std::sin(a), h);
+    const int* size = kSizes[rng.Next() % 5];
+    const double fraction = rng.Uniform(0.3, 0.7);
+    const double focal = fraction * size[1] * (center - target).norm() / 1.8;
+    Camera c = LookAtCamera("cam" + std::to_string(k), center, target, focal, size[0], size[1]);
+    const double roll = rng.Uniform(-o.max_roll_deg, o.max_roll_deg) * M_PI / 180.0;
+    const Eigen::Matrix3d rz = Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d centre_world = c.CenterInWorld();
+    c.cam_from_world_R = rz * c.cam_from_world_R;
+    c.cam_from_world_t = -c.cam_from_world_R * centre_world;
+    rig.push_back(c);
+  }
+  return rig;
+}
+
+std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring, const RandomRigOptions& random) {
   const size_t colon = spec.find(':');
-  TRIPOSE_CHECK(colon != std::string::npos, "rig '" << spec << "': expected h36m:<subject> or ring:<cameras>");
+  TRIPOSE_CHECK(colon != std::string::npos,
+                "rig '" << spec << "': expected h36m:<subject>, ring:<cameras> or random:<cameras>");
   const std::string kind = spec.substr(0, colon), arg = spec.substr(colon + 1);
   if (kind == "h36m") {
     std::string s = arg;
@@ -122,7 +200,16 @@ std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring)
     o.num_cameras = static_cast<int>(n);
     return MakeRingRig(o);
   }
-  TRIPOSE_FAIL("rig '" << spec << "': unknown kind '" << kind << "' (expected h36m or ring)");
+  if (kind == "random") {
+    char* end = nullptr;
+    const long n = std::strtol(arg.c_str(), &end, 10);
+    TRIPOSE_CHECK(!arg.empty() && end == arg.c_str() + arg.size() && n >= 1 && n <= 64,
+                  "rig '" << spec << "': random needs a camera count 1..64, e.g. random:4");
+    RandomRigOptions o = random;
+    o.num_cameras = static_cast<int>(n);
+    return MakeRandomRig(o);
+  }
+  TRIPOSE_FAIL("rig '" << spec << "': unknown kind '" << kind << "' (expected h36m, ring or random)");
 }
 
 Eigen::Vector3d RigFocusPoint(const std::vector<Camera>& cams) {

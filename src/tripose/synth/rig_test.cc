@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <set>
 
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
@@ -190,6 +191,85 @@ TEST(Rig, RingGeometry) {
   EXPECT_NEAR((RigFocusPoint(rig) - Eigen::Vector3d(0, 0, 1.0)).norm(), 0, 1e-9);
 }
 
+TEST(Rig, RandomRigsAreVariedAndSeeTheSubject) {
+  double max_roll = 0, min_pitch = 90, max_pitch = -90, min_f = 1e9, max_f = 0;
+  std::set<std::pair<int, int>> sizes;
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    RandomRigOptions o;
+    o.num_cameras = 2 + static_cast<int>(seed % 7);  // 2..8
+    o.seed = seed;
+    const std::vector<Camera> rig = MakeRandomRig(o);
+    ASSERT_EQ(static_cast<int>(rig.size()), o.num_cameras);
+    // Deterministic: the same options give the same rig.
+    const std::vector<Camera> again = MakeRandomRig(o);
+    for (size_t k = 0; k < rig.size(); ++k) {
+      EXPECT_EQ(rig[k].cam_from_world_R, again[k].cam_from_world_R);
+      EXPECT_EQ(rig[k].K, again[k].K);
+    }
+    std::vector<double> az;
+    for (size_t k = 0; k < rig.size(); ++k) {
+      const Camera& c = rig[k];
+      EXPECT_EQ(c.name, "cam" + std::to_string(k));
+      EXPECT_NEAR(c.cam_from_world_R.determinant(), 1, 1e-12);
+      EXPECT_NEAR((c.cam_from_world_R * c.cam_from_world_R.transpose() - Eigen::Matrix3d::Identity()).norm(), 0,
+                  1e-12);
+      const Eigen::Vector3d centre = c.CenterInWorld();
+      const double dist = centre.head<2>().norm();
+      EXPECT_GE(dist, 2.5 - 1e-9);
+      EXPECT_LE(dist, 7.0 + 1e-9);
+      EXPECT_GE(centre.z(), 0.4 - 1e-9);
+      EXPECT_LE(centre.z(), 3.2 + 1e-9);
+      az.push_back(std::atan2(centre.y(), centre.x()) * 180 / M_PI);
+      // A person standing at the origin is in front of the camera and inside
+      // the image, and spans 30-70% of its height (with the look-at jitter).
+      const Eigen::Vector3d feet(0, 0, 0.0), head(0, 0, 1.8);
+      ASSERT_GT(c.WorldToCam(feet).z(), 0);
+      ASSERT_GT(c.WorldToCam(head).z(), 0);
+      for (const Eigen::Vector3d& p : {feet, head}) {
+        const Eigen::Vector2d uv = c.Project(p);
+        EXPECT_GT(uv.x(), -0.05 * c.width) << "seed " << seed << " cam " << k;
+        EXPECT_LT(uv.x(), 1.05 * c.width) << "seed " << seed << " cam " << k;
+        EXPECT_GT(uv.y(), -0.05 * c.height) << "seed " << seed << " cam " << k;
+        EXPECT_LT(uv.y(), 1.05 * c.height) << "seed " << seed << " cam " << k;
+      }
+      const double span = (c.Project(head) - c.Project(feet)).norm() / c.height;
+      EXPECT_GT(span, 0.2) << "seed " << seed << " cam " << k;
+      EXPECT_LT(span, 1.0) << "seed " << seed << " cam " << k;
+      // Roll: the image x axis against the horizontal plane.
+      const double roll = std::asin(std::abs(c.cam_from_world_R(0, 2))) * 180 / M_PI;
+      EXPECT_LE(roll, 30.0 + 1e-6);
+      max_roll = std::max(max_roll, roll);
+      const double pitch = std::asin(-c.cam_from_world_R(2, 2)) * 180 / M_PI;  // > 0: looking down
+      min_pitch = std::min(min_pitch, pitch);
+      max_pitch = std::max(max_pitch, pitch);
+      min_f = std::min(min_f, c.K(0, 0));
+      max_f = std::max(max_f, c.K(0, 0));
+      sizes.insert({c.width, c.height});
+    }
+    for (size_t a = 0; a < az.size(); ++a)
+      for (size_t b = a + 1; b < az.size(); ++b) {
+        const double d = std::fmod(std::abs(az[a] - az[b]), 360.0);
+        EXPECT_GE(std::min(d, 360.0 - d), 30.0 - 1e-6) << "seed " << seed;
+      }
+  }
+  // Varied: rolls near the bound, cameras looking up and steeply down, focal
+  // lengths over an order of magnitude, every image size.
+  EXPECT_GT(max_roll, 25.0);
+  EXPECT_LT(min_pitch, 0.0);
+  EXPECT_GT(max_pitch, 20.0);
+  EXPECT_GT(max_f / min_f, 10.0);
+  EXPECT_EQ(sizes.size(), 5u);
+  // Another seed, another rig; no roll when the bound is 0.
+  RandomRigOptions a, b;
+  b.seed = 2;
+  EXPECT_GT((MakeRandomRig(a)[0].CenterInWorld() - MakeRandomRig(b)[0].CenterInWorld()).norm(), 1e-3);
+  a.max_roll_deg = 0;
+  for (const Camera& c : MakeRandomRig(a)) EXPECT_NEAR(c.cam_from_world_R(0, 2), 0, 1e-12);
+  // More cameras than the separation allows: an even spacing instead.
+  a.num_cameras = 16;
+  EXPECT_EQ(MakeRandomRig(a).size(), 16u);
+}
+
 TEST(Rig, RigStrings) {
   EXPECT_EQ(MakeRig("h36m:S1").size(), 4u);
   EXPECT_EQ(MakeRig("h36m:s9").size(), 4u);
@@ -197,7 +277,12 @@ TEST(Rig, RigStrings) {
   RingRigOptions o;
   o.focal_px = 1500;
   EXPECT_DOUBLE_EQ(MakeRig("ring:3", o)[0].K(0, 0), 1500);
-  for (const char* bad : {"h36m:S12", "ring:0", "ring:x", "ring:", "ring4", "kinect:2", "h36m:"}) {
+  EXPECT_EQ(MakeRig("random:5").size(), 5u);
+  RandomRigOptions r;
+  r.seed = 7;
+  EXPECT_EQ(MakeRig("random:3", {}, r)[1].cam_from_world_R, MakeRandomRig({3, 7})[1].cam_from_world_R);
+  for (const char* bad :
+       {"h36m:S12", "ring:0", "ring:x", "ring:", "ring4", "kinect:2", "h36m:", "random:0", "random:65", "random:"}) {
     try {
       MakeRig(bad);
       ADD_FAILURE() << bad;
