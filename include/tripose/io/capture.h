@@ -95,7 +95,9 @@ GroundTruth ReadGroundTruth(const Capture& capture);
 
 // Writes capture.json and every keypoint file, atomically. `keypoints` is
 // indexed [sequence][camera] in the order of capture.sequences / cameras.
-// Keypoint paths are "<seq>/<camera>.npy". When `gt` is given, its cameras'
+// Keypoint paths are "<seq>/<camera>.npy"; an array with no frames for a
+// sequence that has some means the camera does not see that sequence (no
+// file; LoadKeypoints gives it all missing). When `gt` is given, its cameras'
 // extrinsics and poses are written as the ground_truth block
 // ("<seq>/gt_world.npy"). When `people` is given ([sequence][camera], every
 // track of that camera), the capture is version 2 with a people file

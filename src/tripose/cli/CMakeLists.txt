@@ -2,7 +2,7 @@
 # `tripose` leaves LibTorch out: it runs `tripose-learn` (same folder) for
 # train, infer, bench and demo, so that the other commands start at once.
 set(cli_base command.cc calibrate_command.cc eval_command.cc export_command.cc filter_command.cc import_command.cc
-             render_command.cc session_command.cc synth_command.cc triangulate_command.cc)
+             merge_command.cc render_command.cc session_command.cc synth_command.cc triangulate_command.cc)
 set(cli_learn train_command.cc infer_command.cc bench_command.cc demo_command.cc detect_command.cc
               pack_model_command.cc)
 add_library(tripose_cli STATIC ${cli_base})
@@ -40,7 +40,7 @@ endif()
 if(BUILD_TESTING)
   add_test(NAME cli/help COMMAND tripose --help)
   set_tests_properties(cli/help PROPERTIES PASS_REGULAR_EXPRESSION "Commands:.*triangulate")
-  set(tripose_commands import synth calibrate triangulate eval export filter session render demo)
+  set(tripose_commands import synth calibrate triangulate eval export filter merge session render demo)
   if(TRIPOSE_WITH_TORCH)
     list(APPEND tripose_commands train infer detect pack-model)
     # The built-in detector on the Pose2Sim demo's videos (skips without them).

@@ -18,6 +18,7 @@ int RunTriangulateCommand(int argc, char** argv);
 int RunEvalCommand(int argc, char** argv);
 int RunExportCommand(int argc, char** argv);
 int RunFilterCommand(int argc, char** argv);
+int RunMergeCommand(int argc, char** argv);
 int RunSessionCommand(int argc, char** argv);
 int RunRenderCommand(int argc, char** argv);
 int RunDemoCommand(int argc, char** argv);

@@ -58,6 +58,8 @@ const std::vector<Command>& Commands() {
       {"import", "import OpenPose / AlphaPose / COCO keypoints into a capture", tripose::RunImportCommand},
       {"infer", "lift a camera's 2D keypoints to root-relative 3D with a trained model",
        TRIPOSE_LEARN_FN(tripose::RunInferCommand)},
+      {"merge", "merge captures of several rigs (and their triangulations) into one to train on",
+       tripose::RunMergeCommand},
       {"pack-model", "pack a trained lifter's weights and options into one file for inference",
        TRIPOSE_LEARN_FN(tripose::RunPackModelCommand)},
       {"render", "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", tripose::RunRenderCommand},

@@ -1,5 +1,6 @@
 #include "tripose/io/capture.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -307,7 +308,10 @@ Capture ReadCapture(const std::string& dir) {
     cap.sequences.push_back(s);
   }
   int64_t view_frames = 0;
-  for (const CaptureSequence& s : cap.sequences) view_frames += s.frames * static_cast<int64_t>(cap.cameras.size());
+  // Each sequence counts the cameras that see it (a merged capture's
+  // sequences see only their own rig's cameras).
+  for (const CaptureSequence& s : cap.sequences)
+    view_frames += s.frames * static_cast<int64_t>(std::max(s.keypoint_files.size(), s.people_files.size()));
   TRIPOSE_CHECK(view_frames <= kMaxCaptureViewFrames,
                 path << ": field 'frames': the sequences hold " << view_frames << " frames x cameras in all ("
                      << cap.cameras.size() << " cameras), more than the " << kMaxCaptureViewFrames
@@ -412,6 +416,7 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
     sj["keypoints"] = Json::object();
     for (size_t c = 0; c < cap.cameras.size(); ++c) {
       const JointArray& a = keypoints[s][c];
+      if (a.frames == 0 && seq.frames > 0) continue;  // the camera does not see this sequence
       TRIPOSE_CHECK(a.frames == seq.frames, "WriteCapture: sequence '" << seq.name << "' camera '"
                                                                        << cap.cameras[c].name << "' has " << a.frames
                                                                        << " frames, expected " << seq.frames);

@@ -1,0 +1,235 @@
+#include "tripose/pipeline/merge.h"
+
+#include <cmath>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "tripose/core/error.h"
+#include "tripose/core/fs.h"
+#include "tripose/core/joint_array.h"
+#include "tripose/core/json.h"
+#include "tripose/core/output_folder.h"
+#include "tripose/core/safe_path.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/io/capture.h"
+
+namespace tripose {
+
+void MergeOptions::Check() const {
+  TRIPOSE_CHECK(!captures.empty(), "merge: give at least one --capture");
+  const size_t n = captures.size();
+  TRIPOSE_CHECK(triangulations.empty() || triangulations.size() == n,
+                "merge: " << triangulations.size() << " --triangulation for " << n
+                          << " --capture (give one per capture, in the same order, or none)");
+  TRIPOSE_CHECK(cameras.empty() || cameras.size() == n,
+                "merge: " << cameras.size() << " --cameras for " << n
+                          << " --capture (give one per capture, in the same order, or none)");
+  TRIPOSE_CHECK(names.empty() || names.size() == n,
+                "merge: " << names.size() << " --names for " << n << " --capture (one per capture, or none)");
+  std::set<std::string> seen;
+  for (const std::string& name : names) {
+    CheckSafeName(name, "merge --names", "part name");
+    TRIPOSE_CHECK(seen.insert(name).second, "merge: --names lists '" << name << "' twice");
+  }
+  std::set<std::string> dirs;
+  for (const std::string& c : captures)
+    TRIPOSE_CHECK(dirs.insert(c).second, "merge: --capture lists '" << c << "' twice");
+  TRIPOSE_CHECK(!out.empty(), "merge: --out is required");
+  for (const std::string& c : captures)
+    TRIPOSE_CHECK(NormalOutputFolder(out, "merge --out") != NormalOutputFolder(c, "merge --capture"),
+                  "merge: --out is the input capture '" << c << "'");
+}
+
+std::string MergeSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "merge: " << parts << " captures -> " << out << ": " << cameras << " cameras, " << sequences
+     << " sequences, " << frames << " frames"
+     << (triangulation ? ", triangulation" : "") << (rig ? ", calibrated cameras" : "")
+     << (ground_truth ? ", ground truth" : "") << "\n";
+  for (const std::string& n : notes) os << "  note: " << n << "\n";
+  return os.str();
+}
+
+namespace {
+
+std::string Prefixed(const std::string& part, const std::string& name, const std::string& what) {
+  const std::string merged = part + "_" + name;
+  CheckSafeName(merged, "merge", what);
+  return merged;
+}
+
+}  // namespace
+
+MergeSummary RunMergeImpl(const MergeOptions& o) {
+  o.Check();
+  const size_t n = o.captures.size();
+  std::vector<std::string> names = o.names;
+  if (names.empty())
+    for (size_t k = 0; k < n; ++k) names.push_back("p" + std::to_string(k));
+
+  MergeSummary summary;
+  summary.out = o.out;
+  summary.parts = static_cast<int>(n);
+  std::vector<Capture> parts;
+  for (size_t k = 0; k < n; ++k) {
+    parts.push_back(ReadCapture(o.captures[k]));
+    const Capture& c = parts.back();
+    TRIPOSE_CHECK(!c.HasPeople(), "merge: " << o.captures[k]
+                                            << " lists every person (capture version 2); merge takes captures of "
+                                               "one person per sequence");
+    TRIPOSE_CHECK(c.skeleton == parts[0].skeleton, "merge: " << o.captures[k] << " has skeleton '" << c.skeleton
+                                                             << "', " << o.captures[0] << " '" << parts[0].skeleton
+                                                             << "'");
+    TRIPOSE_CHECK(std::abs(c.fps - parts[0].fps) <= 1e-9 * parts[0].fps,
+                  "merge: " << o.captures[k] << " runs at " << c.fps << " fps, " << o.captures[0] << " at "
+                            << parts[0].fps << " (windows count frames: resample to one frame rate first)");
+    bool full = false;
+    for (const CaptureSequence& s : c.sequences) full = full || !s.full_format.empty();
+    if (full)
+      summary.notes.push_back(o.captures[k] + ": the detector's full keypoints are not copied (the 17 joints are)");
+  }
+
+  // Rigs: every part's CAMERAS.json, or none.
+  std::vector<std::string> rig_files(n);
+  for (size_t k = 0; k < n; ++k) {
+    if (!o.cameras.empty())
+      rig_files[k] = o.cameras[k];
+    else if (!o.triangulations.empty() && PathExists(JoinPath(o.triangulations[k], "cameras.json")))
+      rig_files[k] = JoinPath(o.triangulations[k], "cameras.json");
+  }
+  size_t with_rig = 0;
+  for (const std::string& f : rig_files) with_rig += !f.empty();
+  TRIPOSE_CHECK(with_rig == 0 || with_rig == n,
+                "merge: " << with_rig << " of " << n
+                          << " parts have calibrated cameras (TRIANG_DIR/cameras.json or --cameras): give every part's "
+                             "or none");
+  const bool has_rig = with_rig == n;
+  bool all_gt = true, any_gt = false;
+  for (const Capture& c : parts) {
+    all_gt = all_gt && c.has_ground_truth;
+    any_gt = any_gt || c.has_ground_truth;
+  }
+  if (any_gt && !all_gt) summary.notes.push_back("not every capture has a ground truth: none is written");
+
+  Capture merged;
+  merged.fps = parts[0].fps;
+  merged.skeleton = parts[0].skeleton;
+  std::vector<std::vector<JointArray>> keypoints;
+  GroundTruth gt;
+  RigFile rig;
+  Json part_list = Json::array();
+  Json triang_sequences = Json::array();
+  // [merged sequence] -> (part, sequence index in the part)
+  std::vector<std::pair<size_t, int>> origin;
+  std::set<std::string> camera_names, sequence_names;
+  std::vector<size_t> camera_base;  // first merged camera of each part
+  for (size_t k = 0; k < n; ++k) {
+    camera_base.push_back(merged.cameras.size());
+    for (const Camera& c : parts[k].cameras) {
+      Camera m = c;
+      m.name = Prefixed(names[k], c.name, "camera name");
+      TRIPOSE_CHECK(camera_names.insert(m.name).second, "merge: two parts give camera '" << m.name << "'");
+      merged.cameras.push_back(m);
+    }
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const Capture& part = parts[k];
+    for (size_t s = 0; s < part.sequences.size(); ++s) {
+      const CaptureSequence& src = part.sequences[s];
+      CaptureSequence seq;
+      seq.name = Prefixed(names[k], src.name, "sequence name");
+      TRIPOSE_CHECK(sequence_names.insert(seq.name).second, "merge: two parts give sequence '" << seq.name << "'");
+      seq.frames = src.frames;
+      merged.sequences.push_back(seq);
+      origin.push_back({k, static_cast<int>(s)});
+      std::vector<JointArray> row(merged.cameras.size());  // no frames: the camera does not see it
+      for (size_t c = 0; c < part.cameras.size(); ++c)
+        if (src.keypoint_files.count(part.cameras[c].name))
+          row[camera_base[k] + c] = part.LoadKeypoints(static_cast<int>(s), static_cast<int>(c));
+      keypoints.push_back(std::move(row));
+      summary.frames += src.frames;
+    }
+    if (all_gt) {
+      const GroundTruth g = ReadGroundTruth(part);
+      for (const auto& [name, cam] : g.cameras) {
+        Camera m = cam;
+        m.name = Prefixed(names[k], name, "camera name");
+        gt.cameras[m.name] = m;
+      }
+      for (const auto& [name, poses] : g.poses3d_world)
+        gt.poses3d_world[Prefixed(names[k], name, "sequence name")] = poses;
+    }
+    if (has_rig) {
+      const RigFile r = ReadCamerasFile(rig_files[k]);
+      std::map<std::string, const Camera*> by_name;
+      for (const Camera& c : r.cameras) by_name[c.name] = &c;
+      for (const Camera& c : part.cameras) {
+        auto it = by_name.find(c.name);
+        TRIPOSE_CHECK(it != by_name.end(),
+                      "merge: " << rig_files[k] << " has no camera '" << c.name << "' of " << o.captures[k]);
+        Camera m = *it->second;
+        m.name = Prefixed(names[k], c.name, "camera name");
+        rig.cameras.push_back(m);
+      }
+      if (!r.scale_source.empty())
+        rig.scale_source += (rig.scale_source.empty() ? "" : "; ") + names[k] + ": " + r.scale_source;
+    }
+    Json pj = {{"name", names[k]}, {"capture", o.captures[k]}, {"cameras", rig_files[k]}};
+    if (!o.triangulations.empty()) pj["triangulation"] = o.triangulations[k];
+    part_list.push_back(pj);
+  }
+  summary.cameras = static_cast<int>(merged.cameras.size());
+  summary.sequences = static_cast<int>(merged.sequences.size());
+  summary.ground_truth = all_gt;
+  summary.rig = has_rig;
+  summary.triangulation = !o.triangulations.empty();
+
+  StagedFolder staged(o.out, "merge", "capture.json");
+  const std::string dir = staged.path();
+  WriteCapture(dir, merged, keypoints, all_gt ? &gt : nullptr);
+  if (has_rig) {
+    rig.world = "per part: each part keeps the world frame of its own calibration (relative rotations are "
+                "meaningful only between cameras of one part)";
+    rig.summary = {{"merged_from", part_list}};
+    WriteCamerasFile(JoinPath(dir, "cameras.json"), rig);
+  }
+  if (!o.triangulations.empty()) {
+    const std::string tdir = JoinPath(dir, "triangulation");
+    MakeDirs(tdir);
+    for (size_t m = 0; m < merged.sequences.size(); ++m) {
+      const auto [k, s] = origin[m];
+      const Capture& part = parts[k];
+      const CaptureSequence& src = part.sequences[static_cast<size_t>(s)];
+      Json files = Json::object();
+      for (size_t c = 0; c < part.cameras.size(); ++c) {
+        if (!src.keypoint_files.count(part.cameras[c].name)) continue;
+        const std::string in = JoinPath(o.triangulations[k], src.name + "/" + part.cameras[c].name + ".pose3d_cam.npy");
+        TRIPOSE_CHECK(PathExists(in), "merge: " << in << " is missing (the triangulation of sequence '" << src.name
+                                                << "' in camera '" << part.cameras[c].name << "'; is "
+                                                << o.triangulations[k] << " the triangulation of " << o.captures[k]
+                                                << "?)");
+        const JointArray a = ReadJointArray(in, 3);
+        TRIPOSE_CHECK(a.frames == src.frames, "merge: " << in << " has " << a.frames << " frames, sequence '"
+                                                        << src.name << "' has " << src.frames);
+        const std::string cam = merged.cameras[camera_base[k] + c].name;
+        WriteJointArray(OutputPath(tdir, {merged.sequences[m].name, cam + ".pose3d_cam.npy"}), a);
+        files[cam] = merged.sequences[m].name + "/" + cam + ".pose3d_cam.npy";
+      }
+      triang_sequences.push_back({{"name", merged.sequences[m].name}, {"files", {{"pose3d_cam", files}}}});
+    }
+    if (has_rig) WriteCamerasFile(JoinPath(tdir, "cameras.json"), rig);
+    Json tj = {{"format", "tripose-merged-triangulation"},
+               {"parts", part_list},
+               {"sequences", triang_sequences},
+               {"note", "the per-camera poses of each part's triangulation, renamed; world-frame files are not "
+                        "copied (the parts have no common world)"}};
+    WriteJsonFile(JoinPath(tdir, "triangulation.json"), tj);
+  }
+  WriteJsonFile(JoinPath(dir, "merge.json"), {{"format", "tripose-merge"}, {"parts", part_list}});
+  staged.Commit();
+  return summary;
+}
+
+}  // namespace tripose
