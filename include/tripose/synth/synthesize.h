@@ -40,6 +40,8 @@ namespace tripose {
 
 struct SynthesizeOptions {
   double fps = 50.0;                   // output frame rate (Hz); 0 keeps the motion's own
+  double speed = 1.0;                  // playback speed of the motion, [0.1, 10]: 2 plays it twice as fast
+                                       // (half the frames), the 3D interpolated linearly as for fps
   int max_frames = 0;                  // frames kept after resampling (0 = all)
   bool center_in_rig = true;           // move the mean pelvis (x, y) under the rig's focus point
   double noise_px = 0.0;               // Gaussian sigma per coordinate (px)

@@ -90,6 +90,10 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--fps", o.synth.fps, "output frame rate (Hz; the 3D is linearly interpolated; 0 keeps the motion's)")
       ->capture_default_str();
+  app.add_option("--speed", o.synth.speed,
+                 "playback speed of every motion, 0.1-10 (1.25: a quarter faster, fewer frames; for training lifters "
+                 "on other tempi)")
+      ->capture_default_str();
   app.add_option("--max-frames", o.synth.max_frames, "keep at most this many output frames per sequence (0 = all)")
       ->capture_default_str();
   app.add_option("--people", o.people,

@@ -42,6 +42,8 @@ void SynthesizeOptions::Check() const {
   TRIPOSE_CHECK(fps >= 0 && std::isfinite(fps) && fps <= kMaxFps,
                 "synth: fps must be in [0, " << kMaxFps << "] Hz (0 keeps the motion's rate), got " << fps);
   TRIPOSE_CHECK(max_frames >= 0, "synth: max_frames must be >= 0, got " << max_frames);
+  TRIPOSE_CHECK(std::isfinite(speed) && speed >= 0.1 && speed <= 10,
+                "synth: the playback speed must be in [0.1, 10], got " << speed);
   TRIPOSE_CHECK(noise_px >= 0 && std::isfinite(noise_px), "synth: noise must be >= 0 px, got " << noise_px);
   TRIPOSE_CHECK(outlier_fraction >= 0 && outlier_fraction <= 1,
                 "synth: outlier fraction must be in [0,1], got " << outlier_fraction);
@@ -168,8 +170,14 @@ SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Cam
   SynthSequence seq;
   seq.name = motion.name;
   seq.source = motion.source;
+  if (o.speed != 1.0) {
+    std::ostringstream sp;
+    sp << " played at " << o.speed << "x speed";
+    seq.source += sp.str();
+  }
   seq.fps = o.fps > 0 ? o.fps : motion.fps;
-  JointArray poses = ResampleJoints(motion.poses3d_world, motion.fps, seq.fps);
+  // Playing at speed s: the motion's frames come s times as often.
+  JointArray poses = ResampleJoints(motion.poses3d_world, motion.fps * o.speed, seq.fps);
   if (o.max_frames > 0 && poses.frames > o.max_frames) {
     poses.frames = o.max_frames;
     poses.data.resize(static_cast<size_t>(o.max_frames) * kNumJoints * 3);

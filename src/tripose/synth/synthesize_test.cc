@@ -235,6 +235,19 @@ TEST(Synthesize, Resampling) {
   EXPECT_EQ(s.fps, 50.0);
   o.max_frames = 100;
   EXPECT_EQ(SynthesizeSequence(clip, MakeRig("ring:2"), o).poses3d_world.frames, 100);
+  // Playback speed 1.25: the motion runs a quarter faster, output frame k
+  // shows input time 1.25 k / 50 s (x = 0.5 t + j), and there are fewer frames.
+  o.max_frames = 0;
+  o.speed = 1.25;
+  const SynthSequence fast = SynthesizeSequence(clip, MakeRig("ring:2"), o);
+  EXPECT_EQ(fast.poses3d_world.frames, 917);  // floor(2750 * 50 / 150) + 1
+  double worst_speed = 0;
+  for (int64_t k = 0; k < fast.poses3d_world.frames; ++k)
+    worst_speed = std::max(worst_speed, std::abs(fast.poses3d_world(k, 3, 0) - (0.5 * 1.25 * k / 50.0 + 3)));
+  EXPECT_LT(worst_speed, 1e-5);
+  EXPECT_NE(fast.source.find("1.25x speed"), std::string::npos) << fast.source;
+  o.speed = 0.05;
+  EXPECT_THROW(SynthesizeSequence(clip, MakeRig("ring:2"), o), Error);
 }
 
 // Points behind a camera or outside its image are missing.
