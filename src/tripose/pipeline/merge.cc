@@ -106,6 +106,9 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
                           << " parts have calibrated cameras (TRIANG_DIR/cameras.json or --cameras): give every part's "
                              "or none");
   const bool has_rig = with_rig == n;
+  if (!has_rig)
+    summary.notes.push_back("no calibrated cameras (give --cameras, or triangulations that hold cameras.json): the "
+                            "modes that need the rig (mv, mv-reproj, mv+camnet) cannot train on the merged capture");
   bool all_gt = true, any_gt = false;
   for (const Capture& c : parts) {
     all_gt = all_gt && c.has_ground_truth;
