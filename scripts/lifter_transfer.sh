@@ -13,7 +13,13 @@
 #   after-frame:  as after, each frame scaled by itself (what streaming needs)
 #   after-single: as after, one frame instead of 27
 #   supervised:   the same network and inputs against the ground truth (the
-#                 baseline of the weak modes; the only row that sees 3D labels)
+#                 baseline of the weak modes; the only rows that see 3D labels
+#                 are the supervised ones)
+#   rigs, rigs-single, rigs-supervised: as after, after-single and
+#                 supervised, on the training takes put on S1 and on RIGS (4)
+#                 more rigs drawn at random (`synth --rig random:N`, 3-6
+#                 cameras), each self-calibrated and triangulated on its own
+#                 and merged (`tripose merge`); the same steps
 # Both are scored (the last checkpoint; nothing selected on the test data)
 # on the held-out contents (kick, punch, slash, dance-short, call, respond:
 # motions the training never saw), lifted from every camera of
@@ -83,6 +89,34 @@ if [ ! -f "$OUT/triangulation/triangulation.json" ]; then
     --json "$OUT/eval_triangulation.json" --quiet
 fi
 
+RIGS=${RIGS:-4}
+RIG_CAMS=(3 5 4 6 2 8 7 4)
+if [ "$RIGS" -gt 0 ] && [ ! -f "$OUT/merged/capture.json" ]; then
+  merge=(--capture "$OUT/train" --triangulation "$OUT/triangulation" --cameras "$OUT/cameras.json")
+  names=s1
+  for ((k = 1; k <= RIGS; k++)); do
+    part="$OUT/rig$k"
+    echo "[transfer] rig $k: the training takes on random:${RIG_CAMS[k - 1]}, calibrate + triangulate" >&2
+    synth "rig$k" --rig "random:${RIG_CAMS[k - 1]}" --rig-seed $((SEED * 1000 + k)) "${train_args[@]}"
+    if [ ! -f "$OUT/triangulation_rig$k/triangulation.json" ]; then
+      "$TP" calibrate "$part" --out "$OUT/cameras_rig$k.json" --threads "$THREADS" --quiet
+      "$TP" triangulate "$part" --cameras "$OUT/cameras_rig$k.json" --out "$OUT/triangulation_rig$k" \
+        --threads "$THREADS" --quiet
+      "$TP" eval --pred "$OUT/triangulation_rig$k" --gt "$part" --cameras "$OUT/cameras_rig$k.json" \
+        --json "$OUT/eval_triangulation_rig$k.json" --quiet
+    fi
+    merge+=(--capture "$part" --triangulation "$OUT/triangulation_rig$k" --cameras "$OUT/cameras_rig$k.json")
+    names+=",r$k"
+  done
+  "$TP" merge "${merge[@]}" --names "$names" --out "$OUT/merged" >&2
+fi
+# The training sequences of the merged capture: every part's.
+MERGED_TRAIN=""
+if [ -f "$OUT/merged/capture.json" ]; then
+  MERGED_TRAIN=$("$PY" -c "import json,sys; print(','.join(s['name'] for s in json.load(open(sys.argv[1]))['sequences']))" \
+    "$OUT/merged/capture.json")
+fi
+
 row_flags() {
   case $1 in
     before) echo "--mode mv --model gru --window 27 --input-norm width --reproj-views all --reproj-joint-weights binary --flip-prob 0 --rotate-deg 0" ;;
@@ -90,10 +124,13 @@ row_flags() {
     after-frame) echo "--mode mv --model gru --window 27 --input-norm frame" ;;
     after-single) echo "--mode mv --model single --window 1" ;;
     supervised) echo "--mode supervised --model gru --window 27" ;;
+    rigs) echo "--mode mv --model gru --window 27" ;;
+    rigs-single) echo "--mode mv --model single --window 1" ;;
+    rigs-supervised) echo "--mode supervised --model gru --window 27" ;;
     *) echo "lifter_transfer: unknown row $1" >&2; return 1 ;;
   esac
 }
-ROWS=${ROWS:-"before after after-frame after-single supervised"}
+ROWS=${ROWS:-"before after after-frame after-single supervised rigs rigs-single rigs-supervised"}
 for row in $ROWS; do
   flags=$(row_flags "$row")
   dir="$OUT/rows/$row"
@@ -102,9 +139,13 @@ for row in $ROWS; do
   mkdir -p "$dir"
   echo "[transfer] $row: train $flags" >&2
   t0=$(date +%s)
+  data=(--capture "$OUT/train" --triangulation "$OUT/triangulation" --cameras "$OUT/cameras.json" --train-seqs "$TRAIN")
+  if [[ $row == rigs* ]]; then
+    [ -n "$MERGED_TRAIN" ] || { echo "lifter_transfer: row $row needs RIGS > 0" >&2; exit 1; }
+    data=(--capture "$OUT/merged" --triangulation "$OUT/merged/triangulation" --train-seqs "$MERGED_TRAIN")
+  fi
   # shellcheck disable=SC2086
-  "$TP" train --capture "$OUT/train" --triangulation "$OUT/triangulation" --cameras "$OUT/cameras.json" \
-    --train-seqs "$TRAIN" $flags --hidden "$HIDDEN" --epochs "$EPOCHS" \
+  "$TP" train "${data[@]}" $flags --hidden "$HIDDEN" --epochs "$EPOCHS" \
     --max-steps "$STEPS" --batch "$BATCH" --seed "$SEED" --threads "$THREADS" --progress lines \
     --out "$dir/model" 2>&1 | grep -E "^train:" >&2
   echo "$(($(date +%s) - t0))" >"$dir/train_seconds"
@@ -142,9 +183,9 @@ print("\nHeld-out Bandai contents (kick, punch, slash, dance-short, call, respon
 o = tri.get("overall", {})
 if o:
     print(f"(training triangulation vs truth: MPJPE {o.get('mpjpe', float('nan')):.1f}, P-MPJPE {o.get('p_mpjpe', float('nan')):.1f})")
-print(f"{'row':<13}{'test rig':<11}{'MPJPE':>8}{'N-MPJPE':>9}{'P-MPJPE':>9}{'frames':>8}{'train s':>9}")
+print(f"{'row':<16}{'test rig':<11}{'MPJPE':>8}{'N-MPJPE':>9}{'P-MPJPE':>9}{'frames':>8}{'train s':>9}")
 for r in table:
-    print(f"{r['row']:<13}{r['test']:<11}{r['mpjpe']:8.1f}{r['n_mpjpe']:9.1f}{r['p_mpjpe']:9.1f}{r['frames']:8d}{r['train_seconds']:9d}")
+    print(f"{r['row']:<16}{r['test']:<11}{r['mpjpe']:8.1f}{r['n_mpjpe']:9.1f}{r['p_mpjpe']:9.1f}{r['frames']:8d}{r['train_seconds']:9d}")
 json.dump(table, open(os.path.join(out, "table.json"), "w"), indent=1)
 EOF
-echo "[transfer] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH THREADS=$THREADS MAX_FRAMES=$MAX_FRAMES NOISE=$NOISE)" >&2
+echo "[transfer] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH THREADS=$THREADS MAX_FRAMES=$MAX_FRAMES NOISE=$NOISE RIGS=$RIGS)" >&2

@@ -26,7 +26,10 @@
 // they carry over unchanged; its world-frame files (pose3d_world.npy and the
 // per-frame quality records) are not copied: the parts have no common world.
 // Captures with every person (version 2) and full detector keypoints are
-// refused / left out with a message.
+// refused / left out with a message. A capture may hold at most
+// kMaxCaptureViewFrames frames x cameras, every camera counted for every
+// sequence (io/capture.h): a merge beyond that is refused before anything is
+// written.
 #pragma once
 
 #include <cstdint>

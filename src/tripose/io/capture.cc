@@ -1,6 +1,5 @@
 #include "tripose/io/capture.h"
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -308,10 +307,7 @@ Capture ReadCapture(const std::string& dir) {
     cap.sequences.push_back(s);
   }
   int64_t view_frames = 0;
-  // Each sequence counts the cameras that see it (a merged capture's
-  // sequences see only their own rig's cameras).
-  for (const CaptureSequence& s : cap.sequences)
-    view_frames += s.frames * static_cast<int64_t>(std::max(s.keypoint_files.size(), s.people_files.size()));
+  for (const CaptureSequence& s : cap.sequences) view_frames += s.frames * static_cast<int64_t>(cap.cameras.size());
   TRIPOSE_CHECK(view_frames <= kMaxCaptureViewFrames,
                 path << ": field 'frames': the sequences hold " << view_frames << " frames x cameras in all ("
                      << cap.cameras.size() << " cameras), more than the " << kMaxCaptureViewFrames

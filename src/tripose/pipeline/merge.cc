@@ -183,6 +183,15 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
     if (!o.triangulations.empty()) pj["triangulation"] = o.triangulations[k];
     part_list.push_back(pj);
   }
+  // The bound ReadCapture puts on frames x cameras counts every camera for
+  // every sequence (commands that read a capture load each camera's
+  // keypoints, missing or not): refuse a merge it could not read back.
+  const int64_t view_frames = summary.frames * static_cast<int64_t>(merged.cameras.size());
+  TRIPOSE_CHECK(view_frames <= kMaxCaptureViewFrames,
+                "merge: the merged capture would hold " << summary.frames << " frames x " << merged.cameras.size()
+                                                        << " cameras = " << view_frames << ", more than the "
+                                                        << kMaxCaptureViewFrames
+                                                        << " a capture may have; merge fewer or shorter parts");
   summary.cameras = static_cast<int>(merged.cameras.size());
   summary.sequences = static_cast<int>(merged.sequences.size());
   summary.ground_truth = all_gt;

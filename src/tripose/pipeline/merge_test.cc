@@ -183,6 +183,25 @@ TEST_F(MergeTest, RefusesWhatItCannotMergeHonestly) {
   o.cameras.clear();
   fails(o, "runs at 30 fps");
   EXPECT_FALSE(PathExists(JoinPath(root_, "refused/capture.json")));
+  // More frames x cameras than a capture may hold: two parts of 2 cameras
+  // and 700,000 frames each read back (1.4 M each), merged they would be
+  // 1.4 M frames x 4 cameras. No keypoint files: nothing is loaded.
+  const tripose::Capture small = ReadCapture(Capture("a"));
+  for (const char* name : {"long1", "long2"}) {
+    tripose::Capture big;
+    big.fps = 25;
+    big.cameras = {small.cameras[0], small.cameras[1]};
+    CaptureSequence seq;
+    seq.name = "long";
+    seq.frames = 700000;
+    big.sequences = {seq};
+    WriteCapture(JoinPath(root_, name), big, {{JointArray(), JointArray()}});
+    EXPECT_EQ(ReadCapture(JoinPath(root_, name)).sequences[0].keypoint_files.size(), 0u);
+  }
+  o = MergeOptions();
+  o.captures = {JoinPath(root_, "long1"), JoinPath(root_, "long2")};
+  o.out = JoinPath(root_, "refused");
+  fails(o, "1400000 frames x 4 cameras = 5600000, more than the 5000000");
 }
 
 #ifdef TRIPOSE_HAVE_TORCH
