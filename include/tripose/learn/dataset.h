@@ -34,6 +34,7 @@
 #include <torch/types.h>
 
 #include "tripose/core/joint_array.h"
+#include "tripose/core/random.h"
 #include "tripose/io/capture.h"
 
 namespace tripose {
@@ -197,15 +198,6 @@ class DataOrder {
   int64_t size_;
 };
 
-// SplitMix64 (Steele, Lea, Flood 2014): a small, portable, seedable generator.
-struct SplitMix64 {
-  uint64_t state;
-  explicit SplitMix64(uint64_t seed) : state(seed) {}
-  uint64_t Next();
-  // Uniform in [0, n) (n > 0), by rejection so that it is unbiased.
-  uint64_t Below(uint64_t n);
-  double Uniform01();  // [0, 1)
-};
 
 // Unpaired 3D poses for the adversarial prior (up3d): root-relative poses in
 // a virtual camera frame. World poses (Z up, metres) are turned into camera

@@ -11,6 +11,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "tripose/core/error.h"
+#include "tripose/core/random.h"
 #include "tripose/core/statistics.h"
 #include "tripose/geometry/epipolar_estimator.h"
 #include "tripose/geometry/ransac.h"
@@ -154,16 +155,6 @@ struct SampsonCost {
   double scale_;
 };
 
-struct SplitMix {
-  uint64_t s;
-  uint64_t Next() {
-    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-};
-
 // Pooled correspondences: samples of S >= 8 points. With thousands of noisy
 // correspondences from a narrow field of view, minimal 8-point samples give
 // poor hypotheses (the bas-relief ambiguity), while 16-point samples are
@@ -279,7 +270,7 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
   // 1. RANSAC on a random subset.
   std::vector<int64_t> subset;
   if (n > options.max_ransac_points) {
-    SplitMix rng{options.seed ^ (static_cast<uint64_t>(corr.cam_a) << 32) ^ static_cast<uint64_t>(corr.cam_b)};
+    SplitMix64 rng(options.seed ^ (static_cast<uint64_t>(corr.cam_a) << 32) ^ static_cast<uint64_t>(corr.cam_b));
     // Partial Fisher-Yates over the index range.
     std::vector<int64_t> idx(static_cast<size_t>(n));
     std::iota(idx.begin(), idx.end(), 0);

@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 
 #include "tripose/core/error.h"
+#include "tripose/core/random.h"
 #include "tripose/synth/h36m_cameras_data.h"
 
 namespace tripose {
@@ -117,19 +118,6 @@ void RandomRigOptions::Check() const {
 
 namespace {
 
-// SplitMix64 (Steele, Lea, Flood 2014), local so that the rig does not
-// depend on the learning layer; uniform doubles from the top 53 bits.
-struct RigRandom {
-  uint64_t state;
-  uint64_t Next() {
-    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  double Uniform(double lo, double hi) { return lo + (hi - lo) * static_cast<double>(Next() >> 11) * 0x1.0p-53; }
-};
-
 double AngleGapDeg(double a, double b) {
   const double d = std::fmod(std::abs(a - b), 360.0);
   return std::min(d, 360.0 - d);
@@ -139,7 +127,7 @@ double AngleGapDeg(double a, double b) {
 
 std::vector<Camera> MakeRandomRig(const RandomRigOptions& o) {
   o.Check();
-  RigRandom rng{o.seed * 0x2545F4914F6CDD1Dull + 0x632BE59BD9B4E019ull};
+  SplitMix64 rng(o.seed * 0x2545F4914F6CDD1Dull + 0x632BE59BD9B4E019ull);
   const int n = o.num_cameras;
   // Azimuths: rejection sampling when the separation fits, else an even
   // spacing jittered by a third of a step.
