@@ -289,12 +289,18 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
 }
 
 std::string WindowDataset::BriefReport() const {
+  // The cameras that give samples: fewer than the capture's in a merged
+  // capture (tripose merge), where each sequence is seen by its own rig.
+  std::vector<char> giving(static_cast<size_t>(num_views()), 0);
+  for (const SampleRef& r : samples_) giving[static_cast<size_t>(r.camera)] = 1;
+  const int64_t cams = std::count(giving.begin(), giving.end(), 1);
   std::ostringstream ss;
   ss << size() << " samples from " << options_.sequences.size() << " sequence(s)"
      << (entry_names_.size() > options_.sequences.size()
              ? " and " + std::to_string(entry_names_.size() - options_.sequences.size()) + " further people"
              : std::string())
-     << ", " << num_views()
+     << ", "
+     << (cams < num_views() ? std::to_string(cams) + " of " + std::to_string(num_views()) : std::to_string(cams))
      << " camera(s), window " << options_.window << ", filter " << SamplerName(options_.filter) << " (" << dropped_
      << " dropped)" << (has_triangulation() ? ", triangulated targets" : "")
      << (has_rotations() ? ", rig rotations" : "") << (has_ground_truth() ? ", ground truth" : "");

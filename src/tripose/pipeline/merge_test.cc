@@ -226,6 +226,11 @@ TEST_F(MergeTest, TrainingWindowsAndLossesUseOneRigAtATime) {
   const WindowDataset b = dataset(Capture("b"), Triang("b"), Cameras("b"), {"builtin_jog"});
   ASSERT_EQ(merged.size(), a.size() + b.size());
   ASSERT_EQ(merged.num_views(), 5);
+  // The report counts the cameras that give samples.
+  const WindowDataset only_b = dataset(o.out, JoinPath(o.out, "triangulation"), JoinPath(o.out, "cameras.json"),
+                                       {"rb_builtin_jog"});
+  EXPECT_NE(only_b.BriefReport().find("2 of 5 camera(s)"), std::string::npos) << only_b.BriefReport();
+  EXPECT_NE(merged.BriefReport().find(", 5 camera(s)"), std::string::npos) << merged.BriefReport();
   std::vector<int64_t> all(static_cast<size_t>(merged.size()));
   for (int64_t k = 0; k < merged.size(); ++k) all[static_cast<size_t>(k)] = k;
   const WindowBatch batch = merged.Batch(all);
