@@ -173,6 +173,13 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
         TRIPOSE_CHECK(it != by_name.end(),
                       "merge: " << rig_files[k] << " has no camera '" << c.name << "' of " << o.captures[k]);
         Camera m = *it->second;
+        // A cameras file of another capture would give rotations that look
+        // normal but belong to other cameras: its lenses must be these.
+        TRIPOSE_CHECK(m.width == c.width && m.height == c.height && (m.K - c.K).norm() <= 1e-6 * c.K.norm(),
+                      "merge: camera '" << c.name << "' of " << rig_files[k] << " has image " << m.width << "x"
+                                        << m.height << " and fx " << m.K(0, 0) << ", but " << o.captures[k]
+                                        << " says " << c.width << "x" << c.height << " and fx " << c.K(0, 0)
+                                        << " (is it the calibration of this capture?)");
         m.name = Prefixed(names[k], c.name, "camera name");
         rig.cameras.push_back(m);
       }

@@ -164,6 +164,9 @@ TEST_F(MergeTest, RefusesWhatItCannotMergeHonestly) {
   o.triangulations = {Triang("a"), Triang("a")};  // b's sequences are not in a's triangulation
   fails(o, "is missing");
   o = Both("refused");
+  o.cameras = {Cameras("b"), Cameras("a")};  // b's cameras for a: cam0/cam1 exist, the lenses differ
+  fails(o, "is it the calibration of this capture?");
+  o = Both("refused");
   o.out = Capture("a");
   fails(o, "is the input capture");
   o = Both("refused");

@@ -179,22 +179,23 @@ std::vector<Camera> MakeRig(const std::string& spec, const RingRigOptions& ring,
       TRIPOSE_FAIL("rig '" << spec << "': " << e.what());
     }
   }
-  if (kind == "ring") {
+  // "<kind>:<count>" with count in [1, max].
+  auto count = [&](int max) {
     char* end = nullptr;
     const long n = std::strtol(arg.c_str(), &end, 10);
-    TRIPOSE_CHECK(!arg.empty() && end == arg.c_str() + arg.size() && n >= 1 && n <= 1000,
-                  "rig '" << spec << "': ring needs a camera count 1..1000, e.g. ring:4");
+    TRIPOSE_CHECK(!arg.empty() && end == arg.c_str() + arg.size() && n >= 1 && n <= max,
+                  "rig '" << spec << "': " << kind << " needs a camera count 1.." << max << ", e.g. " << kind
+                          << ":4");
+    return static_cast<int>(n);
+  };
+  if (kind == "ring") {
     RingRigOptions o = ring;
-    o.num_cameras = static_cast<int>(n);
+    o.num_cameras = count(1000);
     return MakeRingRig(o);
   }
   if (kind == "random") {
-    char* end = nullptr;
-    const long n = std::strtol(arg.c_str(), &end, 10);
-    TRIPOSE_CHECK(!arg.empty() && end == arg.c_str() + arg.size() && n >= 1 && n <= 64,
-                  "rig '" << spec << "': random needs a camera count 1..64, e.g. random:4");
     RandomRigOptions o = random;
-    o.num_cameras = static_cast<int>(n);
+    o.num_cameras = count(64);
     return MakeRandomRig(o);
   }
   TRIPOSE_FAIL("rig '" << spec << "': unknown kind '" << kind << "' (expected h36m, ring or random)");
