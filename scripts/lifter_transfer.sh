@@ -12,6 +12,7 @@
 #                 other views with confidence weights, mirror and roll)
 #   after-frame:  as after, each frame scaled by itself (what streaming needs)
 #   after-single: as after, one frame instead of 27
+#   after-speed:  as after, with playback-speed augmentation (--speed-aug 1.3)
 #   supervised:   the same network and inputs against the ground truth (the
 #                 baseline of the weak modes; the only rows that see 3D labels
 #                 are the supervised ones)
@@ -123,6 +124,7 @@ row_flags() {
     after) echo "--mode mv --model gru --window 27" ;;
     after-frame) echo "--mode mv --model gru --window 27 --input-norm frame" ;;
     after-single) echo "--mode mv --model single --window 1" ;;
+    after-speed) echo "--mode mv --model gru --window 27 --speed-aug 1.3" ;;
     supervised) echo "--mode supervised --model gru --window 27" ;;
     rigs) echo "--mode mv --model gru --window 27" ;;
     rigs-single) echo "--mode mv --model single --window 1" ;;

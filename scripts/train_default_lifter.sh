@@ -44,7 +44,7 @@ MOTIONS=(--motion "$CMU/asf_amc/01_01.amc" --motion "$CMU/asf_amc/09_12.amc"
   --motion "$CMU/bvh_retargeted/001_08.bvh" --motion "$CMU/bvh_retargeted/002_01.bvh"
   --motion "$CMU/bvh_retargeted/002_03.bvh" --motion "$CMU/bvh_retargeted/002_04.bvh"
   --motion "$CMU/bvh_retargeted/005_02.bvh"
-  --builtin walk,jog,jump,turn,squat,wave --builtin-seconds 20)
+  --builtin walk,jog,jump,turn,squat,wave,freestyle --builtin-seconds 20)
 # Part k: its rig, cameras, noise (px) and playback speed. Part s1 is the
 # Human3.6M S1 rig (the data of earlier versions of this model).
 CAMS=(3 5 2 8 4 6 7 4 3 5 2 6)
@@ -98,6 +98,6 @@ if [ ! -f "$OUT/model/done" ]; then
 fi
 mkdir -p "$(dirname "$DEST")"
 "$TP" pack-model "$OUT/model" --out "$DEST" \
-  --note "scripts/train_default_lifter.sh: 10 CMU takes and 6 built-in motions on h36m:S1 and $RIGS random rigs, weak (mv), each rig self-calibrated; validated on 002_04 against its triangulations"
+  --note "scripts/train_default_lifter.sh: 10 CMU takes and 7 built-in motions (freestyle included) on h36m:S1 and $RIGS random rigs, weak (mv), each rig self-calibrated; validated on 002_04 against its triangulations"
 ls -l "$DEST" >&2
 echo "[default lifter] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH RIGS=$RIGS THREADS=$THREADS)" >&2

@@ -141,7 +141,16 @@ class WindowDataset {
   std::string BriefReport() const;
 
   // Builds the batch of the given sample indices (each in [0, size())).
-  WindowBatch Batch(const std::vector<int64_t>& indices) const;
+  // `speeds` (empty, or one per sample, each in (0, 10]): playback-speed
+  // augmentation. Sample n's window is the motion replayed `speeds[n]`
+  // times as fast around its centre frame: window frame t shows sequence
+  // frame centre + speed (t - h) (h = T/2, or T-1 when causal), linearly
+  // interpolated between the two frames around it (a joint missing in
+  // either takes the nearer frame's value and mask) and clamped to the
+  // sequence. Only the windows change (camera i's and, when loaded, every
+  // view's); the centre frame, its targets and its views are the same. A
+  // speed of exactly 1 gives the batch without augmentation, bit for bit.
+  WindowBatch Batch(const std::vector<int64_t>& indices, const std::vector<double>& speeds = {}) const;
   // Only the 2D windows of camera i: (B,T,17,2), as WindowBatch::kp2d;
   // `conf` (optional) gets their confidences (B,T,17), as kp2d_conf.
   torch::Tensor Windows(const std::vector<int64_t>& indices, torch::Tensor* conf = nullptr) const;
@@ -169,7 +178,8 @@ class WindowDataset {
     std::vector<int8_t> centre_present;  // per frame: >= min_view_joints joints
   };
   const View& view(int s, int c) const { return views_[static_cast<size_t>(s) * capture_.cameras.size() + c]; }
-  void FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask, float* conf = nullptr) const;
+  void FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask, float* conf = nullptr,
+                  double speed = 1.0) const;
 
   WindowDatasetOptions options_;
   Capture capture_;

@@ -44,6 +44,7 @@ struct AugmentOptions {
   double flip_prob = 0.5;   // mirror left/right (x -> -x, L/R joints swapped, R_{i->v} -> M R M)
   double rotate_deg = 30;   // in-plane rotation about the optical axis, uniform in [-a, a] degrees
   double scale = 0;         // 2D scaled by a factor uniform in [1-s, 1+s] (only matters with --input-norm width)
+  double speed = 1;         // playback speed log-uniform in [1/speed, speed] (>= 1; 1: off; WindowDataset::Batch)
 };
 
 struct TrainOptions {

@@ -134,6 +134,14 @@ TrainResult Train(const TrainOptions& options, const TrainInputs& inputs, const 
 // parallel shard gets one process's augmentation).
 void AugmentBatch(WindowBatch* batch, const AugmentOptions& options, uint64_t seed, int64_t first_sample = 0);
 
+// The playback speeds of a batch of `batch` samples (AugmentOptions::speed),
+// log-uniform in [1/speed, speed], drawn from `seed` as AugmentBatch draws
+// (sample n gets what sample first_sample + n of the whole batch would);
+// empty when speed is 1 (WindowDataset::Batch then plays every window as
+// recorded).
+std::vector<double> PlaybackSpeeds(const AugmentOptions& options, uint64_t seed, int64_t batch,
+                                   int64_t first_sample = 0);
+
 // A trained lifter for inference: reads MODEL_DIR/options.json and the
 // checkpoint (`which`: "best" -> best.pt, falling back to last.pt; "last";
 // or a path), puts the model in eval mode.

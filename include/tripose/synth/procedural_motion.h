@@ -15,7 +15,12 @@
 //   turn   small steps while turning in place at 50-110 deg/s, alternating
 //   squat  down to 85-115 deg hip flexion and back, 2.4-4 s per repetition
 //   wave   standing, one arm raised waving at 1.5-2.5 Hz, weight shifts
-//   mixed  3-6 s segments of the above with 0.6 s cross-fades
+//   freestyle  in place, a new pose every 0.9-1.6 s drawn within anatomical
+//          ranges (trunk lean -15..50 deg, twist +-35, side bend +-20;
+//          shoulders flexed -40..170, abducted 0..150; elbows 0..140; 35% of
+//          the keyframes on one leg with the other free: hip flexion
+//          -20..100, abduction 0..50, knee 0..120), smoothstep between them
+//   mixed  3-6 s segments of walk..wave with 0.6 s cross-fades (not freestyle)
 // Joint positions follow by forward kinematics on the H36M tree; the pelvis
 // height keeps the lower ankle at ankle height above the floor z = 0 (plus
 // the flight height), so feet touch the ground. Output: (F,17,3) metres,
@@ -31,7 +36,7 @@
 namespace tripose {
 
 struct ProceduralMotionOptions {
-  std::string action = "walk";  // walk, jog, jump, turn, squat, wave, mixed
+  std::string action = "walk";  // walk, jog, jump, turn, squat, wave, freestyle, mixed
   double duration_s = 10.0;     // length of the clip (s)
   double fps = 50.0;            // frame rate (Hz)
   uint64_t seed = 1;            // subject, style and randomness

@@ -36,7 +36,8 @@ int RunSynth(int argc, char** argv) {
                  "motion file, repeatable (one sequence each, named from the file stem): .bvh, .amc (ASF beside "
                  "it or --asf), (F,17,3) .npy; or builtin:<action>");
   app.add_option("--builtin", builtin,
-                 "comma-separated built-in procedural motions: walk, jog, jump, turn, squat, wave, mixed");
+                 "comma-separated built-in procedural motions: walk, jog, jump, turn, squat, wave, freestyle (random "
+                 "poses within anatomical ranges, one-leg stances), mixed");
   app.add_option("--builtin-seconds", o.builtin_seconds, "length of each built-in sequence (s)")->capture_default_str();
   app.add_option("--asf", o.load.asf_path, "ASF skeleton for .amc motions (default: <subject>.asf beside the .amc)");
   app.add_option("--joint-map", o.load.joint_map_path,

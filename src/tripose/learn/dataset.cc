@@ -307,22 +307,48 @@ std::string WindowDataset::BriefReport() const {
   return ss.str();
 }
 
-void WindowDataset::FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask,
-                               float* conf) const {
+void WindowDataset::FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask, float* conf,
+                               double speed) const {
   const int64_t T = options_.window, h = options_.causal ? T - 1 : T / 2;
   for (int64_t t = 0; t < T; ++t) {
-    const int64_t src = std::clamp<int64_t>(centre - h + t, 0, frames - 1);
-    std::memcpy(xy + t * J * 2, v.xy.data() + src * J * 2, sizeof(float) * J * 2);
-    std::memcpy(mask + t * J, v.mask.data() + src * J, sizeof(float) * J);
-    if (conf) std::memcpy(conf + t * J, v.conf.data() + src * J, sizeof(float) * J);
+    if (speed == 1.0) {
+      const int64_t src = std::clamp<int64_t>(centre - h + t, 0, frames - 1);
+      std::memcpy(xy + t * J * 2, v.xy.data() + src * J * 2, sizeof(float) * J * 2);
+      std::memcpy(mask + t * J, v.mask.data() + src * J, sizeof(float) * J);
+      if (conf) std::memcpy(conf + t * J, v.conf.data() + src * J, sizeof(float) * J);
+      continue;
+    }
+    // Playback speed: the fractional frame this window frame shows.
+    const double pos = std::clamp(static_cast<double>(centre) + speed * static_cast<double>(t - h), 0.0,
+                                  static_cast<double>(frames - 1));
+    const int64_t f0 = std::min(static_cast<int64_t>(std::floor(pos)), frames - 1), f1 = std::min(f0 + 1, frames - 1);
+    const float w1 = static_cast<float>(pos - static_cast<double>(f0)), w0 = 1.f - w1;
+    const int64_t near = w1 > 0.5f ? f1 : f0;
+    for (int j = 0; j < J; ++j) {
+      const bool both = v.mask[f0 * J + j] > 0 && v.mask[f1 * J + j] > 0;
+      if (both) {
+        for (int c = 0; c < 2; ++c)
+          xy[(t * J + j) * 2 + c] = w0 * v.xy[(f0 * J + j) * 2 + c] + w1 * v.xy[(f1 * J + j) * 2 + c];
+        mask[t * J + j] = 1.f;
+        if (conf) conf[t * J + j] = w0 * v.conf[f0 * J + j] + w1 * v.conf[f1 * J + j];
+      } else {
+        for (int c = 0; c < 2; ++c) xy[(t * J + j) * 2 + c] = v.xy[(near * J + j) * 2 + c];
+        mask[t * J + j] = v.mask[near * J + j];
+        if (conf) conf[t * J + j] = v.conf[near * J + j];
+      }
+    }
   }
 }
 
-WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
+WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices, const std::vector<double>& speeds) const {
   const int64_t B = static_cast<int64_t>(indices.size());
   const int64_t T = options_.window;
   const int V = num_views();
   TRIPOSE_CHECK(B > 0, "dataset: empty batch");
+  TRIPOSE_CHECK(speeds.empty() || static_cast<int64_t>(speeds.size()) == B,
+                "dataset: " << speeds.size() << " playback speeds for a batch of " << B);
+  for (double s : speeds)
+    TRIPOSE_CHECK(std::isfinite(s) && s > 0 && s <= 10, "dataset: playback speed must be in (0, 10], got " << s);
   WindowBatch b;
   b.kp2d = torch::zeros({B, T, J, 2});
   b.kp2d_mask = torch::zeros({B, T, J});
@@ -360,7 +386,8 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
     b.refs.push_back(r);
     const int64_t F = seq_frames_[r.sequence];
     const View& v = view(r.sequence, r.camera);
-    FillWindow(v, F, r.frame, kp + n * T * J * 2, kpm + n * T * J, b.kp2d_conf.data_ptr<float>() + n * T * J);
+    const double speed = speeds.empty() ? 1.0 : speeds[n];
+    FillWindow(v, F, r.frame, kp + n * T * J * 2, kpm + n * T * J, b.kp2d_conf.data_ptr<float>() + n * T * J, speed);
     if (!v.target.empty()) {
       std::memcpy(tg + n * J * 3, v.target.data() + r.frame * J * 3, sizeof(float) * J * 3);
       std::memcpy(tgm + n * J, v.target_mask.data() + r.frame * J, sizeof(float) * J);
@@ -385,7 +412,7 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices) const {
       vp[n * V + w] = o.centre_present[r.frame] ? 1.f : 0.f;
       if (options_.load_view_windows)
         FillWindow(o, F, r.frame, b.view_windows.data_ptr<float>() + (n * V + w) * T * J * 2,
-                   b.view_windows_mask.data_ptr<float>() + (n * V + w) * T * J);
+                   b.view_windows_mask.data_ptr<float>() + (n * V + w) * T * J, nullptr, speed);
     }
   }
   return b;

@@ -73,6 +73,8 @@ void TrainOptions::Check() const {
   TRIPOSE_CHECK(augment.rotate_deg >= 0 && augment.rotate_deg <= 180,
                 "train: rotate_deg must be in [0, 180], got " << augment.rotate_deg);
   TRIPOSE_CHECK(augment.scale >= 0 && augment.scale < 1, "train: augment scale must be in [0, 1), got " << augment.scale);
+  TRIPOSE_CHECK(augment.speed >= 1 && augment.speed <= 10,
+                "train: augment speed must be in [1, 10] (1: off), got " << augment.speed);
   progress.Check();
 }
 
@@ -323,6 +325,12 @@ std::vector<TrainOptionField> MakeFields() {
              "augmentation: 2D scaled by a factor in [1-s, 1+s] (matters only with --input-norm width)",
              [](O& o) -> double& { return o.augment.scale; }, kInvariant),
       0.0));
+  f.push_back(WithLegacy(
+      Scalar("augment.speed", "--speed-aug",
+             "augmentation: each window replayed at a speed log-uniform in [1/s, s], interpolated between frames "
+             "(the centre frame and its targets unchanged; 1: off)",
+             [](O& o) -> double& { return o.augment.speed; }, kInvariant),
+      1.0));
   f.push_back(Scalar(
       "n_critic", "--n-critic", "critic steps per lifter step (up3d)", [](O& o) -> int64_t& { return o.n_critic; },
       kInvariant));

@@ -62,6 +62,17 @@ torch::Tensor FlipPoints(const torch::Tensor& t, const torch::Tensor& flip, int6
 
 }  // namespace
 
+std::vector<double> PlaybackSpeeds(const AugmentOptions& a, uint64_t seed, int64_t batch, int64_t first_sample) {
+  TRIPOSE_CHECK(a.speed >= 1 && a.speed <= 10, "train: augment speed must be in [1, 10], got " << a.speed);
+  if (a.speed == 1 || batch <= 0) return {};
+  SplitMix64 rng(seed);
+  for (int64_t k = 0; k < first_sample; ++k) rng.Next();
+  std::vector<double> speeds(static_cast<size_t>(batch));
+  const double log_max = std::log(a.speed);
+  for (double& s : speeds) s = std::exp((2 * rng.Uniform01() - 1) * log_max);
+  return speeds;
+}
+
 void AugmentBatch(WindowBatch* b, const AugmentOptions& a, uint64_t seed, int64_t first_sample) {
   const int64_t B = b->size();
   if (B == 0 || (a.flip_prob <= 0 && a.rotate_deg <= 0 && a.scale <= 0)) return;
@@ -403,13 +414,15 @@ std::vector<Trainer::StepTerm> Trainer::ZeroTerms() const {
 
 std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indices) {
   const WindowDataset& d = *in_.train;
-  WindowBatch b = d.Batch(indices);
   // The augmentation of this step depends only on (seed, step) and the
   // sample's place in the global batch: data parallel, each rank draws what
   // one process would for its slice.
-  AugmentBatch(&b, o_.augment,
-               o_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(st_.global_step) * 0xBF58476D1CE4E5B9ull + 29,
-               shard_offset_);
+  const uint64_t aug_seed =
+      o_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(st_.global_step) * 0xBF58476D1CE4E5B9ull + 29;
+  WindowBatch b =
+      d.Batch(indices, PlaybackSpeeds(o_.augment, aug_seed ^ 0x94D049BB133111EBull,
+                                      static_cast<int64_t>(indices.size()), shard_offset_));
+  AugmentBatch(&b, o_.augment, aug_seed, shard_offset_);
   auto dev = [&](const torch::Tensor& t) { return t.defined() ? t.to(device_) : t; };
   nets_.lifter->train();
   torch::Tensor pred = nets_.lifter->forward(LifterInput(dev(b.kp2d), dev(b.kp2d_conf), o_.model));

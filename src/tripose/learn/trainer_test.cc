@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <random>
 #include <sstream>
 
@@ -228,6 +230,88 @@ TEST_F(TrainerTest, AugmentationKeepsTheMultiViewGeometry) {
   EXPECT_TRUE(torch::equal(shard.rot_i_to_v, aug.rot_i_to_v.narrow(0, 5, B - 5)));
 }
 
+// Playback-speed augmentation: window frame t shows sequence frame
+// centre + speed (t - h), interpolated between frames and clamped; the
+// centre frame and its targets stay; speed 1 is the plain batch.
+TEST_F(TrainerTest, PlaybackSpeedReplaysTheWindowAroundItsCentre) {
+  WindowDataset d(DataOptions({"s0"}));
+  const int64_t T = d.window(), h = T / 2;
+  // Camera 0's samples by frame, to read the 2D of any frame (a sample's
+  // centre-frame window row is that frame's 2D).
+  std::map<int64_t, int64_t> by_frame;
+  int64_t frames = 0;
+  for (int64_t k = 0; k < d.size(); ++k)
+    if (d.sample(k).camera == 0) {
+      by_frame[d.sample(k).frame] = k;
+      frames = std::max(frames, d.sample(k).frame + 1);
+    }
+  ASSERT_GE(frames, 30);
+  auto frame2d = [&](int64_t f) {
+    const WindowBatch one = d.Batch({by_frame.at(f)});
+    return std::make_pair(one.kp2d[0][h], one.kp2d_mask[0][h]);
+  };
+  const int64_t centre = frames / 2, k = by_frame.at(centre);
+  const WindowBatch plain = d.Batch({k});
+  const WindowBatch one = d.Batch({k}, {1.0});
+  EXPECT_TRUE(torch::equal(one.kp2d, plain.kp2d));
+  EXPECT_TRUE(torch::equal(one.kp2d_mask, plain.kp2d_mask));
+  EXPECT_TRUE(torch::equal(one.kp2d_conf, plain.kp2d_conf));
+  // Twice as fast: every other frame, exactly.
+  const WindowBatch fast = d.Batch({k}, {2.0});
+  for (int64_t t = 0; t < T; ++t) {
+    const auto [xy, m] = frame2d(centre + 2 * (t - h));
+    EXPECT_TRUE(torch::equal(fast.kp2d[0][t], xy)) << "t " << t;
+    EXPECT_TRUE(torch::equal(fast.kp2d_mask[0][t], m)) << "t " << t;
+  }
+  EXPECT_FALSE(torch::equal(fast.kp2d, plain.kp2d));
+  // 1.5x: window frame h+1 is half-way between frames centre+1 and centre+2
+  // (where both have the joint), h+2 is frame centre+3.
+  const WindowBatch mid = d.Batch({k}, {1.5});
+  const auto [a, ma] = frame2d(centre + 1);
+  const auto [c, mc] = frame2d(centre + 2);
+  const torch::Tensor both = (ma * mc).unsqueeze(-1);
+  ASSERT_GT(both.sum().item<double>(), 10);
+  EXPECT_TRUE(torch::allclose(mid.kp2d[0][h + 1] * both, 0.5 * (a + c) * both, 1e-6, 1e-7));
+  EXPECT_TRUE(torch::equal(mid.kp2d[0][h + 2], frame2d(centre + 3).first));
+  // The centre frame, the targets, the views and the rotations are the plain batch's.
+  for (const WindowBatch* x : {&fast, &mid}) {
+    EXPECT_TRUE(torch::equal(x->kp2d[0][h], plain.kp2d[0][h]));
+    EXPECT_TRUE(torch::equal(x->target3d, plain.target3d));
+    EXPECT_TRUE(torch::equal(x->views2d, plain.views2d));
+    EXPECT_TRUE(torch::equal(x->rot_i_to_v, plain.rot_i_to_v));
+  }
+  // Slowed down near the start: clamped to frame 0.
+  const WindowBatch slow = d.Batch({by_frame.at(1)}, {0.5});
+  EXPECT_TRUE(torch::equal(slow.kp2d[0][0], frame2d(0).first));  // 1 - 0.5 * 4 < 0
+  EXPECT_TRUE(torch::equal(slow.kp2d[0][h + 2], frame2d(2).first));
+  // Refused: a speed outside (0, 10], or not one per sample.
+  EXPECT_THROW(d.Batch({k}, {0.0}), Error);
+  EXPECT_THROW(d.Batch({k}, {11.0}), Error);
+  EXPECT_THROW(d.Batch({k, k}, {1.5}), Error);
+
+  // The draws: off at 1; log-uniform in [1/s, s]; deterministic; a shard
+  // draws what its slice of the whole batch would.
+  AugmentOptions o;
+  EXPECT_TRUE(PlaybackSpeeds(o, 7, 64).empty());
+  o.speed = 1.5;
+  const std::vector<double> s = PlaybackSpeeds(o, 7, 2000);
+  ASSERT_EQ(s.size(), 2000u);
+  int below = 0;
+  for (double v : s) {
+    EXPECT_GE(v, 1 / 1.5 - 1e-12);
+    EXPECT_LE(v, 1.5 + 1e-12);
+    below += v < 1;
+  }
+  EXPECT_NEAR(below, 1000, 120);  // log-uniform: as many slower as faster
+  EXPECT_LT(*std::min_element(s.begin(), s.end()), 1 / 1.5 * 1.02);
+  EXPECT_GT(*std::max_element(s.begin(), s.end()), 1.5 / 1.02);
+  EXPECT_EQ(PlaybackSpeeds(o, 7, 2000), s);
+  const std::vector<double> shard = PlaybackSpeeds(o, 7, 10, 5);
+  EXPECT_TRUE(std::equal(shard.begin(), shard.end(), s.begin() + 5));
+  o.speed = 0.9;
+  EXPECT_THROW(PlaybackSpeeds(o, 7, 4), Error);
+}
+
 // Options files of earlier versions (without the input, L_R and augmentation
 // keys) load as they were trained, and resume only with those values.
 TEST_F(TrainerTest, OptionsOfEarlierVersionsLoadAsTheyWereTrained) {
@@ -247,7 +331,15 @@ TEST_F(TrainerTest, OptionsOfEarlierVersionsLoadAsTheyWereTrained) {
   EXPECT_EQ(back.reproj_joint_weights, ReprojJointWeights::kBinary);
   EXPECT_EQ(back.augment.flip_prob, 0.0);
   EXPECT_EQ(back.augment.rotate_deg, 0.0);
+  EXPECT_EQ(back.augment.speed, 1.0);
   EXPECT_EQ(ResumeMismatch(old, back), "");
+  // A run from before the playback-speed augmentation (augment without speed).
+  Json before_speed = o.ToJson();
+  before_speed["augment"].erase("speed");
+  const TrainOptions no_speed = TrainOptions::FromJson(before_speed, "options.json");
+  EXPECT_EQ(no_speed.augment.speed, 1.0);
+  EXPECT_EQ(no_speed.augment.rotate_deg, o.augment.rotate_deg);
+  EXPECT_EQ(ResumeMismatch(before_speed, no_speed), "");
   EXPECT_NE(ResumeMismatch(old, o), "");  // today's defaults are another run
   // New runs default to the root-centred input, L_R over the other views, augmentation.
   EXPECT_EQ(o.model.input, LifterInputNorm::kRoot);

@@ -389,6 +389,65 @@ class Wave : public Action {
   bool both_;
 };
 
+// Free exploration of the joint ranges: every `period_` seconds a new
+// target pose drawn uniformly within anatomical ranges, reached by a
+// smoothstep from the previous one (no locomotion). With probability 0.35 a
+// keyframe stands on one leg (the other leg free: hip flexion up to 100 deg,
+// abduction up to 50, knee up to 120); otherwise both legs carry the weight
+// (moderate flexion, the knees alike). Arms and trunk are independent of the
+// legs. The poses a detector sees in sport, rehabilitation and dance trials
+// (raised legs, arms overhead, leaning and twisting) without any one script.
+class Freestyle : public Action {
+ public:
+  Freestyle(const Style& st, Rng& rng) : st_(st) {
+    period_ = Uniform(rng, 0.9, 1.6);
+    seed_ = rng();
+  }
+  PoseParams At(double t) const override {
+    const double u = std::max(0.0, t) / period_;
+    const int64_t k = static_cast<int64_t>(std::floor(u));
+    return Blend(Key(k), Key(k + 1), Smoothstep(u - static_cast<double>(k)));
+  }
+
+ private:
+  // Keyframe k depends only on (seed, k), so At() needs no state.
+  PoseParams Key(int64_t k) const {
+    Rng r(seed_ ^ (static_cast<uint64_t>(k) * 0x9E3779B97F4A7C15ull + 0x2545F4914F6CDD1Dull));
+    PoseParams p = Standing(st_);
+    p.lean = Uniform(r, -15, 50) * kDeg;
+    p.twist = Uniform(r, -35, 35) * kDeg;
+    p.side = Uniform(r, -20, 20) * kDeg;
+    p.neck = Uniform(r, -25, 25) * kDeg;
+    const bool one_leg = Uniform(r, 0, 1) < 0.35;
+    const int free_leg = Uniform(r, 0, 1) < 0.5 ? kLeft : kRight;
+    const double knees = Uniform(r, 0, 55) * kDeg;
+    for (int s = 0; s < 2; ++s) {
+      if (one_leg && s == free_leg) {
+        p.hip_flex[s] = Uniform(r, -20, 100) * kDeg;
+        p.hip_abd[s] = Uniform(r, 0, 50) * kDeg;
+        p.knee[s] = Uniform(r, 0, 120) * kDeg;
+      } else if (one_leg) {  // the standing leg
+        p.hip_flex[s] = Uniform(r, -5, 15) * kDeg;
+        p.hip_abd[s] = Uniform(r, 0, 10) * kDeg;
+        p.knee[s] = Uniform(r, 0, 20) * kDeg;
+      } else {
+        p.hip_flex[s] = knees * 0.8 + Uniform(r, -15, 25) * kDeg;
+        p.hip_abd[s] = Uniform(r, -5, 30) * kDeg;
+        p.knee[s] = knees + Uniform(r, 0, 10) * kDeg;
+      }
+      p.sh_flex[s] = Uniform(r, -40, 170) * kDeg;
+      p.sh_abd[s] = Uniform(r, 0, 150) * kDeg;
+      p.sh_rot[s] = Uniform(r, -30, 90) * kDeg;
+      p.elbow[s] = Uniform(r, 0, 140) * kDeg;
+    }
+    return p;
+  }
+
+  Style st_;
+  double period_;
+  uint64_t seed_;
+};
+
 std::unique_ptr<Action> MakeAction(const std::string& name, const Body& b, const Style& st, Rng& rng) {
   if (name == "walk") return MakeWalk(b, st, rng);
   if (name == "jog") return MakeJog(b, st, rng);
@@ -396,6 +455,7 @@ std::unique_ptr<Action> MakeAction(const std::string& name, const Body& b, const
   if (name == "jump") return std::make_unique<Jump>(st, rng);
   if (name == "squat") return std::make_unique<Squat>(st, rng);
   if (name == "wave") return std::make_unique<Wave>(st, rng);
+  if (name == "freestyle") return std::make_unique<Freestyle>(st, rng);
   TRIPOSE_FAIL("unknown procedural action '" << name << "'");
 }
 
@@ -463,7 +523,7 @@ void PoseToJoints(const Body& b, const PoseParams& p, double heading, const Eige
 }  // namespace
 
 const std::vector<std::string>& ProceduralActions() {
-  static const std::vector<std::string> actions = {"walk", "jog", "jump", "turn", "squat", "wave", "mixed"};
+  static const std::vector<std::string> actions = {"walk", "jog", "jump", "turn", "squat", "wave", "freestyle", "mixed"};
   return actions;
 }
 

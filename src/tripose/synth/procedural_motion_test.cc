@@ -13,6 +13,8 @@
 namespace tripose {
 namespace {
 
+constexpr double kDegToRad = M_PI / 180.0;
+
 Eigen::Vector3d P(const JointArray& a, int64_t f, int j) { return {a(f, j, 0), a(f, j, 1), a(f, j, 2)}; }
 
 MotionClip Make(const std::string& action, uint64_t seed, double seconds = 8.0) {
@@ -103,6 +105,29 @@ TEST(ProceduralMotion, ActionsDoWhatTheySay) {
   for (int64_t f = 0; f < wave.frames; ++f)
     raised += std::max(wave(f, kLWrist, 2), wave(f, kRWrist, 2)) > wave(f, kNeck, 2);
   EXPECT_GT(raised, wave.frames * 8 / 10);
+  // Freestyle: in place, smooth, one foot well off the ground and a wrist
+  // above the head some of the time, the trunk leaning over a wide range.
+  const JointArray fs = Make("freestyle", 6, 20).poses3d_world;
+  EXPECT_LT(MeanHorizontalSpeed(fs, 50), 0.1);
+  int one_leg = 0, overhead = 0;
+  double fastest = 0, lean_lo = 1e9, lean_hi = -1e9;
+  for (int64_t f = 0; f < fs.frames; ++f) {
+    one_leg += std::abs(fs(f, kLFoot, 2) - fs(f, kRFoot, 2)) > 0.25;
+    overhead += std::max(fs(f, kLWrist, 2), fs(f, kRWrist, 2)) > fs(f, kHead, 2);
+    const Eigen::Vector3d trunk = (P(fs, f, kThorax) - P(fs, f, kHip)).normalized();
+    const double tilt = std::acos(std::clamp(trunk.z(), -1.0, 1.0));
+    lean_lo = std::min(lean_lo, tilt);
+    lean_hi = std::max(lean_hi, tilt);
+    if (f > 0)
+      for (int j = 0; j < kNumJoints; ++j) fastest = std::max(fastest, (P(fs, f, j) - P(fs, f - 1, j)).norm());
+  }
+  std::printf("freestyle: one leg %d, wrist overhead %d of %lld frames; trunk tilt %.0f-%.0f deg; fastest joint %.2f m/s\n",
+              one_leg, overhead, static_cast<long long>(fs.frames), lean_lo / kDegToRad, lean_hi / kDegToRad,
+              fastest * 50);
+  EXPECT_GT(one_leg, fs.frames / 20);
+  EXPECT_GT(overhead, fs.frames / 20);
+  EXPECT_GT(lean_hi - lean_lo, 30 * kDegToRad);
+  EXPECT_LT(fastest * 50, 8.0) << "m/s: keyframes are blended, not jumped to";
   // Turning: the hip line sweeps through more than a full turn in 8 s.
   const JointArray turn = Make("turn", 4).poses3d_world;
   double swept = 0;
