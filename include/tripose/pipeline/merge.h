@@ -47,6 +47,14 @@ struct MergeOptions {
   void Check() const;
 };
 
+// A triangulation is refused when the median distance between its poses,
+// projected through the part's calibrated lenses, and the capture's 2D is
+// above max(kMaxMergeReprojectionPx, kMaxMergeReprojectionShare x the image
+// diagonal) for any (sequence, camera): it was made from another capture
+// or with other cameras, however well its names and frame counts match.
+constexpr double kMaxMergeReprojectionPx = 25.0;
+constexpr double kMaxMergeReprojectionShare = 0.02;
+
 struct MergeSummary {
   std::string out;
   int parts = 0;
@@ -56,6 +64,7 @@ struct MergeSummary {
   bool ground_truth = false;
   bool triangulation = false;
   bool rig = false;
+  double worst_median_reprojection_px = 0;  // the largest per-(sequence, camera) median of that check
   std::vector<std::string> notes;  // what was left out, and why
   std::string BriefReport() const;
 };

@@ -1,5 +1,6 @@
 #include "tripose/pipeline/merge.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <map>
@@ -48,6 +49,9 @@ std::string MergeSummary::BriefReport() const {
      << " sequences, " << frames << " frames"
      << (triangulation ? ", triangulation" : "") << (rig ? ", calibrated cameras" : "")
      << (ground_truth ? ", ground truth" : "") << "\n";
+  if (triangulation && rig)
+    os << "  the triangulations project onto the parts' 2D: worst per-camera median " << worst_median_reprojection_px
+       << " px\n";
   for (const std::string& n : notes) os << "  note: " << n << "\n";
   return os.str();
 }
@@ -61,6 +65,35 @@ std::string Prefixed(const std::string& part, const std::string& name, const std
 }
 
 }  // namespace
+
+// How far a triangulation's camera-frame poses land from the 2D they were
+// made from: the median pixel distance between each joint's projection
+// (with the calibrated lens) and its detection, over at most ~2,000 evenly
+// spread frames; *count gets the joints compared (both finite, in front).
+// The poses are on the rig's timeline: an unsynchronised camera's frame
+// f + time_offset_frames (rounded) shows rig frame f.
+double MedianReprojectionPx(const Camera& cam, const JointArray& pose3d_cam, const JointArray& kp2d, int64_t* count) {
+  std::vector<double> d;
+  const int64_t shift = std::llround(cam.time_offset_frames);
+  const int64_t frames = pose3d_cam.frames;
+  const int64_t step = std::max<int64_t>(1, frames / 2000);
+  for (int64_t f = 0; f < frames; f += step) {
+    const int64_t g = f + shift;
+    if (g < 0 || g >= kp2d.frames) continue;
+    for (int j = 0; j < pose3d_cam.joints && j < kp2d.joints; ++j) {
+      const double X = pose3d_cam(f, j, 0), Y = pose3d_cam(f, j, 1), Z = pose3d_cam(f, j, 2);
+      const double u = kp2d(g, j, 0), v = kp2d(g, j, 1);
+      if (!(std::isfinite(X) && std::isfinite(Y) && Z > 0 && std::isfinite(Z) && std::isfinite(u) && std::isfinite(v)))
+        continue;
+      const Eigen::Vector2d px = cam.NormalizedToPixel(Eigen::Vector2d(X / Z, Y / Z));
+      d.push_back(std::hypot(px.x() - u, px.y() - v));
+    }
+  }
+  *count = static_cast<int64_t>(d.size());
+  if (d.empty()) return 0.0;
+  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+  return d[d.size() / 2];
+}
 
 MergeSummary RunMergeImpl(const MergeOptions& o) {
   o.Check();
@@ -108,7 +141,8 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
   const bool has_rig = with_rig == n;
   if (!has_rig)
     summary.notes.push_back("no calibrated cameras (give --cameras, or triangulations that hold cameras.json): the "
-                            "modes that need the rig (mv, mv-reproj, mv+camnet) cannot train on the merged capture");
+                            "modes that need the rig (mv, mv-reproj, mv+camnet) cannot train on the merged capture, "
+                            "and the triangulations were not checked against the 2D");
   bool all_gt = true, any_gt = false;
   for (const Capture& c : parts) {
     all_gt = all_gt && c.has_ground_truth;
@@ -128,6 +162,7 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
   std::vector<std::pair<size_t, int>> origin;
   std::set<std::string> camera_names, sequence_names;
   std::vector<size_t> camera_base;  // first merged camera of each part
+  std::vector<std::vector<Camera>> part_rig(n);  // each part's calibrated cameras, in its capture's order
   for (size_t k = 0; k < n; ++k) {
     camera_base.push_back(merged.cameras.size());
     for (const Camera& c : parts[k].cameras) {
@@ -180,6 +215,7 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
                                         << m.height << " and fx " << m.K(0, 0) << ", but " << o.captures[k]
                                         << " says " << c.width << "x" << c.height << " and fx " << c.K(0, 0)
                                         << " (is it the calibration of this capture?)");
+        part_rig[k].push_back(m);
         m.name = Prefixed(names[k], c.name, "camera name");
         rig.cameras.push_back(m);
       }
@@ -232,6 +268,21 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
         const JointArray a = ReadJointArray(in, 3);
         TRIPOSE_CHECK(a.frames == src.frames, "merge: " << in << " has " << a.frames << " frames, sequence '"
                                                         << src.name << "' has " << src.frames);
+        // Names and frame counts match for any capture of the same takes
+        // (another rig, another noise): the poses must also land on this
+        // capture's 2D through its calibrated lens.
+        if (has_rig) {
+          const Camera& cam = part_rig[k][c];
+          int64_t compared = 0;
+          const double median = MedianReprojectionPx(cam, a, keypoints[m][camera_base[k] + c], &compared);
+          const double limit = std::max(kMaxMergeReprojectionPx, kMaxMergeReprojectionShare * std::hypot(cam.width, cam.height));
+          TRIPOSE_CHECK(compared == 0 || median <= limit,
+                        "merge: " << in << " does not project onto the 2D of camera '" << part.cameras[c].name
+                                  << "' of " << o.captures[k] << ": median " << median << " px over " << compared
+                                  << " joints, more than " << limit << " px (is " << o.triangulations[k]
+                                  << " the triangulation of this capture, made with " << rig_files[k] << "?)");
+          summary.worst_median_reprojection_px = std::max(summary.worst_median_reprojection_px, median);
+        }
         const std::string cam = merged.cameras[camera_base[k] + c].name;
         WriteJointArray(OutputPath(tdir, {merged.sequences[m].name, cam + ".pose3d_cam.npy"}), a);
         files[cam] = merged.sequences[m].name + "/" + cam + ".pose3d_cam.npy";

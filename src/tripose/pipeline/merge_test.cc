@@ -38,6 +38,9 @@ class MergeTest : public ::testing::Test {
     // the cameras came from).
     MakePart("a", "ring:3", {"walk", "squat"}, 11);
     MakePart("b", "random:2", {"jog"}, 12);
+    // Part c: a's takes, names and frame counts on another 3-camera rig
+    // (camera names cam0-cam2 as a's): only the geometry tells them apart.
+    MakePart("c", "random:3", {"walk", "squat"}, 13);
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
 
@@ -100,6 +103,9 @@ TEST_F(MergeTest, EachSequenceKeepsItsOwnRigKeypointsAndTriangulation) {
   EXPECT_EQ(s.cameras, 5);
   EXPECT_EQ(s.sequences, 3);
   EXPECT_TRUE(s.ground_truth && s.triangulation && s.rig);
+  // Each triangulation lands on its own part's 2D (2 px noise).
+  EXPECT_GT(s.worst_median_reprojection_px, 0.1);
+  EXPECT_LT(s.worst_median_reprojection_px, 6.0);
 
   const tripose::Capture m = ReadCapture(o.out);
   const tripose::Capture a = ReadCapture(Capture("a")), b = ReadCapture(Capture("b"));
@@ -166,6 +172,9 @@ TEST_F(MergeTest, RefusesWhatItCannotMergeHonestly) {
   o = Both("refused");
   o.cameras = {Cameras("b"), Cameras("a")};  // b's cameras for a: cam0/cam1 exist, the lenses differ
   fails(o, "is it the calibration of this capture?");
+  o = Both("refused");
+  o.triangulations = {Triang("c"), Triang("b")};  // c's triangulation: a's names, cameras and frame counts
+  fails(o, "does not project onto the 2D of camera 'cam0'");
   o = Both("refused");
   o.out = Capture("a");
   fails(o, "is the input capture");
