@@ -37,4 +37,12 @@ JointArray ReadJointArray(const std::string& path, int channels = 3);
 JointArray ReadKeypointArray(const std::string& path, int joints = 0, int channels = 3);
 void WriteJointArray(const std::string& path, const JointArray& a);
 
+// The same poses on a shifted timeline: out frame f is `in` at the instant
+// f + shift (frames, fractional: linear interpolation between the two frames
+// around it), NaN where that instant is outside [0, frames - 1]. With the
+// rig convention of Camera::time_offset_frames (a camera's frame f + o shows
+// rig frame f), ShiftFrames(rig_poses, -o) gives what that camera's frames
+// show.
+JointArray ShiftFrames(const JointArray& in, double shift);
+
 }  // namespace tripose

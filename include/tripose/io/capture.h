@@ -79,7 +79,9 @@ struct Capture {
 };
 
 struct GroundTruth {
-  // camera name -> camera with the true extrinsics (cam_from_world, metres).
+  // camera name -> camera with the true extrinsics (cam_from_world, metres)
+  // and time offset (time_offset_frames: this camera's frame f + offset shows
+  // the instant of poses3d_world frame f; 0 when the record has none).
   std::map<std::string, Camera> cameras;
   // sequence name -> (F,17,3) world poses in metres, world Z up.
   std::map<std::string, JointArray> poses3d_world;

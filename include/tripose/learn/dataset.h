@@ -176,6 +176,11 @@ class WindowDataset {
     std::vector<float> gt;  // F*17*3 root-relative (ground truth)
     std::vector<float> gt_mask;
     std::vector<int8_t> centre_present;  // per frame: >= min_view_joints joints
+    // Frame g of this view's 2D shows rig frame g - shift: the rounded time
+    // offset of an unsynchronised camera (cameras file), 0 for 2D already on
+    // the rig's timeline (the matched tracks of a capture with every person).
+    // target and gt are indexed like the 2D (their instants shifted to it).
+    int64_t shift = 0;
   };
   const View& view(int s, int c) const { return views_[static_cast<size_t>(s) * capture_.cameras.size() + c]; }
   void FillWindow(const View& v, int64_t frames, int64_t centre, float* xy, float* mask, float* conf = nullptr,
@@ -189,6 +194,7 @@ class WindowDataset {
   std::vector<View> views_;  // [sequence][camera]
   std::vector<Eigen::Matrix3d> rotations_;
   bool has_rotations_ = false;
+  std::vector<double> offsets_;  // per camera: time_offset_frames of the cameras file (0 without one)
   std::vector<SampleRef> samples_;
   int64_t dropped_ = 0;
 };

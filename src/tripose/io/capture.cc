@@ -333,6 +333,8 @@ GroundTruth ReadGroundTruth(const Capture& cap) {
       const std::string w = path + " ground_truth.cameras." + it.key();
       cj["R"] = RequireField(it.value(), "R", w);
       cj["t"] = RequireField(it.value(), "t", w);
+      // The true time offset (synthetic captures of unsynchronised cameras).
+      if (it.value().contains("time_offset_frames")) cj["time_offset_frames"] = it.value()["time_offset_frames"];
       gt.cameras[it.key()] = CameraIntrinsicsFromJson(cj, w);
     }
   }
@@ -474,6 +476,7 @@ void WriteCapture(const std::string& dir, Capture cap, const std::vector<std::ve
       Json cj;
       cj["R"] = Mat3ToJson(c.cam_from_world_R);
       cj["t"] = {c.cam_from_world_t.x(), c.cam_from_world_t.y(), c.cam_from_world_t.z()};
+      if (c.time_offset_frames != 0.0) cj["time_offset_frames"] = c.time_offset_frames;
       g["cameras"][name] = cj;
     }
     g["poses3d_world"] = Json::object();

@@ -13,6 +13,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/json.h"
 #include "tripose/io/cameras_file.h"
 
 // io/cameras_file.cc calls Matrix3d::determinant() without including
@@ -153,6 +154,7 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
 
   // Relative rotations from the calibrated rig.
   rotations_.assign(V, Eigen::Matrix3d::Identity());
+  offsets_.assign(V, 0.0);
   if (!options_.cameras_file.empty()) {
     const RigFile rig = ReadCamerasFile(options_.cameras_file);
     for (int c = 0; c < V; ++c) {
@@ -161,8 +163,26 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
       TRIPOSE_CHECK(it != rig.cameras.end(),
                     options_.cameras_file << ": has no camera '" << name << "' of capture " << options_.capture_dir);
       rotations_[c] = it->cam_from_world_R;
+      offsets_[c] = it->time_offset_frames;
     }
     has_rotations_ = true;
+  }
+
+  // The time offsets the triangulation applied (triangulation.json), which
+  // its targets are aligned with; else the cameras file's.
+  if (!options_.triangulation_dir.empty()) {
+    const std::string tj = JoinPath(options_.triangulation_dir, "triangulation.json");
+    if (PathExists(tj)) {
+      const Json t = ReadJsonFile(tj);
+      if (t.contains("time_offset_frames") && t["time_offset_frames"].is_object())
+        for (int c = 0; c < V; ++c) {
+          const std::string& name = capture_.cameras[c].name;
+          const Json& o = t["time_offset_frames"];
+          offsets_[c] = o.contains(name) && o[name].is_number() && std::isfinite(o[name].get<double>())
+                            ? o[name].get<double>()
+                            : 0.0;
+        }
+    }
   }
 
   GroundTruth gt;
@@ -224,6 +244,10 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
       const bool matched = !kp2d.empty() && capture_.HasPeople() && PathExists(kp2d);
       v.present = matched || (!entries[s].person && seq.keypoint_files.count(cam.name) > 0);
       if (!v.present) continue;
+      // Unsynchronised cameras: the triangulation is on the rig's timeline
+      // (camera 0's), this camera's frame g shows rig frame g - offset.
+      const double offset = matched ? 0.0 : offsets_[c];
+      v.shift = std::llround(offset);
       if (matched) {
         const JointArray k = ReadJointArray(kp2d, 3);
         TRIPOSE_CHECK(k.frames == F, kp2d << ": has " << k.frames << " frames, sequence '" << entries[s].name << "' has "
@@ -244,13 +268,17 @@ WindowDataset::WindowDataset(const WindowDatasetOptions& options) : options_(opt
                                        << cam.name << "'; run `tripose triangulate` on this capture)");
         const JointArray tri = ReadJointArray(p, 3);
         TRIPOSE_CHECK(tri.frames == F, p << ": has " << tri.frames << " frames, sequence '" << name << "' has " << F);
-        RootRelativeWithMask(tri, &v.target, &v.target_mask);
+        RootRelativeWithMask(offset != 0.0 ? ShiftFrames(tri, -offset) : tri, &v.target, &v.target_mask);
       }
       if (gt_world) {
         auto cit = gt.cameras.find(cam.name);
         TRIPOSE_CHECK(cit != gt.cameras.end(),
                       cap_json << ": ground_truth has no extrinsics for camera '" << cam.name << "'");
-        JointArray in_cam = *gt_world;
+        // The true instant of each frame: this camera's true offset (the
+        // rig's, camera 0's, for 2D already on the rig's timeline).
+        const auto tit = matched ? gt.cameras.find(capture_.cameras[0].name) : cit;
+        const double gt_offset = tit != gt.cameras.end() ? tit->second.time_offset_frames : 0.0;
+        JointArray in_cam = gt_offset != 0.0 ? ShiftFrames(*gt_world, -gt_offset) : *gt_world;
         for (int64_t f = 0; f < F; ++f)
           for (int j = 0; j < J; ++j) {
             float* p = in_cam.at(f, j);
@@ -304,6 +332,11 @@ std::string WindowDataset::BriefReport() const {
      << " camera(s), window " << options_.window << ", filter " << SamplerName(options_.filter) << " (" << dropped_
      << " dropped)" << (has_triangulation() ? ", triangulated targets" : "")
      << (has_rotations() ? ", rig rotations" : "") << (has_ground_truth() ? ", ground truth" : "");
+  double max_offset = 0;
+  for (double o : offsets_) max_offset = std::max(max_offset, std::abs(o));
+  if (max_offset > 0)
+    ss << ", unsynchronised cameras aligned to the rig's timeline (time offsets up to " << max_offset
+       << " frames; views to the nearest frame)";
   return ss.str();
 }
 
@@ -400,18 +433,20 @@ WindowBatch WindowDataset::Batch(const std::vector<int64_t>& indices, const std:
     const Eigen::Matrix3d& Ri = rotations_[r.camera];
     for (int w = 0; w < V; ++w) {
       const View& o = view(r.sequence, w);
+      // The frame of view w that shows this sample's rig frame.
+      const int64_t fw = r.frame - v.shift + o.shift;
       const Eigen::Matrix3d Rij =
           (w == r.camera) ? Eigen::Matrix3d::Identity() : Eigen::Matrix3d(rotations_[w] * Ri.transpose());
       float* R = rot + ((n * V + w) * 9);
       for (int a = 0; a < 3; ++a)
         for (int c = 0; c < 3; ++c) R[a * 3 + c] = static_cast<float>(Rij(a, c));
-      if (!o.present) continue;
-      std::memcpy(vw + (n * V + w) * J * 2, o.xy.data() + r.frame * J * 2, sizeof(float) * J * 2);
-      std::memcpy(vwm + (n * V + w) * J, o.mask.data() + r.frame * J, sizeof(float) * J);
-      std::memcpy(b.views_conf.data_ptr<float>() + (n * V + w) * J, o.conf.data() + r.frame * J, sizeof(float) * J);
-      vp[n * V + w] = o.centre_present[r.frame] ? 1.f : 0.f;
+      if (!o.present || fw < 0 || fw >= F) continue;
+      std::memcpy(vw + (n * V + w) * J * 2, o.xy.data() + fw * J * 2, sizeof(float) * J * 2);
+      std::memcpy(vwm + (n * V + w) * J, o.mask.data() + fw * J, sizeof(float) * J);
+      std::memcpy(b.views_conf.data_ptr<float>() + (n * V + w) * J, o.conf.data() + fw * J, sizeof(float) * J);
+      vp[n * V + w] = o.centre_present[fw] ? 1.f : 0.f;
       if (options_.load_view_windows)
-        FillWindow(o, F, r.frame, b.view_windows.data_ptr<float>() + (n * V + w) * T * J * 2,
+        FillWindow(o, F, fw, b.view_windows.data_ptr<float>() + (n * V + w) * T * J * 2,
                    b.view_windows_mask.data_ptr<float>() + (n * V + w) * T * J, nullptr, speed);
     }
   }

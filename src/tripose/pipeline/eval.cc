@@ -70,7 +70,12 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
       s.source = flat;
       s.frame = "camera " + cam_name;
       pred = ReadJointArray(flat, 3);
-      ref = WorldToCamPoses(git->second, cit->second);
+      // Frame f of the prediction is this camera's frame f: the instant
+      // f - offset of an unsynchronised camera.
+      ref = WorldToCamPoses(cit->second.time_offset_frames != 0.0
+                                ? ShiftFrames(git->second, -cit->second.time_offset_frames)
+                                : git->second,
+                            cit->second);
     } else if (PathExists(world)) {
       // A triangulation: its world is camera 0 of the calibrated rig.
       auto cit = gt.cameras.find(cap.cameras[0].name);
@@ -78,7 +83,11 @@ EvalResult RunEvalImpl(const EvalOptions& o) {
       s.source = world;
       s.frame = "camera " + cap.cameras[0].name + " (calibrated world)";
       pred = ReadJointArray(world, 3);
-      ref = WorldToCamPoses(git->second, cit->second);
+      // Its frames are camera 0's (the rig's timeline).
+      ref = WorldToCamPoses(cit->second.time_offset_frames != 0.0
+                                ? ShiftFrames(git->second, -cit->second.time_offset_frames)
+                                : git->second,
+                            cit->second);
     } else {
       continue;
     }

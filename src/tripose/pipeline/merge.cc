@@ -253,6 +253,26 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
   if (!o.triangulations.empty()) {
     const std::string tdir = JoinPath(dir, "triangulation");
     MakeDirs(tdir);
+    // The time offsets each triangulation applied (its targets are on its
+    // rig's timeline): carried over renamed, and used by the check below.
+    Json offsets = Json::object();
+    std::vector<std::vector<double>> applied(n);
+    for (size_t k = 0; k < n; ++k) {
+      applied[k].assign(parts[k].cameras.size(), 0.0);
+      for (size_t c = 0; c < parts[k].cameras.size(); ++c)
+        if (has_rig) applied[k][c] = part_rig[k][c].time_offset_frames;
+      const std::string tj = JoinPath(o.triangulations[k], "triangulation.json");
+      if (!PathExists(tj)) continue;
+      const Json t = ReadJsonFile(tj);
+      const Json* src = nullptr;
+      if (t.contains("time_offset_frames") && t["time_offset_frames"].is_object()) src = &t["time_offset_frames"];
+      for (size_t c = 0; c < parts[k].cameras.size(); ++c) {
+        const std::string& cn = parts[k].cameras[c].name;
+        if (src && src->contains(cn) && (*src)[cn].is_number() && std::isfinite((*src)[cn].get<double>()))
+          applied[k][c] = (*src)[cn].get<double>();
+        if (applied[k][c] != 0.0) offsets[merged.cameras[camera_base[k] + c].name] = applied[k][c];
+      }
+    }
     for (size_t m = 0; m < merged.sequences.size(); ++m) {
       const auto [k, s] = origin[m];
       const Capture& part = parts[k];
@@ -272,7 +292,8 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
         // (another rig, another noise): the poses must also land on this
         // capture's 2D through its calibrated lens.
         if (has_rig) {
-          const Camera& cam = part_rig[k][c];
+          Camera cam = part_rig[k][c];
+          cam.time_offset_frames = applied[k][c];
           int64_t compared = 0;
           const double median = MedianReprojectionPx(cam, a, keypoints[m][camera_base[k] + c], &compared);
           const double limit = std::max(kMaxMergeReprojectionPx, kMaxMergeReprojectionShare * std::hypot(cam.width, cam.height));
@@ -293,6 +314,7 @@ MergeSummary RunMergeImpl(const MergeOptions& o) {
     Json tj = {{"format", "tripose-merged-triangulation"},
                {"parts", part_list},
                {"sequences", triang_sequences},
+               {"time_offset_frames", offsets},
                {"note", "the per-camera poses of each part's triangulation, renamed; world-frame files are not "
                         "copied (the parts have no common world)"}};
     WriteJsonFile(JoinPath(tdir, "triangulation.json"), tj);

@@ -127,7 +127,12 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
       summary.stats.Add(summary.sequences.back().stats);
     }
   }
-  WriteSyntheticCapture(staged.path(), summary.rig, summary.sequences);
+  // The ground truth records each camera's true time offset (the capture's
+  // cameras never do: calibration must find them from the 2D).
+  std::vector<Camera> truth = summary.rig;
+  for (size_t c = 0; c < truth.size() && c < o.synth.time_offsets_frames.size(); ++c)
+    truth[c].time_offset_frames = o.synth.time_offsets_frames[c];
+  WriteSyntheticCapture(staged.path(), truth, summary.sequences);
   if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(staged.path(), "synth_config.toml"), o.config_toml);
   staged.Commit();
   return summary;

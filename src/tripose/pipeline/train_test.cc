@@ -28,6 +28,13 @@
 #include "tripose/io/capture.h"
 #include "tripose/pipeline/import.h"
 #include "tripose/pipeline/infer.h"
+#include "tripose/io/cameras_file.h"
+#include "tripose/learn/dataset.h"
+#include "tripose/learn/losses.h"
+#include "tripose/pipeline/eval.h"
+#include "tripose/pipeline/synth.h"
+#include "tripose/pipeline/synthetic_capture_testing.h"
+#include "tripose/pipeline/triangulate.h"
 
 namespace tripose {
 namespace {
@@ -632,6 +639,110 @@ TEST_F(TrainCommandTest, OneWriterPerModelFolderAndStaleTempFilesAreRemoved) {
   EXPECT_EQ(r.epochs_completed, 2);
   EXPECT_FALSE(PathExists(JoinPath(out, "last.pt.tmp.999999905")));
   EXPECT_FALSE(PathExists(JoinPath(out, "triangulation/cameras.json.tmp.999999906")));
+}
+
+// Unsynchronised cameras: camera c's frame g shows rig frame g - o_c. The
+// triangulation is on the rig's timeline; a training sample of camera c at
+// its frame g must get the pose of the instant that frame shows, and the
+// other views of that instant; `eval` must score camera c's predictions
+// against that instant's truth.
+TEST(UnsynchronisedCameras, TargetsViewsAndEvaluationFollowTheTimeOffsets) {
+  const std::string root = testing::FreshTempDir("train", "unsync");
+  SynthOptions so;
+  so.builtin = {"jog"};
+  so.builtin_seconds = 4;
+  so.rig = "ring:3";
+  so.synth.noise_px = 0;
+  so.synth.fps = 25;
+  so.synth.seed = 3;
+  so.synth.time_offsets_frames = {0, 5, -4};
+  so.out = JoinPath(root, "cap");
+  RunSynthImpl(so);
+  const Capture cap = ReadCapture(so.out);
+  const GroundTruth gt = ReadGroundTruth(cap);
+  // The truth records the offsets; the capture's cameras do not.
+  EXPECT_EQ(gt.cameras.at("cam1").time_offset_frames, 5.0);
+  EXPECT_EQ(gt.cameras.at("cam2").time_offset_frames, -4.0);
+  EXPECT_EQ(cap.cameras[1].time_offset_frames, 0.0);
+  RigFile synced, unsynced;
+  for (const Camera& c : cap.cameras) {
+    unsynced.cameras.push_back(gt.cameras.at(c.name));
+    synced.cameras.push_back(gt.cameras.at(c.name));
+    synced.cameras.back().time_offset_frames = 0.0;
+  }
+  WriteCamerasFile(JoinPath(root, "cameras.json"), unsynced);
+  WriteCamerasFile(JoinPath(root, "cameras_no_offsets.json"), synced);
+  TriangulateOptions t;
+  t.capture_dir = so.out;
+  t.cameras_path = JoinPath(root, "cameras.json");
+  t.out_dir = JoinPath(root, "tri");
+  t.progress = false;
+  RunTriangulateImpl(t);
+
+  WindowDatasetOptions d;
+  d.capture_dir = so.out;
+  d.sequences = {"builtin_jog"};
+  d.window = 9;
+  d.triangulation_dir = t.out_dir;
+  d.cameras_file = JoinPath(root, "cameras.json");
+  d.load_ground_truth = true;
+  d.filter = SampleFilter::kValidTarget;
+  d.min_valid_joints = kNumJoints;
+  const WindowDataset ds(d);
+  EXPECT_NE(ds.BriefReport().find("unsynchronised cameras aligned"), std::string::npos) << ds.BriefReport();
+  std::vector<int64_t> idx;
+  for (int64_t k = 0; k < ds.size(); k += 2) idx.push_back(k);
+  const WindowBatch b = ds.Batch(idx);
+  // Targets: the triangulation at the instant each camera's frame shows
+  // equals the truth of that instant (noise 0, the true cameras).
+  const torch::Tensor gt_ok = b.gt_mask * b.target_mask;
+  ASSERT_GT(gt_ok.sum().item<double>(), 1000);
+  const double target_err =
+      ((b.target3d - b.gt3d).norm(2, -1) * gt_ok).sum().item<double>() / gt_ok.sum().item<double>() * 1000;
+  std::printf("unsynchronised: target vs truth %.3f mm over %lld samples\n", target_err,
+              static_cast<long long>(b.size()));
+  EXPECT_LT(target_err, 2.0);
+  // Views: the true pose of each sample re-projects onto the other views
+  // (weak perspective, so not to 0) far better when they are taken at the
+  // same instant. The same samples (ground-truth filter, no triangulation),
+  // the offsets from the cameras file, or none.
+  auto lr = [](const WindowDataset& x) {
+    std::vector<int64_t> all;
+    for (int64_t k = 0; k < x.size(); ++k) all.push_back(k);
+    const WindowBatch y = x.Batch(all);
+    return ReprojectionLoss(y.gt3d, y.views2d, y.rot_i_to_v, y.view_present, y.views_mask).item<double>();
+  };
+  WindowDatasetOptions views = d;
+  views.triangulation_dir.clear();
+  views.filter = SampleFilter::kValidGroundTruth;
+  const WindowDataset with_offsets(views);
+  views.cameras_file = JoinPath(root, "cameras_no_offsets.json");
+  const WindowDataset without(views);
+  ASSERT_EQ(with_offsets.size(), without.size());
+  const double aligned = lr(with_offsets), misaligned = lr(without);
+  std::printf("unsynchronised: L_R of the truth %.4f with the views aligned, %.4f at the sample's own index\n",
+              aligned, misaligned);
+  EXPECT_LT(aligned, 0.6 * misaligned);
+  EXPECT_LT(aligned / 3.0, 0.05);  // per view, unit-normalised poses (as the synchronised rig)
+  // eval: camera 1's poses of its own frames (the triangulation moved to
+  // its timeline) score ~0 against the truth; the rig-timeline ones do not.
+  const JointArray tri1 = ReadJointArray(JoinPath(t.out_dir, "builtin_jog/cam1.pose3d_cam.npy"));
+  MakeDirs(JoinPath(root, "pred_own"));
+  MakeDirs(JoinPath(root, "pred_rig"));
+  WriteJointArray(JoinPath(root, "pred_own/builtin_jog.npy"), ShiftFrames(tri1, -5.0));
+  WriteJointArray(JoinPath(root, "pred_rig/builtin_jog.npy"), tri1);
+  EvalOptions eo;
+  eo.gt = so.out;
+  eo.camera = "cam1";
+  eo.quiet = true;
+  eo.pred = JoinPath(root, "pred_own");
+  const double own = RunEvalImpl(eo).overall.mpjpe_mm;
+  eo.pred = JoinPath(root, "pred_rig");
+  const double rig = RunEvalImpl(eo).overall.mpjpe_mm;
+  std::printf("unsynchronised: eval of camera 1 %.3f mm on its own timeline, %.1f mm on the rig's\n", own, rig);
+  EXPECT_LT(own, 2.0);
+  EXPECT_GT(rig, 20.0);
+  std::filesystem::remove_all(root);
 }
 
 }  // namespace

@@ -135,26 +135,6 @@ JointArray ProjectJoints(const Camera& cam, const JointArray& poses) {
   return out;
 }
 
-namespace {
-
-// out[f] = in at time f + shift (linear interpolation; NaN outside).
-JointArray ShiftInTime(const JointArray& in, double shift) {
-  JointArray out(in.frames, in.joints, in.channels, std::numeric_limits<float>::quiet_NaN());
-  for (int64_t f = 0; f < in.frames; ++f) {
-    const double t = f + shift;
-    const double fl = std::floor(t + 1e-9);
-    const int64_t f0 = static_cast<int64_t>(fl);
-    const double a = t - fl;
-    if (f0 < 0 || f0 >= in.frames || (a > 1e-9 && f0 + 1 >= in.frames)) continue;
-    for (int j = 0; j < in.joints; ++j)
-      for (int k = 0; k < in.channels; ++k)
-        out(f, j, k) = static_cast<float>(a > 1e-9 ? (1 - a) * in(f0, j, k) + a * in(f0 + 1, j, k) : in(f0, j, k));
-  }
-  return out;
-}
-
-}  // namespace
-
 SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Camera>& rig, const SynthesizeOptions& o,
                                  int sequence_index) {
   o.Check();
@@ -217,7 +197,7 @@ SynthSequence SynthesizeSequence(const MotionClip& motion, const std::vector<Cam
     std::uniform_real_distribution<double> u01(0, 1);
     std::normal_distribution<double> gauss(0, 1);
     const double offset = c < o.time_offsets_frames.size() ? o.time_offsets_frames[c] : 0.0;
-    const JointArray truth = ProjectJoints(cam, offset == 0.0 ? poses : ShiftInTime(poses, -offset));
+    const JointArray truth = ProjectJoints(cam, offset == 0.0 ? poses : ShiftFrames(poses, -offset));
     JointArray kp = truth;
     SynthStats st;
     // Occlusion runs, per joint.
@@ -316,6 +296,7 @@ void WriteSyntheticCapture(const std::string& dir, const std::vector<Camera>& ri
     Camera intr = c;
     intr.cam_from_world_R.setIdentity();
     intr.cam_from_world_t.setZero();
+    intr.time_offset_frames = 0.0;  // the truth's only (ground_truth.cameras)
     cap.cameras.push_back(intr);
   }
   GroundTruth gt;
