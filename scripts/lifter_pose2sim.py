@@ -49,13 +49,14 @@ def trc_to_h36m(m):
     return out - out[:, :1]
 
 
-def procrustes_error(pred, ref):
-    """Per-frame mean joint error (m) after the best similarity transform of pred onto ref."""
+def procrustes_error(pred, ref, per_joint=False):
+    """Per-frame mean joint error (m) after the best similarity transform of
+    pred onto ref; per_joint: (F,17) errors instead (NaN where not scored)."""
     errs = []
     for p, r in zip(pred, ref):
         ok = np.isfinite(p).all(1) & np.isfinite(r).all(1)
         if ok.sum() < 4:
-            errs.append(np.nan)
+            errs.append(np.full(17, np.nan) if per_joint else np.nan)
             continue
         X, Y = p[ok] - p[ok].mean(0), r[ok] - r[ok].mean(0)
         U, S, Vt = np.linalg.svd(X.T @ Y)
@@ -63,7 +64,13 @@ def procrustes_error(pred, ref):
         D = np.diag([1, 1, d])
         R = U @ D @ Vt
         s = (S * np.diag(D)).sum() / (X ** 2).sum()
-        errs.append(np.linalg.norm(s * X @ R - Y, axis=1).mean())
+        d = np.linalg.norm(s * X @ R - Y, axis=1)
+        if per_joint:
+            row = np.full(17, np.nan)
+            row[ok] = d
+            errs.append(row)
+        else:
+            errs.append(d.mean())
     return np.array(errs)
 
 
@@ -95,7 +102,9 @@ def main():
         pred = np.load(path).astype(np.float64)
         n = min(F, pred.shape[0])
         e = procrustes_error(pred[:n], ref[:n]) * 1000
-        rows.append({"prediction": path, "frames": int(np.isfinite(e).sum()), "p_mpjpe_mm": float(np.nanmean(e))})
+        pj = np.nanmean(procrustes_error(pred[:n], ref[:n], per_joint=True) * 1000, 0)
+        rows.append({"prediction": path, "frames": int(np.isfinite(e).sum()), "p_mpjpe_mm": float(np.nanmean(e)),
+                     "per_joint_mm": {H36M[j]: float(pj[j]) for j in range(17)}})
     mean_pose = np.repeat(np.nanmean(ref, 0, keepdims=True), F, 0)
     base_mean = float(np.nanmean(procrustes_error(mean_pose, ref)) * 1000)
     base_generic = float(np.nanmean(procrustes_error(np.repeat(generic_pose()[None], F, 0), ref)) * 1000)
@@ -104,8 +113,10 @@ def main():
     mean = float(np.mean([r["p_mpjpe_mm"] for r in rows]))
     print(f"mean over {len(rows)} camera(s): {mean:.1f} mm; constant poses: the trial's own mean {base_mean:.1f} mm, "
           f"a generic standing pose {base_generic:.1f} mm")
+    joints = {n: float(np.mean([r["per_joint_mm"][n] for r in rows])) for n in H36M}
+    print("per joint, mean over the cameras (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in joints.items()))
     if a.json:
-        json.dump({"cameras": rows, "mean_p_mpjpe_mm": mean, "trial_mean_pose_p_mpjpe_mm": base_mean,
+        json.dump({"cameras": rows, "mean_p_mpjpe_mm": mean, "per_joint_mm": joints, "trial_mean_pose_p_mpjpe_mm": base_mean,
                    "generic_pose_p_mpjpe_mm": base_generic}, open(a.json, "w"), indent=1)
     return 0
 
