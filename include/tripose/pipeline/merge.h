@@ -22,6 +22,8 @@
 //   OUT/triangulation/<seq>/<camera>.pose3d_cam.npy (and .kp2d.npy),
 //   OUT/triangulation/cameras.json, triangulation.json
 //                                               when triangulations are given
+//                                               (with each part's applied
+//                                               time offsets, renamed)
 // The per-camera files of a triangulation are in that camera's own frame, so
 // they carry over unchanged; its world-frame files (pose3d_world.npy and the
 // per-frame quality records) are not copied: the parts have no common world.
