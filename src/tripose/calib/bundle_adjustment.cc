@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include <ceres/ceres.h>
+#include <ceres/product_manifold.h>
 #include <ceres/rotation.h>
 
 #include "tripose/core/error.h"
@@ -58,10 +59,12 @@ struct ProjectionModel {
       : fx(c.K(0, 0)), fy(c.K(1, 1)), skew(c.K(0, 1)), cx(c.K(0, 2)), cy(c.K(1, 2)), k1(c.dist[0]), k2(c.dist[1]),
         p1(c.dist[2]), p2(c.dist[3]), k3(c.dist[4]) {}
 
+  // pose: angle-axis (3) then translation (3), cam_from_world.
   template <typename T>
-  void Project(const T* aa, const T* t, const T& s, const T* X, T* uv) const {
+  void Project(const T* pose, const T& s, const T* X, T* uv) const {
+    const T* t = pose + 3;
     T p[3];
-    ceres::AngleAxisRotatePoint(aa, X, p);
+    ceres::AngleAxisRotatePoint(pose, X, p);
     p[0] += t[0];
     p[1] += t[1];
     p[2] += t[2];
@@ -82,9 +85,9 @@ struct ReprojectionCost {
       : model_(model), u_(obs.x()), v_(obs.y()), sqrt_w_(sqrt_w) {}
 
   template <typename T>
-  bool operator()(const T* aa, const T* t, const T* focal_scale, const T* X, T* r) const {
+  bool operator()(const T* pose, const T* focal_scale, const T* X, T* r) const {
     T uv[2];
-    model_.Project(aa, t, focal_scale[0], X, uv);
+    model_.Project(pose, focal_scale[0], X, uv);
     r[0] = T(sqrt_w_) * (uv[0] - T(u_));
     r[1] = T(sqrt_w_) * (uv[1] - T(v_));
     return true;
@@ -98,25 +101,23 @@ struct ReprojectionCost {
 // camera parameter by more than the tolerance (BundleAdjustmentOptions::camera_tolerance).
 class CameraConvergence : public ceres::IterationCallback {
  public:
-  CameraConvergence(const std::vector<std::array<double, 3>>* rot, const std::vector<std::array<double, 3>>* trans,
-                    const std::vector<double>* focal, double tolerance, double min_radius)
-      : rot_(rot), trans_(trans), focal_(focal), tol_(tolerance), min_radius_(min_radius), prev_rot_(*rot),
-        prev_trans_(*trans), prev_focal_(*focal) {}
+  CameraConvergence(const std::vector<std::array<double, 6>>* pose, const std::vector<double>* focal,
+                    double tolerance, double min_radius)
+      : pose_(pose), focal_(focal), tol_(tolerance), min_radius_(min_radius), prev_pose_(*pose),
+        prev_focal_(*focal) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
     double moved = 0.0;
-    for (size_t c = 0; c < rot_->size(); ++c) {
-      const auto &r = (*rot_)[c], &t = (*trans_)[c];
-      const auto &pr = prev_rot_[c], &pt = prev_trans_[c];
-      const double dist = std::max(1e-3, std::sqrt(pt[0] * pt[0] + pt[1] * pt[1] + pt[2] * pt[2]));
+    for (size_t c = 0; c < pose_->size(); ++c) {
+      const auto &p = (*pose_)[c], &pp = prev_pose_[c];
+      const double dist = std::max(1e-3, std::sqrt(pp[3] * pp[3] + pp[4] * pp[4] + pp[5] * pp[5]));
       for (int k = 0; k < 3; ++k) {
-        moved = std::max(moved, std::abs(r[k] - pr[k]));
-        moved = std::max(moved, std::abs(t[k] - pt[k]) / dist);
+        moved = std::max(moved, std::abs(p[k] - pp[k]));
+        moved = std::max(moved, std::abs(p[3 + k] - pp[3 + k]) / dist);
       }
       moved = std::max(moved, std::abs((*focal_)[c] - prev_focal_[c]));
     }
-    prev_rot_ = *rot_;
-    prev_trans_ = *trans_;
+    prev_pose_ = *pose_;
     prev_focal_ = *focal_;
     // A small step only counts while Levenberg-Marquardt is undamped (its
     // trust region at least the initial one): after rejected steps shrink
@@ -130,12 +131,11 @@ class CameraConvergence : public ceres::IterationCallback {
   bool stopped() const { return stopped_; }
 
  private:
-  const std::vector<std::array<double, 3>>* rot_;
-  const std::vector<std::array<double, 3>>* trans_;
+  const std::vector<std::array<double, 6>>* pose_;
   const std::vector<double>* focal_;
   double tol_, min_radius_;
   int settled_in_a_row_ = 0;
-  std::vector<std::array<double, 3>> prev_rot_, prev_trans_;
+  std::vector<std::array<double, 6>> prev_pose_;
   std::vector<double> prev_focal_;
   bool stopped_ = false;
 };
@@ -198,14 +198,18 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   }
   summary.loss_px = loss_px;
 
-  std::vector<std::array<double, 3>> rot(C), trans(C);
+  // One parameter block per camera pose (angle-axis, translation): the
+  // reduced camera system of the Schur solver then has one block per camera,
+  // not two, which quarters the cells that the elimination of every point
+  // updates (under a lock per cell when threaded).
+  std::vector<std::array<double, 6>> pose(C);
   std::vector<double> focal(C, 1.0);
   std::vector<ProjectionModel> models;
   for (int c = 0; c < C; ++c) {
     const Eigen::Vector3d aa = RotationToAngleAxis(problem->cameras[c].cam_from_world_R);
     for (int i = 0; i < 3; ++i) {
-      rot[c][i] = aa[i];
-      trans[c][i] = problem->cameras[c].cam_from_world_t[i];
+      pose[c][i] = aa[i];
+      pose[c][3 + i] = problem->cameras[c].cam_from_world_t[i];
     }
     models.emplace_back(problem->cameras[c]);
   }
@@ -221,19 +225,18 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   std::vector<char> point_used(pts.size(), 0);
   for (const BAObservation& o : problem->observations) {
     if (!(o.weight > 0)) continue;
-    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 3, 1, 3>(
+    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 6, 1, 3>(
         new ReprojectionCost(models[o.camera], o.kp2d_px, std::sqrt(o.weight)));
-    pb.AddResidualBlock(cost, &loss, rot[o.camera].data(), trans[o.camera].data(), &focal[group[o.camera]],
-                        pts[o.point].data());
+    pb.AddResidualBlock(cost, &loss, pose[o.camera].data(), &focal[group[o.camera]], pts[o.point].data());
     point_used[o.point] = 1;
   }
   for (int c = 0; c < C; ++c) {
-    if (!pb.HasParameterBlock(rot[c].data())) continue;
+    if (!pb.HasParameterBlock(pose[c].data())) continue;
     if (c == 0) {
-      pb.SetParameterBlockConstant(rot[c].data());
-      pb.SetParameterBlockConstant(trans[c].data());
+      pb.SetParameterBlockConstant(pose[c].data());
     } else if (c == problem->gauge_camera) {
-      pb.SetManifold(trans[c].data(), new ceres::SphereManifold<3>());
+      pb.SetManifold(pose[c].data(),
+                     new ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::SphereManifold<3>>());
     }
   }
   for (int c = 0; c < C; ++c) {
@@ -252,9 +255,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   for (size_t i = 0; i < pts.size(); ++i)
     if (point_used[i]) ordering->AddElementToGroup(pts[i].data(), 0);
   for (int c = 0; c < C; ++c) {
-    if (!pb.HasParameterBlock(rot[c].data())) continue;
-    ordering->AddElementToGroup(rot[c].data(), 1);
-    ordering->AddElementToGroup(trans[c].data(), 1);
+    if (!pb.HasParameterBlock(pose[c].data())) continue;
+    ordering->AddElementToGroup(pose[c].data(), 1);
   }
   for (int c = 0; c < C; ++c)
     if (pb.HasParameterBlock(&focal[c])) ordering->AddElementToGroup(&focal[c], 1);
@@ -266,7 +268,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   so.logging_type = ceres::SILENT;
   std::unique_ptr<CameraConvergence> camera_stop;
   if (options.camera_tolerance > 0) {
-    camera_stop = std::make_unique<CameraConvergence>(&rot, &trans, &focal, options.camera_tolerance,
+    camera_stop = std::make_unique<CameraConvergence>(&pose, &focal, options.camera_tolerance,
                                                       so.initial_trust_region_radius);
     so.update_state_every_iteration = true;
     so.callbacks.push_back(camera_stop.get());
@@ -285,8 +287,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   if (summary.success) {
     for (int c = 0; c < C; ++c) {
       Camera& cam = problem->cameras[c];
-      cam.cam_from_world_R = AngleAxisToRotation(Eigen::Vector3d(rot[c][0], rot[c][1], rot[c][2]));
-      cam.cam_from_world_t = Eigen::Vector3d(trans[c][0], trans[c][1], trans[c][2]);
+      cam.cam_from_world_R = AngleAxisToRotation(Eigen::Vector3d(pose[c][0], pose[c][1], pose[c][2]));
+      cam.cam_from_world_t = Eigen::Vector3d(pose[c][3], pose[c][4], pose[c][5]);
       if (options.refine_focal) {
         cam.K(0, 0) *= focal[group[c]];
         cam.K(1, 1) *= focal[group[c]];
@@ -301,8 +303,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       summary.focal_sigma_rel.assign(C, nan);
       std::vector<std::pair<const double*, const double*>> blocks;
       for (int c = 0; c < C; ++c) {
-        if (pb.HasParameterBlock(rot[c].data()) && !pb.IsParameterBlockConstant(rot[c].data()))
-          blocks.emplace_back(rot[c].data(), rot[c].data());
+        if (pb.HasParameterBlock(pose[c].data()) && !pb.IsParameterBlockConstant(pose[c].data()))
+          blocks.emplace_back(pose[c].data(), pose[c].data());
         if (options.refine_focal && group[c] == c && pb.HasParameterBlock(&focal[c]))
           blocks.emplace_back(&focal[c], &focal[c]);
       }
@@ -314,10 +316,10 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       if (!blocks.empty() && std::isfinite(var) && cov.Compute(blocks, &pb)) {
         for (int c = 0; c < C; ++c) {
           if (c == 0) summary.rotation_sigma_deg[c] = 0.0;
-          if (pb.HasParameterBlock(rot[c].data()) && !pb.IsParameterBlockConstant(rot[c].data())) {
-            double m[9];
-            if (cov.GetCovarianceBlock(rot[c].data(), rot[c].data(), m))
-              summary.rotation_sigma_deg[c] = std::sqrt(var * (m[0] + m[4] + m[8])) * 180.0 / M_PI;
+          if (pb.HasParameterBlock(pose[c].data()) && !pb.IsParameterBlockConstant(pose[c].data())) {
+            double m[36];  // row-major 6x6, the angle-axis block first
+            if (cov.GetCovarianceBlock(pose[c].data(), pose[c].data(), m))
+              summary.rotation_sigma_deg[c] = std::sqrt(var * (m[0] + m[7] + m[14])) * 180.0 / M_PI;
           }
           if (!options.refine_focal) {
             summary.focal_sigma_rel[c] = 0.0;
