@@ -173,9 +173,14 @@ std::string DefaultLifterModel();
 // model's length are centred on each frame (edge padded), `batch` frames at
 // a time on `device`. A frame without any 2D joint is NaN. `on_frames`
 // (optional) is called with the frames done so far after every batch.
+// flip_test: each window is also lifted mirrored (x -> -x, left and right
+// joints exchanged), the mirrored prediction mirrored back, and the two
+// averaged (test-time flip augmentation, as VideoPose3D evaluates); twice
+// the forward cost.
 struct LiftOptions {
   int64_t batch = 256;         // frames per forward pass (>= 1)
   std::string device = "cpu";  // cpu | cuda | cuda:N
+  bool flip_test = false;
   std::function<void(int64_t)> on_frames;
 };
 struct LiftResult {

@@ -41,6 +41,10 @@ struct InferOptions {
   // trained with --causal and --input-norm frame or width, CPU): what a live
   // feed costs per frame, the same poses as the offline path.
   bool stream = false;
+  // Test-time flip augmentation (learn/trainer.h LiftOptions::flip_test):
+  // auto | on | off; auto is on for the offline path and off with `stream`
+  // (on with `stream` is refused: the streaming lifter lifts each frame once).
+  std::string flip_test = "auto";
   std::string checkpoint = "best";    // best (falls back to last) | last | a checkpoint path
   std::string capture;                // CAPTURE directory (or give `input`)
   std::string input;                  // a capture directory or one camera's detector output
@@ -76,6 +80,7 @@ struct InferResult {
   double seconds = 0;  // wall time of the forward passes
   double frames_per_s = 0;
   bool stream = false;       // lifted frame by frame (InferOptions::stream)
+  bool flip_test = false;    // each window also lifted mirrored, the two averaged
   double max_ms_per_frame = 0;  // stream: the slowest frame
   Json ToJson() const;
   std::string BriefReport() const;

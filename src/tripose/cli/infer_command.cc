@@ -53,6 +53,11 @@ int RunInferCommand(int argc, char** argv) {
   app.add_flag("--stream", o.stream,
                "lift frame by frame with the streaming lifter, as a live feed would (a model trained with --causal "
                "and --input-norm frame or width; CPU): the same poses, and the cost per frame in the summary");
+  app.add_option("--flip-test", o.flip_test,
+                 "auto | on | off: also lift every window mirrored (x -> -x, left and right joints exchanged), "
+                 "mirror that prediction back and average the two (test-time flip augmentation; twice the cost); "
+                 "auto: on, except with --stream, which lifts each frame once")
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress or summary on stderr");
   return RunCommand(app, argc, argv, [&] {
     o.seqs = SplitComma(seqs);

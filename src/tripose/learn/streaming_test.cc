@@ -10,6 +10,8 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/joint_array.h"
+#include "tripose/core/skeleton.h"
+#include "tripose/learn/trainer.h"
 
 namespace tripose {
 namespace {
@@ -82,6 +84,87 @@ TEST(StreamingLifter, EqualsTheOfflineCausalLifter) {
       live.Push(kp.at(0, 0), pose);
       EXPECT_NEAR(pose[5], off.pose3d_cam.data[5], 1e-5);
     }
+  }
+}
+
+// The mirror image of a pixel sequence of a width-W image: x -> W - x, left
+// and right joints exchanged (what the lifter's normalised x -> -x is).
+JointArray MirrorPixels(const JointArray& kp, int width) {
+  JointArray m = kp;
+  std::vector<int> perm(kNumJoints);
+  for (int j = 0; j < kNumJoints; ++j) perm[j] = j;
+  for (auto [a, b] : H36mLeftRightPairs()) {
+    perm[a] = b;
+    perm[b] = a;
+  }
+  for (int64_t f = 0; f < kp.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j) {
+      const float* src = kp.at(f, perm[j]);
+      float* dst = m.at(f, j);
+      dst[0] = width - src[0];
+      dst[1] = src[1];
+      dst[2] = src[2];
+    }
+  return m;
+}
+
+// A 3D prediction mirrored back: x -> -x, left and right exchanged.
+std::vector<float> Mirror3d(const JointArray& p) {
+  std::vector<float> out(p.data.size());
+  std::vector<int> perm(kNumJoints);
+  for (int j = 0; j < kNumJoints; ++j) perm[j] = j;
+  for (auto [a, b] : H36mLeftRightPairs()) {
+    perm[a] = b;
+    perm[b] = a;
+  }
+  for (int64_t f = 0; f < p.frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int k = 0; k < 3; ++k)
+        out[(f * kNumJoints + j) * 3 + k] = (k == 0 ? -1.f : 1.f) * p(f, perm[j], k);
+  return out;
+}
+
+// Test-time flip: the average of the lift and of the mirrored input's lift
+// mirrored back; so the flip-tested lifter is exactly mirror-equivariant.
+TEST(LiftSequence, FlipTestAveragesTheLiftAndTheMirroredLift) {
+  for (LifterInputNorm norm : {LifterInputNorm::kFrame, LifterInputNorm::kWidth}) {
+    SCOPED_TRACE("norm " + LifterInputNormName(norm));
+    LifterSpec spec;
+    spec.window = 9;
+    spec.hidden = 24;
+    spec.num_blocks = 1;
+    spec.input = norm;
+    spec.confidence = norm == LifterInputNorm::kFrame;
+    const LoadedLifter l = RandomLifter(spec, 5);
+    const JointArray kp = Sequence(30), mk = MirrorPixels(kp, 1280);
+    LiftOptions plain, flip;
+    plain.batch = 7;  // several batches
+    flip.batch = 7;
+    flip.flip_test = true;
+    const LiftResult a = LiftSequence(l, kp, 1280, 720, plain);
+    const LiftResult b = LiftSequence(l, mk, 1280, 720, plain);
+    const LiftResult t = LiftSequence(l, kp, 1280, 720, flip);
+    const LiftResult tm = LiftSequence(l, mk, 1280, 720, flip);
+    EXPECT_EQ(t.frames_without_2d, 1);
+    const std::vector<float> mb = Mirror3d(b.pose3d_cam), mtm = Mirror3d(tm.pose3d_cam);
+    double worst_avg = 0, worst_equiv = 0, changed = 0;
+    for (size_t k = 0; k < t.pose3d_cam.data.size(); ++k) {
+      const float v = t.pose3d_cam.data[k];
+      if (std::isnan(a.pose3d_cam.data[k])) {
+        EXPECT_TRUE(std::isnan(v)) << k;
+        continue;
+      }
+      ASSERT_TRUE(std::isfinite(v)) << k;
+      worst_avg = std::max(worst_avg, std::abs(v - 0.5 * (a.pose3d_cam.data[k] + mb[k])));
+      worst_equiv = std::max(worst_equiv, static_cast<double>(std::abs(v - mtm[k])));
+      changed = std::max(changed, static_cast<double>(std::abs(v - a.pose3d_cam.data[k])));
+    }
+    EXPECT_LT(worst_avg, 1e-5);
+    EXPECT_LT(worst_equiv, 1e-5);
+    EXPECT_GT(changed, 1e-3);  // a random lifter is not mirror-symmetric: the flip changes the poses
+    std::printf("%s: |flip - (lift + mirrored lift) / 2| <= %.2g m, |flip(mirror) - mirror(flip)| <= %.2g m, "
+                "flip moved the poses by up to %.3f m\n",
+                LifterInputNormName(norm).c_str(), worst_avg, worst_equiv, changed);
   }
 }
 

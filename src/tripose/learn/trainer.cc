@@ -831,6 +831,16 @@ LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp, int wi
                                   lifter.options.model)
                           .to(device);
     torch::Tensor p = lifter.model->forward(x);
+    if (options.flip_test) {
+      // The mirror image of every window, lifted and mirrored back.
+      torch::Tensor w = MakeWindows(xy, F, b, e, T, causal), c = MakeJointWindows(conf, F, b, e, T, causal);
+      const torch::Tensor all = torch::ones({e - b}, torch::kBool);
+      w = FlipPoints(w, all, 2, true);
+      c = FlipPoints(c, all, 2, false);
+      torch::Tensor pm = lifter.model->forward(LifterInput(w, c, lifter.options.model).to(device));
+      pm = FlipPoints(pm.to(torch::kCPU), all, 1, true).to(p.device());
+      p = 0.5 * (p + pm);
+    }
     p = (p - p.narrow(1, 0, 1)).to(torch::kCPU, torch::kFloat32).contiguous();  // root-relative
     std::copy(p.data_ptr<float>(), p.data_ptr<float>() + (e - b) * J * 3, r.pose3d_cam.data.begin() + b * J * 3);
     if (options.on_frames) options.on_frames(e);

@@ -37,6 +37,11 @@ void InferOptions::Check() const {
       "infer: --input-format must be auto, capture, openpose, alphapose or coco, got '" << input_format << "'");
   TRIPOSE_CHECK(input_format == "auto" || !input.empty(), "infer: --input-format needs --input");
   TRIPOSE_CHECK(!stream || device == "cpu", "infer --stream: the streaming lifter runs on the CPU (--device cpu)");
+  TRIPOSE_CHECK(flip_test == "auto" || flip_test == "on" || flip_test == "off",
+                "infer: --flip-test must be auto, on or off, got '" << flip_test << "'");
+  TRIPOSE_CHECK(!stream || flip_test != "on",
+                "infer --stream --flip-test on: the streaming lifter lifts each frame once (no test-time flip); "
+                "leave --flip-test at auto or off");
   TRIPOSE_CHECK(image_width >= 0 && image_height >= 0 && (image_width > 0) == (image_height > 0),
                 "infer: --image-size must be WxH with both positive");
   TRIPOSE_CHECK(image_width == 0 || calib.empty(), "infer: give --image-size or --calib, not both");
@@ -118,6 +123,7 @@ Json InferResult::ToJson() const {
   j["frames"] = frames;
   j["seconds"] = seconds;
   j["frames_per_s"] = frames_per_s;
+  j["flip_test"] = flip_test;
   if (stream) {
     j["stream"] = true;
     j["ms_per_frame"] = frames > 0 ? 1000 * seconds / frames : 0.0;
@@ -133,7 +139,7 @@ Json InferResult::ToJson() const {
 std::string InferResult::BriefReport() const {
   std::ostringstream ss;
   ss << sequences.size() << " sequence(s), " << frames << " frames in " << seconds << " s (" << frames_per_s
-     << " frames/s)";
+     << " frames/s)" << (flip_test ? ", each window also lifted mirrored (test-time flip)" : "");
   if (stream && frames > 0)
     ss << "; streamed frame by frame: " << 1000 * seconds / frames << " ms per frame on average, "
        << max_ms_per_frame << " ms at most";
@@ -215,6 +221,7 @@ InferResult RunInferImpl(const InferOptions& options) {
 
   InferResult r;
   r.stream = o.stream;
+  r.flip_test = !o.stream && o.flip_test != "off";
   r.capture = capture_reported;
   r.camera = o.camera;
   ProgressOptions po;
@@ -225,6 +232,7 @@ InferResult RunInferImpl(const InferOptions& options) {
     LiftOptions lo;
     lo.batch = o.batch;
     lo.device = o.device;
+    lo.flip_test = r.flip_test;
     const int64_t done_before = r.frames;
     lo.on_frames = [&](int64_t done) { bar.Update(done_before + done); };
     LiftResult lifted;
