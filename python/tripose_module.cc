@@ -273,11 +273,12 @@ PYBIND11_MODULE(tripose, m) {
       .def(
           "lift",
           [](const LoadedLifter& l, const py::handle& kp, int width, int height, int64_t batch,
-             const std::string& device) {
+             const std::string& device, bool flip_test) {
             const JointArray k = ToJointArray(kp, "keypoints");
             LiftOptions o;
             o.batch = batch;
             o.device = device;
+            o.flip_test = flip_test;
             LiftResult r;
             {
               py::gil_scoped_release release;
@@ -286,8 +287,10 @@ PYBIND11_MODULE(tripose, m) {
             return ToNumpy(r.pose3d_cam);
           },
           py::arg("keypoints"), py::arg("width"), py::arg("height"), py::arg("batch") = 256, py::arg("device") = "cpu",
+          py::arg("flip_test") = true,
           "Lifts one camera's (F,17,3) pixel keypoints of a width x height image to (F,17,3) root-relative 3D\n"
-          "poses in that camera's frame, metres (NaN for frames without 2D).");
+          "poses in that camera's frame, metres (NaN for frames without 2D). flip_test: also lift every window\n"
+          "mirrored and average (test-time flip, as `tripose infer` does by default).");
   m.def("load_lifter", &LoadLifter, py::arg("model_dir"), py::arg("checkpoint") = "best",
         "Loads a lifter trained by `tripose train` (MODEL_DIR; checkpoint best, last or a path).");
 #endif

@@ -134,6 +134,17 @@ try:
         ok = np.isfinite(ref) & np.isfinite(lifted)
         d = float(np.abs(ref[ok] - lifted[ok]).max()) if ok.any() else float("nan")
         check(lifter.window == 3 and d < 1e-5, f"lift: module and `tripose infer` agree (max {d:.2e} m, window {lifter.window})")
+        # Without the test-time flip, on both sides.
+        pred_nf = os.path.join(work, "pred_noflip")
+        subprocess.run([BIN, "infer", "--model", model, "--capture", small, "--camera", "cam0", "--out", pred_nf,
+                        "--flip-test", "off", "--quiet"], check=True)
+        lifted_nf = lifter.lift(kp, cj["image_size"][0], cj["image_size"][1], flip_test=False)
+        ref_nf = np.load(os.path.join(pred_nf, "builtin_jog.npy"))
+        ok = np.isfinite(ref_nf) & np.isfinite(lifted_nf)
+        d = float(np.abs(ref_nf[ok] - lifted_nf[ok]).max()) if ok.any() else float("nan")
+        moved = float(np.abs(ref_nf[ok] - ref[ok]).max()) if ok.any() else float("nan")
+        check(d < 1e-5 and moved > 1e-6,
+              f"lift(flip_test=False) and `infer --flip-test off` agree (max {d:.2e} m; the flip moves poses by {moved:.2e} m)")
     else:
         print("skip lift: the module was built without the learning layer")
 finally:

@@ -104,6 +104,7 @@ TEST_F(TrainCommandTest, TrainThenInferWritesRootRelativeSequencesInTheCameraFra
   io.out_dir = JoinPath(root_, "pred_mv");
   io.batch = 7;  // several batches, the last one partial
   io.progress = false;
+  io.flip_test = "off";  // compared with the model's own outputs below
   const InferResult ir = RunInferImpl(io);
   ASSERT_EQ(ir.sequences.size(), 1u);
   EXPECT_EQ(ir.frames, 30);
@@ -200,11 +201,20 @@ TEST_F(TrainCommandTest, StreamingInferEqualsTheOfflinePath) {
   io.seqs = {"s2"};
   io.progress = false;
   io.out_dir = JoinPath(root_, "pred_causal_offline");
-  RunInferImpl(io);
+  io.flip_test = "off";  // the streaming lifter lifts each frame once
+  EXPECT_FALSE(RunInferImpl(io).flip_test);
+  io.out_dir = JoinPath(root_, "pred_causal_flip");
+  io.flip_test = "auto";  // offline: on
+  EXPECT_TRUE(RunInferImpl(io).flip_test);
+  EXPECT_EQ(ReadJsonFile(JoinPath(root_, "pred_causal_flip/prediction.json"))["flip_test"], true);
   io.stream = true;
+  io.flip_test = "on";
   io.out_dir = JoinPath(root_, "pred_causal_stream");
+  EXPECT_THROW(RunInferImpl(io), Error);
+  io.flip_test = "auto";  // with --stream: off
   const InferResult r = RunInferImpl(io);
   EXPECT_TRUE(r.stream);
+  EXPECT_FALSE(r.flip_test);
   EXPECT_GT(r.max_ms_per_frame, 0.0);
   const NpyArray a = ReadNpy(JoinPath(root_, "pred_causal_offline/s2.npy"));
   const NpyArray b = ReadNpy(JoinPath(root_, "pred_causal_stream/s2.npy"));
@@ -213,6 +223,13 @@ TEST_F(TrainCommandTest, StreamingInferEqualsTheOfflinePath) {
   for (size_t k = 0; k < a.f32.size(); ++k) worst = std::max(worst, std::abs(double(a.f32[k]) - b.f32[k]));
   EXPECT_LT(worst, 1e-5);
   EXPECT_EQ(ReadJsonFile(JoinPath(root_, "pred_causal_stream/prediction.json"))["stream"], true);
+  // The flipped offline poses are others (the average with the mirror).
+  const NpyArray fl = ReadNpy(JoinPath(root_, "pred_causal_flip/s2.npy"));
+  ASSERT_EQ(a.f32.size(), fl.f32.size());
+  double moved = 0;
+  for (size_t k = 0; k < a.f32.size(); ++k)
+    if (std::isfinite(a.f32[k])) moved = std::max(moved, std::abs(double(a.f32[k]) - fl.f32[k]));
+  EXPECT_GT(moved, 1e-4);
   // The centred model of another run cannot stream.
   TrainCommandOptions c = Tiny("model_centred_for_stream");
   c.train.epochs = 1;
