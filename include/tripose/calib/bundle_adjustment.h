@@ -1,7 +1,9 @@
-// Bundle adjustment of a rig over many frames (Ceres).
+// Bundle adjustment of a rig over many frames: Levenberg-Marquardt with the
+// points eliminated (Schur complement), analytic Jacobians, the reduced
+// camera system dense, the points split over threads (bundle_adjustment.cc).
 //
-// Unknowns: the pose of every camera but camera 0 (angle-axis + translation,
-// cam_from_world), one 3D point per (frame, joint) track and, with
+// Unknowns: the pose of every camera but camera 0 (a rotation, stepped as
+// R <- Exp(w) R, and a translation; cam_from_world), one 3D point per (frame, joint) track and, with
 // refine_focal, one focal scale per camera (fx and fy scaled together,
 // bounded to [focal_scale_min, focal_scale_max], default [0.7, 1.3]). Residual per observation, in pixels, with the
 // camera's own distortion:
@@ -38,9 +40,10 @@ struct BundleAdjustmentOptions {
   // geometrically) while the cameras no longer change. 0: off.
   double camera_tolerance = 1e-7;
   double max_seconds = 60.0;         // wall-clock cap of one solve
-  int threads = 1;                   // Ceres threads
-  // After the solve: the covariance of the camera parameters (Ceres
-  // Covariance, sparse QR), scaled by the residual variance
+  int threads = 1;                   // threads (the points are split into one chunk per thread)
+  // After the solve: the covariance of the camera parameters (the inverse
+  // of the undamped reduced camera system at the solution, the points
+  // marginalised), scaled by the residual variance
   // 2 cost / (residuals - parameters); 1 sigma in the summary.
   bool compute_covariance = false;
   void Check() const;
@@ -66,15 +69,19 @@ struct BAProblem {
 struct BundleAdjustmentSummary {
   bool success = false;
   int iterations = 0;
-  double initial_cost = 0, final_cost = 0;  // Ceres cost (0.5 sum of robustified squares)
+  double initial_cost = 0, final_cost = 0;  // 0.5 sum of the robustified squares (as Ceres counts it)
   double loss_px = 0;                       // the Huber scale used
   double seconds = 0;
-  double jacobian_seconds = 0, linear_solver_seconds = 0;  // Ceres' own split of the time
+  // Linearisation and reduced system (Jacobians), solve and back substitution (linear solver).
+  double jacobian_seconds = 0, linear_solver_seconds = 0;
   int64_t num_residuals = 0, num_points = 0;
+  // CONVERGENCE (function or step tolerance), NO_CONVERGENCE (iteration or
+  // time limit), USER_SUCCESS (camera_tolerance), FAILURE (a non-finite
+  // initial cost), as Ceres names them.
   std::string termination;
   bool stopped_by_camera_tolerance = false;  // ended by camera_tolerance (termination USER_SUCCESS)
   // compute_covariance: per camera, 1 sigma of its rotation (degrees,
-  // sqrt of the trace of the angle-axis covariance; 0 for camera 0, the
+  // sqrt of the trace of the covariance of the rotation step w; 0 for camera 0, the
   // reference) and of its focal (fraction of the focal; 0 when fixed). NaN
   // per entry when the covariance could not be computed (rank deficient).
   std::vector<double> rotation_sigma_deg, focal_sigma_rel;

@@ -55,9 +55,10 @@ struct InputStats {
 
 // Checks the shapes against the cameras (a clear Error naming the sequence
 // and camera otherwise) and undistorts every present keypoint. Non-finite
-// values become missing; confidences are clamped to [0, 1].
+// values become missing; confidences are clamped to [0, 1]. `threads`:
+// each sequence's frames are split over that many threads (the same result).
 std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& cameras,
                                                    const std::vector<MultiViewSequence>& sequences,
-                                                   InputStats* stats = nullptr);
+                                                   InputStats* stats = nullptr, int threads = 1);
 
 }  // namespace tripose

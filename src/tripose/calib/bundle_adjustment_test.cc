@@ -147,5 +147,57 @@ TEST(BundleAdjustment, RefinesTheFocalLength) {
   EXPECT_GT(s2.final_cost, 100 * std::max(s.final_cost, 1e-9)) << s.BriefReport() << "\n" << s2.BriefReport();
 }
 
+// The rotation sigmas of compute_covariance are the spread the rotations
+// really have: over 24 noise draws of the same scene (2 px, no outliers, a
+// Huber scale far above the residuals, so least squares), the RMS rotation
+// error of cameras 1-3 against the truth matches the mean predicted sigma.
+TEST(BundleAdjustment, RotationSigmasMatchTheSpreadOverNoiseDraws) {
+  double sum_err2 = 0, sum_sigma = 0;
+  int n = 0;
+  for (int draw = 0; draw < 24; ++draw) {
+    SyntheticSceneOptions so;
+    so.frames = 30;
+    so.noise_px = 2.0;
+    so.seed = 100 + draw;
+    const SyntheticScene scene = MakeSyntheticScene(so);
+    BAProblem p = MakeProblem(scene);
+    ToCamera0World(&p.cameras, &p.points);
+    const std::vector<Camera> truth = p.cameras;
+    p.gauge_camera = 1;
+    BundleAdjustmentOptions o;
+    o.loss_px = 1000;
+    o.compute_covariance = true;
+    o.camera_tolerance = 0;
+    const BundleAdjustmentSummary s = BundleAdjust(o, &p);
+    ASSERT_TRUE(s.success) << s.BriefReport();
+    ASSERT_EQ(s.rotation_sigma_deg.size(), truth.size());
+    EXPECT_EQ(s.rotation_sigma_deg[0], 0.0);
+    for (size_t c = 1; c < truth.size(); ++c) {
+      ASSERT_TRUE(std::isfinite(s.rotation_sigma_deg[c])) << c;
+      const double e = RotationErrorDeg(p.cameras[c].cam_from_world_R, truth[c].cam_from_world_R);
+      sum_err2 += e * e;
+      sum_sigma += s.rotation_sigma_deg[c];
+      ++n;
+    }
+  }
+  const double rms = std::sqrt(sum_err2 / n), sigma = sum_sigma / n;
+  std::printf("rotation error RMS %.4f deg, mean predicted sigma %.4f deg (ratio %.2f)\n", rms, sigma, rms / sigma);
+  EXPECT_GT(rms / sigma, 0.7);
+  EXPECT_LT(rms / sigma, 1.4);
+  // Without a gauge on the scale the system is rank deficient: no sigma.
+  SyntheticSceneOptions so;
+  so.frames = 30;
+  so.noise_px = 2.0;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  BAProblem p = MakeProblem(scene);
+  ToCamera0World(&p.cameras, &p.points);
+  p.gauge_camera = -1;
+  BundleAdjustmentOptions o;
+  o.compute_covariance = true;
+  const BundleAdjustmentSummary s = BundleAdjust(o, &p);
+  ASSERT_TRUE(s.success);
+  EXPECT_TRUE(std::isnan(s.rotation_sigma_deg[1])) << s.rotation_sigma_deg[1];
+}
+
 }  // namespace
 }  // namespace tripose

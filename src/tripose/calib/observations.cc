@@ -1,13 +1,16 @@
 #include "tripose/calib/observations.h"
 
+#include <algorithm>
 #include <cmath>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 
 namespace tripose {
 
 std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& cameras,
-                                                   const std::vector<MultiViewSequence>& sequences, InputStats* stats) {
+                                                   const std::vector<MultiViewSequence>& sequences, InputStats* stats,
+                                                   int threads) {
   const int C = static_cast<int>(cameras.size());
   TRIPOSE_CHECK(C >= 1, "calibration input: no cameras");
   InputStats local;
@@ -37,41 +40,57 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
     ns.frames = F;
     ns.num_cameras = C;
     ns.obs.assign(static_cast<size_t>(F) * kNumJoints * C, NormalizedObs());
-    for (int c = 0; c < C; ++c) {
-      const Camera& cam = cameras[c];
-      const JointArray& a = seq.kp2d_px[c];
-      for (int64_t f = 0; f < F; ++f)
-        for (int j = 0; j < kNumJoints; ++j) {
-          const float* p = a.at(f, j);
-          ++st.observations;
-          const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
-          if (!finite) {
-            // NaN, NaN, 0 is the documented "missing"; anything else non-finite is counted.
-            if (!(std::isnan(p[0]) && std::isnan(p[1]) && p[2] == 0.f)) ++st.non_finite;
-            continue;
+    // Frame chunks, each with its own counts (summed in order below).
+    const int T = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(threads, F / 1024)));
+    std::vector<InputStats> part(T);
+    ParallelFor(T, T, [&](int64_t k) {
+      InputStats& ps = part[k];
+      ps.present_per_camera.assign(C, 0);
+      const int64_t f0 = F * k / T, f1 = F * (k + 1) / T;
+      for (int c = 0; c < C; ++c) {
+        const Camera& cam = cameras[c];
+        const JointArray& a = seq.kp2d_px[c];
+        for (int64_t f = f0; f < f1; ++f)
+          for (int j = 0; j < kNumJoints; ++j) {
+            const float* p = a.at(f, j);
+            ++ps.observations;
+            const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+            if (!finite) {
+              // NaN, NaN, 0 is the documented "missing"; anything else non-finite is counted.
+              if (!(std::isnan(p[0]) && std::isnan(p[1]) && p[2] == 0.f)) ++ps.non_finite;
+              continue;
+            }
+            double w = p[2];
+            if (w < 0 || w > 1) {
+              ++ps.clamped_confidence;
+              w = w < 0 ? 0 : 1;
+            }
+            if (w <= 0) continue;
+            if (FarOutsideImage(p[0], p[1], cam.width, cam.height)) {
+              ++ps.outside_image;
+              continue;
+            }
+            const Eigen::Vector2d n = cam.PixelToNormalized(Eigen::Vector2d(p[0], p[1]));
+            if (!n.allFinite()) {
+              ++ps.non_finite;
+              continue;
+            }
+            NormalizedObs& o = ns.at(f, j, c);
+            o.x = n.x();
+            o.y = n.y();
+            o.w = w;
+            ++ps.present;
+            ++ps.present_per_camera[c];
           }
-          double w = p[2];
-          if (w < 0 || w > 1) {
-            ++st.clamped_confidence;
-            w = w < 0 ? 0 : 1;
-          }
-          if (w <= 0) continue;
-          if (FarOutsideImage(p[0], p[1], cam.width, cam.height)) {
-            ++st.outside_image;
-            continue;
-          }
-          const Eigen::Vector2d n = cam.PixelToNormalized(Eigen::Vector2d(p[0], p[1]));
-          if (!n.allFinite()) {
-            ++st.non_finite;
-            continue;
-          }
-          NormalizedObs& o = ns.at(f, j, c);
-          o.x = n.x();
-          o.y = n.y();
-          o.w = w;
-          ++st.present;
-          ++st.present_per_camera[c];
-        }
+      }
+    });
+    for (const InputStats& ps : part) {
+      st.observations += ps.observations;
+      st.present += ps.present;
+      st.non_finite += ps.non_finite;
+      st.clamped_confidence += ps.clamped_confidence;
+      st.outside_image += ps.outside_image;
+      for (int c = 0; c < C; ++c) st.present_per_camera[c] += ps.present_per_camera[c];
     }
     out.push_back(std::move(ns));
   }

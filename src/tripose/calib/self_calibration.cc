@@ -1109,7 +1109,7 @@ SelfCalibrationResult SelfCalibrate(const std::vector<Camera>& intrinsics,
   options.Check();
   const auto t0 = Clock::now();
   InputStats input;
-  const std::vector<NormalizedSequence> seqs = NormalizeSequences(intrinsics, sequences, &input);
+  const std::vector<NormalizedSequence> seqs = NormalizeSequences(intrinsics, sequences, &input, options.threads);
   const double t_norm = Since(t0);
   SelfCalibrationResult r = SelfCalibrateNormalized(intrinsics, seqs, options, &input);
   r.timing.insert(r.timing.begin(), {"normalize", t_norm});

@@ -341,7 +341,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     }
   }
   InputStats input;
-  const std::vector<NormalizedSequence> norm = NormalizeSequences(result.cameras, seqs, &input);
+  const std::vector<NormalizedSequence> norm = NormalizeSequences(result.cameras, seqs, &input, co.threads);
   // Sharding: this process's sequences.
   std::vector<bool> mine(norm.size(), true);
   if (options.shard_count > 1) {
