@@ -12,7 +12,7 @@
 //   2. the four (R, t) of E and the cheirality test on the inliers; the
 //      noise sigma from the robust spread of the Sampson distances sets the
 //      refinement's inliers (3 sigmas) and Cauchy scale;
-//   3. nonlinear refinement (Ceres) of (R, t) on the essential manifold
+//   3. nonlinear refinement (Levenberg-Marquardt, Cauchy loss) of (R, t) on the essential manifold
 //      (R as angle-axis, t on the unit sphere) minimising the confidence-
 //      weighted Sampson error with a Cauchy loss;
 //   0. degeneracy test: when one homography (normalised DLT) maps the
@@ -65,14 +65,14 @@ struct PairPoseOptions {
   double ransac_confidence = 0.9999;
   int ransac_max_iterations = 5000;
   uint64_t seed = 7;
-  bool refine = true;                    // Ceres refinement of the Sampson error
+  bool refine = true;                    // nonlinear refinement of the Sampson error
   int refine_max_points = 20000;         // refinement uses at most this many inliers (evenly strided)
   double refine_loss_px = 0.0;           // Cauchy scale of the refinement, px; 0: the robust sigma (>= 0.5)
   int min_inliers = 30;                  // fewer inliers: the pair is not valid
   double min_parallax_deg = 1.0;         // median triangulation angle of the inliers, degrees
   double min_spread_ratio = 0.02;        // sqrt(smallest / largest eigenvalue) of the inlier cloud
   double min_homography_error_px = 4.0;  // a homography fitting all correspondences better: degenerate
-  int threads = 1;                       // Ceres threads for the refinement
+  int threads = 1;                       // unused (the refinement is serial; pairs run in parallel)
   void Check() const;
 };
 

@@ -155,6 +155,82 @@ struct SampsonCost {
   double scale_;
 };
 
+// Levenberg-Marquardt on sum rho(r_i^2), rho the Cauchy loss c^2 log(1 +
+// s / c^2), over w (R = exp(w) R0, additive) and t on the unit sphere (a
+// 2-dimensional tangent step, renormalised): IRLS weights 1 / (1 + s / c^2),
+// derivatives by forward-mode automatic differentiation of the terms, the
+// 5x5 normal equations damped by mu * diag (Ceres' default LM step control,
+// at most 30 iterations, function tolerance 1e-10). False when the start is
+// not finite.
+bool RefineSampson(const std::vector<SampsonCost>& terms, double c, Eigen::Vector3d* w, Eigen::Vector3d* t) {
+  using Jet = ceres::Jet<double, 6>;
+  const double c2 = c * c;
+  auto cost_of = [&](const Eigen::Vector3d& wv, const Eigen::Vector3d& tv) {
+    double sum = 0.0;
+    for (const SampsonCost& term : terms) {
+      double r;
+      if (!term(wv.data(), tv.data(), &r)) continue;  // as Ceres drops a failed block's step
+      sum += c2 * std::log1p(r * r / c2);
+    }
+    return 0.5 * sum;
+  };
+  double cost = cost_of(*w, *t);
+  if (!std::isfinite(cost)) return false;
+  double mu = 1e-4, nu = 2.0;
+  for (int it = 0; it < 30; ++it) {
+    // Tangent basis of the sphere at t.
+    const Eigen::Vector3d n = t->normalized();
+    const Eigen::Vector3d a = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    Eigen::Matrix<double, 3, 2> B;
+    B.col(0) = (a - a.dot(n) * n).normalized();
+    B.col(1) = n.cross(B.col(0));
+    Eigen::Matrix<double, 5, 5> H = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
+    Jet wj[3], tj[3];
+    for (int q = 0; q < 3; ++q) {
+      wj[q] = Jet((*w)(q), q);
+      tj[q] = Jet((*t)(q), 3 + q);
+    }
+    for (const SampsonCost& term : terms) {
+      Jet r;
+      if (!term(wj, tj, &r)) continue;
+      const double irls = 1.0 / (1.0 + r.a * r.a / c2);
+      Eigen::Matrix<double, 5, 1> J;
+      J.head<3>() = r.v.head<3>();
+      J.tail<2>() = B.transpose() * r.v.tail<3>();
+      H.noalias() += irls * J * J.transpose();
+      g.noalias() += irls * r.a * J;
+    }
+    bool accepted = false;
+    while (!accepted) {
+      Eigen::Matrix<double, 5, 5> A = H;
+      for (int q = 0; q < 5; ++q) A(q, q) += mu * std::min(1e32, std::max(1e-6, H(q, q)));
+      const Eigen::Matrix<double, 5, 1> d = A.ldlt().solve(-g);
+      const double model = 0.5 * (-g.dot(d) + mu * (d.array().square() * H.diagonal().array().max(1e-6)).sum());
+      const Eigen::Vector3d w_new = *w + d.head<3>();
+      const Eigen::Vector3d t_new = (*t + B * d.tail<2>()).normalized();
+      const double new_cost = d.allFinite() ? cost_of(w_new, t_new) : std::numeric_limits<double>::infinity();
+      const double rho = model > 0 ? (cost - new_cost) / model : -1.0;
+      if (std::isfinite(new_cost) && new_cost < cost && rho > 0) {
+        const double decrease = cost - new_cost;
+        *w = w_new;
+        *t = t_new;
+        cost = new_cost;
+        mu = std::max(1e-16, mu * std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3)));
+        nu = 2.0;
+        accepted = true;
+        if (decrease <= 1e-10 * (cost + decrease)) return true;
+      } else {
+        mu *= nu;
+        nu *= 2.0;
+        if (mu > 1e32) return true;
+        if (++it >= 30) return true;
+      }
+    }
+  }
+  return true;
+}
+
 // Pooled correspondences: samples of S >= 8 points. With thousands of noisy
 // correspondences from a narrow field of view, minimal 8-point samples give
 // poor hypotheses (the bas-relief ambiguity), while 16-point samples are
@@ -340,37 +416,21 @@ PairPoseResult EstimatePairPose(const PairCorrespondences& corr, double focal_px
   int64_t inliers = CountInliers(EssentialFromPose(R, t), corr, th2r, &mask);
   if (options.refine && inliers >= 8) {
     const int64_t stride = std::max<int64_t>(1, (inliers + options.refine_max_points - 1) / options.refine_max_points);
-    double w[3] = {0, 0, 0};
-    double tt[3] = {t.x(), t.y(), t.z()};
-    // One loss object shared by every block: the problem must not own it.
-    ceres::CauchyLoss loss(options.refine_loss_px > 0 ? options.refine_loss_px : std::max(0.5, sigma_px));
-    ceres::Problem::Options po;
-    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    ceres::Problem problem(po);
-    int64_t k = 0, used = 0;
+    const double cauchy = options.refine_loss_px > 0 ? options.refine_loss_px : std::max(0.5, sigma_px);
+    std::vector<SampsonCost> terms;
+    terms.reserve(static_cast<size_t>(std::min<int64_t>(inliers, options.refine_max_points + 1)));
+    int64_t k = 0;
     for (int64_t i = 0; i < n; ++i) {
       if (!mask[i]) continue;
       if ((k++ % stride) != 0) continue;
       const Eigen::Vector3d ya = R * Eigen::Vector3d(corr.xa[i].x(), corr.xa[i].y(), 1.0);
       const Eigen::Vector3d xb(corr.xb[i].x(), corr.xb[i].y(), 1.0);
-      auto* cost = new ceres::AutoDiffCostFunction<SampsonCost, 1, 3, 3>(
-          new SampsonCost(ya, xb, R, focal_px * std::sqrt(corr.weight[i])));
-      problem.AddResidualBlock(cost, &loss, w, tt);
-      ++used;
+      terms.emplace_back(ya, xb, R, focal_px * std::sqrt(corr.weight[i]));
     }
-    problem.SetManifold(tt, new ceres::SphereManifold<3>());
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 30;
-    so.num_threads = options.threads;
-    so.function_tolerance = 1e-10;
-    so.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    if (summary.IsSolutionUsable()) {
-      const Eigen::Matrix3d Rw = AngleAxisToRotation(Eigen::Vector3d(w[0], w[1], w[2]));
-      R = Rw * R;
-      t = Eigen::Vector3d(tt[0], tt[1], tt[2]).normalized();
+    Eigen::Vector3d w = Eigen::Vector3d::Zero(), tt = t;
+    if (RefineSampson(terms, cauchy, &w, &tt)) {
+      R = AngleAxisToRotation(w) * R;
+      t = tt.normalized();
       inliers = CountInliers(EssentialFromPose(R, t), corr, th2r, &mask);
     }
   }
