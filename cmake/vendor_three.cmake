@@ -1,11 +1,12 @@
-# Vendors three.js into the `tripose` binary at build time, for the HTML
+# Vendors three.js into the program that renders at build time, for the HTML
 # viewer of `tripose render --html`. Included from
-# src/tripose/pipeline/CMakeLists.txt after the tripose_pipeline library.
+# src/tripose/pipeline/CMakeLists.txt after the pipeline libraries, with
+# TRIPOSE_THREE_TARGET the one that holds render.cc.
 #
 # scripts/vendor_web.sh installs the pinned npm package (third_party/web,
 # `npm ci`); at every build the custom target below turns
 # node_modules/three/build/three.min.js into a C++ source (rewritten only
-# when it changed), compiled into tripose_pipeline. Without the file the
+# when it changed), compiled into TRIPOSE_THREE_TARGET. Without the file the
 # source holds an empty string and `tripose render --html` fails with a
 # message saying how to vendor it. Nothing is fetched at run time.
 set(TRIPOSE_THREE_JS "${CMAKE_SOURCE_DIR}/third_party/web/node_modules/three/build/three.min.js"
@@ -22,5 +23,5 @@ if(NOT EXISTS ${_tripose_three_cc})
   execute_process(COMMAND ${CMAKE_COMMAND} -DTHREE_JS=${TRIPOSE_THREE_JS} -DOUT=${_tripose_three_cc}
                   -P ${CMAKE_SOURCE_DIR}/cmake/embed_three.cmake)
 endif()
-target_sources(tripose_pipeline PRIVATE ${_tripose_three_cc})
-add_dependencies(tripose_pipeline tripose_vendor_three)
+target_sources(${TRIPOSE_THREE_TARGET} PRIVATE ${_tripose_three_cc})
+add_dependencies(${TRIPOSE_THREE_TARGET} tripose_vendor_three)

@@ -2,9 +2,9 @@
 # `tripose` leaves LibTorch out: it runs `tripose-learn` (same folder) for
 # train, infer, bench and demo, so that the other commands start at once.
 set(cli_base command.cc calibrate_command.cc eval_command.cc export_command.cc filter_command.cc import_command.cc
-             merge_command.cc render_command.cc session_command.cc synth_command.cc triangulate_command.cc)
+             merge_command.cc session_command.cc synth_command.cc triangulate_command.cc)
 set(cli_learn train_command.cc infer_command.cc bench_command.cc demo_command.cc detect_command.cc
-              pack_model_command.cc)
+              pack_model_command.cc render_command.cc)
 add_library(tripose_cli STATIC ${cli_base})
 target_include_directories(tripose_cli PUBLIC ${CMAKE_SOURCE_DIR}/src)
 target_link_libraries(tripose_cli PUBLIC tripose_pipeline)
@@ -30,7 +30,7 @@ if(TRIPOSE_WITH_TORCH)
   set_target_properties(tripose-learn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
   add_dependencies(tripose tripose-learn)
 else()
-  list(REMOVE_ITEM cli_learn detect_command.cc)
+  list(REMOVE_ITEM cli_learn detect_command.cc)  # render_command.cc stays: built into tripose
   target_sources(tripose_cli PRIVATE ${cli_learn})
   target_link_libraries(tripose PRIVATE tripose_cli)
 endif()

@@ -1,9 +1,11 @@
 // tripose: one program, a table of commands (COLMAP exe/colmap.cc style).
 //
 // Built twice: `tripose` (TRIPOSE_CLI_LEARN undefined) has every command but
-// those that need LibTorch, and runs `tripose-learn` from its own folder for
-// those; `tripose-learn` (TRIPOSE_CLI_LEARN=1) has them all. So `tripose
-// --help`, `import`, `export`, `eval`, `calibrate`... never load LibTorch.
+// those that need LibTorch or OpenCV's video and image I/O (render), and runs
+// `tripose-learn` from its own folder for those; `tripose-learn`
+// (TRIPOSE_CLI_LEARN=1) has them all. So `tripose --help`, `import`,
+// `export`, `eval`, `calibrate`... never load LibTorch or OpenCV (and the
+// hundreds of codec libraries OpenCV's video I/O pulls in).
 #include <limits.h>
 #include <unistd.h>
 
@@ -44,6 +46,13 @@ struct Command {
 #define TRIPOSE_DEMO_FN tripose::RunDemoCommand
 #endif
 
+// render (OpenCV video I/O) lives in tripose-learn when there is one.
+#ifdef TRIPOSE_WITH_LEARNING
+#define TRIPOSE_RENDER_FN TRIPOSE_LEARN_FN(tripose::RunRenderCommand)
+#else
+#define TRIPOSE_RENDER_FN tripose::RunRenderCommand
+#endif
+
 const std::vector<Command>& Commands() {
   static const std::vector<Command> table = {
       {"bench", "benchmarks: `bench lifter` (training / inference throughput)",
@@ -62,7 +71,7 @@ const std::vector<Command>& Commands() {
        tripose::RunMergeCommand},
       {"pack-model", "pack a trained lifter's weights and options into one file for inference",
        TRIPOSE_LEARN_FN(tripose::RunPackModelCommand)},
-      {"render", "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", tripose::RunRenderCommand},
+      {"render", "draw keypoints and 3D skeletons to video, PNG stills and an HTML viewer", TRIPOSE_RENDER_FN},
       {"session", "a Pose2Sim-like project folder: import, calibrate pooled, triangulate, filter, export per trial",
        tripose::RunSessionCommand},
       {"synth", "synthesize a capture with ground truth from mocap or built-in motion", tripose::RunSynthCommand},
@@ -80,7 +89,8 @@ bool Learns(const Command& c) {
   return false;
 #else
   const std::string n = c.name;
-  return n == "train" || n == "infer" || n == "bench" || n == "demo" || n == "detect" || n == "pack-model";
+  return n == "train" || n == "infer" || n == "bench" || n == "demo" || n == "detect" || n == "pack-model" ||
+         n == "render";
 #endif
 }
 
@@ -107,7 +117,7 @@ int RunLearnProgram(char** argv) {
   argv[0] = const_cast<char*>(learn.c_str());
   ::execv(learn.c_str(), argv);
   std::cerr << "tripose " << argv[1] << ": error: cannot run " << learn << " (" << std::strerror(errno)
-            << "): the learning commands live in tripose-learn, which is built with LibTorch "
+            << "): the learning commands and render live in tripose-learn, which is built with LibTorch "
                "(TRIPOSE_WITH_TORCH=ON) and installed beside tripose\n";
   return 1;
 }
