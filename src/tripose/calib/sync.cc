@@ -170,16 +170,23 @@ SyncResult EstimateTimeOffsets(const std::vector<Camera>& intrinsics, const std:
       p.cam_b = b;
       r.pairs.push_back(p);
     }
-  // Coarse: every shift on a third of the frames and half the samples; then
-  // the three lowest local minima +-2 frames in full.
-  ParallelFor(static_cast<int64_t>(r.pairs.size()), o.threads, [&](int64_t k) {
+  // Coarse: every shift on a third of the frames and half the samples
+  // (every pair and shift on its own, over the threads: each cost depends on
+  // nothing else); then per pair the three lowest local minima +-2 frames in
+  // full.
+  const int64_t P = static_cast<int64_t>(r.pairs.size()), S = 2 * M + 1;
+  std::vector<double> coarse_all(static_cast<size_t>(P * S));
+  ParallelFor(P * S, o.threads, [&](int64_t q) {
+    const SyncPair& p = r.pairs[q / S];
+    const double th = o.sampson_threshold_px / PairFocal(intrinsics, p.cam_a, p.cam_b);
+    coarse_all[q] = ShiftCost(seqs, p.cam_a, p.cam_b, static_cast<int>(q % S) - M, std::max(10, o.max_frames / 3),
+                              std::max(10, o.ransac_iterations / 2), th, o.min_confidence,
+                              std::max(16, o.min_correspondences / 3), nullptr);
+  });
+  ParallelFor(P, o.threads, [&](int64_t k) {
     SyncPair& p = r.pairs[k];
     const double th = o.sampson_threshold_px / PairFocal(intrinsics, p.cam_a, p.cam_b);
-    std::vector<double> coarse(2 * M + 1);
-    for (int s = -M; s <= M; ++s)
-      coarse[s + M] = ShiftCost(seqs, p.cam_a, p.cam_b, s, std::max(10, o.max_frames / 3),
-                                std::max(10, o.ransac_iterations / 2), th, o.min_confidence,
-                                std::max(16, o.min_correspondences / 3), nullptr);
+    const std::vector<double> coarse(coarse_all.begin() + k * S, coarse_all.begin() + (k + 1) * S);
     std::vector<int> minima;
     for (int i = 0; i <= 2 * M; ++i) {
       if (!std::isfinite(coarse[i])) continue;
