@@ -42,8 +42,11 @@ struct InferOptions {
   // feed costs per frame, the same poses as the offline path.
   bool stream = false;
   // Test-time flip augmentation (learn/trainer.h LiftOptions::flip_test):
-  // auto | on | off; auto is on for the offline path and off with `stream`
-  // (on with `stream` is refused: the streaming lifter lifts each frame once).
+  // auto | on | off; auto is on for the offline path of a model trained with
+  // mirror augmentation (flip_prob > 0), off otherwise (a model that never saw
+  // mirror images may lift them badly: `on` for such a model is done, with a
+  // warning) and off with `stream` (on with `stream` is refused: the
+  // streaming lifter lifts each frame once).
   std::string flip_test = "auto";
   std::string checkpoint = "best";    // best (falls back to last) | last | a checkpoint path
   std::string capture;                // CAPTURE directory (or give `input`)
@@ -81,6 +84,7 @@ struct InferResult {
   double frames_per_s = 0;
   bool stream = false;       // lifted frame by frame (InferOptions::stream)
   bool flip_test = false;    // each window also lifted mirrored, the two averaged
+  std::vector<std::string> warnings;  // printed and written to prediction.json
   double max_ms_per_frame = 0;  // stream: the slowest frame
   Json ToJson() const;
   std::string BriefReport() const;

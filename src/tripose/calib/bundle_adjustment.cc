@@ -350,7 +350,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   constexpr int kMaxLocal = 64;
   std::vector<int> local_start(static_cast<size_t>(P) + 1, 0), local_idx;
   std::vector<std::array<int8_t, kMaxCamParams>> col_local(static_cast<size_t>(M));
-  linearise();  // the index lists (the values are recomputed in the loop)
+  linearise();  // the index lists; also the first iteration's linearisation
   for (int64_t i = 0; i < P; ++i) {
     std::vector<int> ids;
     for (int64_t q = point_start[i]; q < point_start[i + 1]; ++q)
@@ -436,7 +436,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   int settled_in_a_row = 0;
   std::string termination = "NO_CONVERGENCE";
   int iterations = 0;
-  bool need_linearise = true;
+  camera_diagonal();
+  bool need_linearise = false;  // linearised above, at the start
   Eigen::VectorXd b(D), dc(D);
   std::vector<Eigen::Matrix3d> R_new = R;
   std::vector<Eigen::Vector3d> t_new = t, X_new = X;

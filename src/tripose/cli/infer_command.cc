@@ -56,7 +56,8 @@ int RunInferCommand(int argc, char** argv) {
   app.add_option("--flip-test", o.flip_test,
                  "auto | on | off: also lift every window mirrored (x -> -x, left and right joints exchanged), "
                  "mirror that prediction back and average the two (test-time flip augmentation; twice the cost); "
-                 "auto: on, except with --stream, which lifts each frame once")
+                 "auto: on for a model trained with mirror augmentation (--flip-prob > 0), off for one trained without "
+                 "(on warns for it) and with --stream, which lifts each frame once")
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress or summary on stderr");
   return RunCommand(app, argc, argv, [&] {
@@ -66,6 +67,7 @@ int RunInferCommand(int argc, char** argv) {
     o.config_toml = ResolvedConfig(app);
     const InferResult r = RunInferImpl(o);
     if (!quiet) std::cerr << "infer: " << r.BriefReport() << "\n";
+    for (const std::string& w : r.warnings) std::cerr << "infer: warning: " << w << "\n";  // also with --quiet
   });
 }
 

@@ -87,16 +87,22 @@ TEST(StreamingLifter, EqualsTheOfflineCausalLifter) {
   }
 }
 
-// The mirror image of a pixel sequence of a width-W image: x -> W - x, left
-// and right joints exchanged (what the lifter's normalised x -> -x is).
-JointArray MirrorPixels(const JointArray& kp, int width) {
-  JointArray m = kp;
+// The joint order with left and right exchanged.
+std::vector<int> LeftRightSwapped() {
   std::vector<int> perm(kNumJoints);
   for (int j = 0; j < kNumJoints; ++j) perm[j] = j;
   for (auto [a, b] : H36mLeftRightPairs()) {
     perm[a] = b;
     perm[b] = a;
   }
+  return perm;
+}
+
+// The mirror image of a pixel sequence of a width-W image: x -> W - x, left
+// and right joints exchanged (what the lifter's normalised x -> -x is).
+JointArray MirrorPixels(const JointArray& kp, int width) {
+  JointArray m = kp;
+  const std::vector<int> perm = LeftRightSwapped();
   for (int64_t f = 0; f < kp.frames; ++f)
     for (int j = 0; j < kNumJoints; ++j) {
       const float* src = kp.at(f, perm[j]);
@@ -111,12 +117,7 @@ JointArray MirrorPixels(const JointArray& kp, int width) {
 // A 3D prediction mirrored back: x -> -x, left and right exchanged.
 std::vector<float> Mirror3d(const JointArray& p) {
   std::vector<float> out(p.data.size());
-  std::vector<int> perm(kNumJoints);
-  for (int j = 0; j < kNumJoints; ++j) perm[j] = j;
-  for (auto [a, b] : H36mLeftRightPairs()) {
-    perm[a] = b;
-    perm[b] = a;
-  }
+  const std::vector<int> perm = LeftRightSwapped();
   for (int64_t f = 0; f < p.frames; ++f)
     for (int j = 0; j < kNumJoints; ++j)
       for (int k = 0; k < 3; ++k)

@@ -827,17 +827,13 @@ LiftResult LiftSequence(const LoadedLifter& lifter, const JointArray& kp, int wi
   for (int64_t b = 0; b < F; b += options.batch) {
     const int64_t e = std::min(F, b + options.batch);
     const bool causal = lifter.options.model.causal;
-    torch::Tensor x = LifterInput(MakeWindows(xy, F, b, e, T, causal), MakeJointWindows(conf, F, b, e, T, causal),
-                                  lifter.options.model)
-                          .to(device);
-    torch::Tensor p = lifter.model->forward(x);
+    const torch::Tensor w = MakeWindows(xy, F, b, e, T, causal), c = MakeJointWindows(conf, F, b, e, T, causal);
+    torch::Tensor p = lifter.model->forward(LifterInput(w, c, lifter.options.model).to(device));
     if (options.flip_test) {
       // The mirror image of every window, lifted and mirrored back.
-      torch::Tensor w = MakeWindows(xy, F, b, e, T, causal), c = MakeJointWindows(conf, F, b, e, T, causal);
       const torch::Tensor all = torch::ones({e - b}, torch::kBool);
-      w = FlipPoints(w, all, 2, true);
-      c = FlipPoints(c, all, 2, false);
-      torch::Tensor pm = lifter.model->forward(LifterInput(w, c, lifter.options.model).to(device));
+      torch::Tensor pm = lifter.model->forward(
+          LifterInput(FlipPoints(w, all, 2, true), FlipPoints(c, all, 2, false), lifter.options.model).to(device));
       pm = FlipPoints(pm.to(torch::kCPU), all, 1, true).to(p.device());
       p = 0.5 * (p + pm);
     }

@@ -124,6 +124,7 @@ Json InferResult::ToJson() const {
   j["seconds"] = seconds;
   j["frames_per_s"] = frames_per_s;
   j["flip_test"] = flip_test;
+  j["warnings"] = warnings;
   if (stream) {
     j["stream"] = true;
     j["ms_per_frame"] = frames > 0 ? 1000 * seconds / frames : 0.0;
@@ -221,7 +222,12 @@ InferResult RunInferImpl(const InferOptions& options) {
 
   InferResult r;
   r.stream = o.stream;
-  r.flip_test = !o.stream && o.flip_test != "off";
+  const bool mirror_trained = lifter.options.augment.flip_prob > 0;
+  r.flip_test = !o.stream && (o.flip_test == "on" || (o.flip_test == "auto" && mirror_trained));
+  if (r.flip_test && !mirror_trained)
+    r.warnings.push_back("--flip-test on: this model was trained without mirror augmentation (flip_prob 0), so its "
+                         "lift of the mirrored windows may be poor and pull the averaged poses off; --flip-test auto "
+                         "leaves the flip off for such a model");
   r.capture = capture_reported;
   r.camera = o.camera;
   ProgressOptions po;

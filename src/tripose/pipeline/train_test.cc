@@ -213,6 +213,30 @@ TEST_F(TrainCommandTest, StreamingInferEqualsTheOfflinePath) {
   EXPECT_THROW(RunInferImpl(io), Error);
   io.flip_test = "auto";  // with --stream: off
   const InferResult r = RunInferImpl(io);
+  // A model trained without mirror images: auto leaves the flip off; on
+  // flips, and says the poses may suffer (stderr and prediction.json).
+  {
+    TrainCommandOptions nm = Tiny("model_no_mirror");
+    nm.train.epochs = 1;
+    nm.train.augment.flip_prob = 0;
+    RunTrainImpl(nm);
+    InferOptions in = io;
+    in.stream = false;
+    in.model_dir = nm.train.out_dir;
+    in.out_dir = JoinPath(root_, "pred_no_mirror_auto");
+    in.flip_test = "auto";
+    const InferResult ra = RunInferImpl(in);
+    EXPECT_FALSE(ra.flip_test);
+    EXPECT_TRUE(ra.warnings.empty());
+    in.out_dir = JoinPath(root_, "pred_no_mirror_on");
+    in.flip_test = "on";
+    const InferResult ro = RunInferImpl(in);
+    EXPECT_TRUE(ro.flip_test);
+    ASSERT_EQ(ro.warnings.size(), 1u);
+    EXPECT_NE(ro.warnings[0].find("without mirror augmentation"), std::string::npos) << ro.warnings[0];
+    const Json meta = ReadJsonFile(JoinPath(root_, "pred_no_mirror_on/prediction.json"));
+    ASSERT_EQ(meta["warnings"].size(), 1u);
+  }
   EXPECT_TRUE(r.stream);
   EXPECT_FALSE(r.flip_test);
   EXPECT_GT(r.max_ms_per_frame, 0.0);
