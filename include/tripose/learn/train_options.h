@@ -63,10 +63,17 @@ struct TrainOptions {
   AugmentOptions augment;
   // up3d
   int64_t n_critic = 5;          // critic steps per lifter step
-  double critic_lr = 1e-3;       // SGD learning rate of the critic
+  // The WGAN schedule's critic warm-up (Arjovsky et al.): the first
+  // critic_warmup_steps lifter steps, and every critic_refresh_every-th
+  // (0: never), take critic_warmup_iters critic steps instead of n_critic.
+  int64_t critic_warmup_steps = 0;
+  int64_t critic_warmup_iters = 100;
+  int64_t critic_refresh_every = 0;
+  double critic_lr = 3.0;        // SGD learning rate of the critic (a clipped critic has ~1e-3 gradients)
   double critic_clip = 0.01;     // critic weights clipped to [-clip, clip]
   int64_t critic_hidden = 128;   // GRU width of the critic
   int64_t critic_window = 9;     // frames of motion the critic scores (odd)
+  bool critic_bones = false;     // the critic also sees bone vectors and lengths (CriticOptions::bone_features)
   UnpairedPoseOptions unpaired;  // virtual-camera pitch range of the unpaired poses
   // mv+camnet
   int64_t camnet_hidden = 0;  // GRU/FC width of the camera net; 0: the lifter's hidden

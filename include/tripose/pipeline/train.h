@@ -63,6 +63,11 @@ struct TrainCommandOptions {
 
 TrainResult RunTrainImpl(const TrainCommandOptions& options);
 
+// up3d: adds the mocap file's motion (io/motion.h) to `out`, resampled from
+// the file's frame rate to `fps` (the capture's), so that the motion critic
+// compares real and lifted motion at one speed. Returns the poses added.
+int64_t AddUnpairedMotionFile(const std::string& path, double fps, UnpairedPoses* out);
+
 // `train --nproc N` on one machine: runs N workers of this program with the
 // same command line (`command_args`: argv after the program name), each with
 // RANK/WORLD_SIZE/LOCAL_RANK/MASTER_ADDR/MASTER_PORT set, and waits for them

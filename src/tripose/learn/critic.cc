@@ -1,6 +1,7 @@
 #include "tripose/learn/critic.h"
 
 #include "tripose/core/error.h"
+#include "tripose/core/skeleton.h"
 
 namespace tripose {
 
@@ -8,14 +9,22 @@ void CriticOptions::Check() const {
   TRIPOSE_CHECK(hidden() >= 1, "CriticOptions.hidden: expected >= 1, got " << hidden());
   TRIPOSE_CHECK(gru_layers() >= 1, "CriticOptions.gru_layers: expected >= 1, got " << gru_layers());
   TRIPOSE_CHECK(num_joints() >= 1, "CriticOptions.num_joints: expected >= 1, got " << num_joints());
+  TRIPOSE_CHECK(!bone_features() || num_joints() == kNumJoints,
+                "CriticOptions.bone_features: needs the " << kNumJoints << "-joint H36M skeleton, got "
+                                                          << num_joints() << " joints");
 }
 
 CriticImpl::CriticImpl(const CriticOptions& options) : options_(options) {
   options_.Check();
-  gru = register_module("gru", torch::nn::GRU(torch::nn::GRUOptions(3 * options_.num_joints(), options_.hidden())
+  gru = register_module("gru", torch::nn::GRU(torch::nn::GRUOptions(input_size(), options_.hidden())
                                                   .num_layers(options_.gru_layers())
                                                   .batch_first(true)));
   out = register_module("out", torch::nn::Linear(options_.hidden(), 1));
+}
+
+int64_t CriticImpl::input_size() const {
+  const int64_t J = options_.num_joints();
+  return options_.bone_features() ? 3 * J + 4 * (J - 1) : 3 * J;
 }
 
 torch::Tensor CriticImpl::forward(torch::Tensor poses) {
@@ -28,6 +37,21 @@ torch::Tensor CriticImpl::forward(torch::Tensor poses) {
   TRIPOSE_CHECK(poses.dim() == 3 && poses.size(2) == in && poses.size(1) >= 1,
                 "Critic: expected poses (B, T, " << options_.num_joints() << ", 3) or (B, T, " << in << "), got "
                                                  << poses.sizes());
+  if (options_.bone_features()) {
+    const int64_t B = poses.size(0), T = poses.size(1), J = options_.num_joints();
+    torch::Tensor p = poses.view({B, T, J, 3});
+    std::vector<int64_t> parent, child;
+    for (int j = 1; j < J; ++j) {
+      child.push_back(j);
+      parent.push_back(H36mParents()[j]);
+    }
+    auto index = [&](const std::vector<int64_t>& v) {
+      return torch::tensor(v, torch::TensorOptions().dtype(torch::kLong).device(poses.device()));
+    };
+    torch::Tensor bones = p.index_select(2, index(child)) - p.index_select(2, index(parent));  // (B,T,J-1,3)
+    torch::Tensor lengths = (bones * bones).sum(-1).clamp_min(1e-12).sqrt();                 // (B,T,J-1)
+    poses = torch::cat({poses, bones.reshape({B, T, 3 * (J - 1)}), lengths}, 2);
+  }
   torch::Tensor h_n = std::get<1>(gru->forward(poses));  // (layers, B, hidden)
   return out->forward(h_n[options_.gru_layers() - 1]).squeeze(1);
 }

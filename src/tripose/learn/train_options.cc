@@ -55,6 +55,9 @@ void TrainOptions::Check() const {
   TRIPOSE_CHECK(weights.triang >= 0 && weights.reproj >= 0 && weights.adversarial >= 0,
                 "train: loss weights must be >= 0");
   TRIPOSE_CHECK(n_critic >= 1, "train: n_critic must be >= 1, got " << n_critic);
+  TRIPOSE_CHECK(critic_warmup_steps >= 0, "train: critic_warmup_steps must be >= 0, got " << critic_warmup_steps);
+  TRIPOSE_CHECK(critic_warmup_iters >= 1, "train: critic_warmup_iters must be >= 1, got " << critic_warmup_iters);
+  TRIPOSE_CHECK(critic_refresh_every >= 0, "train: critic_refresh_every must be >= 0, got " << critic_refresh_every);
   TRIPOSE_CHECK(critic_lr > 0, "train: critic_lr must be positive, got " << critic_lr);
   TRIPOSE_CHECK(critic_clip > 0, "train: critic_clip must be positive, got " << critic_clip);
   TRIPOSE_CHECK(critic_hidden >= 1, "train: critic_hidden must be >= 1, got " << critic_hidden);
@@ -334,6 +337,21 @@ std::vector<TrainOptionField> MakeFields() {
   f.push_back(Scalar(
       "n_critic", "--n-critic", "critic steps per lifter step (up3d)", [](O& o) -> int64_t& { return o.n_critic; },
       kInvariant));
+  f.push_back(WithLegacy(
+      Scalar("critic_warmup_steps", "--critic-warmup-steps",
+             "up3d: the first N lifter steps take --critic-warmup-iters critic steps each (the WGAN schedule's "
+             "warm-up; 0: none)",
+             [](O& o) -> int64_t& { return o.critic_warmup_steps; }, kInvariant),
+      0));
+  f.push_back(Scalar(
+      "critic_warmup_iters", "--critic-warmup-iters",
+      "up3d: critic steps per lifter step during the warm-up and the refreshes",
+      [](O& o) -> int64_t& { return o.critic_warmup_iters; }, kInvariant));
+  f.push_back(WithLegacy(
+      Scalar("critic_refresh_every", "--critic-refresh-every",
+             "up3d: every N-th lifter step also takes --critic-warmup-iters critic steps (0: never)",
+             [](O& o) -> int64_t& { return o.critic_refresh_every; }, kInvariant),
+      0));
   f.push_back(Scalar(
       "critic_lr", "--critic-lr", "SGD learning rate of the critic (up3d)", [](O& o) -> double& { return o.critic_lr; },
       kInvariant));
@@ -343,6 +361,12 @@ std::vector<TrainOptionField> MakeFields() {
   f.push_back(Scalar(
       "critic_hidden", "--critic-hidden", "GRU width of the motion critic (up3d)",
       [](O& o) -> int64_t& { return o.critic_hidden; }, kInvariant));
+  f.push_back(WithLegacy(
+      Scalar("critic_bones", "--critic-bones",
+             "up3d: the critic also sees each pose's bone vectors and bone lengths (a clipped critic cannot build "
+             "lengths from coordinates)",
+             [](O& o) -> bool& { return o.critic_bones; }, kInvariant),
+      false));
   f.push_back(Scalar(
       "critic_window", "--critic-window", "frames of motion the critic scores (odd, up3d)",
       [](O& o) -> int64_t& { return o.critic_window; }, kInvariant));

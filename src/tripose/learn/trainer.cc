@@ -331,6 +331,7 @@ void Trainer::BuildNets() {
   if (mode_ == TrainMode::kUp3d) {
     CriticOptions co;
     co.hidden(o_.critic_hidden);
+    co.bone_features(o_.critic_bones);
     nets_.critic = Critic(co);
     nets_.critic->to(device_);
     nets_.critic->ClipWeights(o_.critic_clip);
@@ -503,7 +504,11 @@ std::vector<Trainer::StepTerm> Trainer::Losses(const std::vector<int64_t>& indic
       SplitMix64 rng(o_.seed * 0xD1B54A32D192ED03ull + static_cast<uint64_t>(st_.global_step) + 17);
       torch::Tensor critic_loss;
       nets_.critic->train();
-      for (int64_t k = 0; k < o_.n_critic; ++k) {
+      const int64_t step = st_.global_step;
+      const bool warm = step < o_.critic_warmup_steps ||
+                        (o_.critic_refresh_every > 0 && step > 0 && step % o_.critic_refresh_every == 0);
+      const int64_t critic_steps = warm ? o_.critic_warmup_iters : o_.n_critic;
+      for (int64_t k = 0; k < critic_steps; ++k) {
         torch::Tensor real = dev(in_.unpaired->Sample(m, L, &rng, o_.unpaired));
         torch::Tensor lc = WganCriticLoss(nets_.critic->forward(real), nets_.critic->forward(fake.detach()));
         nets_.critic_opt->zero_grad();

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <random>
 #include <sstream>
@@ -17,6 +18,7 @@
 #include "tripose/core/fs.h"
 #include "tripose/core/skeleton.h"
 #include "tripose/io/cameras_file.h"
+#include "tripose/learn/critic.h"
 #include "tripose/learn/losses.h"
 #include "tripose/learn/tiny_capture_testing.h"
 
@@ -771,6 +773,62 @@ TEST_F(TrainerTest, OptionsRoundTripThroughJson) {
   EXPECT_EQ(back.ToJson(), o.ToJson());
   EXPECT_EQ(back.weights.adversarial, 0.25);
   EXPECT_EQ(back.critic_window, 5);
+}
+
+// The critic's learning rate: a critic clipped to +-0.01 has gradients of
+// about 1e-3, so SGD at 1e-3 (the value before the up3d schedule) leaves it
+// where it started and the lifter follows a random function. At the default
+// rate it learns to tell real motion from the same motion with its depth
+// stretched (what a depth-free single-view L_R lets through).
+double CriticGap(double lr, bool bones, int64_t hidden, int steps) {
+  UnpairedPoses u;
+  u.AddWorldMotion(testing::TinyMotion(300, 4));
+  torch::manual_seed(5);
+  CriticOptions co;
+  co.hidden(hidden).bone_features(bones);
+  Critic critic(co);
+  critic->ClipWeights(0.01);
+  torch::optim::SGD opt(critic->parameters(), torch::optim::SGDOptions(lr));
+  SplitMix64 rng(3);
+  auto stretched = [](torch::Tensor real) {
+    real = real.clone();
+    real.select(-1, 2).mul_(2.5);
+    return real;
+  };
+  for (int k = 0; k < steps; ++k) {
+    torch::Tensor real = u.Sample(32, 5, &rng, {});
+    torch::Tensor fake = stretched(u.Sample(32, 5, &rng, {}));
+    torch::Tensor loss = WganCriticLoss(critic->forward(real), critic->forward(fake));
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+    critic->ClipWeights(0.01);
+  }
+  torch::NoGradGuard ng;
+  torch::Tensor real = u.Sample(256, 5, &rng, {});
+  torch::Tensor fake = stretched(u.Sample(256, 5, &rng, {}));
+  return (critic->forward(real).mean() - critic->forward(fake).mean()).item<double>();
+}
+
+TEST(Critic, LearnsToTellStretchedDepthAtTheDefaultRate) {
+  const TrainOptions d;
+  const double old_rate = CriticGap(1e-3, false, d.critic_hidden, 150);
+  const double now = CriticGap(d.critic_lr, d.critic_bones, d.critic_hidden, 150);
+  std::cout << "critic gap after 150 steps: " << now << " at lr " << d.critic_lr << ", " << old_rate
+            << " at lr 1e-3\n";
+  EXPECT_GT(now, 0.01);
+  EXPECT_GT(now, 10 * std::abs(old_rate));
+}
+
+TEST(Critic, BoneFeaturesWidenTheInput) {
+  CriticOptions co;
+  co.hidden(8).bone_features(true);
+  Critic c(co);
+  EXPECT_EQ(c->input_size(), 51 + 64);
+  EXPECT_EQ(c->gru->options.input_size(), 115);
+  EXPECT_EQ(c->forward(torch::randn({3, 4, 17, 3})).sizes(), (std::vector<int64_t>{3}));
+  co.num_joints(5);  // bone features need the H36M tree
+  EXPECT_THROW(Critic{co}, Error);
 }
 
 TEST(UnpairedPoses, SamplesRootRelativeRunsInAVirtualCamera) {

@@ -16,6 +16,7 @@
 #include "tripose/io/motion.h"
 #include "tripose/pipeline/launch.h"
 #include "tripose/pipeline/triangulate.h"
+#include "tripose/synth/synthesize.h"
 
 namespace tripose {
 
@@ -68,6 +69,14 @@ bool LaunchTrainWorkers(int nproc, const std::vector<std::string>& command_args,
   const LaunchResult lr = LaunchWorkers(args, lo);
   TRIPOSE_CHECK(lr.exit_code == 0 || lr.exit_code == 130, lr.failure);
   return lr.exit_code == 130;
+}
+
+int64_t AddUnpairedMotionFile(const std::string& path, double fps, UnpairedPoses* out) {
+  TRIPOSE_CHECK(fps > 0, "AddUnpairedMotionFile: expected a positive frame rate, got " << fps);
+  const MotionClip clip = LoadMotion(path);
+  const int64_t before = out->frames();
+  out->AddWorldMotion(clip.fps == fps ? clip.poses3d_world : ResampleJoints(clip.poses3d_world, clip.fps, fps));
+  return out->frames() - before;
 }
 
 TrainResult RunTrainImpl(const TrainCommandOptions& o) {
@@ -229,7 +238,12 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   UnpairedPoses unpaired;
   if (mode == TrainMode::kUp3d) {
     if (!o.unpaired_seqs.empty()) unpaired.AddCaptureSequences(train.capture(), o.unpaired_seqs);
-    for (const auto& f : o.unpaired_motion) unpaired.AddWorldMotion(LoadMotion(f).poses3d_world);
+    // The critic scores motion: every file is resampled to the capture's
+    // frame rate, so that real and lifted motion move at the same speed.
+    const double fps = train.capture().fps;
+    for (const auto& f : o.unpaired_motion) AddUnpairedMotionFile(f, fps, &unpaired);
+    if (!o.unpaired_motion.empty())
+      log << "train: " << o.unpaired_motion.size() << " unpaired motion file(s), resampled to " << fps << " fps\n";
     TRIPOSE_CHECK(unpaired.frames() > 0, "train --mode up3d: the unpaired motion has no complete pose");
     log << "train: " << unpaired.frames() << " unpaired 3D poses\n";
   }

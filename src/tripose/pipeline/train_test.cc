@@ -26,6 +26,7 @@
 #include "tripose/io/calibration_toml.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/io/capture.h"
+#include "tripose/io/motion.h"
 #include "tripose/pipeline/import.h"
 #include "tripose/pipeline/infer.h"
 #include "tripose/io/cameras_file.h"
@@ -491,6 +492,23 @@ TEST_F(TrainCommandTest, OptionChecks) {
   TrainCommandOptions both = Tiny("model_checks2");
   both.val_seqs = {"s1"};
   EXPECT_THROW(both.Check(), Error);  // s1 in train and val
+}
+
+// up3d's mocap files are resampled to the capture's frame rate (the Bandai
+// Namco takes are 30 fps, the captures 50): the motion critic compares real
+// and lifted motion at one speed.
+TEST(UnpairedMotionFile, IsResampledToTheCaptureFrameRate) {
+  const std::string path = std::string(TRIPOSE_SHARED_DIR) + "/data/bandai1/dataset-1_walk_normal_002.bvh";
+  if (!PathExists(path)) GTEST_SKIP() << "shared data not found: " << path;
+  const MotionClip clip = LoadMotion(path);
+  ASSERT_NEAR(clip.fps, 30.0, 1e-6);
+  const int64_t F = clip.poses3d_world.frames;
+  UnpairedPoses at30, at50;
+  EXPECT_EQ(AddUnpairedMotionFile(path, 30.0, &at30), F);
+  const int64_t n50 = AddUnpairedMotionFile(path, 50.0, &at50);
+  EXPECT_EQ(n50, (F - 1) * 50 / 30 + 1);
+  EXPECT_EQ(at50.frames(), n50);
+  EXPECT_THROW(AddUnpairedMotionFile(path, 0.0, &at50), Error);
 }
 
 TEST_F(TrainCommandTest, CommandLineContract) {
