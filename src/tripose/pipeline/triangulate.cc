@@ -270,11 +270,14 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
   }
 
   // Time offsets: the rig's (from its calibration) unless --sync says
-  // otherwise; the self-calibration above applied its own.
-  if (!options.per_frame) {
-    if (!options.cameras_path.empty() && co.sync_mode == SyncMode::kNone)
+  // otherwise; the self-calibration above applied its own. Per frame
+  // (moving cameras) nothing estimates them: --sync FILE gives them,
+  // otherwise the capture's own (capture.json), none with --sync none.
+  {
+    const bool given_rig = !options.cameras_path.empty() || options.per_frame;
+    if (given_rig && co.sync_mode == SyncMode::kNone)
       for (Camera& c : result.cameras) c.time_offset_frames = 0.0;
-    if (!options.cameras_path.empty() && co.sync_mode == SyncMode::kGiven)
+    if (given_rig && co.sync_mode == SyncMode::kGiven)
       for (size_t c = 0; c < result.cameras.size(); ++c)
         result.cameras[c].time_offset_frames = co.sync_offsets_frames[c];
     if (AnyTimeOffset(result.cameras)) {

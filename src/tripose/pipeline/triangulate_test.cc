@@ -326,6 +326,32 @@ TEST(TriangulateSync, OffsetsAreMeasuredWrittenAndApplied) {
   EXPECT_THROW(RunCalibrateImpl(cf), Error);
   cf.sync = "sometimes";
   EXPECT_THROW(RunCalibrateImpl(cf), Error);
+
+  // --per-frame (moving cameras) estimates no offsets; --sync FILE applies
+  // them there too, and triangulation.json says what was applied.
+  auto per_frame = [&](const std::string& capture, const std::string& sync, const std::string& out) {
+    TriangulateOptions to;
+    to.capture_dir = capture;
+    to.per_frame = true;
+    to.out_dir = out;
+    to.sync = sync;
+    to.progress = false;
+    return RunTriangulateImpl(to);
+  };
+  WriteFileAtomic(file, "{\"cam0\": 0, \"cam1\": 6, \"cam2\": -9.5, \"cam3\": 14.3}");
+  const double pf_ref =
+      MeanPMpjpeMm(per_frame(sync_cap, "none", JoinPath(sync_cap, "pf")).sequences[0].pose3d_world, scene.pose3d_world);
+  const double pf_given =
+      MeanPMpjpeMm(per_frame(cap, file, JoinPath(cap, "pf_given")).sequences[0].pose3d_world, scene.pose3d_world);
+  const double pf_none =
+      MeanPMpjpeMm(per_frame(cap, "none", JoinPath(cap, "pf_none")).sequences[0].pose3d_world, scene.pose3d_world);
+  std::printf("[ per frame P-MPJPE: synchronised %.2f mm, offsets given %.2f mm, none %.2f mm ]\n", pf_ref, pf_given,
+              pf_none);
+  EXPECT_LT(pf_given, 1.2 * pf_ref);
+  EXPECT_GT(pf_none, 2 * pf_given);
+  EXPECT_NEAR(ReadJsonFile(JoinPath(cap, "pf_given/triangulation.json"))["time_offset_frames"]["cam3"].get<double>(),
+              14.3, 1e-9);
+  EXPECT_EQ(ReadJsonFile(JoinPath(cap, "pf_none/triangulation.json"))["time_offset_frames"]["cam3"].get<double>(), 0.0);
   std::filesystem::remove_all(cap);
   std::filesystem::remove_all(sync_cap);
 }
