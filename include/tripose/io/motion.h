@@ -64,6 +64,7 @@ struct JointMap {
   std::array<JointRecipe, 17> joints;  // H36M order
   double metres_per_unit = 1.0;        // source units -> metres
   char up_axis = 'Y';                  // 'Y' or 'Z' (source frame)
+  double yaw_deg = 0;                  // then turned about world Z by this (tripose's own BVH: 90)
 };
 
 // The built-in maps (docs/mocap.md explains every derived joint).
@@ -73,6 +74,11 @@ JointMap CmuBvh3dsMaxJointMap();
 JointMap ICloneCcJointMap();
 // Bandai Namco Research Motion dataset (UpperLeg_L, LowerArm_R, ...; cm, Y up).
 JointMap BandaiNamcoJointMap();
+// A BVH with the H36M joint names, as `tripose export --format bvh` writes
+// it (Y up; each joint's origin is the joint): every joint maps to itself.
+// The unit is not in the file: metres_per_unit is the one that makes the
+// mean thigh (hip-knee offset) 0.15-1 m: metres, centimetres or millimetres.
+JointMap TriposeBvhJointMap(double mean_thigh_file_units);
 // Parses a user joint map (JSON, docs/mocap.md); errors name the file.
 JointMap ReadJointMap(const std::string& path);
 

@@ -7,6 +7,8 @@
 #include <map>
 #include <sstream>
 
+#include <Eigen/Geometry>
+
 #include "tripose/core/error.h"
 #include "tripose/core/json.h"
 #include "tripose/core/npy.h"
@@ -102,7 +104,9 @@ ResolvedMap Resolve(const JointMap& m, const NameResolver& resolve, const std::s
                                    << "' for H36M joint '" << H36mJointNames()[j] << "', which the file lacks");
       r.points[j].emplace_back(idx, p.offset_local);
     }
-  r.world_from_source = WorldFromSource(m.up_axis);
+  r.world_from_source =
+      Eigen::AngleAxisd(m.yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+      WorldFromSource(m.up_axis);
   r.scale = m.metres_per_unit;
   return r;
 }
@@ -173,10 +177,19 @@ MotionClip LoadBvhMotion(const std::string& path, const MotionLoadOptions& o) {
     map = CmuBvhMotionBuilderJointMap();
   } else if (HasAll(bvh, {"LeftHip", "LeftKnee", "LeftAnkle", "RightHip", "LeftElbow", "LeftWrist"})) {
     map = CmuBvh3dsMaxJointMap();
+  } else if (HasAll(bvh, {"Hip", "RHip", "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "Thorax", "NeckNose", "Head",
+                          "LShoulder", "LWrist", "RShoulder", "RWrist"})) {
+    const double thigh =
+        0.5 * (bvh.joints[bvh.JointIndex("RKnee")].offset.norm() + bvh.joints[bvh.JointIndex("LKnee")].offset.norm());
+    try {
+      map = TriposeBvhJointMap(thigh);
+    } catch (const Error& e) {
+      TRIPOSE_FAIL(path << ": " << e.what() << "; give a joint map file with its metres_per_unit");
+    }
   } else {
     TRIPOSE_FAIL(path << ": unknown BVH skeleton (expected CMU MotionBuilder names like LeftUpLeg/LeftLeg, "
-                         "3dsMax names like LeftHip/LeftKnee, iClone CC_Base_* names or Bandai Namco "
-                         "UpperLeg_L/LowerLeg_L); give a joint map file");
+                         "3dsMax names like LeftHip/LeftKnee, iClone CC_Base_* names, Bandai Namco "
+                         "UpperLeg_L/LowerLeg_L or the H36M names of tripose's own export); give a joint map file");
   }
   const ResolvedMap r = Resolve(
       map,
@@ -459,6 +472,27 @@ JointMap BandaiNamcoJointMap() {
   m.joints[kRElbow] = Points({"LowerArm_R"});
   m.joints[kRWrist] = Points({"Hand_R"});
   SetDerivedTrunk(&m);
+  return m;
+}
+
+JointMap TriposeBvhJointMap(double mean_thigh_file_units) {
+  JointMap m;
+  m.name = "tripose-h36m";
+  m.up_axis = 'Y';
+  m.yaw_deg = 90;  // the export writes (X, Y, Z) = (y, z, x) of the Z-up world (io/export.h YUpFromInput)
+  const double t = mean_thigh_file_units;
+  if (t >= 0.15 && t <= 1.0) {
+    m.metres_per_unit = 1.0;
+  } else if (t >= 15 && t <= 100) {
+    m.metres_per_unit = 0.01;
+  } else if (t >= 150 && t <= 1000) {
+    m.metres_per_unit = 0.001;
+  } else {
+    TRIPOSE_FAIL("H36M-named BVH: a mean thigh of " << t
+                                                   << " file units fits none of metres, centimetres or millimetres "
+                                                      "(0.15-1 m)");
+  }
+  for (int j = 0; j < kNumJoints; ++j) m.joints[j] = Points({H36mJointNames()[j]});
   return m;
 }
 

@@ -13,6 +13,8 @@
 #include "tripose/core/json.h"
 #include "tripose/core/npy.h"
 #include "tripose/core/skeleton.h"
+#include "tripose/io/export.h"
+#include "tripose/io/export_testing.h"
 
 namespace tripose {
 namespace {
@@ -325,6 +327,42 @@ TEST(Motion, UserJointMap) {
   WriteJsonFile(dir + "/cycle.json", bad);
   o.joint_map_path = dir + "/cycle.json";
   EXPECT_THROW(LoadMotion(bvh, o), Error);
+}
+
+// tripose's own BVH export reads back (as --unpaired-motion, synth
+// --motion): H36M joint names, Y up, in metres, centimetres or millimetres.
+TEST(Motion, OwnBvhExportReadsBackInEveryUnit) {
+  const std::string dir = TempDir("own_bvh");
+  const JointArray poses = MakeExportTestMotion(60, 25);
+  for (double units : {1.0, 100.0, 1000.0}) {
+    SCOPED_TRACE(units);
+    BvhExportOptions o;
+    o.fps = 25;
+    o.units_per_metre = units;
+    const std::string path = dir + "/own_" + std::to_string(static_cast<int>(units)) + ".bvh";
+    WriteFileAtomic(path, PosesToBvh(poses, o).text);
+    const MotionClip clip = LoadMotion(path);
+    EXPECT_NEAR(clip.fps, 25.0, 1e-9);
+    ASSERT_EQ(clip.poses3d_world.frames, poses.frames);
+    double worst = 0;
+    for (int64_t f = 0; f < poses.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j)
+        for (int k = 0; k < 3; ++k) worst = std::max<double>(worst, std::abs(clip.poses3d_world(f, j, k) - poses(f, j, k)));
+    EXPECT_LT(worst, 1e-3) << clip.source;
+    EXPECT_NE(clip.source.find("tripose-h36m"), std::string::npos) << clip.source;
+  }
+  // A unit the thigh length cannot tell (decimetres) is an error, not a guess.
+  BvhExportOptions o;
+  o.units_per_metre = 10;
+  WriteFileAtomic(dir + "/dm.bvh", PosesToBvh(poses, o).text);
+  try {
+    LoadMotion(dir + "/dm.bvh");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("fits none of metres, centimetres or millimetres"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("dm.bvh"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Motion, BadInputsNameTheFile) {
