@@ -1,5 +1,5 @@
 // ParallelFor(n, threads, fn): calls fn(i) for i in [0, n) on up to
-// `threads` std::threads (dynamic scheduling). fn must be thread safe; the
+// `threads` threads, the caller's among them (dynamic scheduling). fn must be thread safe; the
 // first exception thrown by fn is rethrown after every thread has joined.
 #pragma once
 
@@ -37,8 +37,10 @@ void ParallelFor(int64_t n, int threads, Fn&& fn) {
       }
     }
   };
+  // The calling thread is one of the nt: nt - 1 are started.
   std::vector<std::thread> pool;
-  for (int t = 0; t < nt; ++t) pool.emplace_back(work);
+  for (int t = 1; t < nt; ++t) pool.emplace_back(work);
+  work();
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
 }
