@@ -40,6 +40,7 @@ class CriticImpl : public torch::nn::Module {
 
  private:
   CriticOptions options_;
+  torch::Tensor child_, parent_;  // bone_features: the bones' joint indices (not parameters)
 };
 TORCH_MODULE(Critic);
 

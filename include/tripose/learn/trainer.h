@@ -94,8 +94,17 @@ struct TrainResult {
   std::string val_reference;    // "ground_truth", "triangulation" or "" (no validation)
   std::string last_checkpoint;  // path of the checkpoint written last (by rank 0)
   int world_size = 1;           // processes that trained together
+  // What the run could not vouch for, e.g. an up3d critic that did not learn
+  // (also written to metrics.jsonl as {"kind": "warning"} lines).
+  std::vector<std::string> warnings;
   std::string BriefReport() const;
 };
+
+// up3d: below this mean Wasserstein estimate (minus the critic loss) over
+// an epoch the critic has not learnt to tell real motion from lifted motion,
+// and the lifter's depth follows a random function (the old default
+// --critic-lr 1e-3 gave about 2e-4; the default 3 gives 0.02-0.35).
+constexpr double kCriticMinWasserstein = 5e-3;
 
 struct TrainInputs {
   const WindowDataset* train = nullptr;     // required

@@ -20,6 +20,15 @@ CriticImpl::CriticImpl(const CriticOptions& options) : options_(options) {
                                                   .num_layers(options_.gru_layers())
                                                   .batch_first(true)));
   out = register_module("out", torch::nn::Linear(options_.hidden(), 1));
+  if (options_.bone_features()) {
+    std::vector<int64_t> parent, child;
+    for (int j = 1; j < options_.num_joints(); ++j) {
+      child.push_back(j);
+      parent.push_back(H36mParents()[j]);
+    }
+    child_ = torch::tensor(child, torch::kLong);
+    parent_ = torch::tensor(parent, torch::kLong);
+  }
 }
 
 int64_t CriticImpl::input_size() const {
@@ -40,15 +49,11 @@ torch::Tensor CriticImpl::forward(torch::Tensor poses) {
   if (options_.bone_features()) {
     const int64_t B = poses.size(0), T = poses.size(1), J = options_.num_joints();
     torch::Tensor p = poses.view({B, T, J, 3});
-    std::vector<int64_t> parent, child;
-    for (int j = 1; j < J; ++j) {
-      child.push_back(j);
-      parent.push_back(H36mParents()[j]);
+    if (child_.device() != poses.device()) {
+      child_ = child_.to(poses.device());
+      parent_ = parent_.to(poses.device());
     }
-    auto index = [&](const std::vector<int64_t>& v) {
-      return torch::tensor(v, torch::TensorOptions().dtype(torch::kLong).device(poses.device()));
-    };
-    torch::Tensor bones = p.index_select(2, index(child)) - p.index_select(2, index(parent));  // (B,T,J-1,3)
+    torch::Tensor bones = p.index_select(2, child_) - p.index_select(2, parent_);  // (B,T,J-1,3)
     torch::Tensor lengths = (bones * bones).sum(-1).clamp_min(1e-12).sqrt();                 // (B,T,J-1)
     poses = torch::cat({poses, bones.reshape({B, T, 3 * (J - 1)}), lengths}, 2);
   }

@@ -716,6 +716,8 @@ TrainResult Trainer::Run() {
       st_.epoch_loss_n = 0;
     }
     bar.Update(st_.step_in_epoch);
+    double wasserstein_sum = 0;  // up3d: minus the critic loss, over this call's steps of the epoch
+    int64_t wasserstein_n = 0;
     for (; st_.step_in_epoch < steps; ++st_.step_in_epoch) {
       if (StopNow()) {
         bar.Finish("stopped");
@@ -732,6 +734,10 @@ TrainResult Trainer::Run() {
       const std::vector<int64_t> idx(perm.begin() + s, perm.begin() + e);
       Json terms = Json::object();
       const double loss = Step(idx, &terms);
+      if (terms.contains("critic")) {
+        wasserstein_sum -= terms["critic"].get<double>();
+        ++wasserstein_n;
+      }
       ++st_.global_step;
       r.step_losses.push_back(loss);
       st_.epoch_loss_sum += loss;
@@ -790,7 +796,18 @@ TrainResult Trainer::Run() {
                  {"seconds", rec.seconds}};
     if (in_.val) line["val"] = SummaryToJson(rec.val, r.val_reference);
     if (in_.eval) line["eval"] = SummaryToJson(rec.eval, "ground_truth");
+    const bool critic_idle = wasserstein_n > 0 && !(wasserstein_sum / wasserstein_n >= kCriticMinWasserstein);
+    if (wasserstein_n > 0) line["critic_wasserstein"] = wasserstein_sum / wasserstein_n;
     log_.Add(line);
+    if (critic_idle && st_.epoch + 1 == o_.epochs) {
+      std::ostringstream w;
+      w << "up3d: the critic did not learn (mean Wasserstein estimate " << wasserstein_sum / wasserstein_n
+        << " in the last epoch, below " << kCriticMinWasserstein
+        << "): the lifter's depth follows an untrained critic and its poses can be far off while L_R looks "
+           "normal; raise --critic-lr (default 3)";
+      r.warnings.push_back(w.str());
+      log_.Add({{"kind", "warning"}, {"step", st_.global_step}, {"message", w.str()}});
+    }
     // Position: this epoch done.
     ++st_.epoch;
     st_.step_in_epoch = 0;

@@ -745,6 +745,42 @@ TEST_F(TrainerTest, EveryModeTrainsAndMvLearns) {
   }
 }
 
+// An up3d critic that does not learn (the old default rate 1e-3) leaves the
+// lifter's depth to a random function while the loss looks normal: the run
+// says so in TrainResult::warnings and metrics.jsonl. At the default rate the
+// critic learns and there is no warning.
+TEST_F(TrainerTest, Up3dWarnsWhenTheCriticDoesNotLearn) {
+  WindowDataset train(DataOptions({"s0", "s1"}));
+  UnpairedPoses unpaired;
+  unpaired.AddCaptureSequences(train.capture(), {"s2"});
+  TrainInputs in{&train, nullptr, &unpaired, Json::object()};
+  std::map<std::string, TrainResult> runs;
+  for (const double lr : {1e-3, TrainOptions().critic_lr}) {
+    const std::string dir = lr < 0.01 ? "critic_idle" : "critic_default";
+    TrainOptions o = TinyOptions(dir, "up3d");
+    o.epochs = 1;
+    o.max_steps_per_epoch = 12;
+    o.critic_window = 3;
+    o.critic_lr = lr;
+    runs[dir] = Train(o, in);
+    std::ifstream f(JoinPath(o.out_dir, "metrics.jsonl"));
+    std::string line, text;
+    double w = NAN;
+    while (std::getline(f, line)) {
+      text += line + "\n";
+      const Json j = Json::parse(line);
+      if (j["kind"] == "epoch") w = j["critic_wasserstein"].get<double>();
+    }
+    std::printf("[ critic lr %g: mean Wasserstein estimate %.3g ]\n", lr, w);
+    const bool warned = text.find("\"kind\":\"warning\"") != std::string::npos;
+    EXPECT_EQ(warned, !runs[dir].warnings.empty());
+    EXPECT_EQ(w < kCriticMinWasserstein, warned);
+  }
+  ASSERT_EQ(runs["critic_idle"].warnings.size(), 1u);
+  EXPECT_NE(runs["critic_idle"].warnings[0].find("the critic did not learn"), std::string::npos);
+  EXPECT_TRUE(runs["critic_default"].warnings.empty());
+}
+
 TEST_F(TrainerTest, ModeRequirementsAreChecked) {
   WindowDatasetOptions dopt = DataOptions({"s0"});
   dopt.cameras_file.clear();

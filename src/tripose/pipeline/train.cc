@@ -281,6 +281,9 @@ TrainResult RunTrainImpl(const TrainCommandOptions& o) {
   TrainResult r = Train(train_options, in, hooks);
   if (o.handle_signals) ClearStopSignal();
   log << "train: " << r.BriefReport() << "\n";
+  // Warnings go to stderr on the main rank whatever the progress style.
+  if (main_rank)
+    for (const std::string& w : r.warnings) std::cerr << "train: warning: " << w << "\n";
   return r;
 }
 

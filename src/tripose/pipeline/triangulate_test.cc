@@ -269,11 +269,13 @@ TEST(TriangulateSync, OffsetsAreMeasuredWrittenAndApplied) {
   for (int c = 0; c < 4; ++c) EXPECT_NEAR(rig.cameras[c].time_offset_frames, truth[c], 0.1) << "camera " << c;
   EXPECT_TRUE(rig.summary.contains("sync"));
 
+  // cameras "": --per-frame (moving cameras, no rig).
   auto triangulate = [&](const std::string& capture, const std::string& cameras, const std::string& sync,
                          const std::string& out) {
     TriangulateOptions to;
     to.capture_dir = capture;
     to.cameras_path = cameras;
+    to.per_frame = cameras.empty();
     to.out_dir = out;
     to.sync = sync;
     to.progress = false;
@@ -330,13 +332,7 @@ TEST(TriangulateSync, OffsetsAreMeasuredWrittenAndApplied) {
   // --per-frame (moving cameras) estimates no offsets; --sync FILE applies
   // them there too, and triangulation.json says what was applied.
   auto per_frame = [&](const std::string& capture, const std::string& sync, const std::string& out) {
-    TriangulateOptions to;
-    to.capture_dir = capture;
-    to.per_frame = true;
-    to.out_dir = out;
-    to.sync = sync;
-    to.progress = false;
-    return RunTriangulateImpl(to);
+    return triangulate(capture, "", sync, out);
   };
   WriteFileAtomic(file, "{\"cam0\": 0, \"cam1\": 6, \"cam2\": -9.5, \"cam3\": 14.3}");
   const double pf_ref =
