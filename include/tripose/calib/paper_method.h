@@ -48,6 +48,7 @@ struct PaperOptions {
   double ransac_threshold_px = 3.0;    // Sampson threshold = this / (f_a + f_b), normalised units
   double ransac_confidence = 0.999;    // adaptive stopping confidence
   int ransac_max_iterations = 1000;    // hard cap on RANSAC iterations per pair
+  bool ransac_batch = true;            // minimal samples solved 4 at a time (SIMD); false: one by one (same samples, same result to rounding)
   int min_inliers = 12;                // a pair with fewer RANSAC inliers (of 17) is not valid
   uint64_t seed = 1;                   // sampling seed (mixed with the frame index)
   std::vector<double> bone_lengths_m;  // prior, one per H36mBones(); empty: H36M means

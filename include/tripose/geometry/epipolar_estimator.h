@@ -37,6 +37,10 @@ struct EpipolarEstimatorOptions {
   int refit_passes = 3;          // >= 1 for kCauchyReweighted; >= 0 for kLinearSampson; unused by kLinear
   bool weighted_samples = true;  // the weights enter the sample solves too (not only the score and refit)
   double threshold = 0.0;        // the RANSAC threshold (input units); the Cauchy scale of kCauchyReweighted
+  // Minimal samples of F (S = 8, not essential, unweighted samples) solved
+  // several at a time, one per SIMD lane (BatchLanes below); false: one by
+  // one. The two give the same models to rounding.
+  bool batch = true;
   void Check() const;
 };
 
@@ -63,6 +67,17 @@ class EpipolarEstimator {
   bool Refine(const std::vector<int>& inliers, Eigen::Matrix3d* F) const;
   bool IsInlier(const Eigen::Matrix3d& F, int i, double th2) const;
 
+  // The batch path that Ransac (ransac.h) uses when this is > 1: how many
+  // samples GenerateAndScoreBatch takes at once; 0 when there is none (S =
+  // 16, essential, weighted samples, options.batch false, too few data).
+  int BatchLanes() const;
+  // For `count` (1..BatchLanes()) samples, samples[S l + k]: each sample's
+  // model, as GenerateModels gives it (to rounding; F and -F are the same
+  // model), its MSAC score at th2 and inlier count (Score); ok[l] = 0 for a
+  // degenerate sample (no model).
+  void GenerateAndScoreBatch(const int* samples, int count, double th2, Eigen::Matrix3d* models, double* scores,
+                             int* inliers, char* ok) const;
+
  private:
   bool RefineCauchy(const std::vector<int>& inliers, Eigen::Matrix3d* F) const;
   bool RefineLinearSampson(const std::vector<int>& inliers, Eigen::Matrix3d* F) const;
@@ -85,6 +100,8 @@ class EpipolarEstimator {
   std::vector<double> rows_;
   std::vector<char> row_ok_;
   Eigen::Matrix3d T1_ = Eigen::Matrix3d::Identity(), T2_ = Eigen::Matrix3d::Identity();
+  double set_s1_ = 1, set_s2_ = 1;  // the set frame of rows_: x_set = s (x - c)
+  Eigen::Vector2d set_c1_ = Eigen::Vector2d::Zero(), set_c2_ = Eigen::Vector2d::Zero();
 };
 
 extern template class EpipolarEstimator<8>;

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "tripose/geometry/ransac.h"
@@ -62,6 +64,13 @@ inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, std::vect
     (*sample)[i] = (*pool)[i];
   }
 }
+
+// Estimators with a batch path (EpipolarEstimator): int BatchLanes() const
+// and GenerateAndScoreBatch (geometry/epipolar_estimator.h).
+template <typename E, typename = void>
+struct HasBatch : std::false_type {};
+template <typename E>
+struct HasBatch<E, std::void_t<decltype(std::declval<const E&>().BatchLanes())>> : std::true_type {};
 
 template <typename Estimator, typename Model>
 void CollectInliers(const Estimator& estimator, const Model& model, double threshold_sq, std::vector<int>* inliers) {
@@ -139,30 +148,73 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
     }
   };
 
+  // One model of a sample, scored: kept if best, LO, the stopping rule.
+  auto take = [&](const Model& m, double score, int num_inl) {
+    ++stats.num_models;
+    const int max_before = max_inliers;
+    const bool better = consider(m, score, num_inl);
+    if (!better) {
+      if (max_inliers > max_before) update_needed();
+      return;
+    }
+    // LO for a new best with more inliers or a score lower by more than
+    // 1e-3 of one outlier's cost (not for rounding-level gains).
+    if (options.local_optimization && num_inl > kS && (num_inl > lo_inliers || score < lo_score - 1e-3 * th2)) {
+      local_optimize(m);
+      lo_inliers = std::max(num_inl, best_inliers);
+      lo_score = best_score;
+    }
+    update_needed();
+  };
+
   int it = 0;
-  for (; it < options.max_iterations; ++it) {
-    if (it >= options.min_iterations && it >= needed) break;
-    ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
-    models.clear();
-    estimator.GenerateModels(sample, &models);
-    for (const Model& m : models) {
-      ++stats.num_models;
-      double score = 0.0;
-      const int num_inl = estimator.Score(m, th2, &score);
-      const int max_before = max_inliers;
-      const bool better = consider(m, score, num_inl);
-      if (!better) {
-        if (max_inliers > max_before) update_needed();
-        continue;
+  auto may_stop = [&]() { return it >= options.min_iterations && it >= needed; };
+  bool batched = false;
+  if constexpr (ransac_internal::HasBatch<Estimator>::value) {
+    // Several samples per call, drawn in the serial order and taken one by
+    // one with the serial loop's stopping test before each: the same samples
+    // and the same result as the loop below (to the batch's rounding). A
+    // call never holds more samples than the loop could still need, and the
+    // first holds one (data that stop after one sample cost one).
+    constexpr int kMaxLanes = 8;
+    const int lanes = std::min(estimator.BatchLanes(), kMaxLanes);
+    if (lanes > 1) {
+      batched = true;
+      int batch[kMaxLanes * kS];
+      Model bm[kMaxLanes];
+      double bs[kMaxLanes];
+      int bi[kMaxLanes];
+      char bok[kMaxLanes];
+      while (it < options.max_iterations && !may_stop()) {
+        const int64_t still = std::max<int64_t>(needed, options.min_iterations) - it;
+        const int want = it == 0 ? 1
+                                 : static_cast<int>(std::min<int64_t>(
+                                       {static_cast<int64_t>(lanes), still,
+                                        static_cast<int64_t>(options.max_iterations) - it}));
+        for (int b = 0; b < want; ++b) {
+          ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
+          std::copy(sample.begin(), sample.end(), batch + b * kS);
+        }
+        estimator.GenerateAndScoreBatch(batch, want, th2, bm, bs, bi, bok);
+        for (int b = 0; b < want; ++b) {
+          if (b > 0 && may_stop()) break;
+          ++it;
+          if (bok[b]) take(bm[b], bs[b], bi[b]);
+        }
       }
-      // LO for a new best with more inliers or a score lower by more than
-      // 1e-3 of one outlier's cost (not for rounding-level gains).
-      if (options.local_optimization && num_inl > kS && (num_inl > lo_inliers || score < lo_score - 1e-3 * th2)) {
-        local_optimize(m);
-        lo_inliers = std::max(num_inl, best_inliers);
-        lo_score = best_score;
+    }
+  }
+  if (!batched) {
+    for (; it < options.max_iterations; ++it) {
+      if (may_stop()) break;
+      ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
+      models.clear();
+      estimator.GenerateModels(sample, &models);
+      for (const Model& m : models) {
+        double score = 0.0;
+        const int num_inl = estimator.Score(m, th2, &score);
+        take(m, score, num_inl);
       }
-      update_needed();
     }
   }
   stats.iterations = it;

@@ -51,10 +51,11 @@ Eigen::Matrix3d TrueRelative(const std::vector<Camera>& cams, int a, int b) {
 }
 
 // tripose's paper method: every frame, all 6 pairs, Hartley-Sturm, bone scale.
-void BM_PaperMethodTripose(benchmark::State& state) {
+void PaperMethodTripose(benchmark::State& state, bool batch) {
   const Fixture& fx = GetFixture(2000, state.range(0) / 10.0);
   const NormalizedSequence& seq = fx.seqs[0];
   PaperOptions o;
+  o.ransac_batch = batch;
   PaperFrameSolver solver(fx.scene.cameras, o);
   PaperFrame out;
   int64_t f = 0, frames = 0, valid = 0, pairs = 0, iterations = 0, capped = 0;
@@ -79,7 +80,12 @@ void BM_PaperMethodTripose(benchmark::State& state) {
   state.counters["iters_per_pair"] = pairs ? static_cast<double>(iterations) / pairs : 0;
   state.counters["capped_pairs"] = pairs ? static_cast<double>(capped) / pairs : 0;
 }
+void BM_PaperMethodTripose(benchmark::State& state) { PaperMethodTripose(state, true); }
 BENCHMARK(BM_PaperMethodTripose)->Arg(0)->Arg(20)->Arg(50)->ArgName("noise_px_x10");
+// The same with RANSAC's minimal samples solved one by one (the path before
+// the SIMD batch; the same samples and results), in the same process.
+void BM_PaperMethodTriposeOneByOne(benchmark::State& state) { PaperMethodTripose(state, false); }
+BENCHMARK(BM_PaperMethodTriposeOneByOne)->Arg(0)->Arg(20)->Arg(50)->ArgName("noise_px_x10");
 
 // The same method through the product path (SolvePaperFrames, as
 // `tripose calibrate --method paper` runs it): 2000 frames per iteration,

@@ -44,10 +44,11 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // F from at most 17 normalised correspondences: minimal 8-point samples,
 // unweighted, no refit inside RANSAC (one refit after it, below, as OpenCV's
 // findFundamentalMat does after its RANSAC loop).
-EpipolarEstimatorOptions PaperEstimatorOptions() {
+EpipolarEstimatorOptions PaperEstimatorOptions(bool batch) {
   EpipolarEstimatorOptions o;
   o.essential = false;
   o.refit = EpipolarRefit::kLinear;
+  o.batch = batch;
   return o;
 }
 
@@ -71,7 +72,7 @@ bool SolvePaperPair(const Eigen::Vector2d* xa, const Eigen::Vector2d* xb, const 
   ro.seed = seed;
   ro.refine = false;  // one refit below, as OpenCV's findFundamentalMat
   ro.local_optimization = false;
-  const EpipolarEstimator<8> est(xa, xb, nullptr, n, PaperEstimatorOptions());
+  const EpipolarEstimator<8> est(xa, xb, nullptr, n, PaperEstimatorOptions(options.ransac_batch));
   Eigen::Matrix3d F;
   RansacStats stats = Ransac(est, ro, &F);
   pair->iterations = stats.iterations;

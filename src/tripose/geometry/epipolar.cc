@@ -15,6 +15,7 @@
 
 #include "tripose/core/cpu_dispatch.h"
 #include "tripose/core/error.h"
+#include "tripose/geometry/epipolar_batch.h"
 
 namespace tripose {
 
@@ -392,6 +393,10 @@ EpipolarEstimator<S>::EpipolarEstimator(const Eigen::Vector2d* x1, const Eigen::
       const double s1 = kSqrt2 / d1, s2 = kSqrt2 / d2;
       T1_ << s1, 0, -s1 * c1.x(), 0, s1, -s1 * c1.y(), 0, 0, 1;
       T2_ << s2, 0, -s2 * c2.x(), 0, s2, -s2 * c2.y(), 0, 0, 1;
+      set_s1_ = s1;
+      set_s2_ = s2;
+      set_c1_ = c1;
+      set_c2_ = c2;
       rows_.assign(static_cast<size_t>(n) * 9, 0.0);
       for (int i : ok) {
         const double wi = ws ? ws[i] : 1.0;
@@ -477,6 +482,31 @@ TRIPOSE_HOT_KERNEL int MsacSampsonScore(const Eigen::Matrix3d& F, const Eigen::V
 }
 
 }  // namespace
+
+template <int S>
+int EpipolarEstimator<S>::BatchLanes() const {
+  if (S != 8 || !minimal_rows_ || !options_.batch || (options_.weighted_samples && w_)) return 0;
+  return epipolar_internal::kBatchLanes;
+}
+
+template <int S>
+void EpipolarEstimator<S>::GenerateAndScoreBatch(const int* samples, int count, double th2, Eigen::Matrix3d* models,
+                                                 double* scores, int* inliers, char* ok) const {
+  TRIPOSE_CHECK(count >= 1 && count <= BatchLanes(),
+                "EpipolarEstimator::GenerateAndScoreBatch: " << count << " samples for " << BatchLanes() << " lanes");
+  epipolar_internal::BatchData d;
+  d.rows = rows_.data();
+  d.row_ok = row_ok_.data();
+  d.x1 = x1_;
+  d.x2 = x2_;
+  d.w = w_;
+  d.n = n_;
+  d.set_s1 = set_s1_;
+  d.set_s2 = set_s2_;
+  d.set_c1 = set_c1_;
+  d.set_c2 = set_c2_;
+  epipolar_internal::EightPointBatch(d, samples, count, th2, models, scores, inliers, ok);
+}
 
 template <int S>
 int EpipolarEstimator<S>::Score(const Eigen::Matrix3d& F, double th2, double* score) const {

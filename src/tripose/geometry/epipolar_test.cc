@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
+#include "tripose/geometry/ransac.h"
 #include "tripose/geometry/rotation.h"
 #include "tripose/geometry/test_scene.h"
 
@@ -155,6 +156,92 @@ TEST(EpipolarEstimator, MinimalSamplesMatchTheEightPointOnTheSample) {
     std::vector<Eigen::Matrix3d> models;
     EXPECT_EQ(est.GenerateModels(repeated, &models), 0);
   }
+}
+
+// The batch path (several minimal samples per call, one per SIMD lane)
+// against the one-by-one path, sample by sample: the same model to rounding
+// (up to sign), the same score and inliers, the same degenerate samples.
+TEST(EpipolarEstimator, BatchSamplesMatchTheOneByOnePath) {
+  for (const double noise : {0.0, 2.0, 8.0}) {
+    const TwoViews v = MakeTwoViews(17, noise, 21 + static_cast<int>(noise));
+    EpipolarEstimatorOptions o;
+    o.refit = EpipolarRefit::kLinear;
+    const EpipolarEstimator<8> est(v.n1.data(), v.n2.data(), nullptr, 17, o);
+    const int lanes = est.BatchLanes();
+    ASSERT_GT(lanes, 1);
+    const double th = 3.0 / (v.c1.MeanFocal() + v.c2.MeanFocal());
+    const double th2 = th * th;
+    std::mt19937_64 rng(5);
+    int compared = 0;
+    for (int trial = 0; trial < 300; ++trial) {
+      const int count = 1 + trial % lanes;
+      std::vector<int> samples;
+      for (int l = 0; l < count; ++l) {
+        std::vector<int> all(17);
+        for (int i = 0; i < 17; ++i) all[i] = i;
+        std::shuffle(all.begin(), all.end(), rng);
+        if (trial % 7 == 3 && l == count - 1) all[7] = all[6];  // a repeated datum: degenerate
+        samples.insert(samples.end(), all.begin(), all.begin() + 8);
+      }
+      std::vector<Eigen::Matrix3d> F(lanes);
+      std::vector<double> score(lanes);
+      std::vector<int> inl(lanes);
+      std::vector<char> ok(lanes);
+      est.GenerateAndScoreBatch(samples.data(), count, th2, F.data(), score.data(), inl.data(), ok.data());
+      for (int l = 0; l < count; ++l) {
+        const std::vector<int> one(samples.begin() + 8 * l, samples.begin() + 8 * l + 8);
+        std::vector<Eigen::Matrix3d> models;
+        const int m = est.GenerateModels(one, &models);
+        ASSERT_EQ(ok[l] != 0, m == 1) << "noise " << noise << " trial " << trial << " lane " << l;
+        if (m == 0) continue;
+        EXPECT_LT(SignedDistanceUpToScale(F[l], models[0]), 1e-9) << trial << " " << l;
+        EXPECT_NEAR(F[l].norm(), 1.0, 1e-12);
+        double s1 = 0.0;
+        const int i1 = est.Score(models[0], th2, &s1);
+        EXPECT_EQ(inl[l], i1) << trial << " " << l;
+        EXPECT_NEAR(score[l], s1, 1e-9 * th2 + 1e-6 * s1) << trial << " " << l;
+        ++compared;
+      }
+    }
+    EXPECT_GT(compared, 500);
+  }
+}
+
+// RANSAC through the batch path draws the same samples and stops at the
+// same sample as one by one: over paper-like pairs (17 joints, 2-10 px,
+// some outliers) the iterations, models scored and inliers agree.
+TEST(EpipolarEstimator, BatchRansacStopsWhereTheOneByOneLoopStops) {
+  int same = 0, total = 0;
+  for (int trial = 0; trial < 120; ++trial) {
+    const double noise = 2.0 + (trial % 5) * 2.0;
+    TwoViews v = MakeTwoViews(17, noise, 100 + trial, 1 + trial % 3);
+    std::mt19937_64 rng(trial);
+    for (int k = 0; k < 2; ++k) v.n2[rng() % 17] += Eigen::Vector2d(0.05, -0.03);  // outliers
+    RansacOptions ro;
+    ro.threshold = 3.0 / (v.c1.MeanFocal() + v.c2.MeanFocal());
+    ro.min_iterations = 1;
+    ro.max_iterations = 2000;
+    ro.seed = trial;
+    ro.refine = false;
+    ro.local_optimization = trial % 2 == 0;
+    EpipolarEstimatorOptions batched, serial;
+    serial.batch = false;
+    const EpipolarEstimator<8> eb(v.n1.data(), v.n2.data(), nullptr, 17, batched);
+    const EpipolarEstimator<8> es(v.n1.data(), v.n2.data(), nullptr, 17, serial);
+    ASSERT_GT(eb.BatchLanes(), 1);
+    ASSERT_EQ(es.BatchLanes(), 0);
+    Eigen::Matrix3d Fb, Fs;
+    const RansacStats sb = Ransac(eb, ro, &Fb);
+    const RansacStats ss = Ransac(es, ro, &Fs);
+    ++total;
+    if (sb.iterations == ss.iterations && sb.num_models == ss.num_models && sb.inlier_mask == ss.inlier_mask &&
+        SignedDistanceUpToScale(Fb, Fs) < 1e-8)
+      ++same;
+    else
+      ADD_FAILURE() << "trial " << trial << ": iterations " << sb.iterations << " / " << ss.iterations << ", inliers "
+                    << sb.num_inliers << " / " << ss.num_inliers;
+  }
+  EXPECT_EQ(same, total);
 }
 
 TEST(Epipolar, PoseFromEssentialThroughDecompositionAndCheirality) {
