@@ -7,7 +7,9 @@
 #    with -DTRIPOSE_BUILD_BENCHMARKS=ON; skipped when absent): tripose's
 #    PaperFrameSolver against OpenCV's findFundamentalMat + recoverPose +
 #    correctMatches + triangulatePoints (C++), 4 cameras, 6 pairs, at 0, 2
-#    and 5 px; medians of 3 repetitions, with OPENBLAS_NUM_THREADS=1.
+#    and 5 px; medians of 3 repetitions, with OPENBLAS_NUM_THREADS=1. Also
+#    tripose with RANSAC's minimal samples solved one by one (the path before
+#    the 4-lane batch; the same samples and results) in the same process.
 # 2. End to end on one capture (built-in mixed motion, FRAMES frames at 50
 #    fps on the H36M S1 rig, 5 px noise, view filter off, no sync search):
 #    `tripose calibrate --method paper` then `tripose triangulate --method
@@ -40,7 +42,7 @@ load() { cut -d' ' -f1 /proc/loadavg; }
 BENCH="$ROOT/$BUILD/src/tripose/calib/bench_calib_paper"
 if [ -x "$BENCH" ]; then
   echo "== 1. per frame, one core (bench_calib_paper; load $(load))"
-  OPENBLAS_NUM_THREADS=1 "$BENCH" --benchmark_filter='BM_PaperMethod(Tripose|OpenCV)/' --benchmark_repetitions=3 \
+  OPENBLAS_NUM_THREADS=1 "$BENCH" --benchmark_filter='BM_PaperMethod(Tripose|TriposeOneByOne|OpenCV)/' --benchmark_repetitions=3 \
     --benchmark_report_aggregates_only=true --benchmark_format=json >"$OUT/bench.json" 2>/dev/null
   "$PY" - "$OUT/bench.json" <<'EOF'
 import json, sys
@@ -50,13 +52,14 @@ for b in json.load(open(sys.argv[1]))["benchmarks"]:
         continue
     name, arg = b["run_name"].split("/")
     rows[(name.replace("BM_PaperMethod", ""), int(arg.split(":")[1]) / 10)] = b
-print("| noise px | tripose frames/s | OpenCV frames/s | ratio | tripose RANSAC iterations per pair | rotation error tripose / OpenCV (deg) | valid pairs tripose / OpenCV |")
-print("|---|---|---|---|---|---|---|")
+print("| noise px | tripose frames/s | one by one frames/s | batch gain | OpenCV frames/s | ratio | tripose RANSAC iterations per pair | rotation error tripose / OpenCV (deg) | valid pairs tripose / OpenCV |")
+print("|---|---|---|---|---|---|---|---|---|")
 for noise in sorted({k[1] for k in rows}):
-    t, o = rows.get(("Tripose", noise)), rows.get(("OpenCV", noise))
+    t, o, s = rows.get(("Tripose", noise)), rows.get(("OpenCV", noise)), rows.get(("TriposeOneByOne", noise))
     if not t or not o:
         continue
-    print(f"| {noise:g} | {t['items_per_second']:.0f} | {o['items_per_second']:.1f} | {t['items_per_second'] / o['items_per_second']:.1f}x "
+    one = f"{s['items_per_second']:.0f} | {t['items_per_second'] / s['items_per_second']:.2f}x" if s else "- | -"
+    print(f"| {noise:g} | {t['items_per_second']:.0f} | {one} | {o['items_per_second']:.1f} | {t['items_per_second'] / o['items_per_second']:.1f}x "
           f"| {t.get('iters_per_pair', float('nan')):.0f} | {t['rot_err_deg']:.3g} / {o['rot_err_deg']:.3g} "
           f"| {t['valid_pairs']:.2f} / {o['valid_pairs']:.2f} |")
 EOF

@@ -174,8 +174,9 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
     // Several samples per call, drawn in the serial order and taken one by
     // one with the serial loop's stopping test before each: the same samples
     // and the same result as the loop below (to the batch's rounding). A
-    // call never holds more samples than the loop could still need, and the
-    // first holds one (data that stop after one sample cost one).
+    // call never holds more samples than the loop could still need; the
+    // first sample, and any call that would hold one, goes one by one (data
+    // that stop after one sample cost one).
     constexpr int kMaxLanes = 8;
     const int lanes = std::min(estimator.BatchLanes(), kMaxLanes);
     if (lanes > 1) {
@@ -191,6 +192,18 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
                                  : static_cast<int>(std::min<int64_t>(
                                        {static_cast<int64_t>(lanes), still,
                                         static_cast<int64_t>(options.max_iterations) - it}));
+        if (want == 1) {  // one sample: the one-by-one path (a batch costs as much as all its lanes)
+          ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
+          ++it;
+          models.clear();
+          estimator.GenerateModels(sample, &models);
+          for (const Model& m : models) {
+            double score = 0.0;
+            const int num_inl = estimator.Score(m, th2, &score);
+            take(m, score, num_inl);
+          }
+          continue;
+        }
         for (int b = 0; b < want; ++b) {
           ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
           std::copy(sample.begin(), sample.end(), batch + b * kS);

@@ -29,6 +29,17 @@ TRIPOSE_LANE_INLINE V Sqrt(V x) {
 TRIPOSE_LANE_INLINE V Max(V a, V b) { return a > b ? a : b; }
 TRIPOSE_LANE_INLINE V Min(V a, V b) { return a < b ? a : b; }
 TRIPOSE_LANE_INLINE M Finite(V x) { return (x - x) == 0.0; }  // NaN and +-inf give NaN
+// sum_{j = k..8} a[j] b[j] with three partial sums (shorter dependency chains).
+TRIPOSE_LANE_INLINE V Dot9From(const V* a, const V* b, int k) {
+  V s0 = V{}, s1 = V{}, s2 = V{};
+#pragma GCC unroll 16
+  for (int j = k; j < 9; j += 3) {
+    s0 += a[j] * b[j];
+    if (j + 1 < 9) s1 += a[j + 1] * b[j + 1];
+    if (j + 2 < 9) s2 += a[j + 2] * b[j + 2];
+  }
+  return (s0 + s1) + s2;
+}
 TRIPOSE_LANE_INLINE bool Any(M m) {
   long long a = 0;
   for (int l = 0; l < L; ++l) a |= m[l];
@@ -69,9 +80,7 @@ TRIPOSE_HOT_KERNEL void Kernel(const BatchData& d, const int* samples, int count
   V dmax = Splat(0.0), dmin = Splat(std::numeric_limits<double>::infinity());
   #pragma GCC unroll 16
   for (int k = 0; k < 8; ++k) {
-    V nrm2 = Splat(0.0);
-    #pragma GCC unroll 16
-    for (int j = k; j < 9; ++j) nrm2 += A[k][j] * A[k][j];
+    const V nrm2 = Dot9From(A[k], A[k], k);
     const V nrm = Sqrt(nrm2);
     const V a0 = A[k][k];
     const V alpha = a0 >= 0.0 ? -nrm : nrm;
@@ -79,10 +88,7 @@ TRIPOSE_HOT_KERNEL void Kernel(const BatchData& d, const int* samples, int count
     beta[k] = 2.0 / (2.0 * nrm2 - 2.0 * a0 * alpha);  // 2 / |v|^2
     #pragma GCC unroll 16
     for (int i = k + 1; i < 8; ++i) {
-      V dot = Splat(0.0);
-      #pragma GCC unroll 16
-      for (int j = k; j < 9; ++j) dot += A[i][j] * A[k][j];
-      const V f = beta[k] * dot;
+      const V f = beta[k] * Dot9From(A[i], A[k], k);
       #pragma GCC unroll 16
       for (int j = k; j < 9; ++j) A[i][j] -= f * A[k][j];
     }
@@ -97,10 +103,7 @@ TRIPOSE_HOT_KERNEL void Kernel(const BatchData& d, const int* samples, int count
   y[8] = Splat(1.0);
   #pragma GCC unroll 16
   for (int k = 7; k >= 0; --k) {
-    V dot = Splat(0.0);
-    #pragma GCC unroll 16
-    for (int j = k; j < 9; ++j) dot += A[k][j] * y[j];
-    const V f = beta[k] * dot;
+    const V f = beta[k] * Dot9From(A[k], y, k);
     #pragma GCC unroll 16
     for (int j = k; j < 9; ++j) y[j] -= f * A[k][j];
   }
