@@ -29,14 +29,14 @@ TRIPOSE_LANE_INLINE V Sqrt(V x) {
 TRIPOSE_LANE_INLINE V Max(V a, V b) { return a > b ? a : b; }
 TRIPOSE_LANE_INLINE V Min(V a, V b) { return a < b ? a : b; }
 TRIPOSE_LANE_INLINE M Finite(V x) { return (x - x) == 0.0; }  // NaN and +-inf give NaN
-// sum_{j = k..8} a[j] b[j] with three partial sums (shorter dependency chains).
-TRIPOSE_LANE_INLINE V Dot9From(const V* a, const V* b, int k) {
+// sum_{j = k..7} a[j] b[j] with three partial sums (shorter dependency chains).
+TRIPOSE_LANE_INLINE V Dot8From(const V* a, const V* b, int k) {
   V s0 = V{}, s1 = V{}, s2 = V{};
 #pragma GCC unroll 16
-  for (int j = k; j < 9; j += 3) {
+  for (int j = k; j < 8; j += 3) {
     s0 += a[j] * b[j];
-    if (j + 1 < 9) s1 += a[j + 1] * b[j + 1];
-    if (j + 2 < 9) s2 += a[j + 2] * b[j + 2];
+    if (j + 1 < 8) s1 += a[j + 1] * b[j + 1];
+    if (j + 2 < 8) s2 += a[j + 2] * b[j + 2];
   }
   return (s0 + s1) + s2;
 }
@@ -67,30 +67,41 @@ TRIPOSE_HOT_KERNEL void Kernel(const BatchData& d, const int* samples, int count
     valid[l] = good ? -1 : 0;
   }
 
-  // 1. The null vector of the 8x9 rows: Householder reflections from the
-  // right, A H_0 ... H_7 = [L 0] (lower triangular), so f = H_0 ... H_7 e_8.
-  V A[8][9];
+  // 1. The null vector f of the 8x9 rows. Every row ends in 1 (unweighted
+  // samples), so row 0 eliminates that column exactly (a pivot as large as
+  // any other in it): the differences D = rows 1..7 - row 0 (7x8) give
+  // f[0..7] as their null vector and row 0 gives f[8] = -row0[0..7] . f[0..7].
+  // D's null vector by Householder reflections from the right,
+  // D H_0 ... H_6 = [L 0] (lower triangular), so it is H_0 ... H_6 e_7.
+  V A[7][8], r0[8];
   #pragma GCC unroll 16
-  for (int k = 0; k < 8; ++k)
+  for (int j = 0; j < 8; ++j)
     #pragma GCC unroll 16
-    for (int j = 0; j < 9; ++j)
+    for (int l = 0; l < L; ++l) r0[j][l] = d.rows[static_cast<size_t>(idx[l][0]) * 9 + j];
+  #pragma GCC unroll 16
+  for (int k = 0; k < 7; ++k) {
+    #pragma GCC unroll 16
+    for (int j = 0; j < 8; ++j)
       #pragma GCC unroll 16
-      for (int l = 0; l < L; ++l) A[k][j][l] = d.rows[static_cast<size_t>(idx[l][k]) * 9 + j];
-  V beta[8];
+      for (int l = 0; l < L; ++l) A[k][j][l] = d.rows[static_cast<size_t>(idx[l][k + 1]) * 9 + j];
+    #pragma GCC unroll 16
+    for (int j = 0; j < 8; ++j) A[k][j] -= r0[j];
+  }
+  V beta[7];
   V dmax = Splat(0.0), dmin = Splat(std::numeric_limits<double>::infinity());
   #pragma GCC unroll 16
-  for (int k = 0; k < 8; ++k) {
-    const V nrm2 = Dot9From(A[k], A[k], k);
+  for (int k = 0; k < 7; ++k) {
+    const V nrm2 = Dot8From(A[k], A[k], k);
     const V nrm = Sqrt(nrm2);
     const V a0 = A[k][k];
     const V alpha = a0 >= 0.0 ? -nrm : nrm;
-    A[k][k] = a0 - alpha;  // row k now holds the reflector's vector v (columns k..8)
+    A[k][k] = a0 - alpha;  // row k now holds the reflector's vector v (columns k..7)
     beta[k] = 2.0 / (2.0 * nrm2 - 2.0 * a0 * alpha);  // 2 / |v|^2
     #pragma GCC unroll 16
-    for (int i = k + 1; i < 8; ++i) {
-      const V f = beta[k] * Dot9From(A[i], A[k], k);
+    for (int i = k + 1; i < 7; ++i) {
+      const V f = beta[k] * Dot8From(A[i], A[k], k);
       #pragma GCC unroll 16
-      for (int j = k; j < 9; ++j) A[i][j] -= f * A[k][j];
+      for (int j = k; j < 8; ++j) A[i][j] -= f * A[k][j];
     }
     const V ad = Abs(alpha);
     dmax = Max(dmax, ad);
@@ -99,14 +110,15 @@ TRIPOSE_HOT_KERNEL void Kernel(const BatchData& d, const int* samples, int count
   M ok = valid & (dmin > 1e-10 * dmax);
   V y[9];
   #pragma GCC unroll 16
-  for (int j = 0; j < 8; ++j) y[j] = Splat(0.0);
-  y[8] = Splat(1.0);
+  for (int j = 0; j < 7; ++j) y[j] = Splat(0.0);
+  y[7] = Splat(1.0);
   #pragma GCC unroll 16
-  for (int k = 7; k >= 0; --k) {
-    const V f = beta[k] * Dot9From(A[k], y, k);
+  for (int k = 6; k >= 0; --k) {
+    const V f = beta[k] * Dot8From(A[k], y, k);
     #pragma GCC unroll 16
-    for (int j = k; j < 9; ++j) y[j] -= f * A[k][j];
+    for (int j = k; j < 8; ++j) y[j] -= f * A[k][j];
   }
+  y[8] = -Dot8From(r0, y, 0);
 
   // 2. Each sample's own Hartley frame (centroid, mean distance sqrt 2).
   V p1x[8], p1y[8], p2x[8], p2y[8];
