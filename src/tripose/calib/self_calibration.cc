@@ -104,22 +104,52 @@ bool CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
   const int C = static_cast<int>(cams.size());
   TRIPOSE_REQUIRE(C >= 2, failure, "calibration: needs at least 2 cameras, the capture has " << C);
   TRIPOSE_REQUIRE(!seqs.empty(), failure, "calibration: the capture has no sequences");
+  // The counts run over chunks of frames on o.threads threads; they are
+  // integers, so the sums do not depend on the split.
   std::vector<int64_t> usable(C, 0);
   int64_t frames_two_views = 0, frames = 0;
   const double min_conf = std::max(o.pooling.min_confidence, 1e-9);
+  const int P = C * (C - 1) / 2;
+  std::vector<int64_t> shared(P, 0), same(P, 0);
+  constexpr int64_t kChunk = 4096;
   for (const NormalizedSequence& s : seqs) {
     TRIPOSE_CHECK(s.num_cameras == C,
                   "calibration: sequence '" << s.name << "' has " << s.num_cameras << " cameras, expected " << C);
     frames += s.frames;
-    for (int64_t f = 0; f < s.frames; ++f) {
-      int views = 0;
-      for (int c = 0; c < C; ++c) {
-        int n = 0;
-        for (int j = 0; j < kNumJoints; ++j) n += s.at(f, j, c).w >= min_conf;
-        usable[c] += n;
-        views += n >= 8;
+    const int64_t chunks = (s.frames + kChunk - 1) / kChunk;
+    // Per chunk: usable keypoints per camera, frames with two views, and per
+    // pair the shared observations and those with the same coordinates.
+    std::vector<std::vector<int64_t>> part(chunks, std::vector<int64_t>(C + 1 + 2 * P, 0));
+    ParallelFor(chunks, o.threads, [&](int64_t ci) {
+      std::vector<int64_t>& q = part[ci];
+      for (int64_t f = ci * kChunk; f < std::min(s.frames, (ci + 1) * kChunk); ++f) {
+        int views = 0;
+        for (int c = 0; c < C; ++c) {
+          int n = 0;
+          for (int j = 0; j < kNumJoints; ++j) n += s.at(f, j, c).w >= min_conf;
+          q[c] += n;
+          views += n >= 8;
+        }
+        q[C] += views >= 2;
+        int p = 0;
+        for (int a = 0; a < C; ++a)
+          for (int b = a + 1; b < C; ++b, ++p)
+            for (int j = 0; j < kNumJoints; ++j) {
+              const NormalizedObs& oa = s.at(f, j, a);
+              const NormalizedObs& ob = s.at(f, j, b);
+              if (oa.w < min_conf || ob.w < min_conf) continue;
+              ++q[C + 1 + p];
+              q[C + 1 + P + p] += std::abs(oa.x - ob.x) < 1e-9 && std::abs(oa.y - ob.y) < 1e-9;
+            }
       }
-      frames_two_views += views >= 2;
+    });
+    for (const std::vector<int64_t>& q : part) {
+      for (int c = 0; c < C; ++c) usable[c] += q[c];
+      frames_two_views += q[C];
+      for (int p = 0; p < P; ++p) {
+        shared[p] += q[C + 1 + p];
+        same[p] += q[C + 1 + P + p];
+      }
     }
   }
   TRIPOSE_REQUIRE(frames > 0, failure, "calibration: the capture's sequences have no frames");
@@ -133,23 +163,16 @@ bool CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
   // The same camera listed twice (or one camera's keypoints copied under
   // another name): every shared observation has the same normalised
   // coordinates, the pair has no baseline and any E fits it.
-  for (int a = 0; a < C; ++a)
-    for (int b = a + 1; b < C; ++b) {
-      int64_t shared = 0, same = 0;
-      for (const NormalizedSequence& s : seqs)
-        for (int64_t f = 0; f < s.frames; ++f)
-          for (int j = 0; j < kNumJoints; ++j) {
-            const NormalizedObs& oa = s.at(f, j, a);
-            const NormalizedObs& ob = s.at(f, j, b);
-            if (oa.w < min_conf || ob.w < min_conf) continue;
-            ++shared;
-            same += std::abs(oa.x - ob.x) < 1e-9 && std::abs(oa.y - ob.y) < 1e-9;
-          }
-      TRIPOSE_REQUIRE(shared < 8 || same < 0.9 * shared, failure,
-                      "calibration: cameras '" << cams[a].name << "' and '" << cams[b].name
-                                               << "' have the same keypoints in " << same << " of " << shared
-                                               << " shared observations (the same camera listed twice?): remove one");
-    }
+  {
+    int p = 0;
+    for (int a = 0; a < C; ++a)
+      for (int b = a + 1; b < C; ++b, ++p)
+        TRIPOSE_REQUIRE(shared[p] < 8 || same[p] < 0.9 * shared[p], failure,
+                        "calibration: cameras '" << cams[a].name << "' and '" << cams[b].name
+                                                 << "' have the same keypoints in " << same[p] << " of "
+                                                 << shared[p]
+                                                 << " shared observations (the same camera listed twice?): remove one");
+  }
   TRIPOSE_REQUIRE(frames_two_views > 0, failure,
                   "calibration: fewer than 2 usable views in every frame (a usable view has >= 8 "
                   "keypoints with confidence >= "
