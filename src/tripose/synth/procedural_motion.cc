@@ -572,7 +572,9 @@ MotionClip MakeProceduralMotion(const ProceduralMotionOptions& o) {
   } else {
     segments.push_back({0.0, MakeAction(o.action, body, style, rng), o.action});
   }
-  constexpr double kFade = 0.6;  // s
+  constexpr double kFade = 0.6;        // s
+  constexpr double kHomeRadius = 1.5;  // m from the start before "mixed" turns back
+  constexpr double kHomeRate = 3.0;    // rad/s at most
 
   MotionClip clip;
   clip.name = "builtin_" + o.action;
@@ -598,7 +600,19 @@ MotionClip MakeProceduralMotion(const ProceduralMotionOptions& o) {
     PoseToJoints(body, p, heading, xy, joints);
     for (int k = 0; k < kNumJoints; ++k)
       for (int c = 0; c < 3; ++c) clip.poses3d_world(f, k, c) = static_cast<float>(joints[k][c]);
-    heading += p.yaw_rate * dt;
+    // "mixed" strings segments together, and the turns between them would
+    // walk a long take out of any rig (a 200 s take left every camera of the
+    // H36M rig for most of its frames). Beyond kHomeRadius from the start
+    // its own turning gives way, over 0.5 m, to a turn back towards the
+    // start of up to kHomeRate.
+    double yaw_rate = p.yaw_rate;
+    if (o.action == "mixed" && xy.norm() > kHomeRadius) {
+      const double want = std::atan2(-xy.y(), -xy.x());
+      const double err = std::remainder(want - heading, 2 * M_PI);
+      const double gain = std::min(1.0, (xy.norm() - kHomeRadius) / 0.5);
+      yaw_rate = (1 - gain) * yaw_rate + gain * std::clamp(3.0 * err, -kHomeRate, kHomeRate);
+    }
+    heading += yaw_rate * dt;
     xy += p.speed * dt * Eigen::Vector2d(std::cos(heading), std::sin(heading));
   }
   std::string names;

@@ -84,6 +84,14 @@ TEST(ProceduralMotion, ActionsDoWhatTheySay) {
     for (int64_t f = 0; f < p.frames; ++f) far = std::max(far, (P(p, f, kHip) - P(p, 0, kHip)).head<2>().norm());
     EXPECT_LT(far, 7.0) << a;
   }
+  // A long "mixed" take stays there too (it turns back beyond 1.5 m from its
+  // start); without that, 200 s of it wandered 10 m and more from the start.
+  for (uint64_t seed : {3, 4, 5}) {
+    const JointArray p = Make("mixed", seed, 300).poses3d_world;
+    double far = 0;
+    for (int64_t f = 0; f < p.frames; ++f) far = std::max(far, (P(p, f, kHip) - P(p, 0, kHip)).head<2>().norm());
+    EXPECT_LT(far, 4.0) << "seed " << seed;
+  }
   // Jumps leave the ground; squats go down.
   auto pelvis_range = [](const JointArray& p) {
     double lo = 1e9, hi = -1e9;
