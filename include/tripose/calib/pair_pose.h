@@ -54,9 +54,11 @@ struct PairCorrespondences {
 };
 
 // frames_by_sequence[s]: the frames of sequence s to pool (empty vector: all).
+// The pairs are filled on up to `threads` threads, one pair per task; each
+// pair's entries are in frame order whatever the thread count.
 std::vector<PairCorrespondences> PoolCorrespondences(
     const std::vector<NormalizedSequence>& sequences, const PoolingOptions& options,
-    const std::vector<std::vector<int64_t>>* frames_by_sequence = nullptr);
+    const std::vector<std::vector<int64_t>>* frames_by_sequence = nullptr, int threads = 1);
 
 struct PairPoseOptions {
   double sampson_threshold_px = 10.0;  // RANSAC inlier threshold, px (divided by the mean focal); the

@@ -10,6 +10,7 @@
 #include <ceres/rotation.h>
 #include <Eigen/Eigenvalues>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/core/random.h"
 #include "tripose/core/statistics.h"
@@ -46,10 +47,15 @@ void PairPoseOptions::Check() const {
 
 std::vector<PairCorrespondences> PoolCorrespondences(const std::vector<NormalizedSequence>& sequences,
                                                      const PoolingOptions& options,
-                                                     const std::vector<std::vector<int64_t>>* frames_by_sequence) {
+                                                     const std::vector<std::vector<int64_t>>* frames_by_sequence,
+                                                     int threads) {
   options.Check();
   TRIPOSE_CHECK(!sequences.empty(), "PoolCorrespondences: no sequences");
+  TRIPOSE_CHECK(threads >= 1, "PoolCorrespondences: threads must be >= 1, got " << threads);
   const int C = sequences[0].num_cameras;
+  for (const NormalizedSequence& seq : sequences)
+    TRIPOSE_CHECK(seq.num_cameras == C, "PoolCorrespondences: sequence '" << seq.name << "' has " << seq.num_cameras
+                                                                          << " cameras, expected " << C);
   std::vector<PairCorrespondences> pairs;
   for (int a = 0; a < C; ++a)
     for (int b = a + 1; b < C; ++b) {
@@ -58,53 +64,50 @@ std::vector<PairCorrespondences> PoolCorrespondences(const std::vector<Normalize
       p.cam_b = b;
       pairs.push_back(std::move(p));
     }
-  int64_t total_frames = 0;
+  // Per sequence: the frames pooled and the offset of its point ids.
+  std::vector<std::vector<int64_t>> all(sequences.size());
+  std::vector<const std::vector<int64_t>*> frames(sequences.size());
+  std::vector<int64_t> offsets(sequences.size(), 0);
+  int64_t total_frames = 0, offset = 0;
   for (size_t s = 0; s < sequences.size(); ++s) {
     const std::vector<int64_t>* fr = frames_by_sequence ? &(*frames_by_sequence)[s] : nullptr;
-    total_frames += (fr && !fr->empty()) ? static_cast<int64_t>(fr->size()) : sequences[s].frames;
+    if (!fr || fr->empty()) {
+      all[s].resize(static_cast<size_t>(sequences[s].frames));
+      std::iota(all[s].begin(), all[s].end(), 0);
+      fr = &all[s];
+    }
+    frames[s] = fr;
+    offsets[s] = offset;
+    offset += sequences[s].frames;
+    total_frames += static_cast<int64_t>(fr->size());
   }
-  for (PairCorrespondences& p : pairs) {
+  ParallelFor(static_cast<int64_t>(pairs.size()), threads, [&](int64_t k) {
+    PairCorrespondences& p = pairs[static_cast<size_t>(k)];
+    const int a = p.cam_a, b = p.cam_b;
     const size_t cap = static_cast<size_t>(total_frames) * kNumJoints;
     p.xa.reserve(cap);
     p.xb.reserve(cap);
     p.weight.reserve(cap);
     p.point_id.reserve(cap);
-  }
-  std::vector<char> passes(C, 1);
-  int64_t offset = 0;
-  for (size_t s = 0; s < sequences.size(); ++s) {
-    const NormalizedSequence& seq = sequences[s];
-    TRIPOSE_CHECK(seq.num_cameras == C, "PoolCorrespondences: sequence '" << seq.name << "' has " << seq.num_cameras
-                                                                          << " cameras, expected " << C);
-    std::vector<int64_t> all;
-    const std::vector<int64_t>* frames = frames_by_sequence ? &(*frames_by_sequence)[s] : nullptr;
-    if (!frames || frames->empty()) {
-      all.resize(static_cast<size_t>(seq.frames));
-      std::iota(all.begin(), all.end(), 0);
-      frames = &all;
-    }
-    for (int64_t f : *frames) {
-      const NormalizedObs* fr = seq.frame(f);
-      if (options.use_view_filter)
-        for (int c = 0; c < C; ++c) passes[c] = PassesViewFilter(fr, c, C, options.view_filter);
-      for (int j = 0; j < kNumJoints; ++j) {
-        const NormalizedObs* o = fr + j * C;
-        size_t k = 0;
-        for (int a = 0; a < C; ++a)
-          for (int b = a + 1; b < C; ++b, ++k) {
-            if (!passes[a] || !passes[b]) continue;
-            if (o[a].w < options.min_confidence || o[b].w < options.min_confidence) continue;
-            if (o[a].w <= 0 || o[b].w <= 0) continue;
-            PairCorrespondences& p = pairs[k];
-            p.xa.emplace_back(o[a].x, o[a].y);
-            p.xb.emplace_back(o[b].x, o[b].y);
-            p.weight.push_back(std::min(o[a].w, o[b].w));
-            p.point_id.push_back((offset + f) * kNumJoints + j);
-          }
+    for (size_t s = 0; s < sequences.size(); ++s) {
+      const NormalizedSequence& seq = sequences[s];
+      for (int64_t f : *frames[s]) {
+        const NormalizedObs* fr = seq.frame(f);
+        if (options.use_view_filter &&
+            (!PassesViewFilter(fr, a, C, options.view_filter) || !PassesViewFilter(fr, b, C, options.view_filter)))
+          continue;
+        for (int j = 0; j < kNumJoints; ++j) {
+          const NormalizedObs* o = fr + j * C;
+          if (o[a].w < options.min_confidence || o[b].w < options.min_confidence) continue;
+          if (o[a].w <= 0 || o[b].w <= 0) continue;
+          p.xa.emplace_back(o[a].x, o[a].y);
+          p.xb.emplace_back(o[b].x, o[b].y);
+          p.weight.push_back(std::min(o[a].w, o[b].w));
+          p.point_id.push_back((offsets[s] + f) * kNumJoints + j);
+        }
       }
     }
-    offset += seq.frames;
-  }
+  });
   return pairs;
 }
 

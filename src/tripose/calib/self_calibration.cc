@@ -359,7 +359,7 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
   auto t0 = Clock::now();
 
   // 1. Pooled pairs.
-  std::vector<PairCorrespondences> corr = PoolCorrespondences(seqs, o.pooling);
+  std::vector<PairCorrespondences> corr = PoolCorrespondences(seqs, o.pooling, nullptr, o.threads);
   r.timing.emplace_back("pool", Since(t0));
   t0 = Clock::now();
   r.pairs.resize(corr.size());
