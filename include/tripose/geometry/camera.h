@@ -47,7 +47,8 @@ struct Camera {
   }
   // Distorts an ideal normalised point (x/z, y/z).
   Eigen::Vector2d Distort(const Eigen::Vector2d& normalized) const;
-  // Inverse of Distort by fixed-point iteration (as cv::undistortPoints).
+  // Inverse of Distort: Newton's method, checked by distorting back; else
+  // fixed-point iteration (as cv::undistortPoints).
   Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted_normalized) const;
   // Normalised (undistorted) coordinates of a pixel.
   Eigen::Vector2d PixelToNormalized(const Eigen::Vector2d& kp2d_px) const;

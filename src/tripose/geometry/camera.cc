@@ -26,6 +26,44 @@ Eigen::Vector2d Camera::Distort(const Eigen::Vector2d& n) const {
 
 Eigen::Vector2d Camera::Undistort(const Eigen::Vector2d& d) const {
   if (!HasDistortion()) return d;
+  const double k1 = dist[0], k2 = dist[1], p1 = dist[2], p2 = dist[3], k3 = dist[4];
+  // Newton's method on Distort(n) = d: a few steps where the
+  // fixed-point iteration below needs 10-20 (each a division) at the usual
+  // distortions. Kept when it converges inside the lens' monotone range
+  // (positive Jacobian determinant all the way); else the fixed-point
+  // iteration from d, as before.
+  {
+    // Start from one fixed-point step (the radial term at d).
+    const double rd2 = d.squaredNorm();
+    Eigen::Vector2d n = d / (1 + rd2 * (k1 + rd2 * (k2 + rd2 * k3)));
+    if (!n.allFinite()) n = d;
+    bool converged = false;
+    for (int it = 0; it < 10; ++it) {
+      const double x = n.x(), y = n.y();
+      const double r2 = x * x + y * y;
+      const double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+      const double dr = k1 + r2 * (2 * k2 + 3 * k3 * r2);  // d radial / d r2
+      const double ex = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) - d.x();
+      const double ey = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y - d.y();
+      const double a = radial + 2 * x * x * dr + 2 * p1 * y + 6 * p2 * x;
+      const double b = 2 * x * y * dr + 2 * p1 * x + 2 * p2 * y;
+      const double c = radial + 2 * y * y * dr + 6 * p1 * y + 2 * p2 * x;
+      const double det = a * c - b * b;
+      // det <= 0: past the lens' monotone range, where Distort folds back.
+      if (!(det > 1e-12) || !std::isfinite(det)) break;
+      const double inv = 1.0 / det;
+      const double sx = (c * ex - b * ey) * inv, sy = (a * ey - b * ex) * inv;
+      n.x() -= sx;
+      n.y() -= sy;
+      // Quadratic convergence: after a step below 1e-10 (with the Jacobian
+      // well away from singular) the error is at rounding level.
+      if (sx * sx + sy * sy < 1e-20) {
+        converged = true;
+        break;
+      }
+    }
+    if (converged) return n;
+  }
   Eigen::Vector2d n = d;
   for (int it = 0; it < 20; ++it) {
     const double x = n.x(), y = n.y();
