@@ -237,10 +237,12 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
       if (wi == 0) continue;
       const Eigen::Matrix<double, 9, 1> a = wi * EpipolarRow(s1 * (x1[i].x() - c1.x()), s1 * (x1[i].y() - c1.y()),
                                                              s2 * (x2[i].x() - c2.x()), s2 * (x2[i].y() - c2.y()));
-      M.selfadjointView<Eigen::Lower>().rankUpdate(a);
+      // A fixed-size outer product (unrolled); a selfadjoint rankUpdate per
+      // row went through Eigen's general product dispatch every time.
+      M.noalias() += a * a.transpose();
     }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig;
-    eig.compute(M.selfadjointView<Eigen::Lower>());
+    eig.compute(M);
     if (eig.info() != Eigen::Success) return false;
     const auto& ev = eig.eigenvalues();
     // A second (near) null direction: the solution is not unique.

@@ -207,6 +207,36 @@ TEST(EpipolarEstimator, BatchSamplesMatchTheOneByOnePath) {
   }
 }
 
+// Score against the plain sum
+// of w_i min(r_i^2, th2) over the Sampson errors, for every n from 0 to 23,
+// with a non-finite point and with and without weights.
+TEST(EpipolarEstimator, ScoreIsTheWeightedSumOfTruncatedSampsonErrors) {
+  const TwoViews v = MakeTwoViews(23, 3.0, 77);
+  std::vector<Eigen::Vector2d> x1 = v.n1, x2 = v.n2;
+  x2[5] = Eigen::Vector2d(std::nan(""), 0.1);
+  x1[9] += Eigen::Vector2d(0.2, -0.1);  // an outlier
+  std::vector<double> w(23);
+  for (int i = 0; i < 23; ++i) w[i] = 0.25 + 0.05 * i;
+  const Eigen::Matrix3d F = TrueF(v);
+  const double th = 3.0 / (v.c1.MeanFocal() + v.c2.MeanFocal()), th2 = th * th;
+  for (const bool weighted : {false, true})
+    for (int n = 0; n <= 23; ++n) {
+      EpipolarEstimatorOptions o;
+      const EpipolarEstimator<8> est(x1.data(), x2.data(), weighted ? w.data() : nullptr, n, o);
+      double want = 0.0;
+      int want_inliers = 0;
+      for (int i = 0; i < n; ++i) {
+        const double e2 = SampsonErrorSq(F, x1[i], x2[i]);
+        const bool in = e2 <= th2;  // NaN is never an inlier
+        want += (weighted ? w[i] : 1.0) * (in ? e2 : th2);
+        want_inliers += in;
+      }
+      double got = 0.0;
+      EXPECT_EQ(est.Score(F, th2, &got), want_inliers) << "n " << n;
+      EXPECT_NEAR(got, want, 1e-12 * (1.0 + want)) << "n " << n;
+    }
+}
+
 // RANSAC through the batch path draws the same samples and stops at the
 // same sample as one by one: over paper-like pairs (17 joints, 2-10 px,
 // some outliers) the iterations, models scored and inliers agree.
