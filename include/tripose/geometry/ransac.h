@@ -11,6 +11,12 @@
 //   // current model on entry (a starting point for iterative refits)
 //   bool Refine(const std::vector<int>& inliers, Model* m) const;
 //   bool IsInlier(const Model& m, int i, double threshold_sq) const;
+// and optionally a batch path (EpipolarEstimator has one):
+//   int BatchLanes() const;   // samples per call (<= 1: none)
+//   void GenerateAndScoreBatch(const int* samples, int count, double threshold_sq, Model* models,
+//                              double* scores, int* inliers, char* ok) const;  // one model or none per sample
+// The loop then draws the same samples in the same order and stops at the
+// same sample as one by one.
 //
 // Loop (Torr & Zisserman 2000, MSAC; Chum et al. 2003, LO-RANSAC):
 //   repeat: draw a minimal sample (seeded, deterministic), generate models,

@@ -169,6 +169,17 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
 
   int it = 0;
   auto may_stop = [&]() { return it >= options.min_iterations && it >= needed; };
+  // One sample drawn, solved and its models scored (the loop's body).
+  auto one_sample = [&]() {
+    ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
+    models.clear();
+    estimator.GenerateModels(sample, &models);
+    for (const Model& m : models) {
+      double score = 0.0;
+      const int num_inl = estimator.Score(m, th2, &score);
+      take(m, score, num_inl);
+    }
+  };
   bool batched = false;
   if constexpr (ransac_internal::HasBatch<Estimator>::value) {
     // Several samples per call, drawn in the serial order and taken one by
@@ -193,15 +204,8 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
                                        {static_cast<int64_t>(lanes), still,
                                         static_cast<int64_t>(options.max_iterations) - it}));
         if (want == 1) {  // one sample: the one-by-one path (a batch costs as much as all its lanes)
-          ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
           ++it;
-          models.clear();
-          estimator.GenerateModels(sample, &models);
-          for (const Model& m : models) {
-            double score = 0.0;
-            const int num_inl = estimator.Score(m, th2, &score);
-            take(m, score, num_inl);
-          }
+          one_sample();
           continue;
         }
         for (int b = 0; b < want; ++b) {
@@ -220,14 +224,7 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
   if (!batched) {
     for (; it < options.max_iterations; ++it) {
       if (may_stop()) break;
-      ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
-      models.clear();
-      estimator.GenerateModels(sample, &models);
-      for (const Model& m : models) {
-        double score = 0.0;
-        const int num_inl = estimator.Score(m, th2, &score);
-        take(m, score, num_inl);
-      }
+      one_sample();
     }
   }
   stats.iterations = it;
