@@ -41,8 +41,15 @@ struct SynthSummary {
   std::vector<Camera> rig;
   std::vector<SynthSequence> sequences;  // keypoints and poses as written
   SynthStats stats;                      // over all sequences
+  // A sequence with more than kSynthOutOfViewWarn of its keypoints behind
+  // or outside every camera: the person left the rig, and a capture of
+  // mostly empty frames makes calibration, triangulation and their speed
+  // figures describe fewer frames than it has. Also in out/synth_report.json.
+  std::vector<std::string> warnings;
   std::string BriefReport() const;       // a few lines for the terminal
 };
+
+constexpr double kSynthOutOfViewWarn = 0.25;
 
 SynthSummary RunSynthImpl(const SynthOptions& options);
 

@@ -113,6 +113,7 @@ int RunSynth(int argc, char** argv) {
     o.config_toml = ResolvedConfig(app);
     const SynthSummary s = RunSynthImpl(o);
     std::cout << s.BriefReport();
+    for (const std::string& w : s.warnings) std::cerr << "synth: warning: " << w << "\n";
   });
 }
 

@@ -8,6 +8,7 @@
 
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
+#include "tripose/core/json.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/synth/procedural_motion.h"
 
@@ -132,7 +133,27 @@ SynthSummary RunSynthImpl(const SynthOptions& o) {
   std::vector<Camera> truth = summary.rig;
   for (size_t c = 0; c < truth.size() && c < o.synth.time_offsets_frames.size(); ++c)
     truth[c].time_offset_frames = o.synth.time_offsets_frames[c];
+  // Per sequence, the share of keypoints out of view; a warning above
+  // kSynthOutOfViewWarn; all of it in synth_report.json.
+  Json report = {{"sequences", Json::array()}, {"warnings", Json::array()}};
+  for (const SynthSequence& s : summary.sequences) {
+    const double share =
+        s.stats.observations > 0 ? static_cast<double>(s.stats.behind + s.stats.outside) / s.stats.observations : 0.0;
+    report["sequences"].push_back({{"name", s.name}, {"observations", s.stats.observations},
+                                   {"out_of_view_fraction", share}});
+    if (share > kSynthOutOfViewWarn) {
+      std::ostringstream w;
+      w << "sequence '" << s.name << "': " << std::fixed << std::setprecision(1) << 100.0 * share
+        << "% of its keypoints are out of view (behind or outside the cameras): the person leaves the rig, and "
+           "frames without keypoints cost calibration and triangulation almost nothing, so figures on this "
+           "capture describe fewer frames than it has; keep the motion in the rig (--rig, --ring-radius, a "
+           "shorter take) or expect it";
+      summary.warnings.push_back(w.str());
+      report["warnings"].push_back(w.str());
+    }
+  }
   WriteSyntheticCapture(staged.path(), truth, summary.sequences);
+  WriteFileAtomic(JoinPath(staged.path(), "synth_report.json"), report.dump(2) + "\n");
   if (!o.config_toml.empty()) WriteFileAtomic(JoinPath(staged.path(), "synth_config.toml"), o.config_toml);
   staged.Commit();
   return summary;

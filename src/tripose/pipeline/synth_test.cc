@@ -62,6 +62,31 @@ TEST(SynthCommand, BuiltinMotionsOnTheH36mRig) {
         .norm();
   };
   EXPECT_NE(thigh(w), thigh(j));
+  // The person stays in view: no warning, and the report says so.
+  EXPECT_TRUE(s.warnings.empty());
+  const Json report = ReadJsonFile(o.out + "/synth_report.json");
+  ASSERT_EQ(report["sequences"].size(), 3u);
+  EXPECT_LT(report["sequences"][1]["out_of_view_fraction"].get<double>(), kSynthOutOfViewWarn);
+  EXPECT_TRUE(report["warnings"].empty());
+}
+
+// A rig the person walks out of (a ring of 1.2 m radius around a walk of
+// 1.2-2 m radius): most keypoints are out of view, and synth says so in its
+// summary and in synth_report.json.
+TEST(SynthCommand, WarnsWhenThePersonLeavesTheRig) {
+  SynthOptions o;
+  o.builtin = {"walk"};
+  o.builtin_seconds = 4;
+  o.rig = "ring:4";
+  o.ring.radius_m = 1.2;
+  o.out = TempDir("out_of_view");
+  const SynthSummary s = RunSynthImpl(o);
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("builtin_walk"), std::string::npos) << s.warnings[0];
+  EXPECT_NE(s.warnings[0].find("out of view"), std::string::npos) << s.warnings[0];
+  const Json report = ReadJsonFile(o.out + "/synth_report.json");
+  EXPECT_GT(report["sequences"][0]["out_of_view_fraction"].get<double>(), kSynthOutOfViewWarn);
+  ASSERT_EQ(report["warnings"].size(), 1u);
 }
 
 // Mocap files end to end: the CMU 01_01 take as AMC and as BVH (T-pose
