@@ -16,6 +16,7 @@
 #include "tripose/core/cpu_dispatch.h"
 #include "tripose/core/error.h"
 #include "tripose/geometry/epipolar_batch.h"
+#include "tripose/geometry/smallest_eigenvector.h"
 
 namespace tripose {
 
@@ -205,6 +206,105 @@ bool HartleyFrame(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const do
 
 }  // namespace
 
+namespace epipolar_internal {
+
+bool SmallestEigenvector9ByEigensolver(const Eigen::Matrix<double, 9, 9>& M, Eigen::Matrix<double, 9, 1>* v) {
+  if (!M.allFinite()) return false;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig;
+  eig.compute(M);
+  if (eig.info() != Eigen::Success) return false;
+  const auto& ev = eig.eigenvalues();
+  if (!(ev(8) > 0) || !(ev(1) > 1e-12 * ev(8))) return false;
+  *v = eig.eigenvectors().col(0);
+  return true;
+}
+
+bool SmallestEigenvector9(const Eigen::Matrix<double, 9, 9>& M, Eigen::Matrix<double, 9, 1>* v,
+                          bool* used_eigensolver) {
+  using Mat9 = Eigen::Matrix<double, 9, 9>;
+  using Vec9 = Eigen::Matrix<double, 9, 1>;
+  if (used_eigensolver) *used_eigensolver = false;
+  const double tr = M.trace();
+  if (!(tr > 0) || !std::isfinite(tr) || !M.allFinite()) return false;
+  auto full = [&]() {
+    if (used_eigensolver) *used_eigensolver = true;
+    return SmallestEigenvector9ByEigensolver(M, v);
+  };
+  // M - sigma I factored; the number of M's eigenvalues below sigma
+  // (Sylvester: the signs of D), -1 for a zero or non-finite pivot.
+  auto factor = [&](double sigma, Eigen::LDLT<Mat9>* f) {
+    Mat9 K = M;
+    K.diagonal().array() -= sigma;
+    f->compute(K);
+    if (f->info() != Eigen::Success) return -1;
+    int negative = 0;
+    for (int i = 0; i < 9; ++i) {
+      const double d = f->vectorD()(i);
+      if (!(d != 0) || !std::isfinite(d)) return -1;
+      negative += d < 0;
+    }
+    return negative;
+  };
+  // Inverse iteration with one factorization, linear at the rate q of the
+  // two eigenvalues nearest the shift: converged when q (a step's change
+  // over the one before) is at most 1/2 and the error left, change q / (1 - q)
+  // (no more than the change), is at most 1e-13; or the change is 1e-15.
+  auto iterate = [](const Eigen::LDLT<Mat9>& f, int steps, Vec9* x) {
+    double prev = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < steps; ++k) {
+      Vec9 y = f.solve(*x);
+      const double norm = y.norm();
+      if (!(norm > 0) || !std::isfinite(norm)) return false;
+      y /= norm;
+      if (y.dot(*x) < 0) y = -y;
+      const double change = (y - *x).norm();
+      *x = y;
+      const double q = k > 0 ? change / prev : 1.0;
+      if (change <= 1e-15 || (q <= 0.5 && change * q <= 1e-13 * (1 - q))) return true;
+      prev = change;
+    }
+    return false;
+  };
+  // The eigenvalue of a converged x (its Rayleigh quotient) is below `bound`
+  // by more than the residual.
+  auto below = [&](const Vec9& x, double bound) {
+    const Vec9 Mx = M * x;
+    const double rho = x.dot(Mx);
+    return rho + (Mx - rho * x).norm() < bound;
+  };
+  // 1. Shift tau = 1e-12 trace. At most one eigenvalue below tau: the second
+  // smallest is at least tau (>= 1e-12 of the largest), the answer unique.
+  const double tau = 1e-12 * tr;
+  Eigen::LDLT<Mat9> f;
+  const int below_tau = factor(tau, &f);
+  if (below_tau < 0 || below_tau > 1) return full();
+  Vec9 x = Vec9::Constant(1.0 / 3.0);
+  if (iterate(f, 4, &x)) {
+    // With nothing below tau the iteration can only converge to the
+    // smallest eigenvalue; with one below, the converged one must be it.
+    if (below_tau == 0 || below(x, tau)) {
+      *v = x;
+      return true;
+    }
+    return full();
+  }
+  // 2. Slow convergence (the two smallest eigenvalues close): shift to just
+  // above x's Rayleigh quotient rho (itself at or above the smallest
+  // eigenvalue, and near it): sigma = rho + 1e-10 trace, a margin far above
+  // rounding. Exactly one eigenvalue below sigma, and the converged
+  // eigenvalue below sigma, make it the smallest; the rate is then
+  // (sigma - smallest) / (next - sigma).
+  const double sigma = x.dot(M * x) + 1e-10 * tr;
+  if (factor(sigma, &f) != 1) return full();
+  if (iterate(f, 4, &x) && below(x, sigma)) {
+    *v = x;
+    return true;
+  }
+  return full();
+}
+
+}  // namespace epipolar_internal
+
 bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const double* w, const int* idx, int n,
                      bool essential, Eigen::Matrix3d* F) {
   if (n < 8) return false;
@@ -241,13 +341,8 @@ bool EightPointSolve(const Eigen::Vector2d* x1, const Eigen::Vector2d* x2, const
       // row went through Eigen's general product dispatch every time.
       M.noalias() += a * a.transpose();
     }
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig;
-    eig.compute(M);
-    if (eig.info() != Eigen::Success) return false;
-    const auto& ev = eig.eigenvalues();
-    // A second (near) null direction: the solution is not unique.
-    if (!(ev(1) > 1e-12 * ev(8))) return false;
-    f = eig.eigenvectors().col(0);
+    // False for a second (near) null direction: the solution is not unique.
+    if (!epipolar_internal::SmallestEigenvector9(M, &f)) return false;
   }
 
   Eigen::Matrix3d out;

@@ -9,6 +9,13 @@
 //                            rot_err_deg counter against the truth.
 //   BM_OpenCvFindFundamentalMat  baseline for the per-frame step:
 //                            cv::findFundamentalMat(FM_RANSAC) on the same 17 points.
+//   BM_RefitNullVector/path/noise  the refit's least-squares null vector
+//                            (the smallest eigenvector of the 9x9 normal
+//                            matrix) of 9-17 points in a body-sized box at
+//                            0/2/5 px, 256 matrices in turn: path 0 inverse
+//                            iteration (with the eigensolver fallback), 1 the
+//                            full eigendecomposition alone (the baseline);
+//                            fallbacks counter for path 0.
 #include <random>
 #include <vector>
 
@@ -17,6 +24,7 @@
 
 #include "tripose/geometry/epipolar.h"
 #include "tripose/geometry/rotation.h"
+#include "tripose/geometry/smallest_eigenvector.h"
 #include "tripose/geometry/test_scene.h"
 
 namespace tripose {
@@ -91,6 +99,30 @@ void BM_OpenCvFindFundamentalMat(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_OpenCvFindFundamentalMat);
+
+void BM_RefitNullVector(benchmark::State& state) {
+  const bool eigensolver = state.range(0) == 1;
+  const double noise = static_cast<double>(state.range(1));
+  std::vector<Eigen::Matrix<double, 9, 9>> Ms;
+  for (int k = 0; k < 256; ++k)
+    Ms.push_back(testing_scene::HartleyNormalMatrix(9 + k % 9, noise, {0.25, 0.6, 0.25}, 77 + k));
+  Eigen::Matrix<double, 9, 1> v;
+  size_t k = 0;
+  int64_t calls = 0, fallbacks = 0;
+  for (auto _ : state) {
+    bool used = true;
+    if (eigensolver)
+      benchmark::DoNotOptimize(epipolar_internal::SmallestEigenvector9ByEigensolver(Ms[k], &v));
+    else
+      benchmark::DoNotOptimize(epipolar_internal::SmallestEigenvector9(Ms[k], &v, &used));
+    benchmark::DoNotOptimize(v);
+    fallbacks += used;
+    ++calls;
+    k = (k + 1) % Ms.size();
+  }
+  state.counters["fallbacks"] = calls ? static_cast<double>(fallbacks) / calls : 0;
+}
+BENCHMARK(BM_RefitNullVector)->ArgsProduct({{0, 1}, {0, 2, 5}})->ArgNames({"eigensolver", "noise_px"});
 
 void BM_EssentialRansacPooled(benchmark::State& state) {
   const PairData d = MakePair(static_cast<int>(state.range(0)), 1.0, 0.1, 3);

@@ -4,14 +4,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <gtest/gtest.h>
 
 #include "tripose/core/error.h"
 #include "tripose/geometry/ransac.h"
 #include "tripose/geometry/rotation.h"
+#include "tripose/geometry/smallest_eigenvector.h"
 #include "tripose/geometry/test_scene.h"
 
 namespace tripose {
@@ -126,6 +129,63 @@ TEST(Epipolar, ProjectToRank2IsTheClosestRankTwoMatrix) {
 // The minimal samples of the estimator (null vector from rows normalised over
 // the whole set, rank 2 in the sample's frame) give the same F as the
 // 8-point on the sample alone, to rounding, with and without noise.
+// The refit's inverse iteration against the full eigendecomposition: the same
+// accept/reject decision, a Rayleigh quotient as low (to rounding), the same
+// vector where the gap is clear; both paths taken; degenerate input rejected.
+TEST(Epipolar, SmallestEigenvectorMatchesTheEigensolver) {
+  using epipolar_internal::SmallestEigenvector9;
+  using epipolar_internal::SmallestEigenvector9ByEigensolver;
+  int fast = 0, full = 0, rejected = 0;
+  for (const double noise : {0.0, 2.0, 5.0, 10.0})
+    for (int trial = 0; trial < 150; ++trial) {
+      const int n = 9 + trial % 9;
+      // Boxes from a body-sized volume (ill-conditioned) to the whole room.
+      const Eigen::Vector3d half = trial % 3 == 0   ? Eigen::Vector3d(0.2, 0.5, 0.2)
+                                   : trial % 3 == 1 ? Eigen::Vector3d(0.4, 0.8, 0.4)
+                                                    : Eigen::Vector3d(0.6, 0.6, 0.9);
+      const auto M = testing_scene::HartleyNormalMatrix(n, noise, half, 1000 + trial);
+      Eigen::Matrix<double, 9, 1> v, ve;
+      bool used = false;
+      const bool ok = SmallestEigenvector9(M, &v, &used);
+      const bool oke = SmallestEigenvector9ByEigensolver(M, &ve);
+      ASSERT_EQ(ok, oke) << "noise " << noise << " trial " << trial;
+      (used ? full : fast) += 1;
+      if (!ok) {
+        ++rejected;
+        continue;
+      }
+      EXPECT_NEAR(v.norm(), 1.0, 1e-14);
+      const double tr = M.trace();
+      EXPECT_LE(v.dot(M * v), ve.dot(M * ve) + 1e-15 * tr) << "noise " << noise << " trial " << trial;
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(M);
+      const double gap = eig.eigenvalues()(1) - eig.eigenvalues()(0);
+      if (gap > 1e-6 * tr)
+        EXPECT_LT(std::min((v - ve).norm(), (v + ve).norm()), 1e-9) << "noise " << noise << " trial " << trial;
+    }
+  EXPECT_GT(fast, 300);  // the fast path carries most cases
+  EXPECT_GT(full, 0);    // and some go to the eigensolver (slow convergence)
+  EXPECT_EQ(rejected, 0);
+
+  // A two-dimensional null space (8 rows of rank 7, plus a copy): rejected
+  // by both paths.
+  Eigen::Matrix<double, 9, 9> D = Eigen::Matrix<double, 9, 9>::Zero();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int i = 0; i < 7; ++i) {
+    Eigen::Matrix<double, 9, 1> r;
+    for (int j = 0; j < 9; ++j) r(j) = g(rng);
+    D += r * r.transpose();
+  }
+  Eigen::Matrix<double, 9, 1> v;
+  EXPECT_FALSE(SmallestEigenvector9(D, &v));
+  EXPECT_FALSE(SmallestEigenvector9ByEigensolver(D, &v));
+  // Not finite, or zero.
+  Eigen::Matrix<double, 9, 9> bad = testing_scene::HartleyNormalMatrix(12, 2.0, {0.6, 0.6, 0.9}, 3);
+  bad(2, 3) = bad(3, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(SmallestEigenvector9(bad, &v));
+  EXPECT_FALSE(SmallestEigenvector9(Eigen::Matrix<double, 9, 9>::Zero(), &v));
+}
+
 TEST(EpipolarEstimator, MinimalSamplesMatchTheEightPointOnTheSample) {
   for (const double noise : {0.0, 2.0}) {
     const TwoViews v = MakeTwoViews(17, noise, noise == 0 ? 5 : 6);

@@ -62,6 +62,42 @@ inline Eigen::Matrix3d RandomRotation(std::mt19937_64* rng, double max_angle_rad
   return Eigen::AngleAxisd(max_angle_rad * u(*rng), axis).toRotationMatrix();
 }
 
+// The 8-point normal matrix A^T A of n correspondences in their Hartley frame
+// (as EightPointSolve builds it): cameras 0 and 1 of RingRig(4), points
+// uniform in a box of the given half-size around (0, 0, 1), pixel noise.
+inline Eigen::Matrix<double, 9, 9> HartleyNormalMatrix(int n, double noise_px, const Eigen::Vector3d& half, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_px > 0 ? noise_px : 1.0);
+  const auto rig = RingRig(4);
+  std::vector<Eigen::Vector2d> a, b;
+  for (const auto& X : RandomPoints(n, &rng, {0, 0, 1.0}, half)) {
+    Eigen::Vector2d p1 = rig[0].Project(X), p2 = rig[1].Project(X);
+    if (noise_px > 0) {
+      p1 += Eigen::Vector2d(noise(rng), noise(rng));
+      p2 += Eigen::Vector2d(noise(rng), noise(rng));
+    }
+    a.push_back(rig[0].PixelToNormalized(p1));
+    b.push_back(rig[1].PixelToNormalized(p2));
+  }
+  auto frame = [n](std::vector<Eigen::Vector2d>* x) {
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    for (const auto& p : *x) c += p / n;
+    double d = 0;
+    for (const auto& p : *x) d += (p - c).norm() / n;
+    for (auto& p : *x) p = std::sqrt(2.0) * (p - c) / d;
+  };
+  frame(&a);
+  frame(&b);
+  Eigen::Matrix<double, 9, 9> M = Eigen::Matrix<double, 9, 9>::Zero();
+  for (int i = 0; i < n; ++i) {
+    Eigen::Matrix<double, 9, 1> r;
+    r << b[i].x() * a[i].x(), b[i].x() * a[i].y(), b[i].x(), b[i].y() * a[i].x(), b[i].y() * a[i].y(), b[i].y(),
+        a[i].x(), a[i].y(), 1.0;
+    M += r * r.transpose();
+  }
+  return M;
+}
+
 inline Eigen::Matrix<double, 3, 4> NormalizedProjection(const Camera& cam) {
   Eigen::Matrix<double, 3, 4> P;
   P.leftCols<3>() = cam.cam_from_world_R;
