@@ -16,7 +16,8 @@
 //   void GenerateAndScoreBatch(const int* samples, int count, double threshold_sq, Model* models,
 //                              double* scores, int* inliers, char* ok) const;  // one model or none per sample
 // The loop then draws the same samples in the same order and stops at the
-// same sample as one by one.
+// same sample as one by one; every call fills all lanes (samples drawn past
+// the stopping point are solved and never taken).
 //
 // Loop (Torr & Zisserman 2000, MSAC; Chum et al. 2003, LO-RANSAC):
 //   repeat: draw a minimal sample (seeded, deterministic), generate models,

@@ -33,10 +33,11 @@ class Rng {
   uint64_t state_;
 };
 
-// Draws k distinct indices from [0, n) into sample. Rejection for n >> k,
-// partial Fisher-Yates over `pool` (kept between calls) otherwise.
-inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, std::vector<int>* sample) {
-  sample->resize(k);
+// Draws k distinct indices from [0, n) into out[0..k). Rejection for n >> k,
+// partial Fisher-Yates over `pool` (kept between calls) otherwise: the k
+// positions first (the generator does not depend on the pool), then the
+// swaps.
+inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, int* out) {
   if (n >= 4 * k) {
     for (int i = 0; i < k; ++i) {
       int idx;
@@ -45,12 +46,12 @@ inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, std::vect
         idx = rng->Uniform(n);
         again = false;
         for (int j = 0; j < i; ++j)
-          if ((*sample)[j] == idx) {
+          if (out[j] == idx) {
             again = true;
             break;
           }
       } while (again);
-      (*sample)[i] = idx;
+      out[i] = idx;
     }
     return;
   }
@@ -58,11 +59,23 @@ inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, std::vect
     pool->resize(n);
     for (int i = 0; i < n; ++i) (*pool)[i] = i;
   }
-  for (int i = 0; i < k; ++i) {
-    const int j = i + rng->Uniform(n - i);
-    std::swap((*pool)[i], (*pool)[j]);
-    (*sample)[i] = (*pool)[i];
+  constexpr int kChunk = 16;
+  int* p = pool->data();
+  for (int i0 = 0; i0 < k; i0 += kChunk) {
+    const int m = std::min(kChunk, k - i0);
+    int at[kChunk];
+    for (int i = 0; i < m; ++i) at[i] = i0 + i + rng->Uniform(n - i0 - i);
+    for (int i = 0; i < m; ++i) {
+      const int a = p[i0 + i], b = p[at[i]];
+      p[at[i]] = a;
+      p[i0 + i] = b;
+      out[i0 + i] = b;
+    }
   }
+}
+inline void DrawSample(Rng* rng, int n, int k, std::vector<int>* pool, std::vector<int>* sample) {
+  sample->resize(k);
+  DrawSample(rng, n, k, pool, sample->data());
 }
 
 // Estimators with a batch path (EpipolarEstimator): int BatchLanes() const
@@ -184,10 +197,7 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
   if constexpr (ransac_internal::HasBatch<Estimator>::value) {
     // Several samples per call, drawn in the serial order and taken one by
     // one with the serial loop's stopping test before each: the same samples
-    // and the same result as the loop below (to the batch's rounding). A
-    // call never holds more samples than the loop could still need; the
-    // first sample, and any call that would hold one, goes one by one (data
-    // that stop after one sample cost one).
+    // and the same result as the loop below (to the batch's rounding).
     constexpr int kMaxLanes = 8;
     const int lanes = std::min(estimator.BatchLanes(), kMaxLanes);
     if (lanes > 1) {
@@ -198,20 +208,17 @@ RansacStats Ransac(const Estimator& estimator, const RansacOptions& options, Mod
       int bi[kMaxLanes];
       char bok[kMaxLanes];
       while (it < options.max_iterations && !may_stop()) {
-        const int64_t still = std::max<int64_t>(needed, options.min_iterations) - it;
-        const int want = it == 0 ? 1
-                                 : static_cast<int>(std::min<int64_t>(
-                                       {static_cast<int64_t>(lanes), still,
-                                        static_cast<int64_t>(options.max_iterations) - it}));
-        if (want == 1) {  // one sample: the one-by-one path (a batch costs as much as all its lanes)
+        // Every call fills all lanes (it costs the same with fewer): samples
+        // past the stopping point are drawn and solved but never taken, so
+        // the samples taken are the serial loop's.
+        const int want = static_cast<int>(
+            std::min<int64_t>(lanes, static_cast<int64_t>(options.max_iterations) - it));
+        if (want == 1) {  // the last sample max_iterations allows
           ++it;
           one_sample();
           continue;
         }
-        for (int b = 0; b < want; ++b) {
-          ransac_internal::DrawSample(&rng, n, kS, &pool, &sample);
-          std::copy(sample.begin(), sample.end(), batch + b * kS);
-        }
+        for (int b = 0; b < want; ++b) ransac_internal::DrawSample(&rng, n, kS, &pool, batch + b * kS);
         estimator.GenerateAndScoreBatch(batch, want, th2, bm, bs, bi, bok);
         for (int b = 0; b < want; ++b) {
           if (b > 0 && may_stop()) break;
