@@ -43,6 +43,7 @@ struct RigInitOptions {
   int rotation_averaging_iterations = 20;  // chordal L2 sweeps
   double min_confidence = 0.3;             // observations used for triangulation / resection
   double resection_huber_px = 5.0;         // Huber scale of the resection IRLS, px
+  int threads = 1;                         // the keypoint triangulations (the same result for any count)
   void Check() const;
 };
 

@@ -247,14 +247,19 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     return B;
   };
 
-  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(std::max<int64_t>(1, P / 256))));
-  auto chunk_begin = [&](int k) { return P * k / T; };
+  // Points in NC chunks (at least 256 points each, at most 16 chunks), each
+  // with its own partial sums, taken by T threads as they come: the sums,
+  // and so the result, do not depend on the thread count, and a slower
+  // thread takes fewer chunks.
+  const int NC = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(16, P / 256)));
+  const int T = std::max(1, std::min(options.threads, NC));
+  auto chunk_begin = [&](int k) { return P * k / NC; };
 
   // 0.5 sum rho of the residuals at (R, t, focal, X); non-finite: +inf.
   auto cost_at = [&](const std::vector<Eigen::Matrix3d>& Rc, const std::vector<Eigen::Vector3d>& tc,
                      const std::vector<double>& fc, const std::vector<Eigen::Vector3d>& Xc) {
-    std::vector<double> part(T, 0.0);
-    ParallelFor(T, T, [&](int64_t k) {
+    std::vector<double> part(NC, 0.0);
+    ParallelFor(NC, T, [&](int64_t k) {
       double acc = 0.0;
       for (int64_t i = chunk_begin(static_cast<int>(k)); i < chunk_begin(static_cast<int>(k) + 1); ++i)
         for (int64_t q = point_start[i]; q < point_start[i + 1]; ++q) {
@@ -277,7 +282,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   auto linearise = [&]() {
     for (int c = 0; c < C; ++c)
       if (pose_dim[c] == 5) gauge_B[c] = sphere_basis(t[c]);
-    ParallelFor(T, T, [&](int64_t k) {
+    ParallelFor(NC, T, [&](int64_t k) {
       for (int64_t i = chunk_begin(static_cast<int>(k)); i < chunk_begin(static_cast<int>(k) + 1); ++i)
         for (int64_t q = point_start[i]; q < point_start[i + 1]; ++q) {
           const BAObservation& o = problem->observations[obs_of[q]];
@@ -326,8 +331,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   constexpr double kMinDiag = 1e-6, kMaxDiag = 1e32;  // Ceres' LM diagonal clamps
   // The camera blocks' Hessian diagonal does not depend on mu: computed once per linearisation.
   auto camera_diagonal = [&]() {
-    std::vector<Eigen::VectorXd> part(T, Eigen::VectorXd::Zero(D)), gpart(T, Eigen::VectorXd::Zero(D));
-    ParallelFor(T, T, [&](int64_t k) {
+    std::vector<Eigen::VectorXd> part(NC, Eigen::VectorXd::Zero(D)), gpart(NC, Eigen::VectorXd::Zero(D));
+    ParallelFor(NC, T, [&](int64_t k) {
       for (int64_t i = chunk_begin(static_cast<int>(k)); i < chunk_begin(static_cast<int>(k) + 1); ++i)
         for (int64_t q = point_start[i]; q < point_start[i + 1]; ++q) {
           const LinearObs& L = lin[q];
@@ -339,7 +344,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     });
     diag_c.setZero();
     gc.setZero();
-    for (int k = 0; k < T; ++k) {
+    for (int k = 0; k < NC; ++k) {
       diag_c += part[k];
       gc += gpart[k];
     }
@@ -370,9 +375,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
   // S and b: the upper triangle is accumulated (every index pair below is
   // ascending), then mirrored.
   auto build_reduced = [&](double mu, Eigen::VectorXd* b) {
-    std::vector<Eigen::MatrixXd> Spart(T, Eigen::MatrixXd::Zero(D, D));
-    std::vector<Eigen::VectorXd> bpart(T, Eigen::VectorXd::Zero(D));
-    ParallelFor(T, T, [&](int64_t k) {
+    std::vector<Eigen::MatrixXd> Spart(NC, Eigen::MatrixXd::Zero(D, D));
+    std::vector<Eigen::VectorXd> bpart(NC, Eigen::VectorXd::Zero(D));
+    ParallelFor(NC, T, [&](int64_t k) {
       Eigen::MatrixXd& Sk = Spart[k];
       Eigen::VectorXd& bk = bpart[k];
       double W[kMaxLocal][3], WU[kMaxLocal][3];
@@ -415,7 +420,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     });
     S.setZero();
     *b = gc;
-    for (int k = 0; k < T; ++k) {
+    for (int k = 0; k < NC; ++k) {
       S += Spart[k];
       *b += bpart[k];
     }
@@ -461,7 +466,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
       dc = ldlt.solve(-b);
     }
     // Back substitution: dX_i = -U_i^-1 (g_i + W_i^T dc).
-    ParallelFor(T, T, [&](int64_t k) {
+    ParallelFor(NC, T, [&](int64_t k) {
       for (int64_t i = chunk_begin(static_cast<int>(k)); i < chunk_begin(static_cast<int>(k) + 1); ++i) {
         if (point_start[i + 1] == point_start[i]) continue;
         Eigen::Vector3d rhs = gp[i];
@@ -481,8 +486,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options, BAP
     for (int a = 0; a < D; ++a) dDd += std::min(kMaxDiag, std::max(kMinDiag, diag_c(a))) * dc(a) * dc(a);
     {
       // The points' terms, and their candidate positions, by chunk.
-      std::vector<std::array<double, 4>> part(T, {0.0, 0.0, 0.0, 0.0});
-      ParallelFor(T, T, [&](int64_t k) {
+      std::vector<std::array<double, 4>> part(NC, {0.0, 0.0, 0.0, 0.0});
+      ParallelFor(NC, T, [&](int64_t k) {
         std::array<double, 4>& a = part[k];
         for (int64_t i = chunk_begin(static_cast<int>(k)); i < chunk_begin(static_cast<int>(k) + 1); ++i) {
           X_new[i] = X[i] + dX[i];

@@ -119,6 +119,46 @@ TEST(BundleAdjustment, StopsWhenTheCamerasSettle) {
   EXPECT_THROW(bad.Check(), Error);
 }
 
+// The points' partial sums go by fixed chunks, not by thread: any thread
+// count gives the same bits (here 16 chunks of 5,100 points).
+TEST(BundleAdjustment, TheResultDoesNotDependOnTheThreadCount) {
+  SyntheticSceneOptions so;
+  so.frames = 300;
+  so.noise_px = 3.0;
+  so.outlier_fraction = 0.05;
+  so.seed = 9;
+  const SyntheticScene scene = MakeSyntheticScene(so);
+  BAProblem start = MakeProblem(scene);
+  ToCamera0World(&start.cameras, &start.points);
+  std::mt19937 rng(8);
+  std::normal_distribution<double> g(0, 1);
+  for (size_t c = 1; c < start.cameras.size(); ++c)
+    start.cameras[c].cam_from_world_R =
+        AngleAxisToRotation(0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng))) * start.cameras[c].cam_from_world_R;
+  for (Eigen::Vector3d& X : start.points) X += 0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng));
+  start.gauge_camera = 1;
+  std::vector<BAProblem> out;
+  std::vector<BundleAdjustmentSummary> sums;
+  for (const int threads : {1, 2, 3}) {
+    BundleAdjustmentOptions o;
+    o.threads = threads;
+    out.push_back(start);
+    sums.push_back(BundleAdjust(o, &out.back()));
+    ASSERT_TRUE(sums.back().success) << sums.back().BriefReport();
+  }
+  for (size_t k = 1; k < out.size(); ++k) {
+    EXPECT_EQ(sums[k].iterations, sums[0].iterations);
+    EXPECT_EQ(sums[k].final_cost, sums[0].final_cost);
+    for (size_t c = 0; c < start.cameras.size(); ++c) {
+      EXPECT_EQ(out[k].cameras[c].cam_from_world_R, out[0].cameras[c].cam_from_world_R) << c;
+      EXPECT_EQ(out[k].cameras[c].cam_from_world_t, out[0].cameras[c].cam_from_world_t) << c;
+    }
+    int differ = 0;
+    for (size_t i = 0; i < start.points.size(); ++i) differ += out[k].points[i] != out[0].points[i];
+    EXPECT_EQ(differ, 0);
+  }
+}
+
 TEST(BundleAdjustment, RefinesTheFocalLength) {
   SyntheticSceneOptions so;
   so.frames = 60;  // exact 2D: the focal is only weakly observable (it trades against depth)

@@ -9,6 +9,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/core/statistics.h"
 #include "tripose/geometry/rotation.h"
@@ -23,6 +24,7 @@ void RigInitOptions::Check() const {
                 "RigInitOptions.min_confidence: expected a value in [0, 1], got " << min_confidence);
   TRIPOSE_CHECK(std::isfinite(resection_huber_px) && resection_huber_px > 0,
                 "RigInitOptions.resection_huber_px: expected a positive value, got " << resection_huber_px);
+  TRIPOSE_CHECK(threads >= 1, "RigInitOptions.threads: expected >= 1, got " << threads);
 }
 
 bool AverageRotations(int C, const std::vector<PairPoseResult>& pairs, int iterations,
@@ -236,10 +238,15 @@ bool TryInitializeRig(const std::vector<Camera>& intrinsics, const std::vector<P
 
   std::vector<Eigen::Vector3d> X(tracks.size());
   std::vector<char> has_X(tracks.size(), 0);
-  std::vector<ViewObservation> scratch;
+  // Every track on its own (chunks of 4096 on the threads).
+  constexpr int64_t kChunk = 4096;
+  const int64_t num_tracks = static_cast<int64_t>(tracks.size());
   auto triangulate_all = [&]() {
-    for (size_t i = 0; i < tracks.size(); ++i)
-      has_X[i] = TriangulateTrack(tracks[i].obs, out.cameras, registered, options.min_confidence, &scratch, &X[i]);
+    ParallelFor((num_tracks + kChunk - 1) / kChunk, options.threads, [&](int64_t ci) {
+      std::vector<ViewObservation> scratch;
+      for (int64_t i = ci * kChunk; i < std::min(num_tracks, (ci + 1) * kChunk); ++i)
+        has_X[i] = TriangulateTrack(tracks[i].obs, out.cameras, registered, options.min_confidence, &scratch, &X[i]);
+    });
   };
   triangulate_all();
 

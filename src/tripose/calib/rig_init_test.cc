@@ -105,6 +105,24 @@ TEST(InitializeRig, FromPooledPairsOfANoisyScene) {
     const double d_est = rig.cameras[c].CenterInWorld().norm() / base_est;
     EXPECT_NEAR(d_est, d_true, 0.02 * d_true) << c;
   }
+  // The triangulations on 2 and 3 threads give the same bits (the sequence
+  // three times: 7,650 tracks, 2 chunks of 4096).
+  std::vector<NormalizedSequence> three = {norm[0], norm[0], norm[0]};
+  RigInitOptions one_thread;
+  const RigInitResult r1 = InitializeRig(intrinsics, pairs, three, {{}, {}, {}}, one_thread);
+  for (const int threads : {2, 3}) {
+    RigInitOptions many;
+    many.threads = threads;
+    const RigInitResult rn = InitializeRig(intrinsics, pairs, three, {{}, {}, {}}, many);
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_EQ(rn.cameras[c].cam_from_world_R, r1.cameras[c].cam_from_world_R) << c;
+      EXPECT_EQ(rn.cameras[c].cam_from_world_t, r1.cameras[c].cam_from_world_t) << c;
+    }
+    EXPECT_EQ(rn.resection_median_px, r1.resection_median_px);
+  }
+  RigInitOptions bad;
+  bad.threads = 0;
+  EXPECT_THROW(bad.Check(), Error);
 }
 
 TEST(InitializeRig, ADisconnectedCameraIsAnError) {

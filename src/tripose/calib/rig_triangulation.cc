@@ -212,27 +212,31 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
     if (std::isfinite(noise_sigma))
       topt.view_outlier_px = std::max(topt.view_outlier_px, options.view_outlier_sigmas * noise_sigma);
   }
-  const int nt = std::max(1, std::min<int>(options.threads, static_cast<int>(std::max<int64_t>(1, F / 32))));
-  std::vector<int64_t> offered(nt, 0);
-  std::vector<std::vector<int64_t>> cam_offered(nt, std::vector<int64_t>(C, 0)), cam_used = cam_offered;
-  auto worker = [&](int tid) {
+  // Frames in chunks of at least 32 (at most 64 chunks), taken by the
+  // threads as they come: every joint stands alone and the counts are sums
+  // of integers, so nothing depends on the scheduling or the thread count.
+  const int nc = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(64, F / 32)));
+  const int nt = std::max(1, std::min(options.threads, nc));
+  std::vector<int64_t> offered(nc, 0);
+  std::vector<std::vector<int64_t>> cam_offered(nc, std::vector<int64_t>(C, 0)), cam_used = cam_offered;
+  auto worker = [&](int chunk) {
     std::vector<ViewObservation> views;
     views.reserve(C);
     std::vector<int> cam_of;
     cam_of.reserve(C);
-    const int64_t begin = F * tid / nt, end = F * (tid + 1) / nt;
+    const int64_t begin = F * chunk / nc, end = F * (chunk + 1) / nc;
     for (int64_t f = begin; f < end; ++f)
       for (int j = 0; j < kNumJoints; ++j) {
         rv.Collect(seq, f, j, options.min_confidence, &views, &cam_of);
-        offered[tid] += static_cast<int64_t>(views.size());
+        offered[chunk] += static_cast<int64_t>(views.size());
         if (static_cast<int>(views.size()) < topt.min_views) continue;
         const TriangulatedPoint tp = TriangulateMultiView(views, topt);
         if (!tp.valid) continue;
         // Only joints that were triangulated count: a joint seen by too few
         // views says nothing about any one camera.
         for (size_t i = 0; i < cam_of.size(); ++i) {
-          ++cam_offered[tid][cam_of[i]];
-          cam_used[tid][cam_of[i]] += (tp.views_used_mask >> i) & 1u;
+          ++cam_offered[chunk][cam_of[i]];
+          cam_used[chunk][cam_of[i]] += (tp.views_used_mask >> i) & 1u;
         }
         float* p = out.pose3d_world.at(f, j);
         for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(tp.point_in_world[k]);
@@ -241,9 +245,8 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
         out.views_used[idx] = static_cast<uint8_t>(__builtin_popcount(tp.views_used_mask));
       }
   };
-  // One chunk per thread (the chunks and so the results do not depend on
-  // scheduling); an exception in a worker is rethrown here.
-  ParallelFor(nt, nt, [&](int64_t tid) { worker(static_cast<int>(tid)); });
+  // An exception in a worker is rethrown here.
+  ParallelFor(nc, nt, [&](int64_t chunk) { worker(static_cast<int>(chunk)); });
   int64_t total_offered = 0;
   for (int64_t o : offered) total_offered += o;
   out.stats = ComputeTriangulationStats(out.pose3d_world, out.quality_px, out.views_used, C, total_offered);
@@ -253,7 +256,7 @@ RigTriangulation TriangulateWithRig(const std::vector<Camera>& rig, const Normal
   out.stats.noise_sigma_px = noise_sigma;
   out.stats.camera_offered.assign(C, 0);
   out.stats.camera_used.assign(C, 0);
-  for (int t = 0; t < nt; ++t)
+  for (int t = 0; t < nc; ++t)
     for (int c = 0; c < C; ++c) {
       out.stats.camera_offered[c] += cam_offered[t][c];
       out.stats.camera_used[c] += cam_used[t][c];
@@ -315,37 +318,48 @@ double EstimateKeypointNoisePx(const std::vector<Camera>& rig, const NormalizedS
     }
   // Residual components of every view at X, scaled for the degrees of
   // freedom the point takes from the n views that made it.
-  std::vector<double> comps;
-  auto add = [&](const std::vector<ViewObservation>& views, const Eigen::Vector3d& X, int n) {
+  auto add = [](const std::vector<ViewObservation>& views, const Eigen::Vector3d& X, int n, std::vector<double>* out) {
     const double dof = std::sqrt(2.0 * n / (2.0 * n - 3.0));
     for (const ViewObservation& v : views)
       if ((v.P.leftCols<3>() * X + v.P.col(3)).z() <= 0) return;
     for (const ViewObservation& v : views) {
       const Eigen::Vector3d q = v.P.leftCols<3>() * X + v.P.col(3);
       const Eigen::Vector2d r = (v.x - q.head<2>() / q.z()) * v.focal_px * dof;
-      comps.push_back(std::abs(r.x()));
-      comps.push_back(std::abs(r.y()));
+      out->push_back(std::abs(r.x()));
+      out->push_back(std::abs(r.y()));
     }
+  };
+  // One pass over the points, in chunks on the threads; the components in
+  // the points' order whatever the thread count.
+  constexpr int64_t kChunk = 1024;
+  const int64_t num_points = static_cast<int64_t>(points.size());
+  std::vector<double> comps;
+  auto pass = [&](auto&& one_point) {
+    std::vector<std::vector<double>> part(static_cast<size_t>((num_points + kChunk - 1) / kChunk));
+    ParallelFor(static_cast<int64_t>(part.size()), options.threads, [&](int64_t ci) {
+      for (int64_t i = ci * kChunk; i < std::min(num_points, (ci + 1) * kChunk); ++i) one_point(points[i], &part[ci]);
+    });
+    comps.clear();
+    for (const auto& p : part) comps.insert(comps.end(), p.begin(), p.end());
   };
   // Pass 1: the all-view weighted DLT (a wrong detection pulls the point and
   // inflates its views' residuals). Pass 2: the robust point (view RANSAC at
   // 3 pass-1 sigmas), so the residuals of the good views are their noise;
   // the wrong ones are a minority that the median ignores.
-  for (const auto& views : points) {
+  pass([&](const std::vector<ViewObservation>& views, std::vector<double>* out) {
     Eigen::Vector3d X;
-    if (TriangulateDLT(views, &X)) add(views, X, static_cast<int>(views.size()));
-  }
+    if (TriangulateDLT(views, &X)) add(views, X, static_cast<int>(views.size()), out);
+  });
   if (comps.size() >= 20) {
     const double sigma0 = RobustSigmaOfAbs(comps);
-    comps.clear();
     TriangulationOptions to = options.triangulation;
     to.ransac_over_views = true;
     to.view_outlier_px = std::max(1.0, 3.0 * sigma0);
     to.min_views = 3;
-    for (const auto& views : points) {
+    pass([&](const std::vector<ViewObservation>& views, std::vector<double>* out) {
       const TriangulatedPoint tp = TriangulateMultiView(views, to);
-      if (tp.valid) add(views, tp.point_in_world, __builtin_popcount(tp.views_used_mask));
-    }
+      if (tp.valid) add(views, tp.point_in_world, __builtin_popcount(tp.views_used_mask), out);
+    });
   }
   if (residuals) *residuals = static_cast<int64_t>(comps.size());
   if (comps.size() < 20) return std::numeric_limits<double>::quiet_NaN();

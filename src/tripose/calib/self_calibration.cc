@@ -388,7 +388,9 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
   for (const auto& f : frames) r.ba_frames += static_cast<int64_t>(f.size());
   RigInitResult init;
   std::string init_failure;
-  if (!TryInitializeRig(intrinsics, r.pairs, seqs, frames, o.rig_init, &init, &init_failure)) {
+  RigInitOptions rig_init = o.rig_init;
+  rig_init.threads = o.threads;
+  if (!TryInitializeRig(intrinsics, r.pairs, seqs, frames, rig_init, &init, &init_failure)) {
     // Say why the pairs were rejected, so the message explains itself.
     std::ostringstream os;
     os << init_failure;
