@@ -42,6 +42,29 @@ void ToCamera0World(std::vector<Camera>* cams, std::vector<Eigen::Vector3d>* poi
   for (Eigen::Vector3d& X : *points) X = R0 * X + t0;
 }
 
+// A noisy scene (with outliers) in camera 0's world, the other cameras
+// rotated by about 0.01 rad and the points moved by point_jitter m
+// (per axis, normal), the gauge on camera 1.
+BAProblem NoisyStart(int frames, double noise_px, double outliers, uint64_t scene_seed, unsigned perturb_seed,
+                     double point_jitter) {
+  SyntheticSceneOptions so;
+  so.frames = frames;
+  so.noise_px = noise_px;
+  so.outlier_fraction = outliers;
+  so.seed = scene_seed;
+  BAProblem start = MakeProblem(MakeSyntheticScene(so));
+  ToCamera0World(&start.cameras, &start.points);
+  std::mt19937 rng(perturb_seed);
+  std::normal_distribution<double> g(0, 1);
+  for (size_t c = 1; c < start.cameras.size(); ++c)
+    start.cameras[c].cam_from_world_R =
+        AngleAxisToRotation(0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng))) * start.cameras[c].cam_from_world_R;
+  if (point_jitter > 0)
+    for (Eigen::Vector3d& X : start.points) X += point_jitter * Eigen::Vector3d(g(rng), g(rng), g(rng));
+  start.gauge_camera = 1;
+  return start;
+}
+
 TEST(BundleAdjustment, ConvergesFromAPerturbedRig) {
   SyntheticSceneOptions so;
   so.frames = 40;
@@ -78,20 +101,7 @@ TEST(BundleAdjustment, ConvergesFromAPerturbedRig) {
 // ends the solve there, with the cameras of the full 50 iterations (to what
 // the crawl's remaining steps can add up to).
 TEST(BundleAdjustment, StopsWhenTheCamerasSettle) {
-  SyntheticSceneOptions so;
-  so.frames = 80;
-  so.noise_px = 4.0;
-  so.outlier_fraction = 0.08;
-  so.seed = 5;
-  const SyntheticScene scene = MakeSyntheticScene(so);
-  BAProblem start = MakeProblem(scene);
-  ToCamera0World(&start.cameras, &start.points);
-  std::mt19937 rng(4);
-  std::normal_distribution<double> g(0, 1);
-  for (size_t c = 1; c < start.cameras.size(); ++c)
-    start.cameras[c].cam_from_world_R =
-        AngleAxisToRotation(0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng))) * start.cameras[c].cam_from_world_R;
-  start.gauge_camera = 1;
+  const BAProblem start = NoisyStart(80, 4.0, 0.08, 5, 4, 0.0);
   BundleAdjustmentOptions full;
   full.camera_tolerance = 0;
   BAProblem a = start;
@@ -120,23 +130,9 @@ TEST(BundleAdjustment, StopsWhenTheCamerasSettle) {
 }
 
 // The points' partial sums go by fixed chunks, not by thread: any thread
-// count gives the same bits (here 16 chunks of 5,100 points).
+// count gives the same bits (here 5,100 points in 16 chunks).
 TEST(BundleAdjustment, TheResultDoesNotDependOnTheThreadCount) {
-  SyntheticSceneOptions so;
-  so.frames = 300;
-  so.noise_px = 3.0;
-  so.outlier_fraction = 0.05;
-  so.seed = 9;
-  const SyntheticScene scene = MakeSyntheticScene(so);
-  BAProblem start = MakeProblem(scene);
-  ToCamera0World(&start.cameras, &start.points);
-  std::mt19937 rng(8);
-  std::normal_distribution<double> g(0, 1);
-  for (size_t c = 1; c < start.cameras.size(); ++c)
-    start.cameras[c].cam_from_world_R =
-        AngleAxisToRotation(0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng))) * start.cameras[c].cam_from_world_R;
-  for (Eigen::Vector3d& X : start.points) X += 0.01 * Eigen::Vector3d(g(rng), g(rng), g(rng));
-  start.gauge_camera = 1;
+  const BAProblem start = NoisyStart(300, 3.0, 0.05, 9, 8, 0.01);
   std::vector<BAProblem> out;
   std::vector<BundleAdjustmentSummary> sums;
   for (const int threads : {1, 2, 3}) {

@@ -40,19 +40,21 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
     ns.frames = F;
     ns.num_cameras = C;
     ns.obs.assign(static_cast<size_t>(F) * kNumJoints * C, NormalizedObs());
-    // Frame chunks, each with its own counts (summed in order below).
-    const int T = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(threads, F / 1024)));
+    // Frame chunks (at least 1024 frames, at most 64 chunks) taken by the
+    // threads as they come, each with its own counts (summed in order
+    // below); within a chunk the output is written in its own order
+    // (frame, joint, camera), once.
+    const int T = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(64, F / 1024)));
     std::vector<InputStats> part(T);
-    ParallelFor(T, T, [&](int64_t k) {
+    ParallelFor(T, threads, [&](int64_t k) {
       InputStats& ps = part[k];
       ps.present_per_camera.assign(C, 0);
       const int64_t f0 = F * k / T, f1 = F * (k + 1) / T;
-      for (int c = 0; c < C; ++c) {
-        const Camera& cam = cameras[c];
-        const JointArray& a = seq.kp2d_px[c];
-        for (int64_t f = f0; f < f1; ++f)
-          for (int j = 0; j < kNumJoints; ++j) {
-            const float* p = a.at(f, j);
+      for (int64_t f = f0; f < f1; ++f)
+        for (int j = 0; j < kNumJoints; ++j)
+          for (int c = 0; c < C; ++c) {
+            const Camera& cam = cameras[c];
+            const float* p = seq.kp2d_px[c].at(f, j);
             ++ps.observations;
             const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
             if (!finite) {
@@ -82,7 +84,6 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
             ++ps.present;
             ++ps.present_per_camera[c];
           }
-      }
     });
     for (const InputStats& ps : part) {
       st.observations += ps.observations;

@@ -1,6 +1,8 @@
 #include "tripose/calib/rig_triangulation.h"
 
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -42,6 +44,54 @@ TEST(RigTriangulation, NoiseEstimateFollowsTheKeypointNoise) {
 // At 10 px noise the fixed 15 px threshold rejects good views and loses
 // complete frames; the automatic one (4 sigmas) keeps them and is at least as
 // accurate, and says what it used.
+// Normalisation (3 chunks of frames), triangulation (64 chunks) and the
+// noise estimate (34 chunks of points) on 1, 2 and 3 threads: the same bits.
+TEST(RigTriangulation, TheResultDoesNotDependOnTheThreadCount) {
+  SyntheticSceneOptions so;
+  so.frames = 3100;
+  so.noise_px = 4.0;
+  so.outlier_fraction = 0.03;
+  so.seed = 12;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  // Some missing keypoints, and one far outside the image.
+  for (int64_t f = 0; f < so.frames; f += 7) {
+    float* p = scene.sequence.kp2d_px[f % 4].at(f, static_cast<int>(f % kNumJoints));
+    p[0] = p[1] = std::numeric_limits<float>::quiet_NaN();
+    p[2] = 0;
+  }
+  scene.sequence.kp2d_px[2].at(5, 3)[0] = 1e6f;
+  std::vector<NormalizedSequence> norm;
+  std::vector<InputStats> input(3);
+  std::vector<RigTriangulation> tri;
+  for (int threads = 1; threads <= 3; ++threads) {
+    norm.push_back(NormalizeSequences(scene.cameras, {scene.sequence}, &input[threads - 1], threads).front());
+    RigTriangulationOptions o;
+    o.threads = threads;
+    tri.push_back(TriangulateWithRig(scene.cameras, norm.back(), o));
+  }
+  EXPECT_GT(input[0].outside_image, 0);
+  EXPECT_GT(input[0].present, 0);
+  for (int k = 1; k < 3; ++k) {
+    ASSERT_EQ(norm[k].obs.size(), norm[0].obs.size());
+    EXPECT_EQ(std::memcmp(norm[k].obs.data(), norm[0].obs.data(), norm[0].obs.size() * sizeof(NormalizedObs)), 0);
+    EXPECT_EQ(input[k].present, input[0].present);
+    EXPECT_EQ(input[k].outside_image, input[0].outside_image);
+    EXPECT_EQ(input[k].present_per_camera, input[0].present_per_camera);
+    // Bit for bit (NaN where missing).
+    ASSERT_EQ(tri[k].pose3d_world.data.size(), tri[0].pose3d_world.data.size());
+    EXPECT_EQ(std::memcmp(tri[k].pose3d_world.data.data(), tri[0].pose3d_world.data.data(),
+                          tri[0].pose3d_world.data.size() * sizeof(float)),
+              0);
+    ASSERT_EQ(tri[k].quality_px.size(), tri[0].quality_px.size());
+    EXPECT_EQ(std::memcmp(tri[k].quality_px.data(), tri[0].quality_px.data(), tri[0].quality_px.size() * sizeof(float)),
+              0);
+    EXPECT_EQ(tri[k].views_used, tri[0].views_used);
+    EXPECT_EQ(tri[k].stats.noise_sigma_px, tri[0].stats.noise_sigma_px);
+    EXPECT_EQ(tri[k].stats.camera_used, tri[0].stats.camera_used);
+  }
+  EXPECT_TRUE(std::isfinite(tri[0].stats.noise_sigma_px));
+}
+
 TEST(RigTriangulation, AutomaticViewOutlierThresholdAtHighNoise) {
   const SyntheticScene s = Scene(10.0, 0.05, 3);
   // The threshold alone: no gap filling, which would hide the dropped joints.
