@@ -159,8 +159,9 @@ TEST(Epipolar, SmallestEigenvectorMatchesTheEigensolver) {
       EXPECT_LE(v.dot(M * v), ve.dot(M * ve) + 1e-15 * tr) << "noise " << noise << " trial " << trial;
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(M);
       const double gap = eig.eigenvalues()(1) - eig.eigenvalues()(0);
-      if (gap > 1e-6 * tr)
+      if (gap > 1e-6 * tr) {
         EXPECT_LT(std::min((v - ve).norm(), (v + ve).norm()), 1e-9) << "noise " << noise << " trial " << trial;
+      }
     }
   EXPECT_GT(fast, 300);  // the fast path carries most cases
   EXPECT_GT(full, 0);    // and some go to the eigensolver (slow convergence)
