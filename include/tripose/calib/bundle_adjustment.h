@@ -40,7 +40,7 @@ struct BundleAdjustmentOptions {
   // geometrically) while the cameras no longer change. 0: off.
   double camera_tolerance = 1e-7;
   double max_seconds = 60.0;         // wall-clock cap of one solve
-  int threads = 1;                   // threads (the points are split into one chunk per thread)
+  int threads = 1;                   // threads (up to 16 fixed chunks of points: any count, the same result)
   // After the solve: the covariance of the camera parameters (the inverse
   // of the undamped reduced camera system at the solution, the points
   // marginalised), scaled by the residual variance

@@ -56,7 +56,8 @@ struct InputStats {
 // Checks the shapes against the cameras (a clear Error naming the sequence
 // and camera otherwise) and undistorts every present keypoint. Non-finite
 // values become missing; confidences are clamped to [0, 1]. `threads`:
-// each sequence's frames are split over that many threads (the same result).
+// each sequence's frames go in up to 64 chunks over that many threads (the
+// same result for any count).
 std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& cameras,
                                                    const std::vector<MultiViewSequence>& sequences,
                                                    InputStats* stats = nullptr, int threads = 1);

@@ -26,7 +26,7 @@ struct RigTriangulationOptions {
   // the automatic one otherwise.
   TriangulationOptions triangulation;
   double min_confidence = 0.05;  // observations below this confidence are not used
-  int threads = 1;               // frames are split over this many threads
+  int threads = 1;               // frames in up to 64 chunks on the threads (any count, the same result)
   // Automatic view-outlier threshold: view_outlier_sigmas x the keypoint
   // noise sigma that EstimateKeypointNoisePx measures on the sequence, and
   // at least triangulation.view_outlier_px. A fixed threshold below the noise
