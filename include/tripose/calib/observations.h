@@ -6,7 +6,10 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "tripose/core/joint_array.h"
@@ -28,11 +31,39 @@ struct NormalizedObs {
 };
 
 // A sequence in normalised coordinates, indexed (frame, joint, camera).
+// The allocator of NormalizedSequence::obs. resize() without a value
+// leaves the new elements unwritten (NormalizedObs is trivially copyable and
+// destructible): NormalizeSequences then writes every element once on its
+// threads, which also touch the pages first, where a zero-fill would be a
+// serial pass over the whole buffer (163 MB at 100,000 frames x 4 cameras).
+// Every other construction (assign, insert, a copy, resize with a value) is
+// std::allocator's.
+template <typename T>
+struct UnwrittenResizeAllocator : std::allocator<T> {
+  static_assert(std::is_trivially_copyable_v<T> && std::is_trivially_destructible_v<T>,
+                "UnwrittenResizeAllocator: only for plain data");
+  UnwrittenResizeAllocator() noexcept = default;
+  template <typename U>
+  UnwrittenResizeAllocator(const UnwrittenResizeAllocator<U>&) noexcept {}
+  template <typename U>
+  struct rebind {
+    using other = UnwrittenResizeAllocator<U>;
+  };
+  template <typename U>
+  void construct(U*) noexcept {}
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
 struct NormalizedSequence {
   std::string name;
   int64_t frames = 0;
   int num_cameras = 0;
-  std::vector<NormalizedObs> obs;  // frames * 17 * num_cameras
+  // frames * 17 * num_cameras. resize(n) leaves new elements unwritten
+  // (UnwrittenResizeAllocator): write each one, or resize(n, NormalizedObs()).
+  std::vector<NormalizedObs, UnwrittenResizeAllocator<NormalizedObs>> obs;
   const NormalizedObs& at(int64_t f, int j, int c) const {
     return obs[(static_cast<size_t>(f) * kNumJoints + j) * num_cameras + c];
   }

@@ -60,6 +60,14 @@ std::vector<PairCorrespondences> PoolCorrespondences(
     const std::vector<NormalizedSequence>& sequences, const PoolingOptions& options,
     const std::vector<std::vector<int64_t>>* frames_by_sequence = nullptr, int threads = 1);
 
+// The correspondences of one pair (cam_a < cam_b), the same as that pair's
+// entry of PoolCorrespondences: for a caller that pools, uses and frees
+// one pair at a time (the calibration, on its threads).
+PairCorrespondences PoolPairCorrespondences(const std::vector<NormalizedSequence>& sequences,
+                                            const PoolingOptions& options,
+                                            const std::vector<std::vector<int64_t>>* frames_by_sequence, int cam_a,
+                                            int cam_b);
+
 struct PairPoseOptions {
   double sampson_threshold_px = 10.0;  // RANSAC inlier threshold, px (divided by the mean focal); the
                                        // refinement's inliers are within min(this, 3 robust sigmas)

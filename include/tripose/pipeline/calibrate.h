@@ -62,11 +62,15 @@ struct CalibrateResult {
 };
 
 // Loads every sequence's keypoints of `capture` into the calibration layer's
-// input (one JointArray per camera and sequence, in capture order).
-std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture);
+// input (one JointArray per camera and sequence, in capture order). The
+// files are read on `threads` threads; a failure throws the error of the
+// first failing file in capture order.
+std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture, int threads = 1);
 
+// `threads` reads the keypoint files of a capture without people (as
+// LoadMultiViewSequences); the people path reads them in order.
 std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, const PeopleMatchingOptions& options,
-                                                        CalibrationPeople* people);
+                                                        CalibrationPeople* people, int threads = 1);
 
 // Resolves a --sync value for `capture` into calib's sync settings (mode,
 // given offsets in capture camera order, the capture's fps). A file that

@@ -39,7 +39,9 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
     ns.name = seq.name;
     ns.frames = F;
     ns.num_cameras = C;
-    ns.obs.assign(static_cast<size_t>(F) * kNumJoints * C, NormalizedObs());
+    // Unwritten (UnwrittenResizeAllocator): the chunks below write every
+    // element, a missing one as NormalizedObs() (w = 0).
+    ns.obs.resize(static_cast<size_t>(F) * kNumJoints * C);
     // Frame chunks (at least 1024 frames, at most 64 chunks) taken by the
     // threads as they come, each with its own counts (summed in order
     // below); within a chunk the output is written in its own order
@@ -55,6 +57,8 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
           for (int c = 0; c < C; ++c) {
             const Camera& cam = cameras[c];
             const float* p = seq.kp2d_px[c].at(f, j);
+            NormalizedObs& o = ns.at(f, j, c);
+            o = NormalizedObs();
             ++ps.observations;
             const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
             if (!finite) {
@@ -77,7 +81,6 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
               ++ps.non_finite;
               continue;
             }
-            NormalizedObs& o = ns.at(f, j, c);
             o.x = n.x();
             o.y = n.y();
             o.w = w;

@@ -45,68 +45,88 @@ void PairPoseOptions::Check() const {
   TRIPOSE_CHECK(threads >= 1, "PairPoseOptions.threads: expected >= 1, got " << threads);
 }
 
-std::vector<PairCorrespondences> PoolCorrespondences(const std::vector<NormalizedSequence>& sequences,
-                                                     const PoolingOptions& options,
-                                                     const std::vector<std::vector<int64_t>>* frames_by_sequence,
-                                                     int threads) {
+namespace {
+
+void CheckPoolingInput(const std::vector<NormalizedSequence>& sequences, const PoolingOptions& options,
+                       const std::vector<std::vector<int64_t>>* frames_by_sequence) {
   options.Check();
   TRIPOSE_CHECK(!sequences.empty(), "PoolCorrespondences: no sequences");
-  TRIPOSE_CHECK(threads >= 1, "PoolCorrespondences: threads must be >= 1, got " << threads);
   const int C = sequences[0].num_cameras;
   for (const NormalizedSequence& seq : sequences)
     TRIPOSE_CHECK(seq.num_cameras == C, "PoolCorrespondences: sequence '" << seq.name << "' has " << seq.num_cameras
                                                                           << " cameras, expected " << C);
-  std::vector<PairCorrespondences> pairs;
-  for (int a = 0; a < C; ++a)
-    for (int b = a + 1; b < C; ++b) {
-      PairCorrespondences p;
-      p.cam_a = a;
-      p.cam_b = b;
-      pairs.push_back(std::move(p));
-    }
-  // Per sequence: the frames pooled and the offset of its point ids.
-  std::vector<std::vector<int64_t>> all(sequences.size());
-  std::vector<const std::vector<int64_t>*> frames(sequences.size());
-  std::vector<int64_t> offsets(sequences.size(), 0);
-  int64_t total_frames = 0, offset = 0;
+  TRIPOSE_CHECK(!frames_by_sequence || frames_by_sequence->size() == sequences.size(),
+                "PoolCorrespondences: frames for " << frames_by_sequence->size() << " sequences, expected "
+                                                   << sequences.size());
+}
+
+}  // namespace
+
+PairCorrespondences PoolPairCorrespondences(const std::vector<NormalizedSequence>& sequences,
+                                            const PoolingOptions& options,
+                                            const std::vector<std::vector<int64_t>>* frames_by_sequence, int cam_a,
+                                            int cam_b) {
+  CheckPoolingInput(sequences, options, frames_by_sequence);
+  const int C = sequences[0].num_cameras;
+  TRIPOSE_CHECK(0 <= cam_a && cam_a < cam_b && cam_b < C,
+                "PoolPairCorrespondences: cameras " << cam_a << ", " << cam_b << " are not a pair of 0.." << C - 1);
+  const int a = cam_a, b = cam_b;
+  // Per sequence: the frames pooled (null: all) and the offset of its point ids.
+  std::vector<const std::vector<int64_t>*> frames(sequences.size(), nullptr);
+  int64_t total_frames = 0;
   for (size_t s = 0; s < sequences.size(); ++s) {
     const std::vector<int64_t>* fr = frames_by_sequence ? &(*frames_by_sequence)[s] : nullptr;
-    if (!fr || fr->empty()) {
-      all[s].resize(static_cast<size_t>(sequences[s].frames));
-      std::iota(all[s].begin(), all[s].end(), 0);
-      fr = &all[s];
-    }
-    frames[s] = fr;
-    offsets[s] = offset;
-    offset += sequences[s].frames;
-    total_frames += static_cast<int64_t>(fr->size());
+    frames[s] = fr && !fr->empty() ? fr : nullptr;
+    total_frames += frames[s] ? static_cast<int64_t>(frames[s]->size()) : sequences[s].frames;
   }
-  ParallelFor(static_cast<int64_t>(pairs.size()), threads, [&](int64_t k) {
-    PairCorrespondences& p = pairs[static_cast<size_t>(k)];
-    const int a = p.cam_a, b = p.cam_b;
-    const size_t cap = static_cast<size_t>(total_frames) * kNumJoints;
-    p.xa.reserve(cap);
-    p.xb.reserve(cap);
-    p.weight.reserve(cap);
-    p.point_id.reserve(cap);
-    for (size_t s = 0; s < sequences.size(); ++s) {
-      const NormalizedSequence& seq = sequences[s];
-      for (int64_t f : *frames[s]) {
-        const NormalizedObs* fr = seq.frame(f);
-        if (options.use_view_filter &&
-            (!PassesViewFilter(fr, a, C, options.view_filter) || !PassesViewFilter(fr, b, C, options.view_filter)))
-          continue;
-        for (int j = 0; j < kNumJoints; ++j) {
-          const NormalizedObs* o = fr + j * C;
-          if (o[a].w < options.min_confidence || o[b].w < options.min_confidence) continue;
-          if (o[a].w <= 0 || o[b].w <= 0) continue;
-          p.xa.emplace_back(o[a].x, o[a].y);
-          p.xb.emplace_back(o[b].x, o[b].y);
-          p.weight.push_back(std::min(o[a].w, o[b].w));
-          p.point_id.push_back((offsets[s] + f) * kNumJoints + j);
-        }
+  PairCorrespondences p;
+  p.cam_a = a;
+  p.cam_b = b;
+  const size_t cap = static_cast<size_t>(total_frames) * kNumJoints;
+  p.xa.reserve(cap);
+  p.xb.reserve(cap);
+  p.weight.reserve(cap);
+  p.point_id.reserve(cap);
+  int64_t offset = 0;
+  for (size_t s = 0; s < sequences.size(); ++s) {
+    const NormalizedSequence& seq = sequences[s];
+    const int64_t n = frames[s] ? static_cast<int64_t>(frames[s]->size()) : seq.frames;
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t f = frames[s] ? (*frames[s])[static_cast<size_t>(i)] : i;
+      const NormalizedObs* fr = seq.frame(f);
+      if (options.use_view_filter &&
+          (!PassesViewFilter(fr, a, C, options.view_filter) || !PassesViewFilter(fr, b, C, options.view_filter)))
+        continue;
+      for (int j = 0; j < kNumJoints; ++j) {
+        const NormalizedObs* o = fr + j * C;
+        if (o[a].w < options.min_confidence || o[b].w < options.min_confidence) continue;
+        if (o[a].w <= 0 || o[b].w <= 0) continue;
+        p.xa.emplace_back(o[a].x, o[a].y);
+        p.xb.emplace_back(o[b].x, o[b].y);
+        p.weight.push_back(std::min(o[a].w, o[b].w));
+        p.point_id.push_back((offset + f) * kNumJoints + j);
       }
     }
+    offset += seq.frames;
+  }
+  return p;
+}
+
+std::vector<PairCorrespondences> PoolCorrespondences(const std::vector<NormalizedSequence>& sequences,
+                                                     const PoolingOptions& options,
+                                                     const std::vector<std::vector<int64_t>>* frames_by_sequence,
+                                                     int threads) {
+  CheckPoolingInput(sequences, options, frames_by_sequence);
+  TRIPOSE_CHECK(threads >= 1, "PoolCorrespondences: threads must be >= 1, got " << threads);
+  const int C = sequences[0].num_cameras;
+  std::vector<std::pair<int, int>> ab;
+  for (int a = 0; a < C; ++a)
+    for (int b = a + 1; b < C; ++b) ab.emplace_back(a, b);
+  std::vector<PairCorrespondences> pairs(ab.size());
+  ParallelFor(static_cast<int64_t>(ab.size()), threads, [&](int64_t k) {
+    pairs[static_cast<size_t>(k)] =
+        PoolPairCorrespondences(sequences, options, frames_by_sequence, ab[static_cast<size_t>(k)].first,
+                                ab[static_cast<size_t>(k)].second);
   });
   return pairs;
 }

@@ -10,6 +10,7 @@
 
 #include "tripose/calib/observations.h"
 #include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/error.h"
 #include "tripose/geometry/rotation.h"
 
 namespace tripose {
@@ -61,6 +62,27 @@ TEST(PoolCorrespondences, OnePairPerCameraPairWithTheLowerConfidence) {
   // A second sequence continues the track ids.
   const std::vector<PairCorrespondences> two = PoolCorrespondences({seq, seq}, po);
   EXPECT_EQ(two[0].point_id.back(), (3 + 2) * kNumJoints + kNumJoints - 1);
+  // One pair alone (the calibration pools, uses and frees one pair per
+  // task) is that pair's entry, also with a subset of frames, two
+  // sequences, and the pairs pooled on 2 threads.
+  auto same = [](const PairCorrespondences& x, const PairCorrespondences& y) {
+    return x.cam_a == y.cam_a && x.cam_b == y.cam_b && x.xa == y.xa && x.xb == y.xb && x.weight == y.weight &&
+           x.point_id == y.point_id;
+  };
+  const std::vector<std::vector<int64_t>> frames_2_0 = {{2, 0}, {}};
+  const std::vector<PairCorrespondences> sub = PoolCorrespondences({seq, seq}, po, &frames_2_0, 2);
+  for (int k = 0; k < 3; ++k) {
+    const int a = pairs[k].cam_a, b = pairs[k].cam_b;
+    EXPECT_TRUE(same(PoolPairCorrespondences({seq}, po, nullptr, a, b), pairs[k])) << k;
+    EXPECT_TRUE(same(PoolPairCorrespondences({seq, seq}, po, nullptr, a, b), two[k])) << k;
+    EXPECT_TRUE(same(PoolPairCorrespondences({seq, seq}, po, &frames_2_0, a, b), sub[k])) << k;
+  }
+  EXPECT_FALSE(same(sub[0], two[0]));  // the subset is not everything
+  // Frame 2 before frame 0, as listed; then all of the second sequence.
+  EXPECT_EQ(sub[0].point_id.front(), 2 * kNumJoints);
+  EXPECT_EQ(sub[0].point_id.back(), (3 + 2) * kNumJoints + kNumJoints - 1);
+  EXPECT_THROW(PoolPairCorrespondences({seq}, po, nullptr, 1, 1), Error);
+  EXPECT_THROW(PoolPairCorrespondences({seq}, po, nullptr, 0, 3), Error);
 }
 
 TEST(EstimatePairPose, RecoversTheTruePairFromANoisyScene) {

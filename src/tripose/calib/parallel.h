@@ -1,6 +1,11 @@
 // ParallelFor(n, threads, fn): calls fn(i) for i in [0, n) on up to
 // `threads` threads, the caller's among them (dynamic scheduling). fn must be thread safe; the
 // first exception thrown by fn is rethrown after every thread has joined.
+//
+// ParallelForAll(n, threads, fn): the same, but every fn(i) runs even when
+// some throw, and the exception rethrown is that of the lowest i: the
+// error a caller reports (reading or writing files, say) does not depend
+// on the thread count or the scheduling.
 #pragma once
 
 #include <algorithm>
@@ -43,6 +48,20 @@ void ParallelFor(int64_t n, int threads, Fn&& fn) {
   work();
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
+}
+
+template <typename Fn>
+void ParallelForAll(int64_t n, int threads, Fn&& fn) {
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max<int64_t>(0, n)));
+  ParallelFor(n, threads, [&](int64_t i) {
+    try {
+      fn(i);
+    } catch (...) {
+      errors[static_cast<size_t>(i)] = std::current_exception();
+    }
+  });
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
 }
 
 }  // namespace tripose

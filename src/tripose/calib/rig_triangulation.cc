@@ -1,6 +1,7 @@
 #include "tripose/calib/rig_triangulation.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <iomanip>
 #include <limits>
@@ -43,21 +44,26 @@ int64_t FillShortGaps(int max_gap, RigTriangulation* tri) {
   };
   tri->stats.frames_complete_triangulated = complete();
   int64_t filled = 0;
-  if (max_gap > 0)
-    for (int j = 0; j < kNumJoints; ++j) {
-      int64_t last = -1;  // last present frame
-      for (int64_t f = 0; f < F; ++f) {
+  // One pass over the frames with every joint's last present frame (the
+  // joints are independent; a fill writes only frames before f, which are
+  // never read again), instead of one strided pass over the array per joint.
+  if (max_gap > 0) {
+    std::array<int64_t, kNumJoints> last;  // last present frame per joint
+    last.fill(-1);
+    for (int64_t f = 0; f < F; ++f)
+      for (int j = 0; j < kNumJoints; ++j) {
         if (!present(f, j)) continue;
-        const int64_t gap = last >= 0 ? f - last - 1 : 0;
+        const int64_t l = last[j];
+        const int64_t gap = l >= 0 ? f - l - 1 : 0;
         if (gap > 0 && gap <= max_gap)
-          for (int64_t g = last + 1; g < f; ++g) {
-            const double a = static_cast<double>(g - last) / static_cast<double>(f - last);
-            for (int k = 0; k < 3; ++k) p(g, j, k) = static_cast<float>((1 - a) * p(last, j, k) + a * p(f, j, k));
+          for (int64_t g = l + 1; g < f; ++g) {
+            const double a = static_cast<double>(g - l) / static_cast<double>(f - l);
+            for (int k = 0; k < 3; ++k) p(g, j, k) = static_cast<float>((1 - a) * p(l, j, k) + a * p(f, j, k));
             ++filled;
           }
-        last = f;
+        last[j] = f;
       }
-    }
+  }
   tri->stats.joints_interpolated = filled;
   tri->stats.frames_complete = complete();
   tri->stats.coverage = F > 0 ? static_cast<double>(tri->stats.frames_complete) / F : 0.0;
@@ -123,7 +129,7 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
   st.frames = pose3d.frames;
   st.joints = pose3d.frames * kNumJoints;
   st.views_used_histogram.assign(static_cast<size_t>(num_cameras) + 1, 0);
-  std::vector<float> q;
+  std::vector<double> q;  // the floats, exactly
   q.reserve(quality_px.size());
   double sum = 0;
   int64_t used_views = 0;
@@ -154,8 +160,8 @@ RigTriangulationStats ComputeTriangulationStats(const JointArray& pose3d, const 
   st.joint_coverage = st.joints ? static_cast<double>(st.joints_triangulated) / st.joints : 0.0;
   if (!q.empty()) {
     st.reproj_mean_px = sum / q.size();
-    st.reproj_median_px = Quantile(q, 0.5);
     st.reproj_p90_px = Quantile(q, 0.9);
+    st.reproj_median_px = Quantile(std::move(q), 0.5);
   }
   return st;
 }

@@ -1,6 +1,8 @@
 #include "tripose/calib/rig_triangulation.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 
@@ -39,6 +41,75 @@ TEST(RigTriangulation, NoiseEstimateFollowsTheKeypointNoise) {
   const SyntheticScene exact = Scene(0.0, 0.0);
   const std::vector<NormalizedSequence> norm = NormalizeSequences(exact.cameras, {exact.sequence});
   EXPECT_LT(EstimateKeypointNoisePx(exact.cameras, norm[0], RigTriangulationOptions()), 1e-3);
+}
+
+// NormalizeSequences allocates its buffer unwritten (UnwrittenResizeAllocator)
+// and writes every element itself: a missing, non-finite, zero-confidence or
+// far-outside keypoint is NormalizedObs() (all bits zero), also where the
+// allocator hands back memory that held other bytes. The buffer here (40
+// frames, 65 KB) is below malloc's mmap threshold, so blocks of its size
+// freed just before it, filled with 0xAB, are normally what it is made of.
+TEST(NormalizeSequences, WritesEveryElementAMissingOneAsZero) {
+  SyntheticSceneOptions so;
+  so.frames = 40;
+  so.noise_px = 1.0;
+  so.seed = 5;
+  SyntheticScene scene = MakeSyntheticScene(so);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int64_t f = 0; f < so.frames; f += 3) {
+    float* p = scene.sequence.kp2d_px[f % 4].at(f, static_cast<int>(f % kNumJoints));
+    p[0] = p[1] = nan;
+    p[2] = 0;
+  }
+  scene.sequence.kp2d_px[1].at(4, 2)[2] = 0.f;                        // zero confidence
+  scene.sequence.kp2d_px[2].at(5, 3)[0] = 1e6f;                       // far outside the image
+  scene.sequence.kp2d_px[3].at(6, 4)[1] = nan;                        // one coordinate NaN
+  scene.sequence.kp2d_px[0].at(7, 5)[2] = -0.5f;                      // a negative confidence
+  const size_t bytes = static_cast<size_t>(so.frames) * kNumJoints * 4 * sizeof(NormalizedObs);
+  int reused = 0;
+  for (int rep = 0; rep < 4; ++rep) {
+    // Eight blocks of the buffer's size filled with 0xAB, each followed by a
+    // small one that stays allocated (so that the freed blocks neither merge
+    // nor return to the heap's top), then freed: the small allocations
+    // before the buffer may split one, the buffer takes another.
+    std::vector<unsigned char*> junk(8);
+    std::vector<void*> guard(8);
+    for (int k = 0; k < 8; ++k) {
+      junk[k] = static_cast<unsigned char*>(std::malloc(bytes));
+      ASSERT_NE(junk[k], nullptr);
+      std::memset(junk[k], 0xAB, bytes);
+      guard[k] = std::malloc(64);
+    }
+    for (unsigned char* p : junk) std::free(p);
+    InputStats st;
+    const std::vector<NormalizedSequence> norm = NormalizeSequences(scene.cameras, {scene.sequence}, &st, 1 + rep % 2);
+    const auto* at = reinterpret_cast<const unsigned char*>(norm[0].obs.data());
+    for (unsigned char* p : junk) reused += at >= p && at < p + bytes;
+    for (void* p : guard) std::free(p);
+    int64_t missing = 0;
+    for (int64_t f = 0; f < so.frames; ++f)
+      for (int j = 0; j < kNumJoints; ++j)
+        for (int c = 0; c < 4; ++c) {
+          const NormalizedObs& o = norm[0].at(f, j, c);
+          const float* p = scene.sequence.kp2d_px[c].at(f, j);
+          const bool present = std::isfinite(p[0]) && std::isfinite(p[1]) && p[2] > 0 && p[0] < 1e5f;
+          if (present) {
+            const Eigen::Vector2d n = scene.cameras[c].PixelToNormalized(Eigen::Vector2d(p[0], p[1]));
+            EXPECT_EQ(o.x, n.x());
+            EXPECT_EQ(o.y, n.y());
+            EXPECT_EQ(o.w, std::min(1.0, static_cast<double>(p[2])));
+          } else {
+            ++missing;
+            const NormalizedObs zero{};
+            EXPECT_EQ(std::memcmp(&o, &zero, sizeof o), 0) << "frame " << f << " joint " << j << " camera " << c;
+          }
+        }
+    EXPECT_GE(missing, 14 + 4);
+    EXPECT_EQ(missing, st.observations - st.present);
+  }
+  // Whether the buffer starts inside a freed 0xAB block is malloc's choice
+  // (not under a sanitizer, for one): said, not asserted.
+  std::printf("NormalizeSequences: the buffer started inside a freed 0xAB block in %d of 4 runs\n", reused);
 }
 
 // At 10 px noise the fixed 15 px threshold rejects good views and loses

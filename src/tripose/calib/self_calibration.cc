@@ -183,19 +183,27 @@ bool CheckUsable(const std::vector<Camera>& cams, const std::vector<NormalizedSe
 // Frames for BA and the rig initialisation: frames with >= 2 usable views,
 // evenly spread over the capture, at most max_frames in all.
 std::vector<std::vector<int64_t>> SelectFrames(const std::vector<NormalizedSequence>& seqs, double min_conf,
-                                               int max_frames) {
+                                               int max_frames, int threads) {
   std::vector<std::pair<int, int64_t>> eligible;
+  constexpr int64_t kChunk = 4096;
   for (size_t s = 0; s < seqs.size(); ++s) {
     const int C = seqs[s].num_cameras;
-    for (int64_t f = 0; f < seqs[s].frames; ++f) {
-      int views = 0;
-      for (int c = 0; c < C; ++c) {
-        int n = 0;
-        for (int j = 0; j < kNumJoints; ++j) n += seqs[s].at(f, j, c).w >= min_conf;
-        views += n >= 8;
+    const int64_t F = seqs[s].frames;
+    // Per frame, on the threads in chunks: does it have two usable views?
+    std::vector<char> ok(static_cast<size_t>(F), 0);
+    ParallelFor((F + kChunk - 1) / kChunk, threads, [&](int64_t ci) {
+      for (int64_t f = ci * kChunk; f < std::min(F, (ci + 1) * kChunk); ++f) {
+        int views = 0;
+        for (int c = 0; c < C; ++c) {
+          int n = 0;
+          for (int j = 0; j < kNumJoints; ++j) n += seqs[s].at(f, j, c).w >= min_conf;
+          views += n >= 8;
+        }
+        ok[static_cast<size_t>(f)] = views >= 2;
       }
-      if (views >= 2) eligible.emplace_back(static_cast<int>(s), f);
-    }
+    });
+    for (int64_t f = 0; f < F; ++f)
+      if (ok[static_cast<size_t>(f)]) eligible.emplace_back(static_cast<int>(s), f);
   }
   std::vector<std::vector<int64_t>> out(seqs.size());
   const int64_t n = static_cast<int64_t>(eligible.size());
@@ -358,22 +366,24 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
   const int C = static_cast<int>(intrinsics.size());
   auto t0 = Clock::now();
 
-  // 1. Pooled pairs.
-  std::vector<PairCorrespondences> corr = PoolCorrespondences(seqs, o.pooling, nullptr, o.threads);
-  r.timing.emplace_back("pool", Since(t0));
-  t0 = Clock::now();
-  r.pairs.resize(corr.size());
+  // 1. Pairs: each task pools one pair's correspondences, estimates its
+  // pose and frees them, so the threads share the pooling, the freeing
+  // and the memory (two pairs' correspondences at a time on 2 threads,
+  // not all of them).
+  std::vector<std::pair<int, int>> ab;
+  for (int a = 0; a < C; ++a)
+    for (int b = a + 1; b < C; ++b) ab.emplace_back(a, b);
+  r.pairs.resize(ab.size());
   PairPoseOptions po = o.pair;
   po.threads = 1;
-  ParallelFor(static_cast<int64_t>(corr.size()), o.threads, [&](int64_t k) {
-    const PairCorrespondences& pc = corr[k];
-    const double focal = 0.5 * (intrinsics[pc.cam_a].MeanFocal() + intrinsics[pc.cam_b].MeanFocal());
+  ParallelFor(static_cast<int64_t>(ab.size()), o.threads, [&](int64_t k) {
+    const auto [a, b] = ab[static_cast<size_t>(k)];
+    const PairCorrespondences pc = PoolPairCorrespondences(seqs, o.pooling, nullptr, a, b);
+    const double focal = 0.5 * (intrinsics[a].MeanFocal() + intrinsics[b].MeanFocal());
     r.pairs[k] = EstimatePairPose(pc, focal, po);
     r.pairs[k].inlier_mask.clear();
     r.pairs[k].inlier_mask.shrink_to_fit();
   });
-  corr.clear();
-  corr.shrink_to_fit();
   for (const PairPoseResult& p : r.pairs) {
     std::ostringstream os;
     os << "  " << intrinsics[p.cam_a].name << " - " << intrinsics[p.cam_b].name << ": " << p.BriefReport();
@@ -384,7 +394,8 @@ bool CalibrateDefault(const std::vector<Camera>& intrinsics, const std::vector<N
 
   // 2. One rig.
   const std::vector<std::vector<int64_t>> frames =
-      SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence), o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
+      SelectFrames(seqs, std::max(1e-9, o.pooling.min_confidence), o.ba_max_frames > 0 ? o.ba_max_frames : 1500,
+                   o.threads);
   for (const auto& f : frames) r.ba_frames += static_cast<int64_t>(f.size());
   RigInitResult init;
   std::string init_failure;
@@ -704,7 +715,7 @@ double SearchFocalFactor(const std::vector<Camera>& intrinsics, const std::vecto
                          const SelfCalibrationOptions& o, std::vector<std::pair<double, double>>* scores) {
   const int C = static_cast<int>(intrinsics.size());
   const double min_conf = std::max(1e-9, o.pooling.min_confidence);
-  const std::vector<std::vector<int64_t>> frames = SelectFrames(seqs, min_conf, o.focal_search_frames);
+  const std::vector<std::vector<int64_t>> frames = SelectFrames(seqs, min_conf, o.focal_search_frames, o.threads);
   const std::vector<NormalizedSequence> sub = WithFocalFactors(seqs, std::vector<double>(C, 1.0), &frames);
   std::vector<std::vector<int64_t>> all(sub.size());
   for (size_t s = 0; s < sub.size(); ++s) {
@@ -824,7 +835,7 @@ bool EstimateGuessedFocals(const std::vector<Camera>& intrinsics, const std::vec
 
   const double min_conf = std::max(1e-9, o.pooling.min_confidence);
   const std::vector<std::vector<int64_t>> frames =
-      SelectFrames(seqs, min_conf, o.ba_max_frames > 0 ? o.ba_max_frames : 1500);
+      SelectFrames(seqs, min_conf, o.ba_max_frames > 0 ? o.ba_max_frames : 1500, o.threads);
   std::vector<double> total = start;
   SelfCalibrationResult rs;
   double score_shared = std::numeric_limits<double>::infinity();

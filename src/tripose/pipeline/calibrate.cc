@@ -7,6 +7,7 @@
 #include <map>
 #include <sstream>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/core/output_folder.h"
 #include "tripose/core/fs.h"
@@ -28,15 +29,21 @@ void CalibrateOptions::Check() const {
                 "calibrate: --ankle-height must be in [0, 0.5) m");
 }
 
-std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture) {
-  std::vector<MultiViewSequence> out;
-  for (size_t s = 0; s < capture.sequences.size(); ++s) {
-    MultiViewSequence m;
-    m.name = capture.sequences[s].name;
-    for (size_t c = 0; c < capture.cameras.size(); ++c)
-      m.kp2d_px.push_back(capture.LoadKeypoints(static_cast<int>(s), static_cast<int>(c)));
-    out.push_back(std::move(m));
+std::vector<MultiViewSequence> LoadMultiViewSequences(const Capture& capture, int threads) {
+  TRIPOSE_CHECK(threads >= 1, "LoadMultiViewSequences: threads must be >= 1, got " << threads);
+  const size_t S = capture.sequences.size(), C = capture.cameras.size();
+  std::vector<MultiViewSequence> out(S);
+  for (size_t s = 0; s < S; ++s) {
+    out[s].name = capture.sequences[s].name;
+    out[s].kp2d_px.resize(C);
   }
+  // One file per (sequence, camera) on the threads; the error of the first
+  // failing file in capture order is the one thrown, whatever the thread
+  // count.
+  ParallelForAll(static_cast<int64_t>(S * C), threads, [&](int64_t i) {
+    const size_t s = static_cast<size_t>(i) / C, c = static_cast<size_t>(i) % C;
+    out[s].kp2d_px[c] = capture.LoadKeypoints(static_cast<int>(s), static_cast<int>(c));
+  });
   return out;
 }
 
@@ -54,11 +61,11 @@ Json CalibrationPeople::ToJson(const std::vector<Camera>& cameras) const {
 }
 
 std::vector<MultiViewSequence> LoadCalibrationSequences(const Capture& capture, const PeopleMatchingOptions& options,
-                                                        CalibrationPeople* people) {
+                                                        CalibrationPeople* people, int threads) {
   CalibrationPeople local;
   CalibrationPeople& cp = people ? *people : local;
   cp = CalibrationPeople();
-  if (!capture.HasPeople()) return LoadMultiViewSequences(capture);
+  if (!capture.HasPeople()) return LoadMultiViewSequences(capture, threads);
   cp.used = true;
   std::vector<MultiViewSequence> out;
   const int nc = static_cast<int>(capture.cameras.size());
@@ -205,7 +212,7 @@ CalibrateResult RunCalibrateImpl(const CalibrateOptions& options) {
   if (!options.out_path.empty()) RemoveStaleTempSiblings(options.out_path);  // temp files of killed runs
   const Capture capture = ReadCapture(options.capture_dir);
   CalibrateResult r;
-  const std::vector<MultiViewSequence> seqs = LoadCalibrationSequences(capture, options.people, &r.people);
+  const std::vector<MultiViewSequence> seqs = LoadCalibrationSequences(capture, options.people, &r.people, options.calib.threads);
   if (options.progress && r.people.used)
     for (size_t i = 0; i < r.people.matchings.size(); ++i)
       std::cerr << "[calibrate] people in " << r.people.sequences[i] << ": " << r.people.matchings[i].BriefReport()

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <functional>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 
@@ -128,6 +129,52 @@ TEST(CalibrateCommand, BadInputGivesAClearError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/capture/capture.json"), std::string::npos) << e.what();
   }
+}
+
+// The keypoint files are read on the threads: the same arrays as one by
+// one, and with two broken files the error names the first in capture order
+// whatever the thread count.
+TEST(CalibrateCommand, KeypointFilesReadOnThreadsAsInOrder) {
+  SyntheticSceneOptions so;
+  so.frames = 60;
+  so.noise_px = 1.0;
+  SyntheticScene scene;
+  const std::string cap = WriteSyntheticCapture("load_threads", so, &scene);
+  const Capture capture = ReadCapture(cap);
+  const std::vector<MultiViewSequence> one = LoadMultiViewSequences(capture, 1);
+  ASSERT_EQ(one.size(), 1u);
+  ASSERT_EQ(one[0].kp2d_px.size(), 4u);
+  for (int threads : {2, 3, 8}) {
+    const std::vector<MultiViewSequence> many = LoadMultiViewSequences(capture, threads);
+    ASSERT_EQ(many.size(), 1u);
+    EXPECT_EQ(many[0].name, one[0].name);
+    ASSERT_EQ(many[0].kp2d_px.size(), 4u);
+    for (int c = 0; c < 4; ++c) {
+      ASSERT_EQ(many[0].kp2d_px[c].data.size(), one[0].kp2d_px[c].data.size());
+      EXPECT_EQ(std::memcmp(many[0].kp2d_px[c].data.data(), one[0].kp2d_px[c].data.data(),
+                            one[0].kp2d_px[c].data.size() * sizeof(float)),
+                0)
+          << "camera " << c << ", " << threads << " threads";
+    }
+  }
+  // Cameras 1 and 3 broken (truncated .npy files).
+  std::vector<std::string> files;
+  for (int c : {1, 3}) {
+    files.push_back(capture.sequences[0].keypoint_files.at(capture.cameras[c].name));
+    std::filesystem::resize_file(JoinPath(cap, files.back()), 100);
+  }
+  ASSERT_NE(files[0], files[1]);
+  for (int threads : {1, 2, 4}) {
+    try {
+      LoadMultiViewSequences(capture, threads);
+      FAIL() << "expected an error";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(files[0]), std::string::npos) << threads << " threads: " << what;
+      EXPECT_EQ(what.find(files[1]), std::string::npos) << threads << " threads: " << what;
+    }
+  }
+  std::filesystem::remove_all(cap);
 }
 
 // --world: the cameras move into the gravity world (here the up given by

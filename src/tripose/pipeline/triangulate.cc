@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -10,6 +11,7 @@
 #include <sstream>
 #include <memory>
 
+#include "tripose/calib/parallel.h"
 #include "tripose/core/error.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
@@ -208,7 +210,8 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     out_dir = staged->path();
   }
   const Capture capture = ReadCapture(options.capture_dir);
-  std::vector<MultiViewSequence> seqs = LoadMultiViewSequences(capture);
+  std::vector<MultiViewSequence> seqs =
+      LoadMultiViewSequences(capture, std::max({1, options.calib.threads, options.triangulation.threads}));
   TriangulateResult result;
   SelfCalibrationOptions co = options.calib;
   ResolveSync(options.sync, capture, &co);
@@ -249,7 +252,7 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
     if (options.progress)
       std::cerr << "[triangulate] no --cameras: self-calibrating (method " << CalibrationMethodName(co.method) << ")\n";
     CalibrationPeople cal_people;
-    const std::vector<MultiViewSequence> cal_seqs = LoadCalibrationSequences(capture, options.people, &cal_people);
+    const std::vector<MultiViewSequence> cal_seqs = LoadCalibrationSequences(capture, options.people, &cal_people, co.threads);
     SelfCalibrationResult cal = SelfCalibrate(capture.cameras, cal_seqs, co);
     for (const std::string& w : cal_people.warnings) cal.warnings.push_back("people: " + w);
     result.cameras = cal.cameras;
@@ -411,9 +414,17 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
         std::string rel = places[pl][0];
         for (size_t i = 1; i < places[pl].size(); ++i) rel += "/" + places[pl][i];
         MakeDirs(dir);
-        WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world);
-        WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
-        WriteNpyF32(JoinPath(dir, "views_used.npy"), {ts.views_used.frames, kNumJoints}, ts.views_used.data);
+        // The files of this place are written on the threads (each one's
+        // page-cache work is the kernel's, per file); a failure throws the
+        // error of the first failing file in the order listed.
+        std::vector<std::function<void()>> writes;
+        writes.emplace_back([&] { WriteJointArray(JoinPath(dir, "pose3d_world.npy"), ts.pose3d_world); });
+        writes.emplace_back([&] {
+          WriteNpyF32(JoinPath(dir, "quality.npy"), {ts.quality_px.frames, kNumJoints}, ts.quality_px.data);
+        });
+        writes.emplace_back([&] {
+          WriteNpyF32(JoinPath(dir, "views_used.npy"), {ts.views_used.frames, kNumJoints}, ts.views_used.data);
+        });
         Json files = {{"pose3d_world", rel + "/pose3d_world.npy"},
                       {"quality", rel + "/quality.npy"},
                       {"views_used", rel + "/views_used.npy"}};
@@ -424,8 +435,10 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
             if (options.per_frame && c > 0) break;
             const Camera& cam = result.cameras[c];
             const std::string name = cam.name + ".pose3d_cam.npy";
-            WriteJointArray(OutputPath(dir, {name}),
-                            options.per_frame ? ts.pose3d_world : WorldToCamPoses(ts.pose3d_world, cam));
+            writes.emplace_back([&, name] {
+              WriteJointArray(OutputPath(dir, {name}),
+                              options.per_frame ? ts.pose3d_world : WorldToCamPoses(ts.pose3d_world, cam));
+            });
             cams[cam.name] = rel + "/" + name;
           }
           files["pose3d_cam"] = cams;
@@ -436,11 +449,13 @@ TriangulateResult RunTriangulateImpl(const TriangulateOptions& options) {
           Json kp = Json::object();
           for (size_t c = 0; c < result.cameras.size(); ++c) {
             const std::string name = result.cameras[c].name + ".kp2d.npy";
-            WriteJointArray(OutputPath(dir, {name}), seqs[s].kp2d_px[c]);
+            writes.emplace_back([&, name, c] { WriteJointArray(OutputPath(dir, {name}), seqs[s].kp2d_px[c]); });
             kp[result.cameras[c].name] = rel + "/" + name;
           }
           files["kp2d"] = kp;
         }
+        ParallelForAll(static_cast<int64_t>(writes.size()), to.threads,
+                       [&](int64_t i) { writes[static_cast<size_t>(i)](); });
         // The detector's own keypoints (heels, toes, eyes...; capture
         // keypoints_full, the importer's main pick) triangulated with the
         // rig, for exports with every marker.
