@@ -1,6 +1,17 @@
 // ParallelFor(n, threads, fn): calls fn(i) for i in [0, n) on up to
 // `threads` threads, the caller's among them (dynamic scheduling). fn must be thread safe; the
-// first exception thrown by fn is rethrown after every thread has joined.
+// first exception thrown by fn is rethrown after every thread has finished.
+//
+// The helper threads come from one pool of persistent workers (as many as
+// the machine has cores, less the caller's), which stay awake for a short
+// while after a call: a loop of short parallel sections (the bundle
+// adjustment's, six per iteration) no longer starts and joins a thread per
+// section (about 60 us each on a 2-core machine, and a late start of the
+// helper's share). Where the pool cannot serve a call (more threads asked
+// than it has, a call from inside a pool worker or while another caller
+// holds it, a forked child), the helpers are started as threads for that
+// call, as before. Which threads run which i never changes a result in this
+// project: every caller gives each i its own output or partial sum.
 //
 // ParallelForAll(n, threads, fn): the same, but every fn(i) runs even when
 // some throw, and the exception rethrown is that of the lowest i: the
@@ -17,6 +28,18 @@
 #include <vector>
 
 namespace tripose {
+
+namespace parallel_internal {
+
+// Runs work(ctx) on the caller and on `helpers` pool workers, returning
+// when all have finished; false (nothing run) where the pool cannot serve
+// the call. work must return only when there is nothing left to do.
+bool RunOnPool(int helpers, void (*work)(void*), void* ctx);
+
+// The pool's size (workers, without the caller); 0 before its first use.
+int PoolWorkers();
+
+}  // namespace parallel_internal
 
 template <typename Fn>
 void ParallelFor(int64_t n, int threads, Fn&& fn) {
@@ -42,11 +65,15 @@ void ParallelFor(int64_t n, int threads, Fn&& fn) {
       }
     }
   };
-  // The calling thread is one of the nt: nt - 1 are started.
-  std::vector<std::thread> pool;
-  for (int t = 1; t < nt; ++t) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
+  using Work = decltype(work);
+  if (!parallel_internal::RunOnPool(
+          nt - 1, [](void* w) { (*static_cast<Work*>(w))(); }, &work)) {
+    // The calling thread is one of the nt: nt - 1 are started.
+    std::vector<std::thread> pool;
+    for (int t = 1; t < nt; ++t) pool.emplace_back(work);
+    work();
+    for (auto& th : pool) th.join();
+  }
   if (error) std::rethrow_exception(error);
 }
 
