@@ -31,6 +31,8 @@
 #
 #   bash scripts/lifter_transfer.sh [BUILD_DIR]
 #   HIDDEN=128 EPOCHS=3 STEPS=200 BATCH=64 THREADS=2 MAX_FRAMES=300 OUT=/tmp/x bash scripts/lifter_transfer.sh
+# NPROC=2 trains each row with `--nproc 2` (data-parallel processes, each
+# with THREADS threads; the global batch stays BATCH).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -46,6 +48,7 @@ EPOCHS=${EPOCHS:-3}
 STEPS=${STEPS:-200}
 BATCH=${BATCH:-64}
 THREADS=${THREADS:-$(nproc)}
+NPROC=${NPROC:-1}
 MAX_FRAMES=${MAX_FRAMES:-300}
 NOISE=${NOISE:-5}
 SEED=${SEED:-1}
@@ -148,7 +151,7 @@ for row in $ROWS; do
   fi
   # shellcheck disable=SC2086
   "$TP" train "${data[@]}" $flags --hidden "$HIDDEN" --epochs "$EPOCHS" \
-    --max-steps "$STEPS" --batch "$BATCH" --seed "$SEED" --threads "$THREADS" --progress lines \
+    --max-steps "$STEPS" --batch "$BATCH" --seed "$SEED" --threads "$THREADS" --nproc "$NPROC" --progress lines \
     --out "$dir/model" 2>&1 | grep -E "^train:" >&2
   echo "$(($(date +%s) - t0))" >"$dir/train_seconds"
   for test in test_s9 test_ring; do
@@ -190,4 +193,4 @@ for r in table:
     print(f"{r['row']:<16}{r['test']:<11}{r['mpjpe']:8.1f}{r['n_mpjpe']:9.1f}{r['p_mpjpe']:9.1f}{r['frames']:8d}{r['train_seconds']:9d}")
 json.dump(table, open(os.path.join(out, "table.json"), "w"), indent=1)
 EOF
-echo "[transfer] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH THREADS=$THREADS MAX_FRAMES=$MAX_FRAMES NOISE=$NOISE RIGS=$RIGS)" >&2
+echo "[transfer] total $(($(date +%s) - start)) s (HIDDEN=$HIDDEN EPOCHS=$EPOCHS STEPS=$STEPS BATCH=$BATCH THREADS=$THREADS NPROC=$NPROC MAX_FRAMES=$MAX_FRAMES NOISE=$NOISE RIGS=$RIGS)" >&2

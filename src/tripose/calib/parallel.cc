@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstdlib>
@@ -40,7 +41,9 @@ class Pool {
       ctx_ = ctx;
       wanted_ = helpers;
       generation_.fetch_add(1, std::memory_order_release);
-      if (sleeping_ > 0) wake_.notify_all();
+      // Wake no more sleepers than the call takes (a spinning worker may
+      // take a place first; the others go back to sleep after their spin).
+      for (int k = 0; k < std::min(helpers, sleeping_); ++k) wake_.notify_one();
     }
     work(ctx);
     // No helper joins after this; wait for those inside.

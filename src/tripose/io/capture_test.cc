@@ -15,6 +15,7 @@
 #include "tripose/core/error_testing.h"
 #include "tripose/core/fs.h"
 #include "tripose/core/npy.h"
+#include "tripose/core/temp_dir_testing.h"
 #include "tripose/io/cameras_file.h"
 
 namespace tripose {
@@ -26,6 +27,7 @@ std::string TempDir(const std::string& name) {
           .string();
   std::filesystem::remove_all(d);
   MakeDirs(d);
+  testing::KeptTempDirs().push_back(d);  // removed at the end unless a test failed
   return d;
 }
 

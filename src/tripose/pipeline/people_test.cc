@@ -18,6 +18,7 @@
 
 #include "tripose/core/fs.h"
 #include "tripose/core/json.h"
+#include "tripose/core/temp_dir_testing.h"
 #include "tripose/geometry/metrics.h"
 #include "tripose/io/cameras_file.h"
 #include "tripose/io/capture.h"
@@ -42,6 +43,7 @@ const std::string kCalib = kSession + "/S00_Calibration/Calib_qualisys.toml";
 std::string TempDir(const std::string& name) {
   const std::string d = (fs::temp_directory_path() / ("tripose_people_" + std::to_string(::getpid()) + "_" + name)).string();
   fs::remove_all(d);
+  testing::KeptTempDirs().push_back(d);  // removed at the end unless a test failed
   return d;
 }
 

@@ -10,17 +10,20 @@
 #include <string>
 
 #include "tripose/calib/synthetic_scene.h"
+#include "tripose/core/temp_dir_testing.h"
 #include "tripose/io/capture.h"
 
 namespace tripose::testing {
 
-// A fresh folder <tmp>/tripose_<prefix>_<name>_<pid> (removed first).
+// A fresh folder <tmp>/tripose_<prefix>_<name>_<pid> (removed first, and
+// at the end of the test program unless a test failed).
 inline std::string FreshTempDir(const std::string& prefix, const std::string& name) {
   const std::string d =
       (std::filesystem::temp_directory_path() / ("tripose_" + prefix + "_" + name + "_" + std::to_string(::getpid())))
           .string();
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
+  KeptTempDirs().push_back(d);
   return d;
 }
 
