@@ -31,13 +31,28 @@ struct NormalizedObs {
 };
 
 // A sequence in normalised coordinates, indexed (frame, joint, camera).
-// The allocator of NormalizedSequence::obs. resize() without a value
-// leaves the new elements unwritten (NormalizedObs is trivially copyable and
-// destructible): NormalizeSequences then writes every element once on its
-// threads, which also touch the pages first, where a zero-fill would be a
-// serial pass over the whole buffer (163 MB at 100,000 frames x 4 cameras).
-// Every other construction (assign, insert, a copy, resize with a value) is
-// std::allocator's.
+// True on this thread inside an UnwrittenResize scope.
+inline thread_local bool t_unwritten_resize = false;
+
+// Within its scope, resize() of a NormalizedSequence::obs without a value
+// leaves the new elements unwritten, for a caller that then writes every
+// one itself (NormalizeSequences, whose threads write each element once and
+// touch the pages first, where a zero-fill would be a serial pass over the
+// whole buffer: 163 MB at 100,000 frames x 4 cameras). Outside a scope,
+// resize() value-initialises as std::vector's does.
+class UnwrittenResize {
+ public:
+  UnwrittenResize() : was_(t_unwritten_resize) { t_unwritten_resize = true; }
+  ~UnwrittenResize() { t_unwritten_resize = was_; }
+  UnwrittenResize(const UnwrittenResize&) = delete;
+  UnwrittenResize& operator=(const UnwrittenResize&) = delete;
+
+ private:
+  bool was_;
+};
+
+// The allocator of NormalizedSequence::obs: std::allocator, except for the
+// UnwrittenResize scope above.
 template <typename T>
 struct UnwrittenResizeAllocator : std::allocator<T> {
   static_assert(std::is_trivially_copyable_v<T> && std::is_trivially_destructible_v<T>,
@@ -50,7 +65,9 @@ struct UnwrittenResizeAllocator : std::allocator<T> {
     using other = UnwrittenResizeAllocator<U>;
   };
   template <typename U>
-  void construct(U*) noexcept {}
+  void construct(U* p) noexcept {
+    if (!t_unwritten_resize) ::new (static_cast<void*>(p)) U();
+  }
   template <typename U, typename... Args>
   void construct(U* p, Args&&... args) {
     ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
@@ -61,8 +78,8 @@ struct NormalizedSequence {
   std::string name;
   int64_t frames = 0;
   int num_cameras = 0;
-  // frames * 17 * num_cameras. resize(n) leaves new elements unwritten
-  // (UnwrittenResizeAllocator): write each one, or resize(n, NormalizedObs()).
+  // frames * 17 * num_cameras (resize(n) value-initialises, but inside an
+  // UnwrittenResize scope).
   std::vector<NormalizedObs, UnwrittenResizeAllocator<NormalizedObs>> obs;
   const NormalizedObs& at(int64_t f, int j, int c) const {
     return obs[(static_cast<size_t>(f) * kNumJoints + j) * num_cameras + c];

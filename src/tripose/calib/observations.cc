@@ -39,9 +39,12 @@ std::vector<NormalizedSequence> NormalizeSequences(const std::vector<Camera>& ca
     ns.name = seq.name;
     ns.frames = F;
     ns.num_cameras = C;
-    // Unwritten (UnwrittenResizeAllocator): the chunks below write every
-    // element, a missing one as NormalizedObs() (w = 0).
-    ns.obs.resize(static_cast<size_t>(F) * kNumJoints * C);
+    {
+      // Unwritten: the chunks below write every element, a missing one as
+      // NormalizedObs() (w = 0).
+      const UnwrittenResize unwritten;
+      ns.obs.resize(static_cast<size_t>(F) * kNumJoints * C);
+    }
     // Frame chunks (at least 1024 frames, at most 64 chunks) taken by the
     // threads as they come, each with its own counts (summed in order
     // below); within a chunk the output is written in its own order

@@ -43,7 +43,7 @@ TEST(RigTriangulation, NoiseEstimateFollowsTheKeypointNoise) {
   EXPECT_LT(EstimateKeypointNoisePx(exact.cameras, norm[0], RigTriangulationOptions()), 1e-3);
 }
 
-// NormalizeSequences allocates its buffer unwritten (UnwrittenResizeAllocator)
+// NormalizeSequences allocates its buffer unwritten (an UnwrittenResize scope)
 // and writes every element itself: a missing, non-finite, zero-confidence or
 // far-outside keypoint is NormalizedObs() (all bits zero), also where the
 // allocator hands back memory that held other bytes. The buffer here (40
@@ -107,6 +107,21 @@ TEST(NormalizeSequences, WritesEveryElementAMissingOneAsZero) {
     EXPECT_GE(missing, 14 + 4);
     EXPECT_EQ(missing, st.observations - st.present);
   }
+  // Outside NormalizeSequences a plain resize value-initialises, also on
+  // freed 0xAB memory.
+  std::vector<unsigned char*> junk(8);
+  for (unsigned char*& p : junk) {
+    p = static_cast<unsigned char*>(std::malloc(bytes));
+    ASSERT_NE(p, nullptr);
+    std::memset(p, 0xAB, bytes);
+  }
+  void* guard = std::malloc(64);
+  for (unsigned char* p : junk) std::free(p);
+  NormalizedSequence plain;
+  plain.obs.resize(bytes / sizeof(NormalizedObs));
+  std::free(guard);
+  const NormalizedObs zero{};
+  for (const NormalizedObs& o : plain.obs) ASSERT_EQ(std::memcmp(&o, &zero, sizeof o), 0);
   // Whether the buffer starts inside a freed 0xAB block is malloc's choice
   // (not under a sanitizer, for one): said, not asserted.
   std::printf("NormalizeSequences: the buffer started inside a freed 0xAB block in %d of 4 runs\n", reused);
